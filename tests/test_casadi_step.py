@@ -1,0 +1,487 @@
+"""Tests of :mod:`codegen.casadi_step`: the CasADi-emitted observer step as C99.
+
+The emitted C is compiled with the strict warning set on the host and for the Cortex-M4F,
+inspected (includes, static state, literals, symbols, instruction count) and run on the
+host against a float64 reference with a derived float32 error bound.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from codegen import casadi_step
+from codegen.casadi_step import (
+    NY,
+    CasadiOutputError,
+    emit_observer,
+    emit_observer_c,
+    format_float32,
+)
+
+WARNINGS = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Wconversion",
+    "-Wdouble-promotion",
+    "-Wshadow",
+    "-Wstrict-prototypes",
+    "-Wmissing-prototypes",
+    "-Wundef",
+    "-Werror",
+    "-ffp-contract=off",
+]
+ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os"]
+ARM_GCC = "arm-none-eabi-gcc"
+PREFIX = "obs"
+STEPS = 1000
+MODES = {4: 1, 8: 3}  # nx -> number of flexible modes n (nx = 2n + 2)
+INSTRUCTION_BUDGET = {4: 100, 8: 350}
+needs_arm = pytest.mark.skipif(shutil.which(ARM_GCC) is None, reason=f"{ARM_GCC} not installed")
+
+# Floating literals as C spells them (digits with a point or an exponent), optional suffix.
+FLOAT_LITERAL = re.compile(
+    r"(?<![\w.])(?:\d+\.\d*|\.\d+|\d+(?=[eE]))(?:[eE][+-]?\d+)?[fFlL]?(?![\w.])"
+)
+
+
+def observer_matrices(n_modes: int, seed: int, n_points: int = 2):
+    """A realistic, seeded observer: ZOH flexible arm at 1 kHz with a Kalman predictor gain.
+
+    Slider mass coupled to ``n_modes`` lightly damped modes (3..150 Hz), viscous guide
+    friction; C and H as the product uses them (slider position, tip deflection; H adds
+    slider velocity and two interior points). F has a double eigenvalue at 1 (rigid body),
+    F − G_y C is stable.
+    """
+    rng = np.random.default_rng(seed)
+    nq = n_modes + 1
+    nx = 2 * nq
+    coupling = rng.uniform(0.2, 0.6, n_modes)
+    mass = np.eye(nq)
+    mass[0, 0] = 2.0 + coupling @ coupling
+    mass[0, 1:] = mass[1:, 0] = coupling
+    omega = 2 * np.pi * np.sort(rng.uniform(3.0, 150.0, n_modes))
+    stiffness = np.diag(np.r_[0.0, omega**2])
+    damping = np.diag(np.r_[2.0, 2 * 0.02 * omega])
+    inverse = np.linalg.inv(mass)
+    a_c = np.block([[np.zeros((nq, nq)), np.eye(nq)], [-inverse @ stiffness, -inverse @ damping]])
+    b_c = np.r_[np.zeros(nq), inverse[:, 0]]
+    augmented = np.zeros((nx + 1, nx + 1))
+    augmented[:nx, :nx] = a_c * 1e-3
+    augmented[:nx, nx] = b_c * 1e-3
+    zoh = sla.expm(augmented)
+    F, G_u = zoh[:nx, :nx], zoh[:nx, nx:]
+    C = np.zeros((NY, nx))
+    C[0, 0] = 1.0
+    C[1, 1:nq] = rng.uniform(-2.0, 2.0, n_modes)
+    process = np.diag(np.r_[np.full(nq, 1e-10), np.full(nq, 1e-6)])
+    sensor = np.diag([1e-10, 1e-8])
+    P = sla.solve_discrete_are(F.T, C.T, process, sensor)
+    G_y = F @ P @ C.T @ np.linalg.inv(C @ P @ C.T + sensor)
+    H = np.zeros((3 + n_points, nx))
+    H[0, 0] = 1.0
+    H[1, nq] = 1.0
+    H[2] = C[1]
+    H[3:, 1:nq] = rng.uniform(-1.5, 1.5, (n_points, n_modes))
+    return F, G_u, G_y, C, H
+
+
+def run(command: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    """Run a tool; fail the test with its output if it exits non-zero."""
+    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, f"{' '.join(command)}\n{done.stdout}\n{done.stderr}"
+    return done
+
+
+def write_emitted(folder: Path, emitted: casadi_step.ObserverC) -> Path:
+    """Write header and source into ``folder``; return the source path."""
+    (folder / emitted.header_name).write_text(emitted.header)
+    source = folder / f"{emitted.prefix}_casadi.c"
+    source.write_text(emitted.source)
+    return source
+
+
+HARNESS = r"""
+#include <stdio.h>
+#include <string.h>
+#include "obs_casadi.h"
+
+enum { NX = OBS_CASADI_NX, NOUT = OBS_CASADI_NOUT };
+
+/* trajectory IN OUT: IN holds float records (u, y0, y1); x starts at 0. Writes x[k+1]
+ * and H x[k+1] per record and checks that the in-place update gives the same bits.
+ * evaluate IN OUT: IN holds records (x[NX], u, y0, y1); writes (step, H x) for each. */
+int main(int argc, char **argv) {
+  float x[NX + 3] = {0}, xin[NX] = {0}, xnext[NX], out[NOUT];
+  const int trajectory = argc == 4 && strcmp(argv[1], "trajectory") == 0;
+  const size_t width = trajectory ? 3 : NX + 3;
+  float *const w = trajectory ? x + NX : x;
+  FILE *in, *res;
+  if (argc != 4 || (!trajectory && strcmp(argv[1], "evaluate") != 0)) return 2;
+  in = fopen(argv[2], "rb");
+  res = fopen(argv[3], "wb");
+  if (in == NULL || res == NULL) return 2;
+  while (fread(w, sizeof w[0], width, in) == width) {
+    obs_casadi_step(x, x[NX], x + NX + 1, xnext);
+    if (trajectory) {
+      obs_casadi_step(xin, x[NX], x + NX + 1, xin);
+      if (memcmp(xnext, xin, sizeof xin) != 0) return 3;
+      memcpy(x, xnext, sizeof xnext);
+    }
+    obs_casadi_output(x, out);
+    fwrite(trajectory ? x : xnext, sizeof x[0], NX, res);
+    fwrite(out, sizeof out[0], NOUT, res);
+  }
+  fclose(in);
+  return fclose(res) == 0 ? 0 : 2;
+}
+"""
+
+
+@pytest.fixture(scope="module", params=sorted(MODES), ids=lambda nx: f"nx{nx}")
+def case(request):
+    """(nx, matrices, emitted C) for each tested state dimension."""
+    nx = request.param
+    matrices = observer_matrices(MODES[nx], seed=nx)
+    return nx, matrices, emit_observer(PREFIX, *matrices)
+
+
+@pytest.fixture(scope="module")
+def host_program(case, tmp_path_factory) -> Path:
+    """The emitted C compiled strictly (-O2) and linked into the host harness."""
+    nx, _, emitted = case
+    folder = tmp_path_factory.mktemp(f"host{nx}")
+    source = write_emitted(folder, emitted)
+    run(["gcc", *WARNINGS, "-O2", "-c", source.name, "-o", "step.o"], folder)
+    (folder / "harness.c").write_text(HARNESS)
+    run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c", "harness.c"], folder)
+    run(["gcc", "harness.o", "step.o", "-o", "harness"], folder)
+    return folder / "harness"
+
+
+@pytest.fixture(scope="module")
+def arm_object(case, tmp_path_factory) -> Path:
+    """The emitted C compiled strictly for the Cortex-M4F at -Os."""
+    if shutil.which(ARM_GCC) is None:
+        pytest.skip(f"{ARM_GCC} not installed")
+    nx, _, emitted = case
+    folder = tmp_path_factory.mktemp(f"arm{nx}")
+    source = write_emitted(folder, emitted)
+    run([ARM_GCC, *WARNINGS, *ARM_FLAGS, "-c", source.name, "-o", "step.o"], folder)
+    return folder / "step.o"
+
+
+def simulate_inputs(F, G_u, C, seed: int) -> np.ndarray:
+    """(STEPS, 3) float32 records (u, y0, y1): the plant under a random force plus noise."""
+    rng = np.random.default_rng(seed)
+    force = rng.normal(0.0, 5.0, STEPS)
+    state = np.zeros(F.shape[0])
+    records = np.empty((STEPS, 3))
+    for k in range(STEPS):
+        records[k] = [force[k], *(C @ state + rng.normal(0.0, 1e-5, NY))]
+        state = F @ state + G_u[:, 0] * force[k]
+    return records.astype(np.float32)
+
+
+def error_bound(F, G_u, G_y, C, computed: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Componentwise bound on |x̃[k] − x[k]|, k = 1..K, for the float32 step.
+
+    Derivation. Every float32 operation returns (a ∘ b)(1 + θ), |θ| ≤ u = 2^-24. Row i of
+    the step is a sum of t ≤ nx + 3 products c_j v_j whose coefficients are themselves
+    rounded once to float32, so by the standard dot-product bound its error is at most
+    γ_{t+1} Σ_j |c_j||v_j| with γ_m = m u / (1 − m u). The innovation
+    e_k = y_k − C_k x̃ (p ≤ nx terms) adds γ_{p+2} (|y_k| + |C_k||x̃|) per unit of |G_y|.
+    With M = 2 nx + 6 ≥ (t + 1) + (p + 2) the computed step is, exactly,
+
+        x̃[k+1] = A x̃[k] + G_u u[k] + G_y y[k] + δ_k,   A = F − G_y C,
+        |δ_k| ≤ γ_M (|F||x̃[k]| + |G_u||u[k]| + |G_y|(|y[k]| + |C||x̃[k]|)) =: d_k,
+
+    and the float64 reference obeys the same recursion without δ (its own rounding, the
+    same bound with 2^-53, is covered to first order by using u = 2^-24 + 2^-53). The error
+    ε[k] = x̃[k] − x[k] therefore satisfies ε[k+1] = A ε[k] + δ_k, ε[0] = 0, hence
+
+        |ε[k]| ≤ Σ_{j<k} |A^{k−1−j}| d_j.
+
+    The conditioning factor is Σ_m |A^m| over the horizon (≈ 1/(1 − ρ(A)) for the slow
+    observer poles); d_j is evaluated on the computed trajectory, so the bound is
+    a posteriori but rigorous. Inputs are float32 in both computations.
+    """
+    nx = F.shape[0]
+    unit = 2.0**-24 + 2.0**-53
+    order = 2 * nx + 6
+    gamma = order * unit / (1 - order * unit)
+    u, y = np.abs(inputs[:, 0:1].astype(np.float64)), np.abs(inputs[:, 1:].astype(np.float64))
+    previous = np.abs(np.vstack([np.zeros(nx), computed[:-1]]))
+    local = gamma * (
+        previous @ np.abs(F).T + u @ np.abs(G_u).T + (y + previous @ np.abs(C).T) @ np.abs(G_y).T
+    )
+    A = F - G_y @ C
+    powers = np.empty((len(inputs), nx, nx))
+    power = np.eye(nx)
+    for m in range(len(inputs)):
+        powers[m] = np.abs(power)
+        power = A @ power
+    return np.array(
+        [np.einsum("mij,mj->i", powers[: k + 1], local[k::-1]) for k in range(len(inputs))]
+    )
+
+
+def reference(F, G_u, G_y, C, inputs: np.ndarray) -> np.ndarray:
+    """Float64 observer states x[1..K] from x[0] = 0 for float32 input records."""
+    records = inputs.astype(np.float64)
+    state = np.zeros(F.shape[0])
+    states = np.empty((len(records), F.shape[0]))
+    for k, (u, *y) in enumerate(records):
+        state = F @ state + G_u[:, 0] * u + G_y @ (np.array(y) - C @ state)
+        states[k] = state
+    return states
+
+
+def step_instructions(obj: Path, function: str) -> list[str]:
+    """Mnemonics of ``function`` in ``obj``, without literal-pool words and alignment nops.
+
+    The function is straight-line, so this static count is also the count executed per
+    call (for nx >= 10 GCC places a pool mid-function behind one ``b.n``, counted).
+    """
+    listing = run(
+        ["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", obj.name], obj.parent
+    ).stdout
+    body = listing.split(f"<{function}>:\n", 1)[1].split("\n\n", 1)[0]
+    mnemonics = [line.split("\t")[1] for line in body.splitlines() if "\t" in line]
+    return [m for m in mnemonics if m not in (".word", ".short", "nop")]
+
+
+def test_host_object_compiles_strictly(host_program):
+    assert host_program.exists()
+
+
+def test_matches_float64_reference_within_derived_bound(case, host_program, tmp_path):
+    nx, (F, G_u, G_y, C, H), emitted = case
+    inputs = simulate_inputs(F, G_u, C, seed=100 + nx)
+    (tmp_path / "in.bin").write_bytes(inputs.tobytes())
+    run([str(host_program), "trajectory", "in.bin", "out.bin"], tmp_path)
+    record = np.fromfile(tmp_path / "out.bin", dtype=np.float32).reshape(STEPS, nx + emitted.n_out)
+    computed, outputs = record[:, :nx].astype(np.float64), record[:, nx:].astype(np.float64)
+
+    expected = reference(F, G_u, G_y, C, inputs)
+    bound = error_bound(F, G_u, G_y, C, computed, inputs)
+    error = np.abs(computed - expected)
+    assert np.all(error <= bound), f"worst error/bound {np.max(error / bound):.3g}"
+    # Not vacuous: it pins every component to a small fraction of its range.
+    assert np.all(np.max(bound, axis=0) < 0.1 * np.max(np.abs(expected), axis=0))
+
+    unit = 2.0**-24 + 2.0**-53
+    gamma = (nx + 2) * unit / (1 - (nx + 2) * unit)
+    out_bound = bound @ np.abs(H).T + gamma * np.abs(computed) @ np.abs(H).T
+    assert np.all(np.abs(outputs - expected @ H.T) <= out_bound)
+
+
+def test_unit_probes_reproduce_float32_matrices_exactly(case, host_program, tmp_path):
+    """Probes whose every rounding is exact, so the result is the float32 constant itself.
+
+    x = 0, u = 1, y = 0 gives G_u; x = 0, y = e_k gives column k of G_y; x = e_j with
+    y = C e_j (so the innovation is exactly 0) gives column j of F, and H e_j column j of H.
+    """
+    nx, (F, G_u, G_y, C, H), _ = case
+    single = [m.astype(np.float32) for m in (F, G_u, G_y, C, H)]
+    probes = [np.r_[np.zeros(nx), 1.0, 0.0, 0.0]]
+    probes += [np.r_[np.zeros(nx), 0.0, np.eye(NY)[k]] for k in range(NY)]
+    probes += [np.r_[np.eye(nx)[j], 0.0, single[3][:, j]] for j in range(nx)]
+    (tmp_path / "in.bin").write_bytes(np.array(probes, dtype=np.float32).tobytes())
+    run([str(host_program), "evaluate", "in.bin", "out.bin"], tmp_path)
+    record = np.fromfile(tmp_path / "out.bin", dtype=np.float32).reshape(len(probes), -1)
+    steps, outputs = record[:, :nx], record[1 + NY :, nx:]
+    np.testing.assert_array_equal(steps[0], single[1][:, 0])
+    np.testing.assert_array_equal(steps[1 : 1 + NY], single[2].T)
+    np.testing.assert_array_equal(steps[1 + NY :], single[0].T)
+    np.testing.assert_array_equal(outputs, single[4].T)
+
+
+@needs_arm
+def test_arm_object_has_no_double_no_externals_no_mutable_data(arm_object):
+    symbols = run(["arm-none-eabi-nm", arm_object.name], arm_object.parent).stdout
+    assert "__aeabi_d" not in symbols
+    assert "__aeabi_f2d" not in symbols
+    undefined = run(["arm-none-eabi-nm", "-u", arm_object.name], arm_object.parent).stdout
+    assert undefined.strip() == ""  # no libm, no libgcc helpers, no memcpy
+    sizes = run(["arm-none-eabi-size", "-A", arm_object.name], arm_object.parent).stdout
+    sections = dict(re.findall(r"^(\.\w+)\s+(\d+)", sizes, re.MULTILINE))
+    assert int(sections.get(".data", 0)) == 0
+    assert int(sections.get(".bss", 0)) == 0
+
+
+@needs_arm
+def test_step_instruction_count_within_budget(case, arm_object):
+    nx, _, emitted = case
+    mnemonics = step_instructions(arm_object, emitted.step_function)
+    print(f"nx={nx}: {len(mnemonics)} instructions in {emitted.step_function}")
+    assert len(mnemonics) <= INSTRUCTION_BUDGET[nx]
+    assert mnemonics[-1] == "bx"
+    conditional = re.compile(r"cbn?z|bl.*|b(eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)\b.*")
+    assert not any(conditional.fullmatch(m) for m in mnemonics)  # no calls, no loops
+    assert not any(m in ("push", "vpush", "sub") for m in mnemonics)  # no stack frame
+
+
+def test_includes_only_its_own_header(case):
+    _, _, emitted = case
+    includes = re.findall(r"^\s*#\s*include\s*(\S+)", emitted.source, re.MULTILINE)
+    assert includes == [f'"{emitted.header_name}"']
+    header_includes = re.findall(r"^\s*#\s*include\s*(\S+)", emitted.header, re.MULTILINE)
+    assert set(header_includes) <= {"<stdint.h>", "<stddef.h>", "<stdbool.h>"}
+    for text in (emitted.source, emitted.header):
+        assert "math.h" not in text
+        assert "casadi_" not in text.replace(f"{PREFIX}_casadi_", "")
+
+
+def test_no_mutable_static_state_or_heap(case):
+    _, _, emitted = case
+    assert not re.search(r"\bstatic\b(?!\s+const\b)", emitted.source)
+    assert not re.search(r"\b(malloc|calloc|realloc|free|double)\b", emitted.source)
+    # At file scope there is nothing but the include and the two function definitions.
+    code = re.sub(r"/\*.*?\*/", "", emitted.source, flags=re.DOTALL)
+    file_scope = re.sub(r"\{\n.*?\n\}", "{}", code, flags=re.DOTALL)
+    lines = [line for line in file_scope.splitlines() if line.strip()]
+    assert lines == [
+        f'#include "{emitted.header_name}"',
+        f"void {emitted.step_function}(const float *x, float u, const float *y, float *xnext) {{}}",
+        f"void {emitted.output_function}(const float *x, float *out) {{}}",
+    ]
+
+
+def test_literals_are_float_and_correctly_rounded(case):
+    _, matrices, emitted = case
+    literals = FLOAT_LITERAL.findall(emitted.source)
+    assert literals
+    assert all(literal.endswith("f") for literal in literals)
+    entries = {np.float32(v) for m in matrices for v in np.abs(m).ravel()}
+    for literal in literals:
+        assert np.float32(abs(float(literal[:-1]))) in entries, literal
+
+
+def test_structural_zeros_and_ones_cost_nothing(case):
+    _, (F, G_u, G_y, C, H), emitted = case
+    step_text, output_text = emitted.source.split(f"void {emitted.output_function}(")
+    product = re.compile(r"=\(a\d+\*a\d+\);")
+
+    def scaled(*matrices):
+        return sum(int(np.sum((m != 0) & (np.abs(m) != 1))) for m in matrices)
+
+    assert len(product.findall(step_text)) == scaled(F, G_u, G_y, C)
+    assert len(product.findall(output_text)) == scaled(H)
+    for literal in FLOAT_LITERAL.findall(emitted.source):
+        assert abs(float(literal[:-1])) not in (0.0, 1.0)
+
+
+def test_emission_is_deterministic(case):
+    _, matrices, emitted = case
+    again = emit_observer_c(PREFIX, *(m.tolist() for m in matrices))
+    assert again == (emitted.header, emitted.source)
+    assert emit_observer(PREFIX, *matrices) == emitted
+
+
+def test_unused_parameters_still_compile(tmp_path):
+    F, _, G_y, C, H = observer_matrices(1, seed=7)
+    emitted = emit_observer(PREFIX, F, np.zeros(4), np.zeros_like(G_y), C, np.zeros_like(H))
+    assert "(void)u;" in emitted.source and "(void)y;" in emitted.source
+    source = write_emitted(tmp_path, emitted)
+    run(["gcc", *WARNINGS, "-O2", "-c", source.name], tmp_path)
+
+
+def _good(nx: int = 4):
+    return {
+        "F": np.eye(nx),
+        "G_u": np.zeros((nx, 1)),
+        "G_y": np.zeros((nx, NY)),
+        "C": np.zeros((NY, nx)),
+        "H": np.zeros((3, nx)),
+    }
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("F", np.zeros((3, 4)), "F: expected (4, 4) but found (3, 4)"),
+        ("F", np.zeros((3, 3)), "F: expected (nx, nx) with nx = 2n+2"),
+        ("F", np.zeros(4), "F: expected (nx, nx) with nx = 2n+2"),
+        ("G_u", np.zeros(3), "G_u: expected (4, 1) but found (3,)"),
+        ("G_u", np.zeros((4, 2)), "G_u: expected (4, 1) but found (4, 2)"),
+        ("G_y", np.zeros((4, 3)), "G_y: expected (4, 2) but found (4, 3)"),
+        ("C", np.zeros((4, 2)), "C: expected (2, 4) but found (4, 2)"),
+        ("H", np.zeros((2, 5)), "H: expected (n_out, 4) but found (2, 5)"),
+        ("H", np.zeros((0, 4)), "H: expected (n_out, 4) but found (0, 4)"),
+        ("F", np.diag([1.0, np.nan, 1.0, 1.0]), "F: expected finite entries"),
+        ("G_y", np.full((4, 2), np.inf), "G_y: expected finite entries"),
+        ("C", np.full((2, 4), 1e39), "C: expected finite entries within float32 range"),
+        ("H", np.full((1, 4), 1j), "H: expected real numbers"),
+        ("G_u", [[1.0], [2.0, 3.0], [4.0], [5.0]], "G_u: expected a rectangular matrix"),
+    ],
+)
+def test_bad_matrices_raise_value_error_naming_them(name, value, message):
+    matrices = _good() | {name: value}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        emit_observer_c(PREFIX, **matrices)
+
+
+@pytest.mark.parametrize("prefix", ["", "Obs", "1obs", "obs-1", "obs x"])
+def test_bad_prefix_raises(prefix):
+    with pytest.raises(ValueError, match="prefix: expected a C identifier"):
+        emit_observer_c(prefix, **_good())
+
+
+def _bump_digit(match: re.Match[str]) -> str:
+    return match.group(1) + str((int(match.group(2)) + 1) % 10)
+
+
+@pytest.mark.parametrize(
+    "mangle",
+    [
+        lambda text: text.replace("=(", "=casadi_sq(", 1),  # an operation outside the grammar
+        lambda text: re.sub(r"=\((a\d+)\+", r"=(\1*", text, count=1),  # a product of inputs
+        lambda text: text.replace("  return 0;\n}", "  return 1;\n}"),  # body end moved
+        lambda text: text.replace("return casadi_f0(", "return casadi_f9("),  # entry renamed
+        lambda text: re.sub(r"\[1\]=(a\d+);", r"[0]=\1;", text, count=1),  # output index
+        lambda text: re.sub(r"(=-?\d\.\d{5})(\d)", _bump_digit, text, count=1),  # constant
+    ],
+    ids=["unknown-op", "non-linear", "no-return", "entry", "output-index", "constant"],
+)
+def test_unexpected_casadi_output_fails_loudly(monkeypatch, mangle):
+    original = casadi_step._casadi_text
+    monkeypatch.setattr(casadi_step, "_casadi_text", lambda *a: mangle(original(*a)))
+    with pytest.raises(CasadiOutputError):
+        emit_observer_c(PREFIX, *observer_matrices(1, seed=3))
+
+
+@pytest.mark.parametrize(
+    ("value", "text"),
+    [(0.1, "0.1f"), (-2.0, "-2.0f"), (0.0, "0.0f"), (1e-8, "1e-08f"), (137.37733, "137.37733f")],
+)
+def test_format_float32_examples(value, text):
+    assert format_float32(value) == text
+
+
+def test_format_float32_round_trips_correctly_rounded():
+    rng = np.random.default_rng(5)
+    values = np.concatenate(
+        [
+            rng.normal(size=400) * 10.0 ** rng.integers(-30, 30, 400),
+            # float64 values just beside float32 rounding midpoints
+            (np.float32(1.0) + np.float32(2**-23) * np.arange(1, 50)).astype(np.float64)
+            + 2.0**-24 * np.array([1.0 - 2.0**-20, 1.0 + 2.0**-20] * 24 + [1.0]),
+            [float(np.finfo(np.float32).max), float(np.finfo(np.float32).tiny), 2.0**-140],
+        ]
+    )
+    for value in values:
+        text = format_float32(float(value))
+        assert text.endswith("f") and ("." in text or "e" in text)
+        assert len(text) <= 16
+        assert np.float32(text[:-1]) == np.float32(value), (value, text)
+    with pytest.raises(ValueError, match="constant"):
+        format_float32(float("inf"))

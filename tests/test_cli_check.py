@@ -1,0 +1,89 @@
+"""`tflm-codegen check`: report, JSON keys, exit status and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+CONSOLE_SCRIPT = Path(sys.executable).parent / "tflm-codegen"
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "codegen.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def report() -> dict:
+    result = run("check", str(EXAMPLE), "--json")
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+def test_json_report_has_the_documented_keys(report: dict) -> None:
+    for key in ("model_frequencies_hz", "plant_frequencies_hz", "observable", "spectral_radius",
+                "lyapunov_min_eig", "stable", "metrics", "K_e", "K_p", "error_eigenvalues",
+                "observability", "verdict", "config_hash"):
+        assert key in report
+    assert report["observable"] is True and report["stable"] is True
+    assert report["verdict"] == "usable"
+    assert len(report["plant_frequencies_hz"]) == 3
+    assert len(report["model_frequencies_hz"]) == 1
+    assert 0 < report["spectral_radius"] < 1
+    assert report["model_frequencies_hz"][0] > report["plant_frequencies_hz"][0]
+    co, ilo = report["metrics"]["CO"], report["metrics"]["ILO"]
+    assert [p["x"] for p in ilo["points"]] == [0.4, 0.5]
+    assert ilo["points"][0]["rms"] < co["points"][0]["rms"]
+
+
+def test_text_report_lists_every_section() -> None:
+    result = run("check", str(EXAMPLE))
+    assert result.returncode == 0
+    for label in ("model freq (Hz)", "plant freq (Hz)", "observable:", "K_e:", "K_p:",
+                  "error eigenvalues", "spectral radius:", "eq. 22 min eig:", "verdict:",
+                  "w(0.4 m)", "w(0.5 m)"):
+        assert label in result.stdout
+
+
+def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
+    cfg = tmp_path / "unstable.yaml"
+    cfg.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+    result = run("check", str(cfg), "--json")
+    assert result.returncode == 2
+    assert json.loads(result.stdout)["usable"] is False
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith("error: observer design refused: unstable: discrete observer "
+                               "eigenvalue 1 has |z| = 1.000000000000")
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("plant: {length: -1}\nobserver: {sample_time: 0.001, points: [0.4], K_e: [1,2,3,4]}\n",
+     "error: plant.length: -1 is out of range; a number > 0 is allowed"),
+    ("observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3]}\n",
+     "error: observer.K_e: has 3 values; a list of 4 numbers"),
+    ("plant: [\n", "YAML syntax error at line 2, column 1"),
+])
+def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
+                                                      expected: str) -> None:
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(text)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    result = run("check", str(cfg))
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and lines[0].startswith("error: ")
+    assert "Traceback" not in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_console_script_is_installed() -> None:
+    result = subprocess.run([str(CONSOLE_SCRIPT), "--version"], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0 and result.stdout.startswith("tflm-codegen ")

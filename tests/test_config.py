@@ -1,0 +1,143 @@
+"""Validation of gains.yaml: every error class gives one precise line."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+
+from codegen.config import load_config, parse_config
+from codegen.errors import ConfigError
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+
+MINIMAL = {
+    "observer": {"sample_time": 0.001, "points": [0.4, 0.5],
+                 "riccati": {"Q": [1.0, 1.0, 1.0, 1.0], "R": 1e-6}},
+}
+
+
+def _with(path: str, value: object) -> dict:
+    raw = copy.deepcopy(MINIMAL)
+    *parents, leaf = path.split(".")
+    node = raw
+    for key in parents:
+        node = node.setdefault(key, {})
+    node[leaf] = value
+    return raw
+
+
+def test_example_loads_with_table1_values() -> None:
+    cfg = load_config(EXAMPLE)
+    assert cfg.plant.length == 0.635
+    assert cfg.plant.density == 7850.0
+    assert cfg.plant.area == 2.83e-5
+    assert cfg.plant.youngs_modulus == 197e9
+    assert (cfg.plant.slider_mass, cfg.plant.payload_mass) == (0.5, 0.2)
+    assert cfg.observer.points == (0.4, 0.5)
+    assert cfg.observer.riccati is not None
+    assert any(cfg.observer.K_p)
+
+
+def test_defaults_fill_a_minimal_config() -> None:
+    cfg = parse_config(MINIMAL)
+    assert cfg.name == "tflm"
+    assert cfg.model.modes == 1 and cfg.model.formulation == "consistent"
+    assert cfg.observer.K_p == (0.0, 0.0, 0.0, 0.0)
+    assert cfg.scenario.duration == 2.5 and cfg.scenario.initial_offset == 0.3
+
+
+def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
+    path = tmp_path / "g.yaml"
+    path.write_text("plant: {youngs_modulus: 197e9}\nobserver: {sample_time: 1e-3, points: [0.4],"
+                    " K_e: [1, 2, 3, 4]}\n")
+    cfg = load_config(path)
+    assert cfg.plant.youngs_modulus == 197e9 and cfg.observer.sample_time == 1e-3
+
+
+@pytest.mark.parametrize(("raw", "message"), [
+    (_with("plant.colour", 1), "plant.colour: unknown key; keys allowed here: area, "),
+    (_with("extra", 1), "extra: unknown key; keys allowed here: model, name, observer, plant, "),
+    (_with("plant.length", "long"), "plant.length: is a string; a number is allowed"),
+    (_with("plant.length", True), "plant.length: is a boolean; a number is allowed"),
+    (_with("plant.length", -0.6), "plant.length: -0.6 is out of range; a number > 0 is allowed"),
+    (_with("plant.density", 0), "plant.density: 0 is out of range; a number > 0 is allowed"),
+    (_with("plant.area", float("nan")), "plant.area: nan is not finite; a finite number"),
+    (_with("plant.youngs_modulus", float("inf")), "plant.youngs_modulus: inf is not finite"),
+    (_with("plant.payload_mass", -1), "plant.payload_mass: -1 is out of range; a number >= 0"),
+    (_with("plant", [1, 2]), "plant: is a list; a mapping of keys is allowed"),
+    (_with("model.modes", 0), "model.modes: 0 is out of range; an integer 1..6 is allowed"),
+    (_with("model.modes", 7), "model.modes: 7 is out of range; an integer 1..6 is allowed"),
+    (_with("model.modes", 1.5), "model.modes: is a float; an integer 1..6 is allowed"),
+    (_with("model.formulation", "exact"),
+     "model.formulation: 'exact' is not a formulation; consistent or paper is allowed"),
+    (_with("name", "Tflm"), "name: 'Tflm' is not a C identifier prefix; [a-z][a-z0-9_]*"),
+    (_with("observer.points", [0.4, 0.7]),
+     "observer.points[1]: 0.7 m is outside the beam; 0 <= x_l <= plant.length = 0.635 m"),
+    (_with("observer.points", [-0.1]), "observer.points[0]: -0.1 m is outside the beam"),
+    (_with("observer.points", []), "observer.points: is empty"),
+    (_with("observer.points", 0.4), "observer.points: is a float; a list of numbers is allowed"),
+    (_with("observer.sample_time", 0), "observer.sample_time: 0 is out of range; a number > 0"),
+    (_with("observer.K_p", [1, 2, 3]),
+     "observer.K_p: has 3 values; a list of 4 numbers (2*modes+2"),
+    (_with("observer.K_p", [1, 2, "x", 4]), "observer.K_p[2]: is a string; a number is allowed"),
+    (_with("observer.K_e", [1, 2, 3, 4]), "observer.K_e: both K_e and riccati given; exactly one"),
+    (_with("observer.riccati", None) | {"observer": {"sample_time": 0.001, "points": [0.4]}},
+     "observer.K_e: neither K_e nor riccati given; exactly one of K_e"),
+    (_with("observer.riccati", {"Q": [1, 1, 0, 1], "R": 1}),
+     "observer.riccati.Q: is not positive definite (smallest eigenvalue 0); a positive definite"),
+    (_with("observer.riccati", {"Q": [[1, 2, 0, 0], [2, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+                                "R": 1}),
+     "observer.riccati.Q: is not positive definite (smallest eigenvalue -1)"),
+    (_with("observer.riccati", {"Q": [[1, 2, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+                                "R": 1}),
+     "observer.riccati.Q: is not symmetric; a symmetric positive definite matrix is allowed"),
+    (_with("observer.riccati", {"Q": [1, 1, 1, 1], "R": -1}),
+     "observer.riccati.R: -1.0 is not positive definite; a scalar R > 0 is allowed"),
+    (_with("observer.riccati", {"Q": [1, 1, 1]}), "observer.riccati.Q: has 3 values"),
+    (_with("observer.riccati", {"Q": [1, 1, 1, 1]}),
+     "observer.riccati.R: is missing; a value is required here"),
+    (_with("scenario.noise", {"seed": -1}), "scenario.noise.seed: -1 is out of range"),
+    (_with("scenario.controller", {"gain": 1}), "scenario.controller.gain: unknown key"),
+    (_with("scenario.duration", 1e-4),
+     "scenario.duration: 0.0001 s is shorter than one sample"),
+])
+def test_validation_errors(raw: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_config(raw)
+    text = str(info.value)
+    assert text.startswith(message), text
+    assert "\n" not in text
+    assert "; " in text
+
+
+def test_yaml_syntax_error_gives_line_and_column(tmp_path: Path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("plant:\n  length: 0.635\n  density: [7850\nmodel: {}\n")
+    with pytest.raises(ConfigError, match=r"YAML syntax error at line 4, column 6"):
+        load_config(path)
+
+
+def test_duplicate_key_is_an_error(tmp_path: Path) -> None:
+    path = tmp_path / "dup.yaml"
+    path.write_text("plant:\n  length: 0.6\n  length: 0.7\n")
+    with pytest.raises(ConfigError, match=r"at line 3, column 3: duplicate key 'length'"):
+        load_config(path)
+
+
+def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"cannot be read"):
+        load_config(tmp_path / "absent.yaml")
+
+
+def test_config_hash_ignores_formatting_but_not_values(tmp_path: Path) -> None:
+    a = tmp_path / "a.yaml"
+    b = tmp_path / "b.yaml"
+    a.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 4]}\n")
+    b.write_text("# comment\nobserver:\n  sample_time: 1.0e-3\n  points: [0.4]\n"
+                 "  K_e: [1.0, 2, 3, 4]\n")
+    assert load_config(a).config_hash == load_config(b).config_hash
+    c = tmp_path / "c.yaml"
+    c.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 5]}\n")
+    assert load_config(c).config_hash != load_config(a).config_hash
