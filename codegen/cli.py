@@ -1,8 +1,9 @@
 """Command line of tflm-codegen.
 
-``tflm-codegen CONFIG [-o OUT]`` generates the firmware folder; the subcommands
-(``check`` ...) are one module each under :mod:`codegen.commands`. Every user error ends
-as one line ``error: ...`` on stderr with exit status 2; ``--debug`` shows the traceback.
+``tflm-codegen CONFIG [-o OUT]`` (short for ``tflm-codegen generate``) writes the
+firmware folder; the subcommands are one module each under :mod:`codegen.commands`.
+Every user error ends as one line ``error: ...`` on stderr with exit status 2;
+``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -12,12 +13,12 @@ import sys
 from collections.abc import Sequence
 
 from codegen import __version__
-from codegen.commands import check
+from codegen.commands import check, generate
 from codegen.errors import TflmError
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = {"check": check}
+_SUBCOMMANDS = {"generate": generate, "check": check}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,9 +35,17 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _default_to_generate(args: list[str]) -> list[str]:
+    """``tflm-codegen CONFIG ...`` means ``tflm-codegen generate CONFIG ...``."""
+    position = next((i for i, a in enumerate(args) if not a.startswith("-")), None)
+    if position is not None and args[position] not in _SUBCOMMANDS:
+        return [*args[:position], "generate", *args[position:]]
+    return args
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tflm-codegen`` console script; returns the exit status."""
-    args_list = list(sys.argv[1:] if argv is None else argv)
+    args_list = _default_to_generate(list(sys.argv[1:] if argv is None else argv))
     parser = _parser()
     args = parser.parse_args(args_list)
     if args.command is None:

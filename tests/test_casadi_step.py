@@ -24,6 +24,7 @@ from codegen.casadi_step import (
     emit_observer_c,
     format_float32,
 )
+from firmware_sim.float_error import output_error_bound, state_error_bound
 
 WARNINGS = [
     "-std=c99",
@@ -45,7 +46,7 @@ PREFIX = "obs"
 STEPS = 1000
 MODES = {4: 1, 8: 3}  # nx -> number of flexible modes n (nx = 2n + 2)
 INSTRUCTION_BUDGET = {4: 100, 8: 350}
-needs_arm = pytest.mark.skipif(shutil.which(ARM_GCC) is None, reason=f"{ARM_GCC} not installed")
+needs_arm = pytest.mark.toolchain  # CI installs the arm toolchain; never skipped
 
 # Floating literals as C spells them (digits with a point or an exponent), optional suffix.
 FLOAT_LITERAL = re.compile(
@@ -191,49 +192,6 @@ def simulate_inputs(F, G_u, C, seed: int) -> np.ndarray:
     return records.astype(np.float32)
 
 
-def error_bound(F, G_u, G_y, C, computed: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-    """Componentwise bound on |x̃[k] − x[k]|, k = 1..K, for the float32 step.
-
-    Derivation. Every float32 operation returns (a ∘ b)(1 + θ), |θ| ≤ u = 2^-24. Row i of
-    the step is a sum of t ≤ nx + 3 products c_j v_j whose coefficients are themselves
-    rounded once to float32, so by the standard dot-product bound its error is at most
-    γ_{t+1} Σ_j |c_j||v_j| with γ_m = m u / (1 − m u). The innovation
-    e_k = y_k − C_k x̃ (p ≤ nx terms) adds γ_{p+2} (|y_k| + |C_k||x̃|) per unit of |G_y|.
-    With M = 2 nx + 6 ≥ (t + 1) + (p + 2) the computed step is, exactly,
-
-        x̃[k+1] = A x̃[k] + G_u u[k] + G_y y[k] + δ_k,   A = F − G_y C,
-        |δ_k| ≤ γ_M (|F||x̃[k]| + |G_u||u[k]| + |G_y|(|y[k]| + |C||x̃[k]|)) =: d_k,
-
-    and the float64 reference obeys the same recursion without δ (its own rounding, the
-    same bound with 2^-53, is covered to first order by using u = 2^-24 + 2^-53). The error
-    ε[k] = x̃[k] − x[k] therefore satisfies ε[k+1] = A ε[k] + δ_k, ε[0] = 0, hence
-
-        |ε[k]| ≤ Σ_{j<k} |A^{k−1−j}| d_j.
-
-    The conditioning factor is Σ_m |A^m| over the horizon (≈ 1/(1 − ρ(A)) for the slow
-    observer poles); d_j is evaluated on the computed trajectory, so the bound is
-    a posteriori but rigorous. Inputs are float32 in both computations.
-    """
-    nx = F.shape[0]
-    unit = 2.0**-24 + 2.0**-53
-    order = 2 * nx + 6
-    gamma = order * unit / (1 - order * unit)
-    u, y = np.abs(inputs[:, 0:1].astype(np.float64)), np.abs(inputs[:, 1:].astype(np.float64))
-    previous = np.abs(np.vstack([np.zeros(nx), computed[:-1]]))
-    local = gamma * (
-        previous @ np.abs(F).T + u @ np.abs(G_u).T + (y + previous @ np.abs(C).T) @ np.abs(G_y).T
-    )
-    A = F - G_y @ C
-    powers = np.empty((len(inputs), nx, nx))
-    power = np.eye(nx)
-    for m in range(len(inputs)):
-        powers[m] = np.abs(power)
-        power = A @ power
-    return np.array(
-        [np.einsum("mij,mj->i", powers[: k + 1], local[k::-1]) for k in range(len(inputs))]
-    )
-
-
 def reference(F, G_u, G_y, C, inputs: np.ndarray) -> np.ndarray:
     """Float64 observer states x[1..K] from x[0] = 0 for float32 input records."""
     records = inputs.astype(np.float64)
@@ -272,15 +230,13 @@ def test_matches_float64_reference_within_derived_bound(case, host_program, tmp_
     computed, outputs = record[:, :nx].astype(np.float64), record[:, nx:].astype(np.float64)
 
     expected = reference(F, G_u, G_y, C, inputs)
-    bound = error_bound(F, G_u, G_y, C, computed, inputs)
+    bound = state_error_bound(F, G_u[:, 0], G_y, C, computed, inputs)
     error = np.abs(computed - expected)
     assert np.all(error <= bound), f"worst error/bound {np.max(error / bound):.3g}"
     # Not vacuous: it pins every component to a small fraction of its range.
     assert np.all(np.max(bound, axis=0) < 0.1 * np.max(np.abs(expected), axis=0))
 
-    unit = 2.0**-24 + 2.0**-53
-    gamma = (nx + 2) * unit / (1 - (nx + 2) * unit)
-    out_bound = bound @ np.abs(H).T + gamma * np.abs(computed) @ np.abs(H).T
+    out_bound = output_error_bound(H, bound, computed)
     assert np.all(np.abs(outputs - expected @ H.T) <= out_bound)
 
 

@@ -1,0 +1,109 @@
+"""`tflm-codegen CONFIG`: the emitted folder, its reproducibility and atomicity."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from codegen import output
+from codegen.commands.generate import generate
+from codegen.errors import DesignError, TflmError
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+GOLDEN = ROOT / "tests" / "golden" / "tflm"
+GOLDEN_NOTE = "regenerate with: tflm-codegen examples/paper_table1.yaml -o tests/golden/tflm"
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
+    """The C in the repository is exactly what the generator produces."""
+    out = generate(EXAMPLE, tmp_path / "tflm")
+    produced, golden = _tree(out), _tree(GOLDEN)
+    assert sorted(produced) == sorted(golden), GOLDEN_NOTE
+    for name in produced:
+        assert produced[name] == golden[name], f"{name} differs; {GOLDEN_NOTE}"
+
+
+def test_output_folder_layout(tmp_path: Path) -> None:
+    out = generate(EXAMPLE, tmp_path / "x")
+    names = set(_tree(out))
+    for expected in ("tflm.h", "tflm.c", "tflm_casadi.h", "tflm_casadi.c", "tflm.mk",
+                     "CMakeLists.txt", "report.json", "ports/host/tflm_replay.c",
+                     "ports/baremetal/tflm_replay_bm.c", "ports/baremetal/bm_startup.c",
+                     "ports/baremetal/mps2_an386.ld"):
+        assert expected in names
+    report = json.loads((out / "report.json").read_text())
+    assert report["usable"] and report["name"] == "tflm"
+    header = (out / "tflm.h").read_text()
+    for field in ("sample time:", "K_e:", "K_p:", "error eigenvalues:", "spectral radius:",
+                  "eq. 22 min eig:", "CasADi 3.", report["config_hash"], "#define TFLM_NX 4",
+                  "#define TFLM_NPOINTS 2"):
+        assert field in header
+    assert str(tmp_path) not in "".join(p.decode(errors="replace") for p in _tree(out).values())
+
+
+def test_two_runs_give_identical_bytes(tmp_path: Path) -> None:
+    first = _tree(generate(EXAMPLE, tmp_path / "a"))
+    second = _tree(generate(EXAMPLE, tmp_path / "b"))
+    assert first == second
+
+
+def test_name_prefix_follows_the_config(tmp_path: Path) -> None:
+    cfg = tmp_path / "arm.yaml"
+    cfg.write_text(EXAMPLE.read_text().replace("name: tflm", "name: axis2"))
+    out = generate(cfg, tmp_path / "o")
+    header = (out / "axis2.h").read_text()
+    assert "void axis2_step(axis2_state_t *s," in header and "#define AXIS2_NX 4" in header
+    assert "tflm_" not in (out / "axis2.c").read_text()
+
+
+def test_refused_design_writes_nothing_and_keeps_the_old_folder(tmp_path: Path) -> None:
+    out = generate(EXAMPLE, tmp_path / "keep")
+    before = _tree(out)
+    bad = tmp_path / "unstable.yaml"
+    bad.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+    with pytest.raises(DesignError, match="unstable"):
+        generate(bad, out)
+    assert _tree(out) == before
+    with pytest.raises(DesignError):
+        generate(bad, tmp_path / "new")
+    assert not (tmp_path / "new").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep", "unstable.yaml"]
+
+
+def test_failure_while_writing_leaves_the_folder_as_it_was(tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    out = generate(EXAMPLE, tmp_path / "keep")
+    before = _tree(out)
+
+    def broken_swap(staging: Path, target: Path) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(output, "_swap", broken_swap)
+    with pytest.raises(TflmError, match="cannot be written"):
+        generate(EXAMPLE, out)
+    assert _tree(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+
+
+def test_cli_default_command_and_errors(tmp_path: Path) -> None:
+    run = [sys.executable, "-m", "codegen.cli"]
+    result = subprocess.run([*run, str(EXAMPLE), "-o", str(tmp_path / "o")], capture_output=True,
+                            text=True, cwd=tmp_path, timeout=120)
+    assert result.returncode == 0 and (tmp_path / "o" / "tflm.h").is_file()
+    result = subprocess.run([*run, str(EXAMPLE)], capture_output=True, text=True, cwd=tmp_path,
+                            timeout=120)
+    assert result.returncode == 0 and (tmp_path / "build" / "tflm" / "tflm.c").is_file()
+    missing = subprocess.run([*run, str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "n")],
+                             capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert missing.returncode == 2 and not (tmp_path / "n").exists()
+    assert missing.stderr.count("\n") == 1 and missing.stderr.startswith("error: ")

@@ -1,0 +1,143 @@
+"""Verification ladder of the generated C: L0 -> L1 (host), L2 (Cortex-M4F build), L3 (qemu).
+
+Every rung runs in CI (the toolchain is installed by .ci/run); none is skipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.commands.generate import generate
+from codegen.config import Config, load_config
+from codegen.emit import _without_roundoff, output_map
+from codegen.observer import design_observer
+from codegen.scenario import simulate_truth
+from firmware_sim import replay, toolchain
+from firmware_sim.float_error import output_error_bound, state_error_bound
+
+pytestmark = pytest.mark.toolchain
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+
+
+def _three_modes_four_points(tmp: Path) -> Path:
+    text = EXAMPLE.read_text()
+    text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
+                                                         "points: [0.1, 0.3, 0.5, 0.635]")
+    text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
+                        "Q: [1.0e-2, 1.0e-6, 1.0e-6, 1.0e-6, 1.0, 1.0e-6, 1.0e-6, 1.0e-6]")
+    text = text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
+                        "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
+    path = tmp / "three_modes.yaml"
+    path.write_text(text)
+    return path
+
+
+class Built:
+    """A generated folder with its host and arm replays built."""
+
+    def __init__(self, config_path: Path, work: Path) -> None:
+        self.config: Config = load_config(config_path)
+        self.design = design_observer(self.config)
+        self.out = generate(config_path, work / "out")
+        self.host = replay.build_host_replay(self.out, work / "host")
+        self.arm = replay.build_arm_replay(self.out, work / "arm")
+        self.nx = self.config.state_dim
+
+    def records(self, duration: float) -> np.ndarray:
+        """Float32 (force, Z, w(L)) records of the scenario run for ``duration`` s."""
+        cfg = replace(self.config, scenario=replace(self.config.scenario, duration=duration))
+        truth = simulate_truth(cfg)
+        return np.column_stack((truth.force, truth.measurements)).astype(np.float32)
+
+
+@pytest.fixture(scope="module", params=["paper_table1", "three_modes_four_points"])
+def built(request, tmp_path_factory) -> Built:
+    work = tmp_path_factory.mktemp(request.param)
+    path = EXAMPLE if request.param == "paper_table1" else _three_modes_four_points(work)
+    return Built(path, work)
+
+
+def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: Built,
+                                                                         tmp_path: Path) -> None:
+    """L0 -> L1 over 10,000 steps of the scenario (10 s at 1 kHz).
+
+    L0 is the Python float64 predictor-form observer x[k+1] = Φ x + Γ_u u + Γ_y y on the
+    same float32 inputs; the bound is derived in firmware_sim.float_error from float32
+    precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
+    """
+    records = built.records(10.0)
+    assert len(records) >= 10_000
+    host = replay.run_host_replay(built.host, replay.write_input(tmp_path / "in.bin", 0.0,
+                                                                 records), built.nx)
+    disc = built.design.discrete
+    reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
+                              np.zeros(built.nx))[1:]
+    bound = state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, host.states, records,
+                              F_emitted=_without_roundoff(disc.F))
+    error = np.abs(host.states.astype(float) - reference)
+    assert np.all(error <= bound), f"worst error/bound {np.max(error / bound):.3g}"
+
+    H = output_map(built.design, built.config.observer.points)
+    out_bound = output_error_bound(H, bound, host.states)
+    out_error = np.abs(host.estimates.astype(float) - reference @ H.T)
+    assert np.all(out_error <= out_bound)
+    # Not vacuous: the bound pins each estimated signal to a small fraction of its range
+    # (the example: <= 2.5e-3; the 3-mode design, less well conditioned: <= 5e-2).
+    signal_range = np.ptp(reference @ H.T, axis=0)
+    relative_bound = out_bound.max(axis=0) / signal_range
+    relative_error = out_error.max(axis=0) / signal_range
+    print("L0->L1 max error / range:", relative_error, "bound / range:", relative_bound)
+    assert np.all(relative_bound < 0.1)
+
+
+def test_l2_cortex_m4f_objects_follow_the_embedded_rules(built: Built) -> None:
+    core = [o for o in built.arm.objects
+            if o.stem in (built.config.name, f"{built.config.name}_casadi")]
+    assert len(core) == 2
+    defined = set().union(*(toolchain.defined_symbols(o) for o in core))
+    for obj in core:
+        # only each other: no malloc, libm, libgcc helpers or memcpy
+        assert toolchain.undefined_symbols(obj) <= defined
+        assert toolchain.forbidden_double_symbols(obj) == set()
+        size = toolchain.arm_size(obj)
+        assert size["data"] == 0 and size["bss"] == 0      # no mutable static state
+        assert size["text"] > 0
+    su_files = [o.with_suffix(".su") for o in core]
+    assert toolchain.dynamic_stack_functions(su_files) == []
+    stacks = toolchain.stack_usage(su_files)
+    name = built.config.name
+    assert {f"{name}_step", f"{name}_init", f"{name}_estimate", f"{name}_casadi_step",
+            f"{name}_casadi_output"} <= set(stacks)
+    # the whole image (port included) carries no soft-double helper either
+    assert toolchain.forbidden_double_symbols(built.arm.elf) == set()
+
+
+def test_generated_sources_include_only_allowed_headers(built: Built) -> None:
+    name = built.config.name
+    for source in ("", "_casadi"):
+        for suffix in (".c", ".h"):
+            path = built.out / f"{name}{source}{suffix}"
+            assert toolchain.disallowed_includes(path) == [], path.name
+            assert "casadi.h\"" not in path.read_text().replace(f"{name}_casadi.h\"", "")
+    port = built.out / "ports" / "baremetal"
+    own = {h.name for h in [*built.out.glob("*.h"), *port.glob("*.h")]}
+    for path in port.glob("*.[ch]"):
+        assert toolchain.disallowed_includes(path, own_headers=own) == [], path.name
+
+
+def test_l3_emulated_cortex_m4_is_bit_identical_to_the_host_build(built: Built,
+                                                                  tmp_path: Path) -> None:
+    records = built.records(2.0)
+    path = replay.write_input(tmp_path / "in.bin", 0.0, records)
+    host = replay.run_host_replay(built.host, path, built.nx)
+    arm = replay.run_arm_replay(built.arm.elf, path, built.nx)
+    assert len(arm.states) == len(records)
+    assert arm.text == host.text
+    # the instruction counter worked and the straight-line step costs the same every call
+    assert 0 < arm.counts["step_min"] == arm.counts["step_max"] < 10_000
