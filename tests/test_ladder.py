@@ -88,7 +88,7 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     out_error = np.abs(host.estimates.astype(float) - reference @ H.T)
     assert np.all(out_error <= out_bound)
     # Not vacuous: the bound pins each estimated signal to a small fraction of its range
-    # (the example: <= 2.5e-3; the 3-mode design, less well conditioned: <= 5e-2).
+    # (the example: <= 1.6e-3; the 3-mode design, less well conditioned: <= 5.1e-2).
     signal_range = np.ptp(reference @ H.T, axis=0)
     relative_bound = out_bound.max(axis=0) / signal_range
     relative_error = out_error.max(axis=0) / signal_range
