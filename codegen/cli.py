@@ -36,9 +36,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _default_to_generate(args: list[str]) -> list[str]:
-    """``tflm-codegen CONFIG ...`` means ``tflm-codegen generate CONFIG ...``."""
-    position = next((i for i, a in enumerate(args) if not a.startswith("-")), None)
-    if position is not None and args[position] not in _SUBCOMMANDS:
+    """``tflm-codegen [--debug] CONFIG ...`` is ``tflm-codegen [--debug] generate CONFIG ...``."""
+    position = 0
+    while position < len(args) and args[position] == "--debug":
+        position += 1
+    if position < len(args) and args[position] not in (*_SUBCOMMANDS, "-h", "--help",
+                                                        "--version"):
         return [*args[:position], "generate", *args[position:]]
     return args
 
