@@ -155,7 +155,8 @@ def test_includes_and_allowed_include_check() -> None:
 
 def test_baremetal_port_is_dependency_free() -> None:
     port = toolchain.baremetal_port_dir()
-    files = sorted(port.glob("*.[ch]"))
+    # *.in.c are templates, checked once rendered (tests/test_ladder.py)
+    files = sorted(p for p in port.glob("*.[ch]") if ".in." not in p.name)
     assert {f.name for f in files} >= {
         "bm_startup.c",
         "bm_semihost.c",
