@@ -8,7 +8,6 @@ host against a float64 reference with a derived float32 error bound.
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -24,23 +23,11 @@ from codegen.casadi_step import (
     emit_observer_c,
     format_float32,
 )
+from firmware_sim import toolchain
 from firmware_sim.float_error import output_error_bound, state_error_bound
 
-WARNINGS = [
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Wpedantic",
-    "-Wconversion",
-    "-Wdouble-promotion",
-    "-Wshadow",
-    "-Wstrict-prototypes",
-    "-Wmissing-prototypes",
-    "-Wundef",
-    "-Werror",
-    "-ffp-contract=off",
-]
-ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os"]
+WARNINGS = list(toolchain.COMMON_FLAGS)
+ARM_FLAGS = list(toolchain.ARM_FLAGS)
 ARM_GCC = "arm-none-eabi-gcc"
 PREFIX = "obs"
 STEPS = 1000
@@ -171,8 +158,6 @@ def host_program(case, tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def arm_object(case, tmp_path_factory) -> Path:
     """The emitted C compiled strictly for the Cortex-M4F at -Os."""
-    if shutil.which(ARM_GCC) is None:
-        pytest.skip(f"{ARM_GCC} not installed")
     nx, _, emitted = case
     folder = tmp_path_factory.mktemp(f"arm{nx}")
     source = write_emitted(folder, emitted)
