@@ -1,0 +1,573 @@
+"""Cost of one observer step: generated C against a plain dense C baseline, side by side.
+
+For 1, 2 and 3 assumed modes (configs derived from ``examples/paper_table1.yaml``) the
+benchmark generates the firmware folder and writes a hand-written dense C implementation
+of the same innovation-form predictor step,
+
+    x[k+1] = F x[k] + G_u u[k] + G_y (y[k] - C x[k]),
+
+with the same float32 constants (``const float`` arrays, loops, no hand optimization),
+the same API shape (``init``/``step``) and exactly the same compiler flags
+(:mod:`firmware_sim.toolchain`). It then measures, per configuration and implementation:
+
+* instructions per ``step`` call on the emulated Cortex-M4 (qemu ``-icount shift=0`` and
+  the port's exact instruction counter; emulated instructions, not cycles);
+* host ns per step (1e6 steps over a prerecorded input, the two programs run alternately,
+  :data:`REPEATS` times, median);
+* flash (``text`` of the observer objects) and worst-case stack of ``step``
+  (``-fstack-usage``: its own frame plus the frames it calls).
+
+Both implementations are checked to agree within the rigorous float32 error bound of
+:mod:`firmware_sim.float_error` (each lies within its bound of the float64 reference).
+It prints a Markdown table with ratios generated / dense, then PASS/FAIL against the
+targets and exits with status 1 when one is missed.
+
+Run: ``python3 benchmarks/step_cost.py [--keep DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from string import Template
+
+import numpy as np
+import yaml
+
+from codegen.casadi_step import NY, format_float32
+from codegen.commands.generate import generate
+from codegen.config import Config, load_config
+from codegen.emit import _without_roundoff
+from codegen.observer import ObserverDesign, design_observer
+from codegen.scenario import simulate_truth
+from firmware_sim import replay, toolchain
+from firmware_sim.float_error import state_error_bound
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+MODES = (1, 2, 3)
+QEMU_STEPS = 1000
+"""Records replayed on qemu (the step is branch-free, so every call costs the same)."""
+HOST_STEPS = 1_000_000
+REPEATS = 7
+DENSE = "dense"
+"""C prefix of the hand-written baseline."""
+
+MAX_INSTRUCTIONS = {1: 100, 3: 350}
+MAX_TEXT_1_MODE = 1024
+MAX_STACK_1_MODE = 64
+
+_DENSE_HEADER = Template("""\
+/* dense.h - hand-written dense baseline of the observer step (benchmark only). */
+#ifndef DENSE_H
+#define DENSE_H
+
+#define DENSE_NX $nx
+#define DENSE_NY $ny
+
+typedef struct {
+    float xhat[DENSE_NX];
+} dense_state_t;
+
+void dense_init(dense_state_t *s, float slider_pos0);
+void dense_step(dense_state_t *s, float force, float slider_pos, float tip_deflection);
+
+#endif /* DENSE_H */
+""")
+
+_DENSE_SOURCE = Template("""\
+/* dense.c - x[k+1] = F x + G_u u + G_y (y - C x), plain loops over dense arrays. */
+#include "dense.h"
+
+static const float F[DENSE_NX][DENSE_NX] = $F;
+static const float G_u[DENSE_NX] = $G_u;
+static const float G_y[DENSE_NX][DENSE_NY] = $G_y;
+static const float C[DENSE_NY][DENSE_NX] = $C;
+
+void dense_init(dense_state_t *s, float slider_pos0)
+{
+    int i;
+    s->xhat[0] = slider_pos0;
+    for (i = 1; i < DENSE_NX; ++i) {
+        s->xhat[i] = 0.0f;
+    }
+}
+
+void dense_step(dense_state_t *s, float force, float slider_pos, float tip_deflection)
+{
+    float y[DENSE_NY];
+    float e[DENSE_NY];
+    float xnext[DENSE_NX];
+    int i;
+    int j;
+    y[0] = slider_pos;
+    y[1] = tip_deflection;
+    for (i = 0; i < DENSE_NY; ++i) {
+        e[i] = y[i];
+        for (j = 0; j < DENSE_NX; ++j) {
+            e[i] -= C[i][j] * s->xhat[j];
+        }
+    }
+    for (i = 0; i < DENSE_NX; ++i) {
+        xnext[i] = 0.0f;
+        for (j = 0; j < DENSE_NX; ++j) {
+            xnext[i] += F[i][j] * s->xhat[j];
+        }
+        xnext[i] += G_u[i] * force;
+        for (j = 0; j < DENSE_NY; ++j) {
+            xnext[i] += G_y[i][j] * e[j];
+        }
+    }
+    for (i = 0; i < DENSE_NX; ++i) {
+        s->xhat[i] = xnext[i];
+    }
+}
+""")
+
+# Same structure as the generated ports/baremetal/<name>_replay_bm.c (same measured call).
+_DENSE_BM_MAIN = Template("""\
+/* dense_replay_bm.c - replay of the dense baseline on the emulated Cortex-M4. */
+#include <stdint.h>
+
+#include "bm_counter.h"
+#include "bm_semihost.h"
+#include "dense.h"
+
+static void print_line(const dense_state_t *s)
+{
+    int i;
+    for (i = 0; i < DENSE_NX; ++i) {
+        bm_put_f32_bits(s->xhat[i]);
+        bm_puts(i + 1 < DENSE_NX ? " " : "\\n");
+    }
+}
+
+int main(void)
+{
+    char cmdline[256];
+    char path[256];
+    float slider_pos0;
+    float record[3];
+    dense_state_t state;
+    uint32_t count;
+    uint32_t count_min = UINT32_MAX;
+    uint32_t count_max = 0u;
+    int32_t handle;
+
+    if (!bm_get_cmdline(cmdline, sizeof cmdline)
+        || !bm_cmdline_word(cmdline, 1u, path, sizeof path)) {
+        bm_eputs("usage: dense_replay_bm.elf INPUT\\n");
+        return 2;
+    }
+    handle = bm_file_open(path, BM_OPEN_RB);
+    if (handle < 0 || bm_file_read(handle, &slider_pos0, sizeof slider_pos0)
+                          != (int32_t)sizeof slider_pos0) {
+        bm_eputs("error: cannot read input\\n");
+        return 2;
+    }
+    bm_counter_init();
+    dense_init(&state, slider_pos0);
+    while (bm_file_read(handle, record, sizeof record) == (int32_t)sizeof record) {
+        bm_counter_start();
+        dense_step(&state, record[0], record[1], record[2]);
+        count = bm_counter_read();
+        count_min = count < count_min ? count : count_min;
+        count_max = count > count_max ? count : count_max;
+        print_line(&state);
+    }
+    (void)bm_file_close(handle);
+    bm_counter_report("step_min", count_min);
+    bm_counter_report("step_max", count_max);
+    return 0;
+}
+""")
+
+_HOST_TIMER = Template("""\
+/* ${prefix}_timer.c - host ns per ${prefix}_step over a prerecorded input (benchmark). */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "${header}"
+
+#define STEPS ${steps}L
+#define WARMUP 10000L
+
+int main(int argc, char **argv)
+{
+    FILE *input;
+    float slider_pos0;
+    float *records;
+    long n = 0;
+    long capacity = 1024;
+    long k;
+    long index = 0;
+    struct timespec t0;
+    struct timespec t1;
+    ${prefix}_state_t state;
+    volatile float sink;
+    double ns;
+
+    if (argc != 2 || (input = fopen(argv[1], "rb")) == NULL
+        || fread(&slider_pos0, sizeof slider_pos0, 1, input) != 1) {
+        fprintf(stderr, "usage: timer INPUT\\n");
+        return 2;
+    }
+    records = malloc((size_t)capacity * 3u * sizeof *records);
+    while (records != NULL && fread(records + 3 * n, sizeof *records, 3, input) == 3) {
+        if (++n == capacity) {
+            capacity *= 2;
+            records = realloc(records, (size_t)capacity * 3u * sizeof *records);
+        }
+    }
+    fclose(input);
+    if (records == NULL || n == 0) {
+        fprintf(stderr, "error: no records\\n");
+        return 2;
+    }
+    ${prefix}_init(&state, slider_pos0);
+    for (k = 0; k < WARMUP + STEPS; ++k) {
+        const float *r = records + 3 * index;
+        if (k == WARMUP) {
+            clock_gettime(CLOCK_MONOTONIC, &t0);
+        }
+        ${prefix}_step(&state, r[0], r[1], r[2]);
+        sink = state.xhat[0];
+        if (++index == n) {
+            index = 0;
+        }
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    (void)sink;
+    ns = (double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec);
+    printf("%.4f\\n", ns / (double)STEPS);
+    free(records);
+    return 0;
+}
+""")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One configuration: its generated folder, design and scenario records."""
+
+    modes: int
+    config: Config
+    design: ObserverDesign
+    out: Path
+    work: Path
+    records: np.ndarray
+    """float32 (N, 3): force, Z, w(L)."""
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Measurements of one implementation of one configuration."""
+
+    instructions: int
+    host_ns: list[float]
+    text: int
+    """Flash of the observer objects (text + rodata), bytes."""
+    step_text: int
+    """Flash of init + step and what step calls, constants included, bytes."""
+    stack: int
+    """Worst-case stack of one step call (own frame plus callees), bytes."""
+    states: np.ndarray
+    """x̂[k+1] after each qemu step, float32 (QEMU_STEPS, nx)."""
+
+    @property
+    def host_median(self) -> float:
+        """Median of the host samples, ns per step."""
+        return statistics.median(self.host_ns)
+
+
+def derive_config(modes: int, folder: Path) -> Path:
+    """Write the example with ``modes`` assumed modes; returns the YAML path.
+
+    Q keeps the example's Z and dZ/dt weights and puts 1e-6 on every modal coordinate and
+    rate; K_p keeps the example's values on Z, q_1, dZ/dt, dq_1/dt and is 0 elsewhere.
+    """
+    raw = yaml.safe_load(EXAMPLE.read_text())
+    base = raw["model"]["modes"]
+    q, k_p = raw["observer"]["riccati"]["Q"], raw["observer"]["K_p"]
+    extra = [0.0] * (modes - 1)
+    raw["model"]["modes"] = modes
+    raw["observer"]["riccati"]["Q"] = [q[0], *[1e-6] * modes, q[base + 1], *[1e-6] * modes]
+    raw["observer"]["K_p"] = [k_p[0], k_p[1], *extra, k_p[base + 1], k_p[base + 2], *extra]
+    path = folder / f"modes{modes}.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    derived, example = load_config(path), load_config(EXAMPLE)
+    if derived.plant != example.plant or derived.scenario != example.scenario:
+        raise RuntimeError(f"{path}: plant or scenario differ from {EXAMPLE} after the rewrite")
+    return path
+
+
+def prepare(modes: int, root: Path) -> Variant:
+    """Derive, design (must be usable) and generate one configuration."""
+    work = root / f"modes{modes}"
+    work.mkdir(parents=True)
+    path = derive_config(modes, work)
+    config = load_config(path)
+    design = design_observer(config)
+    design.require_usable()
+    out = generate(path, work / "out")
+    truth = simulate_truth(config)
+    records = np.column_stack((truth.force, truth.measurements)).astype(np.float32)
+    return Variant(modes, config, design, out, work, records)
+
+
+def _c_array(values: np.ndarray) -> str:
+    """C initializer of a 1-D or 2-D float array with float32 literals."""
+    if values.ndim == 1:
+        return "{" + ", ".join(format_float32(float(v)) for v in values) + "}"
+    return "{\n    " + ",\n    ".join(_c_array(row) for row in values) + "\n}"
+
+
+def write_dense(variant: Variant) -> Path:
+    """Write dense.h, dense.c and the bare-metal main; returns their folder.
+
+    The constants are those of the generated code: the emitter's F (roundoff residues
+    dropped), Γ_u, Γ_y and C, each rounded to float32 by :func:`format_float32`.
+    """
+    disc = variant.design.discrete
+    folder = variant.work / DENSE
+    folder.mkdir()
+    nx = disc.F.shape[0]
+    (folder / "dense.h").write_text(_DENSE_HEADER.substitute(nx=nx, ny=NY))
+    (folder / "dense.c").write_text(_DENSE_SOURCE.substitute(
+        F=_c_array(_without_roundoff(disc.F)), G_u=_c_array(disc.Gamma_u),
+        G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C)))
+    (folder / "dense_replay_bm.c").write_text(_DENSE_BM_MAIN.substitute())
+    return folder
+
+
+def _sections(obj: Path) -> dict[str, int]:
+    """Section name -> size of an object (``arm-none-eabi-size -A``)."""
+    text = subprocess.run([toolchain.require_tool("arm-none-eabi-size"), "-A", str(obj)],
+                          capture_output=True, text=True, check=True).stdout
+    sizes = {}
+    for line in text.splitlines():
+        fields = line.split()
+        if len(fields) == 3 and fields[0].startswith(".") and fields[1].isdigit():
+            sizes[fields[0]] = int(fields[1])
+    return sizes
+
+
+def _flash(objects: Sequence[Path], skip: Sequence[str] = ()) -> int:
+    """Bytes of code and read-only data in ``objects``, without the sections ``skip``."""
+    return sum(size for obj in objects for name, size in _sections(obj).items()
+               if name.startswith((".text", ".rodata")) and name not in skip)
+
+
+def _run_qemu(elf: Path, input_path: Path, nx: int) -> tuple[int, np.ndarray]:
+    """Instructions of one step call (checked constant) and the replayed states."""
+    output = replay.run_arm_replay(elf, input_path, nx)
+    low, high = output.counts["step_min"], output.counts["step_max"]
+    if low != high:
+        print(f"note: {elf.name}: step costs {low}..{high} instructions; quoting the max")
+    return high, output.states
+
+
+def _objects(image: toolchain.ArmImage, stems: Sequence[str]) -> list[Path]:
+    """The objects of ``image`` built from the sources named ``stems``."""
+    found = [o for o in image.objects if o.stem in stems]
+    if len(found) != len(stems):
+        raise RuntimeError(f"objects {stems} not all in {image.elf}")
+    return found
+
+
+def _stack(objects: Sequence[Path], path: Sequence[str]) -> int:
+    """Sum of the frames of the functions on the call path (gcc ``.su`` files)."""
+    su_files = [o.with_suffix(".su") for o in objects]
+    if toolchain.dynamic_stack_functions(su_files):
+        raise RuntimeError(f"dynamic stack frames in {objects}")
+    usage = toolchain.stack_usage(su_files)
+    return sum(usage[f] for f in path)
+
+
+def _self_contained(objects: Sequence[Path]) -> None:
+    """Neither implementation may call into libc or libgcc (memcpy, soft double, ...)."""
+    defined = set().union(*(toolchain.defined_symbols(o) for o in objects))
+    for obj in objects:
+        missing = toolchain.undefined_symbols(obj) - defined
+        if missing:
+            raise RuntimeError(f"{obj.name} calls {sorted(missing)}")
+
+
+def build_host_timer(prefix: str, header: str, sources: Sequence[Path], include: Path,
+                     build: Path) -> Path:
+    """Host timing program of one implementation, strict host flags."""
+    main = build / f"{prefix}_timer.c"
+    build.mkdir(parents=True, exist_ok=True)
+    main.write_text(_HOST_TIMER.substitute(prefix=prefix, header=header, steps=HOST_STEPS))
+    return toolchain.host_build_executable([*sources, main], build / f"{prefix}_timer",
+                                           include_dirs=[include])
+
+
+def time_host(programs: Sequence[Path], input_path: Path) -> list[list[float]]:
+    """ns per step of each program, run alternately :data:`REPEATS` times."""
+    results: list[list[float]] = [[] for _ in programs]
+    for _ in range(REPEATS):
+        for program, samples in zip(programs, results, strict=True):
+            out = subprocess.run([str(program), str(input_path)], capture_output=True,
+                                 text=True, check=True, timeout=60).stdout
+            samples.append(float(out))
+    return results
+
+
+def measure(variant: Variant) -> tuple[Cost, Cost]:
+    """(generated, dense) costs of one configuration."""
+    name, nx, work = variant.config.name, variant.config.state_dim, variant.work
+    dense = write_dense(variant)
+    qemu_input = replay.write_input(work / "qemu.bin", 0.0, variant.records[:QEMU_STEPS])
+    host_input = replay.write_input(work / "host.bin", 0.0, variant.records)
+
+    gen_image = replay.build_arm_replay(variant.out, work / "arm")
+    dense_image = toolchain.arm_build_semihosted(
+        [dense / "dense.c", dense / "dense_replay_bm.c"], work / "arm" / "dense_replay_bm.elf",
+        include_dirs=[dense], port_dir=variant.out / "ports" / "baremetal")
+    gen_objects = _objects(gen_image, (name, f"{name}_casadi"))
+    dense_objects = _objects(dense_image, (DENSE,))
+    _self_contained(gen_objects)
+    _self_contained(dense_objects)
+    gen_count, gen_states = _run_qemu(gen_image.elf, qemu_input, nx)
+    dense_count, dense_states = _run_qemu(dense_image.elf, qemu_input, nx)
+
+    timers = [
+        build_host_timer(name, f"{name}.h", replay.core_sources(variant.out), variant.out,
+                         work / "host"),
+        build_host_timer(DENSE, "dense.h", [dense / "dense.c"], dense, work / "host"),
+    ]
+    gen_ns, dense_ns = time_host(timers, host_input)
+
+    generated = Cost(
+        instructions=gen_count, host_ns=gen_ns, text=_flash(gen_objects),
+        step_text=_flash(gen_objects, skip=(f".text.{name}_estimate",
+                                            f".text.{name}_casadi_output",
+                                            f".rodata.{name}_points")),
+        stack=_stack(gen_objects, (f"{name}_step", f"{name}_casadi_step")),
+        states=gen_states)
+    baseline = Cost(
+        instructions=dense_count, host_ns=dense_ns, text=_flash(dense_objects),
+        step_text=_flash(dense_objects), stack=_stack(dense_objects, ("dense_step",)),
+        states=dense_states)
+    return generated, baseline
+
+
+def agreement(variant: Variant, generated: Cost, baseline: Cost) -> tuple[bool, str]:
+    """Whether the two implementations agree within their float32 error bounds.
+
+    Each computed trajectory lies within :func:`state_error_bound` of the float64
+    reference, so |generated − dense| <= bound(generated) + bound(dense).
+    """
+    disc = variant.design.discrete
+    records = variant.records[:QEMU_STEPS]
+    emitted = _without_roundoff(disc.F)
+    bound = sum(state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, cost.states,
+                                  records, F_emitted=emitted)
+                for cost in (generated, baseline))
+    diff = np.abs(generated.states.astype(float) - baseline.states.astype(float))
+    identical = float(np.mean(generated.states.view(np.uint32) == baseline.states.view(np.uint32)))
+    worst = float(np.max(diff / np.maximum(bound, np.finfo(float).tiny)))
+    ok = bool(np.all(diff <= bound)) and generated.states.shape == baseline.states.shape
+    return ok, (f"{variant.modes} mode(s): generated vs dense on qemu: {identical:.1%} of "
+                f"states bit-identical, worst |diff| / float32 bound = {worst:.3g}")
+
+
+def _ratio(a: float, b: float) -> str:
+    """a / b with two decimals."""
+    return f"{a / b:.2f}"
+
+
+def table(rows: Sequence[tuple[int, Cost, Cost]]) -> str:
+    """Markdown table of the measurements; ratios are generated / dense."""
+    head = ("| modes | generated instr/step | dense instr/step | ratio | host ns generated "
+            "| host ns dense | ratio | text B generated | text B dense | ratio "
+            "| text B generated init+step | stack B generated | stack B dense |")
+    lines = [head, "|" + "---:|" * head.count(" | ") + "---:|"]
+    for modes, gen, dense in rows:
+        lines.append(
+            f"| {modes} | {gen.instructions} | {dense.instructions} "
+            f"| {_ratio(gen.instructions, dense.instructions)} "
+            f"| {gen.host_median:.2f} | {dense.host_median:.2f} "
+            f"| {_ratio(gen.host_median, dense.host_median)} "
+            f"| {gen.text} | {dense.text} | {_ratio(gen.text, dense.text)} "
+            f"| {gen.step_text} | {gen.stack} | {dense.stack} |")
+    return "\n".join(lines)
+
+
+def verdicts(rows: Sequence[tuple[int, Cost, Cost]]) -> list[tuple[bool, str]]:
+    """(passed, description) of every target.
+
+    Gated: the absolute targets of the issue, and "never worse than the dense baseline"
+    for the step cost (emulated instructions, exact; host ns, medians). Flash and stack
+    against the baseline are reported, not gated.
+    """
+    checks = []
+    for modes, gen, dense in rows:
+        limit = MAX_INSTRUCTIONS.get(modes)
+        if limit is not None:
+            checks.append((gen.instructions <= limit,
+                           f"{modes} mode(s): {gen.instructions} <= {limit} instructions/step"))
+        checks.append((gen.instructions <= dense.instructions,
+                       f"{modes} mode(s): generated {gen.instructions} <= dense "
+                       f"{dense.instructions} instructions/step"))
+        checks.append((gen.host_median <= dense.host_median,
+                       f"{modes} mode(s): generated {gen.host_median:.2f} <= dense "
+                       f"{dense.host_median:.2f} host ns/step (medians)"))
+        if modes == 1:
+            checks.append((gen.text <= MAX_TEXT_1_MODE,
+                           f"1 mode: observer text {gen.text} B <= {MAX_TEXT_1_MODE} B"))
+            checks.append((gen.stack <= MAX_STACK_1_MODE,
+                           f"1 mode: step stack {gen.stack} B <= {MAX_STACK_1_MODE} B"))
+    return checks
+
+
+def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--keep", type=Path, default=None,
+                        help="build in this (new) folder and keep it (default: a temp dir)")
+    return parser.parse_args(argv)
+
+
+def run(root: Path) -> int:
+    """Measure every configuration under ``root``; print the report; 0 when all pass."""
+    rows, checks = [], []
+    for modes in MODES:
+        variant = prepare(modes, root)
+        generated, baseline = measure(variant)
+        checks.append(agreement(variant, generated, baseline))
+        rows.append((modes, generated, baseline))
+    print(f"## step cost ({QEMU_STEPS} qemu steps; host: {HOST_STEPS} steps x {REPEATS} "
+          "alternating runs, median)\n")
+    print(table(rows))
+    print()
+    for modes, gen, dense in rows:
+        print(f"host ns samples, {modes} mode(s): generated "
+              f"{' '.join(f'{v:.2f}' for v in gen.host_ns)}; dense "
+              f"{' '.join(f'{v:.2f}' for v in dense.host_ns)}")
+    print()
+    checks += verdicts(rows)
+    for ok, text in checks:
+        print(f"{'PASS' if ok else 'FAIL'}  {text}")
+    return 0 if all(ok for ok, _ in checks) else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parse_args(argv)
+    if args.keep is not None:
+        args.keep.mkdir(parents=True)
+        return run(args.keep)
+    with tempfile.TemporaryDirectory(prefix="step_cost_") as tmp:
+        return run(Path(tmp))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
