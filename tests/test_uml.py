@@ -1,0 +1,124 @@
+"""The uml lane (firmware_sim.uml): User-Mode Linux with kernel SocketCAN, set up by the project.
+
+Runs the vcan-marked suite inside UML through the command line and requires that it really
+ran (a minimum number passed, none failed, errored or skipped), then checks the runner
+itself: exit status, environment, working folder and output capture, set-up failures,
+timeouts, and the installer's idempotence and error messages. Not vcan-marked: it runs on
+any Debian host with apt-get (CI installs kmod and iproute2; the UML package is downloaded
+into the cache by ``ensure_uml``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from firmware_sim import uml
+
+ROOT = Path(__file__).resolve().parents[1]
+MIN_VCAN_PASSED = 6
+"""Tests in tests/vcan that must pass inside UML (all of them: none may skip there)."""
+
+_SUMMARY = re.compile(r"^=*\s*(\d+ \w+.*) in [\d.]+s", re.MULTILINE)
+
+
+@pytest.fixture(scope="module")
+def install() -> uml.UmlInstall:
+    return uml.ensure_uml()
+
+
+def _counts(output: str) -> dict[str, int]:
+    """``{"passed": 6, "failed": 0, ...}`` from pytest's closing summary line."""
+    found = _SUMMARY.findall(output)
+    assert found, f"no pytest summary line in:\n{output}"
+    counts = {word.rstrip("s") if word.startswith("error") else word: int(n)
+              for n, word in re.findall(r"(\d+) (\w+)", found[-1])}
+    return counts
+
+
+def _cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "firmware_sim.uml", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def test_vcan_suite_runs_inside_uml(install: uml.UmlInstall, tmp_path: Path) -> None:
+    proc = _cli("--", sys.executable, "-m", "pytest", "-q", "-m", "vcan", "tests/vcan",
+                "-p", "no:cacheprovider", f"--basetemp={tmp_path / 'inner'}")
+    report = f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert proc.returncode == 0, report
+    counts = _counts(proc.stdout)
+    assert counts.get("passed", 0) >= MIN_VCAN_PASSED, report
+    for bad in ("failed", "error", "skipped", "xfailed", "xpassed", "deselected"):
+        assert counts.get(bad, 0) == 0, f"{bad} in the inner run:\n{report}"
+    assert "vcan measurements" in proc.stdout, report
+    print(proc.stdout[proc.stdout.find("vcan measurements"):])
+
+
+def test_cli_exit_status_propagates(install: uml.UmlInstall) -> None:
+    proc = _cli("--", "sh", "-c", "exit 3")
+    assert proc.returncode == 3, proc.stderr
+
+
+def test_environment_cwd_and_output(install: uml.UmlInstall, tmp_path: Path) -> None:
+    value = "a b 'c' $d \"e\"\nsecond line"
+    script = ('printf "%s\\n" "$TFLM_UML_PROBE"; pwd; echo to-stderr >&2; '
+              'test -d /sys/class/net/vcan0 && echo vcan0-present')
+    result = uml.run_in_uml(["sh", "-c", script], cwd=tmp_path, install=install,
+                            env={**os.environ, "TFLM_UML_PROBE": value}, timeout=120)
+    assert result.returncode == 0, result
+    assert result.stdout == f"{value}\n{tmp_path}\nvcan0-present\n"
+    assert result.stderr == "to-stderr\n"
+    assert "Linux version" in result.console  # the kernel log is kept apart
+    assert result.wall_time < 60
+
+
+def test_missing_working_folder_is_a_setup_error(install: uml.UmlInstall,
+                                                 tmp_path: Path) -> None:
+    with pytest.raises(uml.UmlError, match="setup step failed: cd "):
+        uml.run_in_uml(["true"], cwd=tmp_path / "missing", install=install, timeout=120)
+
+
+def test_timeout_kills_the_guest(install: uml.UmlInstall) -> None:
+    start = time.monotonic()
+    with pytest.raises(uml.UmlError, match="did not finish within 4"):
+        uml.run_in_uml(["sleep", "60"], install=install, timeout=4)
+    assert time.monotonic() - start < 20
+
+
+def test_ensure_uml_is_idempotent(install: uml.UmlInstall,
+                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    def no_subprocess(*args: object, **kwargs: object) -> None:
+        raise AssertionError("ensure_uml ran a command on a filled cache")
+
+    monkeypatch.setattr(subprocess, "run", no_subprocess)
+    assert uml.ensure_uml(install.cache_dir) == install
+
+
+def test_ensure_uml_names_the_missing_tool(tmp_path: Path,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no apt-get; modprobe, ip stay in /usr/sbin
+    with pytest.raises(uml.UmlSetupError, match=r"apt-get not found.*Debian"):
+        uml.ensure_uml(tmp_path / "cache")
+
+
+def test_cache_under_dev_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(uml.CACHE_ENV, "/dev/shm/tflm-uml")
+    with pytest.raises(uml.UmlSetupError, match="UML mounts afresh"):
+        uml.ensure_uml()
+
+
+def test_lane_choice_inside_uml_and_here(install: uml.UmlInstall) -> None:
+    probe = "from firmware_sim.uml import choose_lane; print(choose_lane())"
+    result = uml.run_in_uml([sys.executable, "-c", probe], cwd=ROOT, install=install,
+                            timeout=120)
+    assert (result.returncode, result.stdout) == (0, "vcan\n"), result.stderr
+    if not Path("/sys/class/net/vcan0").exists():
+        assert not uml.kernel_has_vcan()
+        assert uml.choose_lane() == "uml"
+    assert not uml.kernel_has_vcan("tflm-no-such-if")
