@@ -13,12 +13,12 @@ import sys
 from collections.abc import Sequence
 
 from codegen import __version__
-from codegen.commands import check, generate
+from codegen.commands import check, generate, report, tune
 from codegen.errors import TflmError
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = {"generate": generate, "check": check}
+_SUBCOMMANDS = {"generate": generate, "check": check, "tune": tune, "report": report}
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from codegen.can_map import CAN_KEYS, CanConfig, parse_can
 from codegen.errors import ConfigError
 
 __all__ = [
@@ -29,12 +30,17 @@ __all__ = [
     "PlantConfig",
     "RiccatiConfig",
     "ScenarioConfig",
+    "TuningConfig",
     "load_config",
+    "load_yaml",
     "parse_config",
 ]
 
 MAX_MODES = 6
 FORMULATIONS = ("consistent", "paper")
+OBJECTIVES = ("tip", "points")
+DEFAULT_BOUND = 2000.0
+"""Default MPGA search box of every K_p element: [-DEFAULT_BOUND, DEFAULT_BOUND] (1/s per m)."""
 _NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
 
 
@@ -161,6 +167,47 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
+class TuningConfig:
+    """Settings of the MPGA tuning of K_p (``tflm-codegen tune``, paper section 3, eq. 23).
+
+    Attributes
+    ----------
+    lower, upper : tuple of float
+        Search box of K_p, 2n+2 values each (state order, 1/s per m of tip deflection);
+        ``lower[i] <= upper[i]`` (equal fixes that element).
+    final_time : float
+        t_f of eq. 23 in s (0 < t_f <= scenario.duration; default scenario.duration).
+    populations, individuals : int
+        M populations of N individuals.
+    crossover_range, mutation_range : tuple of float
+        (low, high) in [0, 1] from which each population draws its crossover (per pair)
+        and mutation (per gene) probability.
+    stall_generations : int
+        Stop after this many generations without improvement (the paper's "retentive
+        generations").
+    max_generations : int
+        Upper bound on the generations.
+    seed : int
+        Seed of the MPGA's random generator (``tune --seed`` overrides it).
+    objective : str
+        ``tip``: J = ∫ |w̃(L, t)| dt (eq. 23); ``points``: J = ∫ Σ_l |w̃(x_l, t)| dt over
+        ``observer.points``; in m s, against the FE truth plant.
+    """
+
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    final_time: float
+    populations: int = 10
+    individuals: int = 40
+    crossover_range: tuple[float, float] = (0.7, 0.9)
+    mutation_range: tuple[float, float] = (0.001, 0.05)
+    stall_generations: int = 10
+    max_generations: int = 200
+    seed: int = 0
+    objective: str = "tip"
+
+
+@dataclass(frozen=True)
 class Config:
     """A validated ``gains.yaml``."""
 
@@ -169,6 +216,8 @@ class Config:
     model: ModelConfig
     observer: ObserverConfig
     scenario: ScenarioConfig
+    tuning: TuningConfig
+    can: CanConfig = field(default_factory=CanConfig)
 
     @property
     def state_dim(self) -> int:
@@ -183,9 +232,12 @@ class Config:
     def config_hash(self) -> str:
         """SHA-256 (hex) of the canonical JSON of the validated values.
 
-        Formatting and comments of the YAML do not change it; any value does.
+        Formatting and comments of the YAML do not change it; any value does, except the
+        ``tuning`` settings: they say how K_p was searched, not what the observer is.
         """
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        values = self.to_dict()
+        del values["tuning"]
+        canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
 
 
@@ -234,6 +286,19 @@ def load_config(path: str | Path) -> Config:
         The file is unreadable, is not valid YAML (the message gives line and column) or
         holds an invalid value.
     """
+    return parse_config(load_yaml(path))
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a ``gains.yaml`` file into plain Python values, not yet validated.
+
+    YAML 1.2 floats (``197e9``) and duplicate keys are errors as in :func:`load_config`.
+
+    Raises
+    ------
+    ConfigError
+        The file is unreadable or is not valid YAML.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -248,12 +313,13 @@ def load_config(path: str | Path) -> Config:
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(str(path), f"YAML syntax error{where}: {problem}",
                           "well-formed YAML is allowed") from None
-    return parse_config(raw)
+    return raw
 
 
 def parse_config(raw: Any) -> Config:
     """Validate an already-parsed YAML document (a mapping) into a :class:`Config`."""
-    top = _Section(raw, "", {"name", "plant", "model", "observer", "scenario"})
+    top = _Section(raw, "", {"name", "plant", "model", "observer", "scenario", "tuning",
+                                "can"})
     name = top.string("name", "tflm")
     if not _NAME_PATTERN.fullmatch(name):
         raise ConfigError("name", f"{name!r} is not a C identifier prefix",
@@ -270,7 +336,11 @@ def parse_config(raw: Any) -> Config:
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")
-    return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario)
+    tuning = _parse_tuning(top.section("tuning", _TUNING_KEYS), 2 * model.modes + 2,
+                           scenario.duration, observer.sample_time)
+    can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
+    return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
+                  tuning=tuning, can=can)
 
 
 def _parse_plant(sec: _Section) -> PlantConfig:
@@ -366,6 +436,74 @@ def _parse_scenario(sec: _Section) -> ScenarioConfig:
             seed=noise.integer("seed", 0, 0, 2**32 - 1),
         ),
     )
+
+
+_TUNING_KEYS = {"populations", "individuals", "crossover_range", "mutation_range", "bounds",
+                "stall_generations", "max_generations", "seed", "objective", "final_time"}
+
+
+def _parse_tuning(sec: _Section, nx: int, duration: float, sample_time: float) -> TuningConfig:
+    d = TuningConfig(lower=(), upper=(), final_time=duration)
+    objective = sec.string("objective", d.objective)
+    if objective not in OBJECTIVES:
+        raise ConfigError(sec.path("objective"), f"{objective!r} is not an objective",
+                          " or ".join(OBJECTIVES) + " is allowed")
+    final_time = sec.number("final_time", duration, minimum=0.0, strict=True)
+    if not sample_time <= final_time <= duration:
+        raise ConfigError(sec.path("final_time"), f"{final_time:g} s is out of range",
+                          f"observer.sample_time = {sample_time:g} s <= final_time <= "
+                          f"scenario.duration = {duration:g} s is allowed")
+    lower, upper = _parse_bounds(sec, nx)
+    return TuningConfig(
+        lower=lower, upper=upper, final_time=final_time,
+        populations=sec.integer("populations", d.populations, 1, 100),
+        individuals=sec.integer("individuals", d.individuals, 2, 1000),
+        crossover_range=_parse_range(sec, "crossover_range", d.crossover_range, 0.0, 1.0),
+        mutation_range=_parse_range(sec, "mutation_range", d.mutation_range, 0.0, 1.0),
+        stall_generations=sec.integer("stall_generations", d.stall_generations, 1, 1000),
+        max_generations=sec.integer("max_generations", d.max_generations, 1, 10000),
+        seed=sec.integer("seed", d.seed, 0, 2**32 - 1),
+        objective=objective,
+    )
+
+
+def _parse_range(sec: _Section, key: str, default: tuple[float, float], lo: float,
+                 hi: float) -> tuple[float, float]:
+    """A pair [low, high] with lo <= low <= high <= hi."""
+    allowed = f"a list [low, high] with {lo:g} <= low <= high <= {hi:g} is allowed"
+    if not sec.has(key):
+        return default
+    value = sec.require(key)
+    if not isinstance(value, list) or len(value) != 2:
+        what = f"has {len(value)} values" if isinstance(value, list) else \
+            f"is a {_type_name(value)}"
+        raise ConfigError(sec.path(key), what, allowed)
+    low, high = (_Section.as_number(v, sec.path(f"{key}[{i}]")) for i, v in enumerate(value))
+    if not lo <= low <= high <= hi:
+        raise ConfigError(sec.path(key), f"[{low:g}, {high:g}] is out of range", allowed)
+    return low, high
+
+
+def _parse_bounds(sec: _Section, nx: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``bounds: [low, high]`` for every element, or ``{lower: [nx], upper: [nx]}``."""
+    path = sec.path("bounds")
+    raw = sec.require("bounds") if sec.has("bounds") else [-DEFAULT_BOUND, DEFAULT_BOUND]
+    if isinstance(raw, dict):
+        box = sec.section("bounds", {"lower", "upper"})
+        lower, upper = box.vector("lower", None, length=nx), box.vector("upper", None, length=nx)
+    elif isinstance(raw, list) and len(raw) == 2:
+        low, high = (_Section.as_number(v, f"{path}[{i}]") for i, v in enumerate(raw))
+        lower, upper = (low,) * nx, (high,) * nx
+    else:
+        what = f"has {len(raw)} values" if isinstance(raw, list) else f"is a {_type_name(raw)}"
+        raise ConfigError(path, what, f"a list [low, high] for every K_p element or a mapping "
+                          f"{{lower, upper}} of {nx} values each is allowed")
+    for i, (low, high) in enumerate(zip(lower, upper, strict=True)):
+        if low > high:
+            where = f"{path}.lower[{i}]" if isinstance(raw, dict) else path
+            raise ConfigError(where, f"lower {low:g} is above upper {high:g}",
+                              "lower <= upper is allowed")
+    return lower, upper
 
 
 class _Section:

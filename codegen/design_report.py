@@ -41,7 +41,7 @@ from codegen.fe_plant import FEPlant
 from codegen.observer import STABILITY_MARGIN, ObserverDesign, design_observer
 from codegen.scenario import Estimates, Trajectory, error_metrics, estimate, simulate_truth
 
-__all__ = ["STATE_ORDER", "build_report", "scenario_metrics"]
+__all__ = ["STATE_ORDER", "build_report", "scenario_estimates", "scenario_metrics"]
 
 STATE_ORDER = "[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]"
 
@@ -60,6 +60,20 @@ def scenario_metrics(config: Config, truth: Trajectory, est: Estimates) -> dict[
     }
 
 
+def scenario_estimates(config: Config, design: ObserverDesign, plant: FEPlant | None = None
+                       ) -> tuple[Trajectory, dict[str, Estimates]]:
+    """The section 4 scenario: truth run and the estimates of CO and ILO on it.
+
+    Returns the truth trajectory and ``{"CO": ..., "ILO": ...}``: the conventional observer
+    (same K_e, K_p = 0) and ``design`` (the improved observer with its K_p).
+    """
+    truth = simulate_truth(config, plant)
+    conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+    points = config.observer.points
+    return truth, {"CO": estimate(conventional, truth, points),
+                   "ILO": estimate(design, truth, points)}
+
+
 def build_report(config: Config, design: ObserverDesign | None = None) -> dict[str, Any]:
     """Design, check and simulate ``config``; return the report dict (see module doc)."""
     design = design or design_observer(config)
@@ -67,11 +81,8 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
     refusal = design.refusal()
     metrics = None
     if refusal is None:
-        truth = simulate_truth(config, plant)
-        conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
-        points = config.observer.points
-        metrics = {"CO": scenario_metrics(config, truth, estimate(conventional, truth, points)),
-                   "ILO": scenario_metrics(config, truth, estimate(design, truth, points))}
+        truth, estimates = scenario_estimates(config, design, plant)
+        metrics = {label: scenario_metrics(config, truth, est) for label, est in estimates.items()}
     obs = design.observability
     return {
         "name": config.name,

@@ -17,6 +17,7 @@ import casadi
 import numpy as np
 
 from codegen import __version__
+from codegen.can_codegen import can_files
 from codegen.casadi_step import emit_observer, format_float32
 from codegen.config import Config
 from codegen.observer import ObserverDesign
@@ -31,6 +32,13 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
     ("CMakeLists.in.txt", "CMakeLists.txt"),
     ("ports/host/replay.in.c", "ports/host/{name}_replay.c"),
     ("ports/baremetal/replay.in.c", "ports/baremetal/{name}_replay_bm.c"),
+    ("port.in.h", "{name}_port.h"),
+    ("app.in.h", "{name}_app.h"),
+    ("app.in.c", "{name}_app.c"),
+    ("ports/host/can_replay.in.c", "ports/host/{name}_can_replay.c"),
+    ("ports/baremetal/can_replay.in.c", "ports/baremetal/{name}_can_replay_bm.c"),
+    ("ports/socketcan/socketcan.in.c", "ports/socketcan/{name}_socketcan.c"),
+    ("ports/fuzz/rx_fuzzer.in.c", "ports/fuzz/{name}_rx_fuzzer.c"),
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
 
@@ -112,9 +120,11 @@ def emit_files(config: Config, design: ObserverDesign,
     step = emit_observer(config.name, _without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
                          disc.C,
                          output_map(design, config.observer.points))
-    context = render_context(config, design)
+    can, can_context = can_files(config)
+    context = {**render_context(config, design), **can_context}
     root = template_dir()
     files: dict[str, bytes] = {
+        **can,
         step.header_name: step.header.encode(),
         f"{config.name}_casadi.c": step.source.encode(),
         "report.json": (json.dumps(report, indent=2, sort_keys=True) + "\n").encode(),

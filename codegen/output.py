@@ -1,8 +1,10 @@
-"""Atomic writing of the output folder.
+"""Atomic writing of the output folder (and of single output files).
 
 The whole folder is built in a temporary sibling (same file system), then swapped in
 with renames. On any error before the swap the destination is untouched; an existing
-destination is replaced only once the new folder is complete.
+destination is replaced only once the new folder is complete. Single files
+(:func:`write_files`) are each written to a temporary sibling and moved in with
+``os.replace``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from codegen.errors import TflmError
 
-__all__ = ["write_folder"]
+__all__ = ["write_files", "write_folder"]
 
 
 def write_folder(out: Path, files: Mapping[str, bytes]) -> None:
@@ -63,3 +65,34 @@ def _swap(staging: Path, out: Path) -> None:
         raise
     finally:
         shutil.rmtree(retired, ignore_errors=True)
+
+
+def write_files(files: Mapping[Path, bytes]) -> None:
+    """Write each ``path -> bytes`` atomically (temporary sibling, then ``os.replace``).
+
+    Every file is complete on disk before the first one is moved in, so a failure while
+    writing leaves all destinations as they were. Parent folders are created.
+
+    Raises
+    ------
+    TflmError
+        A destination cannot be written.
+    """
+    staged: list[tuple[Path, Path]] = []
+    path = Path()
+    try:
+        for path, content in ((Path(p), c) for p, c in files.items()):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            staged.append((Path(temp), path))
+            with os.fdopen(handle, "wb") as stream:
+                stream.write(content)
+            os.chmod(temp, 0o644)
+        for temp, path in staged:
+            os.replace(temp, path)
+    except OSError as exc:
+        raise TflmError(f"{path}: cannot be written ({exc.strerror}); a writable file path "
+                        "is allowed") from None
+    finally:
+        for temp, _ in staged:
+            temp.unlink(missing_ok=True)

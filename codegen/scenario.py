@@ -20,7 +20,9 @@ from codegen.fe_plant import FEPlant
 from codegen.observer import ObserverDesign
 
 __all__ = [
+    "ClosedLoop",
     "Estimates",
+    "Sample",
     "Trajectory",
     "error_metrics",
     "estimate",
@@ -85,42 +87,90 @@ def reference_motion(config: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndar
     return position, velocity, acceleration
 
 
-def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
-    """Run the FE truth plant under the scenario's PD position controller.
+@dataclass(frozen=True)
+class Sample:
+    """One sample k of the closed loop (see :class:`Trajectory` for units)."""
 
-    The controller sees the measured slider position and its backward difference;
-    it adds rigid-body and viscous-friction feed-forward of the reference.
+    time: float
+    force: float
+    slider_position: float
+    slider_velocity: float
+    tip_deflection: float
+    deflection: np.ndarray
+    measurements: np.ndarray
+
+
+class ClosedLoop:
+    """The FE truth plant under the scenario's PD position controller, sample by sample.
+
+    The controller sees the measured slider position and its backward difference; it adds
+    rigid-body and viscous-friction feed-forward of the reference. :meth:`sample` reads
+    sample k (truth, measurements and the force computed from them); :meth:`advance` holds
+    that force over [t_k, t_k+1). The hardware-in-the-loop plant node and
+    :func:`simulate_truth` both run this loop.
     """
-    sc = config.scenario
-    T = config.observer.sample_time
-    plant = plant or FEPlant(config.plant, T)
-    steps = round(sc.duration / T)
-    time = np.arange(steps) * T
-    z_ref, v_ref, a_ref = reference_motion(config, time)
-    rows = plant.deflection_row([*config.observer.points, config.plant.length])
-    rng = np.random.default_rng(sc.noise.seed)
-    noise = rng.standard_normal((steps, 2)) * [sc.noise.slider_position, sc.noise.tip_deflection]
-    feed_forward = config.plant.total_mass * a_ref + config.plant.guide_friction * v_ref
 
-    n_dof = plant.n_dof
-    state = plant.initial_state(sc.initial_offset)
-    states = np.empty((steps, state.size))
-    force = np.empty(steps)
-    z_meas_prev = sc.initial_offset + noise[0, 0]
-    for k in range(steps):
-        states[k] = state
-        z_meas = state[0] + noise[k, 0]
-        v_meas = (z_meas - z_meas_prev) / T if k else 0.0
-        z_meas_prev = z_meas
-        force[k] = (feed_forward[k] + sc.controller_stiffness * (z_ref[k] - z_meas)
-                    + sc.controller_damping * (v_ref[k] - v_meas))
-        state = plant.step(state, force[k])
+    def __init__(self, config: Config, plant: FEPlant | None = None) -> None:
+        sc = config.scenario
+        self.sample_time = config.observer.sample_time
+        self.plant = plant or FEPlant(config.plant, self.sample_time)
+        self.steps = round(sc.duration / self.sample_time)
+        self._gains = (sc.controller_stiffness, sc.controller_damping)
+        time = np.arange(self.steps) * self.sample_time
+        self._z_ref, self._v_ref, a_ref = reference_motion(config, time)
+        self._feed_forward = (config.plant.total_mass * a_ref
+                              + config.plant.guide_friction * self._v_ref)
+        self._rows = self.plant.deflection_row([*config.observer.points, config.plant.length])
+        rng = np.random.default_rng(sc.noise.seed)
+        self._noise = rng.standard_normal((self.steps, 2)) * [sc.noise.slider_position,
+                                                              sc.noise.tip_deflection]
+        self._state = self.plant.initial_state(sc.initial_offset)
+        self._z_meas_prev = sc.initial_offset + self._noise[0, 0]
+        self.k = 0
+        self._current: Sample | None = None
 
-    w = states[:, :n_dof] @ rows.T
-    measurements = np.column_stack((states[:, 0], w[:, -1])) + noise
-    return Trajectory(time=time, force=force, slider_position=states[:, 0].copy(),
-                      slider_velocity=states[:, n_dof].copy(), tip_deflection=w[:, -1].copy(),
-                      deflection=w[:, :-1].copy(), measurements=measurements)
+    def sample(self) -> Sample:
+        """Sample k: truth, sensor readings and the controller's force (idempotent)."""
+        if self._current is None:
+            k, state, T = self.k, self._state, self.sample_time
+            w = self._rows @ state[: self.plant.n_dof]
+            measured = np.array([state[0], w[-1]]) + self._noise[k]
+            v_meas = (measured[0] - self._z_meas_prev) / T if k else 0.0
+            kp, kd = self._gains
+            force = (self._feed_forward[k] + kp * (self._z_ref[k] - measured[0])
+                     + kd * (self._v_ref[k] - v_meas))
+            self._current = Sample(time=k * T, force=float(force),
+                                   slider_position=float(state[0]),
+                                   slider_velocity=float(state[self.plant.n_dof]),
+                                   tip_deflection=float(w[-1]), deflection=w[:-1],
+                                   measurements=measured)
+        return self._current
+
+    def advance(self) -> None:
+        """Hold sample k's force over one sample time; move on to sample k + 1."""
+        current = self.sample()
+        self._z_meas_prev = current.measurements[0]
+        self._state = self.plant.step(self._state, current.force)
+        self._current = None
+        self.k += 1
+
+
+def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
+    """Run the whole scenario (:class:`ClosedLoop`) and return its trajectory."""
+    loop = ClosedLoop(config, plant)
+    samples = []
+    for _ in range(loop.steps):
+        samples.append(loop.sample())
+        loop.advance()
+    return Trajectory(
+        time=np.array([s.time for s in samples]),
+        force=np.array([s.force for s in samples]),
+        slider_position=np.array([s.slider_position for s in samples]),
+        slider_velocity=np.array([s.slider_velocity for s in samples]),
+        tip_deflection=np.array([s.tip_deflection for s in samples]),
+        deflection=np.array([s.deflection for s in samples]).reshape(loop.steps, -1),
+        measurements=np.array([s.measurements for s in samples]),
+    )
 
 
 def estimate(design: ObserverDesign, trajectory: Trajectory,

@@ -1,7 +1,12 @@
 # The arm of the paper's Table 1 (Ju et al., JVE 2015, section 4), SI units.
-# K_e comes from the Riccati equation (paper eq. 16-17); K_p is the tip-feedback gain of
-# eq. 14, found by a bounded search of J = integral |w~(L)| dt (eq. 23) over the scenario
-# below within [-2000, 2000] per element. Regenerate it with `tflm-codegen tune`.
+# K_e comes from the Riccati equation (paper eq. 16-17). K_p is the tip-feedback gain of
+# eq. 14, tuned by the MPGA (paper section 3) to minimize J = integral |w~(L, t)| dt
+# (eq. 23, t_f = 2.5 s) over the scenario below against the FE truth plant, K_e fixed,
+# with the default tuning settings (10 populations x 40 individuals, stall 10 generations,
+# K_p in [-2000, 2000] per element):
+#   tflm-codegen tune examples/paper_table1.yaml --runs 5 -o docs/tune/paper_table1.tuned.yaml
+# All five seeds (0..4) end at this K_p, a corner of the box: J = 6.608243e-05 m s
+# (conventional observer, K_p = 0: J = 1.507550e-03 m s).
 name: tflm
 plant:
   length: 0.635             # L_b m

@@ -2,19 +2,37 @@
 #
 # Include it from a firmware Makefile and add the sources and include path:
 #   include path/to/${name}/${name}.mk
-#   SRCS   += $$(${NAME}_SRCS)
+#   SRCS   += $$(${NAME}_SRCS)          # observer only
+#   SRCS   += $$(${NAME}_CAN_SRCS)      # or: observer + CAN codecs + CAN application
 #   CFLAGS += $$(${NAME}_CFLAGS)
 # ${NAME}_CFLAGS carries the C standard, the include path and -ffp-contract=off (keeps
-# float results bit-identical between host and target builds). The optional target
-# $$(${NAME}_LIB) builds a static library with $$(CC) and $$(AR); objects go to
-# $$(${NAME}_OBJDIR) (set it per toolchain, e.g. one for the host and one for the target).
+# float results bit-identical between host and target builds). Optional targets, built
+# with $$(CC) and $$(AR), objects in $$(${NAME}_OBJDIR) (set it per toolchain, e.g. one for
+# the host and one for the target):
+#   $$(${NAME}_LIB)           static library of the observer
+#   $$(${NAME}_CAN_LIB)       static library of observer + codecs + application
+#   $$(${NAME}_SOCKETCAN)     Linux SocketCAN port: ${name}_socketcan IFACE [--mode event|periodic]
+#   $$(${NAME}_CAN_REPLAY)    host replay of CAN event files (ports/host)
+#   $$(${NAME}_BAREMETAL_ELF) bare-metal CAN replay for qemu-system-arm -M mps2-an386; build
+#                             with CC=arm-none-eabi-gcc and the Cortex-M4F flags in CFLAGS
 
 ${NAME}_DIR := $$(patsubst %/,%,$$(dir $$(lastword $$(MAKEFILE_LIST))))
 ${NAME}_SRCS := $$(${NAME}_DIR)/${name}.c $$(${NAME}_DIR)/${name}_casadi.c
+${NAME}_CAN_SRCS := $$(${NAME}_SRCS) $$(${NAME}_DIR)/${name}_can.c $$(${NAME}_DIR)/${name}_app.c
 ${NAME}_CFLAGS := -std=c99 -ffp-contract=off -I$$(${NAME}_DIR)
 ${NAME}_OBJDIR ?= $$(${NAME}_DIR)/obj
 ${NAME}_OBJS := $$(patsubst $$(${NAME}_DIR)/%.c,$$(${NAME}_OBJDIR)/%.o,$$(${NAME}_SRCS))
+${NAME}_CAN_OBJS := $$(patsubst $$(${NAME}_DIR)/%.c,$$(${NAME}_OBJDIR)/%.o,$$(${NAME}_CAN_SRCS))
 ${NAME}_LIB := $$(${NAME}_OBJDIR)/lib${name}.a
+${NAME}_CAN_LIB := $$(${NAME}_OBJDIR)/lib${name}_can.a
+${NAME}_SOCKETCAN := $$(${NAME}_OBJDIR)/${name}_socketcan
+${NAME}_CAN_REPLAY := $$(${NAME}_OBJDIR)/${name}_can_replay
+${NAME}_BAREMETAL_ELF := $$(${NAME}_OBJDIR)/${name}_can_replay_bm.elf
+${NAME}_BAREMETAL_DIR := $$(${NAME}_DIR)/ports/baremetal
+${NAME}_BAREMETAL_OBJS := $$(patsubst $$(${NAME}_DIR)/%.c,$$(${NAME}_OBJDIR)/%.o,\
+    $$(wildcard $$(${NAME}_BAREMETAL_DIR)/bm_*.c) $$(${NAME}_BAREMETAL_DIR)/${name}_can_replay_bm.c)
+${NAME}_BAREMETAL_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections \
+    -T$$(${NAME}_BAREMETAL_DIR)/mps2_an386.ld
 
 $$(${NAME}_OBJDIR)/%.o: $$(${NAME}_DIR)/%.c $$(wildcard $$(${NAME}_DIR)/*.h)
 	@mkdir -p $$(@D)
@@ -22,3 +40,15 @@ $$(${NAME}_OBJDIR)/%.o: $$(${NAME}_DIR)/%.c $$(wildcard $$(${NAME}_DIR)/*.h)
 
 $$(${NAME}_LIB): $$(${NAME}_OBJS)
 	$$(AR) rcs $$@ $$^
+
+$$(${NAME}_CAN_LIB): $$(${NAME}_CAN_OBJS)
+	$$(AR) rcs $$@ $$^
+
+$$(${NAME}_SOCKETCAN): $$(${NAME}_OBJDIR)/ports/socketcan/${name}_socketcan.o $$(${NAME}_CAN_LIB)
+	$$(CC) $$(CFLAGS) $$^ -o $$@
+
+$$(${NAME}_CAN_REPLAY): $$(${NAME}_OBJDIR)/ports/host/${name}_can_replay.o $$(${NAME}_CAN_LIB)
+	$$(CC) $$(CFLAGS) $$^ -o $$@
+
+$$(${NAME}_BAREMETAL_ELF): $$(${NAME}_BAREMETAL_OBJS) $$(${NAME}_CAN_LIB)
+	$$(CC) $$(CFLAGS) $$(${NAME}_BAREMETAL_LDFLAGS) $$^ -lgcc -o $$@

@@ -58,7 +58,7 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("raw", "message"), [
     (_with("plant.colour", 1), "plant.colour: unknown key; keys allowed here: area, "),
-    (_with("extra", 1), "extra: unknown key; keys allowed here: model, name, observer, plant, "),
+    (_with("extra", 1), "extra: unknown key; keys allowed here: can, model, name, observer, "),
     (_with("plant.length", "long"), "plant.length: is a string; a number is allowed"),
     (_with("plant.length", True), "plant.length: is a boolean; a number is allowed"),
     (_with("plant.length", -0.6), "plant.length: -0.6 is out of range; a number > 0 is allowed"),
@@ -102,6 +102,49 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
     (_with("scenario.controller", {"gain": 1}), "scenario.controller.gain: unknown key"),
     (_with("scenario.duration", 1e-4),
      "scenario.duration: 0.0001 s is shorter than one sample"),
+    (_with("tuning", [1]), "tuning: is a list; a mapping of keys is allowed"),
+    (_with("tuning.colour", 1),
+     "tuning.colour: unknown key; keys allowed here: bounds, crossover_range, final_time, "),
+    (_with("tuning.populations", 0),
+     "tuning.populations: 0 is out of range; an integer 1..100 is allowed"),
+    (_with("tuning.individuals", 1.5),
+     "tuning.individuals: is a float; an integer 2..1000 is allowed"),
+    (_with("tuning.crossover_range", [0.9, 0.7]),
+     "tuning.crossover_range: [0.9, 0.7] is out of range; a list [low, high] with "
+     "0 <= low <= high <= 1 is allowed"),
+    (_with("tuning.mutation_range", 0.01),
+     "tuning.mutation_range: is a float; a list [low, high] with 0 <= low <= high <= 1"),
+    (_with("tuning.mutation_range", [0.0, 0.5, 1.0]),
+     "tuning.mutation_range: has 3 values; a list [low, high]"),
+    (_with("tuning.mutation_range", [0.0, "x"]),
+     "tuning.mutation_range[1]: is a string; a number is allowed"),
+    (_with("tuning.bounds", [1, 2, 3]),
+     "tuning.bounds: has 3 values; a list [low, high] for every K_p element or a mapping "
+     "{lower, upper} of 4 values each is allowed"),
+    (_with("tuning.bounds", "wide"), "tuning.bounds: is a string; a list [low, high]"),
+    (_with("tuning.bounds", [10, -10]),
+     "tuning.bounds: lower 10 is above upper -10; lower <= upper is allowed"),
+    (_with("tuning.bounds", [float("inf"), 1]), "tuning.bounds[0]: inf is not finite"),
+    (_with("tuning.bounds", {"lower": [0, 0, 0], "upper": [1, 1, 1, 1]}),
+     "tuning.bounds.lower: has 3 values; a list of 4 numbers"),
+    (_with("tuning.bounds", {"lower": [0, 0, 0, 5], "upper": [1, 1, 1, 1]}),
+     "tuning.bounds.lower[3]: lower 5 is above upper 1; lower <= upper is allowed"),
+    (_with("tuning.bounds", {"lower": [0, 0, 0, 0]}),
+     "tuning.bounds.upper: is missing; a value is required here"),
+    (_with("tuning.bounds", {"low": [0, 0, 0, 0]}),
+     "tuning.bounds.low: unknown key; keys allowed here: lower, upper"),
+    (_with("tuning.stall_generations", 0),
+     "tuning.stall_generations: 0 is out of range; an integer 1..1000 is allowed"),
+    (_with("tuning.max_generations", 0),
+     "tuning.max_generations: 0 is out of range; an integer 1..10000 is allowed"),
+    (_with("tuning.seed", -1), "tuning.seed: -1 is out of range; an integer 0..4294967295"),
+    (_with("tuning.objective", "rms"),
+     "tuning.objective: 'rms' is not an objective; tip or points is allowed"),
+    (_with("tuning.final_time", 3.0),
+     "tuning.final_time: 3 s is out of range; observer.sample_time = 0.001 s <= final_time "
+     "<= scenario.duration = 2.5 s is allowed"),
+    (_with("tuning.final_time", 0.0005), "tuning.final_time: 0.0005 s is out of range"),
+    (_with("tuning.final_time", 0), "tuning.final_time: 0 is out of range; a number > 0"),
 ])
 def test_validation_errors(raw: dict, message: str) -> None:
     with pytest.raises(ConfigError) as info:
@@ -110,6 +153,26 @@ def test_validation_errors(raw: dict, message: str) -> None:
     assert text.startswith(message), text
     assert "\n" not in text
     assert "; " in text
+
+
+def test_tuning_defaults_and_bounds() -> None:
+    t = parse_config(MINIMAL).tuning
+    assert (t.populations, t.individuals, t.stall_generations, t.seed) == (10, 40, 10, 0)
+    assert t.crossover_range == (0.7, 0.9) and t.mutation_range == (0.001, 0.05)
+    assert t.lower == (-2000.0,) * 4 and t.upper == (2000.0,) * 4
+    assert t.objective == "tip" and t.final_time == 2.5
+    assert parse_config(_with("scenario.duration", 1.2)).tuning.final_time == 1.2
+    box = parse_config(_with("tuning.bounds", [-5, 7])).tuning
+    assert box.lower == (-5.0,) * 4 and box.upper == (7.0,) * 4
+    per = parse_config(_with("tuning.bounds", {"lower": [0, -1, -2, -3],
+                                               "upper": [0, 1, 2, 3]})).tuning
+    assert per.lower == (0.0, -1.0, -2.0, -3.0) and per.upper == (0.0, 1.0, 2.0, 3.0)
+
+
+def test_tuning_settings_do_not_change_the_config_hash() -> None:
+    tuned = _with("tuning", {"populations": 3, "seed": 9, "objective": "points"})
+    assert parse_config(tuned).config_hash == parse_config(MINIMAL).config_hash
+    assert parse_config(tuned).to_dict()["tuning"]["populations"] == 3
 
 
 def test_yaml_syntax_error_gives_line_and_column(tmp_path: Path) -> None:

@@ -2,19 +2,37 @@
 #
 # Include it from a firmware Makefile and add the sources and include path:
 #   include path/to/tflm/tflm.mk
-#   SRCS   += $(TFLM_SRCS)
+#   SRCS   += $(TFLM_SRCS)          # observer only
+#   SRCS   += $(TFLM_CAN_SRCS)      # or: observer + CAN codecs + CAN application
 #   CFLAGS += $(TFLM_CFLAGS)
 # TFLM_CFLAGS carries the C standard, the include path and -ffp-contract=off (keeps
-# float results bit-identical between host and target builds). The optional target
-# $(TFLM_LIB) builds a static library with $(CC) and $(AR); objects go to
-# $(TFLM_OBJDIR) (set it per toolchain, e.g. one for the host and one for the target).
+# float results bit-identical between host and target builds). Optional targets, built
+# with $(CC) and $(AR), objects in $(TFLM_OBJDIR) (set it per toolchain, e.g. one for
+# the host and one for the target):
+#   $(TFLM_LIB)           static library of the observer
+#   $(TFLM_CAN_LIB)       static library of observer + codecs + application
+#   $(TFLM_SOCKETCAN)     Linux SocketCAN port: tflm_socketcan IFACE [--mode event|periodic]
+#   $(TFLM_CAN_REPLAY)    host replay of CAN event files (ports/host)
+#   $(TFLM_BAREMETAL_ELF) bare-metal CAN replay for qemu-system-arm -M mps2-an386; build
+#                             with CC=arm-none-eabi-gcc and the Cortex-M4F flags in CFLAGS
 
 TFLM_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 TFLM_SRCS := $(TFLM_DIR)/tflm.c $(TFLM_DIR)/tflm_casadi.c
+TFLM_CAN_SRCS := $(TFLM_SRCS) $(TFLM_DIR)/tflm_can.c $(TFLM_DIR)/tflm_app.c
 TFLM_CFLAGS := -std=c99 -ffp-contract=off -I$(TFLM_DIR)
 TFLM_OBJDIR ?= $(TFLM_DIR)/obj
 TFLM_OBJS := $(patsubst $(TFLM_DIR)/%.c,$(TFLM_OBJDIR)/%.o,$(TFLM_SRCS))
+TFLM_CAN_OBJS := $(patsubst $(TFLM_DIR)/%.c,$(TFLM_OBJDIR)/%.o,$(TFLM_CAN_SRCS))
 TFLM_LIB := $(TFLM_OBJDIR)/libtflm.a
+TFLM_CAN_LIB := $(TFLM_OBJDIR)/libtflm_can.a
+TFLM_SOCKETCAN := $(TFLM_OBJDIR)/tflm_socketcan
+TFLM_CAN_REPLAY := $(TFLM_OBJDIR)/tflm_can_replay
+TFLM_BAREMETAL_ELF := $(TFLM_OBJDIR)/tflm_can_replay_bm.elf
+TFLM_BAREMETAL_DIR := $(TFLM_DIR)/ports/baremetal
+TFLM_BAREMETAL_OBJS := $(patsubst $(TFLM_DIR)/%.c,$(TFLM_OBJDIR)/%.o,\
+    $(wildcard $(TFLM_BAREMETAL_DIR)/bm_*.c) $(TFLM_BAREMETAL_DIR)/tflm_can_replay_bm.c)
+TFLM_BAREMETAL_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections \
+    -T$(TFLM_BAREMETAL_DIR)/mps2_an386.ld
 
 $(TFLM_OBJDIR)/%.o: $(TFLM_DIR)/%.c $(wildcard $(TFLM_DIR)/*.h)
 	@mkdir -p $(@D)
@@ -22,3 +40,15 @@ $(TFLM_OBJDIR)/%.o: $(TFLM_DIR)/%.c $(wildcard $(TFLM_DIR)/*.h)
 
 $(TFLM_LIB): $(TFLM_OBJS)
 	$(AR) rcs $@ $^
+
+$(TFLM_CAN_LIB): $(TFLM_CAN_OBJS)
+	$(AR) rcs $@ $^
+
+$(TFLM_SOCKETCAN): $(TFLM_OBJDIR)/ports/socketcan/tflm_socketcan.o $(TFLM_CAN_LIB)
+	$(CC) $(CFLAGS) $^ -o $@
+
+$(TFLM_CAN_REPLAY): $(TFLM_OBJDIR)/ports/host/tflm_can_replay.o $(TFLM_CAN_LIB)
+	$(CC) $(CFLAGS) $^ -o $@
+
+$(TFLM_BAREMETAL_ELF): $(TFLM_BAREMETAL_OBJS) $(TFLM_CAN_LIB)
+	$(CC) $(CFLAGS) $(TFLM_BAREMETAL_LDFLAGS) $^ -lgcc -o $@

@@ -1,0 +1,250 @@
+"""``tflm-codegen tune CONFIG [-o TUNED.yaml] [--seed S] [--runs R]``: MPGA tuning of K_p.
+
+Runs the MPGA of the config's ``tuning:`` section R times (seeds S..S+R-1; S defaults to
+``tuning.seed``, R to 1) on the section 4 scenario against the FE truth plant, with K_e
+fixed, and keeps the best K_p of all runs. Writes, atomically:
+
+* ``TUNED.yaml`` (default ``<CONFIG without .yaml>.tuned.yaml`` beside CONFIG): the input
+  config with the tuned K_p and the K_e used (explicit values; ``riccati`` left out) and a
+  comment block with J, generations, seed and objective. ``tflm-codegen check`` and
+  ``tflm-codegen`` accept it as it is.
+* ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
+
+A progress bar goes to stderr, the summary (with the spread of the best J across seeds)
+to stdout. Exit 0; 2 on bad input or when no stable K_p exists in the box (nothing
+written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from codegen import __version__
+from codegen.config import Config, load_yaml, parse_config
+from codegen.errors import ConfigError
+from codegen.output import write_files
+from codegen.section4 import convergence_png
+from codegen.tuned_config import tuned_yaml
+from codegen.tuning import Fitness, TuningResult, spread, tune
+
+__all__ = ["add_subparser", "default_output", "run_tuning"]
+
+MAX_RUNS = 100
+_MAX_SEED = 2**32 - 1
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("tune", help="tune K_p with the MPGA and write the gains",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("config", help="gains.yaml")
+    parser.add_argument("-o", "--out", default=None,
+                        help="tuned gains file (default <CONFIG stem>.tuned.yaml beside CONFIG)")
+    parser.add_argument("--seed", default=None, help="first MPGA seed (default tuning.seed)")
+    parser.add_argument("--runs", default="1", help=f"MPGA runs, seeds S..S+R-1 (1..{MAX_RUNS})")
+    parser.set_defaults(func=_run)
+
+
+def default_output(config_path: Path) -> Path:
+    """``<folder>/<stem>.tuned.yaml`` beside the input config."""
+    return config_path.with_name(f"{config_path.stem}.tuned.yaml")
+
+
+def run_tuning(config: Config, seed: int | None, runs: int,
+               stream: TextIO | None = None) -> list[TuningResult]:
+    """Tune ``config`` ``runs`` times with seeds from ``seed`` (default ``tuning.seed``).
+
+    The truth plant is simulated once for all runs; progress goes to ``stream``.
+
+    Raises
+    ------
+    ConfigError
+        The seeds would exceed 2^32 - 1.
+    codegen.mpga.InfeasibleError
+        No K_p in the box gives a stable observer.
+    """
+    first = config.tuning.seed if seed is None else seed
+    if first + runs - 1 > _MAX_SEED:
+        raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
+                          f"seeds up to {_MAX_SEED} are allowed")
+    fitness = Fitness(config)
+    results = []
+    for i in range(runs):
+        bar = _ProgressBar(stream, f"run {i + 1}/{runs} seed {first + i}",
+                           config.tuning.stall_generations)
+        try:
+            result = tune(config, seed=first + i, fitness=fitness, progress=bar)
+        except BaseException:
+            bar.abort()
+            raise
+        bar.close(result)
+        results.append(result)
+    return results
+
+
+def _run(args: argparse.Namespace) -> int:
+    config_path = Path(args.config)
+    seed = _integer("--seed", args.seed, 0, _MAX_SEED) if args.seed is not None else None
+    runs = _integer("--runs", args.runs, 1, MAX_RUNS)
+    out = Path(args.out) if args.out is not None else default_output(config_path)
+    _check_output(out, config_path)
+    raw = load_yaml(config_path)
+    config = parse_config(raw)
+    results = run_tuning(config, seed, runs, sys.stderr)
+    best = min(results, key=lambda r: r.J)
+    comments = _comments(_command(args, seed, runs), config_path, config, results, best)
+    text = tuned_yaml(raw, best.K_e, best.K_p, comments)
+    plot = out.with_name(f"{out.stem}.convergence.png")
+    png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
+                          f"MPGA convergence (paper Fig. 4): objective {best.objective}, "
+                          f"t_f = {best.final_time:g} s")
+    write_files({out: text.encode(), plot: png})
+    print("\n".join(_summary(results, best)))
+    print(f"wrote {out}")
+    print(f"wrote {plot}")
+    return 0
+
+
+def _integer(option: str, text: str, lo: int, hi: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError(option, f"{text!r} is not an integer",
+                          f"an integer {lo}..{hi} is allowed") from None
+    if not lo <= value <= hi:
+        raise ConfigError(option, f"{value} is out of range", f"an integer {lo}..{hi} is allowed")
+    return value
+
+
+def _check_output(out: Path, config_path: Path) -> None:
+    if out.is_dir():
+        raise ConfigError("-o", f"{out} is a folder", "a file path ending in .yaml is allowed")
+    if out.suffix not in (".yaml", ".yml"):
+        raise ConfigError("-o", f"{out} does not end in .yaml",
+                          "a file path ending in .yaml or .yml is allowed")
+    if out.exists() and config_path.exists() and out.samefile(config_path):
+        raise ConfigError("-o", f"{out} is the input config",
+                          "another file path (the input is kept as it is) is allowed")
+
+
+def _command(args: argparse.Namespace, seed: int | None, runs: int) -> str:
+    words = ["tflm-codegen", "tune", str(args.config)]
+    if args.out is not None:
+        words += ["-o", str(args.out)]
+    if seed is not None:
+        words += ["--seed", str(seed)]
+    if runs != 1:
+        words += ["--runs", str(runs)]
+    return " ".join(words)
+
+
+def _comments(command: str, config_path: Path, config: Config, results: list[TuningResult],
+              best: TuningResult) -> list[str]:
+    t = config.tuning
+    integrand = "|w~(L, t)|" if best.objective == "tip" else "sum_l |w~(x_l, t)|"
+    seeds = ", ".join(str(r.seed) for r in results)
+    lines = [
+        f"Tuned gains written by tflm-codegen {__version__}:",
+        f"  {command}",
+        f"from {config_path} (config hash {config.config_hash[:16]}).",
+        f"K_p minimizes J = integral_0^t_f {integrand} dt (objective {best.objective}, "
+        f"t_f = {best.final_time:g} s; eq. 23)",
+        "over the section 4 scenario against the FE truth plant:",
+        f"  J = {best.J:.6e} m s   (conventional observer, K_p = 0: J = "
+        f"{best.J_conventional:.6e} m s)",
+        f"MPGA: {t.populations} populations x {t.individuals} individuals, "
+        f"{_box(t.lower, t.upper)};",
+        f"  best run: seed {best.seed}, {best.generations} generations "
+        f"(stopped by {best.stopped_by}), {best.evaluations} evaluations.",
+    ]
+    if len(results) > 1:
+        s = spread([r.J for r in results])
+        lines += [f"Best J over seeds {seeds}:",
+                  f"  min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e} m s "
+                  f"(relative spread {s['relative']:.3g})."]
+    source = "observer.riccati" if config.observer.riccati is not None else "observer.K_e"
+    lines += [f"K_e: the values the tuning used (from {source} of the input), explicit;",
+              "  riccati is left out (exactly one of K_e and riccati is allowed)."]
+    return lines
+
+
+def _summary(results: list[TuningResult], best: TuningResult) -> list[str]:
+    lines = []
+    if len(results) > 1:
+        s = spread([r.J for r in results])
+        verdict = "consistent" if s["relative"] < 1e-3 else "not consistent"
+        lines.append(f"best J over seeds {results[0].seed}..{results[-1].seed}: "
+                     f"min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e} m s; "
+                     f"relative spread {s['relative']:.3g} ({verdict})")
+    lines += [f"K_p:  {_vector(best.K_p)}  (seed {best.seed})",
+              f"J:    {best.J:.6e} m s  (CO, K_p = 0: {best.J_conventional:.6e} m s)"]
+    return lines
+
+
+def _box(lower: tuple[float, ...], upper: tuple[float, ...]) -> str:
+    if len(set(lower)) == 1 and len(set(upper)) == 1:
+        return f"K_p in [{lower[0]:g}, {upper[0]:g}] per element"
+    return f"K_p in [{_vector(lower)}, {_vector(upper)}]"
+
+
+def _vector(values: Any) -> str:
+    return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + "]"
+
+
+class _ProgressBar:
+    """Plain-text progress of one MPGA run on a stream (redrawn in place on a terminal).
+
+    The bar fills with the stall counter: the run ends when it reaches
+    ``tuning.stall_generations`` (or at ``max_generations``).
+    """
+
+    WIDTH = 20
+
+    def __init__(self, stream: TextIO | None, label: str, stall_limit: int) -> None:
+        self._stream = stream
+        self._tty = bool(stream is not None and stream.isatty())
+        self._label = label
+        self._limit = stall_limit
+        self._generation = 0
+        self._stall = 0
+        self._best = float("inf")
+        self._drawn = False
+        self._width = 0
+
+    def __call__(self, generation: int, best: float) -> None:
+        if best < self._best:
+            self._stall = 0
+        elif np.isfinite(best):
+            self._stall += 1
+        self._generation, self._best = generation, best
+        if self._tty:
+            self._stream.write("\r" + self._line().ljust(self._width))
+            self._stream.flush()
+            self._drawn = True
+
+    def close(self, result: TuningResult) -> None:
+        if self._stream is None:
+            return
+        end = (f"  done: {result.generations} generations (stopped by {result.stopped_by}), "
+               f"{result.evaluations} evaluations")
+        self._stream.write(("\r" if self._tty else "") + self._line() + end + "\n")
+        self._stream.flush()
+
+    def abort(self) -> None:
+        """End a redrawn line so that an error message starts on its own line."""
+        if self._drawn:
+            self._stream.write("\n")
+            self._stream.flush()
+
+    def _line(self) -> str:
+        filled = round(self.WIDTH * min(self._stall, self._limit) / self._limit)
+        bar = "#" * filled + "." * (self.WIDTH - filled)
+        line = (f"{self._label}: gen {self._generation:3d} [{bar}] stall "
+                f"{self._stall}/{self._limit}  best J {self._best:.4e} m s")
+        self._width = max(self._width, len(line))
+        return line

@@ -1,0 +1,239 @@
+"""`tflm-codegen tune` and `tflm-codegen report`: files, round trips and one-line errors."""
+
+from __future__ import annotations
+
+import copy
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from codegen.cli import main
+from codegen.config import load_config, load_yaml
+from codegen.design_report import build_report
+from codegen.section4 import FIGURES
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+SMALL = {"populations": 3, "individuals": 10, "stall_generations": 3, "max_generations": 12}
+
+
+def _write_config(folder: Path, name: str = "arm.yaml", tuning: dict | None = None,
+                  **scenario: float) -> Path:
+    """The shipped example with small MPGA settings and a short scenario."""
+    raw = copy.deepcopy(load_yaml(EXAMPLE))
+    raw["scenario"].update({"duration": 0.5} | scenario)
+    raw["tuning"] = SMALL | (tuning or {})
+    path = folder / name
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    status = main(list(args))
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+def _listing(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    folder = tmp_path_factory.mktemp("tune")
+    config = _write_config(folder)
+    out = folder / "gains" / "arm.tuned.yaml"
+    status = main(["tune", str(config), "-o", str(out), "--seed", "3"])
+    return {"status": status, "config": config, "out": out, "folder": folder}
+
+
+def test_tune_writes_a_gains_file_and_the_convergence_plot(tuned: dict) -> None:
+    assert tuned["status"] == 0
+    out: Path = tuned["out"]
+    text = out.read_text()
+    header = [line for line in text.splitlines() if line.startswith("#")]
+    assert text.startswith("# Tuned gains written by tflm-codegen")
+    joined = "\n".join(header)
+    for fact in ("--seed 3", "objective tip", "seed 3,", "generations (stopped by",
+                 "J = ", "K_p = 0: J = "):
+        assert fact in joined
+    png = out.with_name("arm.tuned.convergence.png").read_bytes()
+    assert png.startswith(PNG_SIGNATURE)
+    raw = yaml.safe_load(text)
+    assert "riccati" not in raw["observer"] and len(raw["observer"]["K_e"]) == 4
+    assert raw["tuning"] == SMALL
+
+
+def test_tuned_file_round_trips_through_check(tuned: dict,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    out: Path = tuned["out"]
+    written = yaml.safe_load(out.read_text())["observer"]
+    status, stdout, _ = _run(capsys, "check", str(out), "--json")
+    assert status == 0
+    report = yaml.safe_load(stdout)
+    assert report["K_p"] == written["K_p"] and report["verdict"] == "usable"
+    original = build_report(load_config(tuned["config"]))
+    assert report["K_e"] == original["K_e"] == written["K_e"]
+    J = float(re.search(r"#   J = (\S+) m s", out.read_text()).group(1))
+    assert report["metrics"]["ILO"]["tip_deflection"]["iae"] == pytest.approx(J, rel=1e-6)
+
+
+def test_tuned_file_is_accepted_by_the_generator(tuned: dict,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    status, stdout, _ = _run(capsys, str(tuned["out"]), "-o", str(tuned["folder"] / "fw"))
+    assert status == 0 and "wrote" in stdout
+    assert (tuned["folder"] / "fw" / "report.json").is_file()
+
+
+def test_tune_reports_the_spread_across_seeds(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    config = _write_config(tmp_path)
+    status, stdout, stderr = _run(capsys, "tune", str(config), "--runs", "3", "--seed", "5")
+    assert status == 0
+    match = re.search(r"best J over seeds 5\.\.7: min (\S+), median (\S+), max (\S+) m s; "
+                      r"relative spread (\S+) \(", stdout)
+    assert match is not None, stdout
+    low, mid, high, relative = (float(g) for g in match.groups())
+    assert low <= mid <= high
+    assert relative == pytest.approx((high - low) / mid, rel=1e-2, abs=1e-9)
+    for seed in (5, 6, 7):
+        assert f"seed {seed}: gen" in stderr
+    default = tmp_path / "arm.tuned.yaml"
+    assert default.is_file() and (tmp_path / "arm.tuned.convergence.png").is_file()
+    best = yaml.safe_load(default.read_text())["observer"]["K_p"]
+    assert f"K_p:  [{', '.join(f'{v:.6g}' for v in best)}]" in stdout
+    assert "Best J over seeds 5, 6, 7:" in default.read_text()
+
+
+def test_tune_is_reproducible(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = _write_config(tmp_path)
+    texts = []
+    for name in ("a.yaml", "b.yaml"):
+        assert _run(capsys, "tune", str(config), "-o", str(tmp_path / name))[0] == 0
+        texts.append((tmp_path / name).read_text())
+    strip = [t.replace("a.yaml", "X").replace("b.yaml", "X") for t in texts]
+    assert strip[0] == strip[1]
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--runs", "0"], "error: --runs: 0 is out of range; an integer 1..100 is allowed"),
+    (["--runs", "two"], "error: --runs: 'two' is not an integer; an integer 1..100"),
+    (["--seed", "-1"], "error: --seed: -1 is out of range; an integer 0..4294967295"),
+    (["--seed", "4294967295", "--runs", "2"], "error: --seed: 4294967295 + 2 runs exceeds"),
+    (["-o", "{folder}"], "error: -o: {folder} is a folder; a file path ending in .yaml"),
+    (["-o", "{folder}/arm.yaml"], "error: -o: {folder}/arm.yaml is the input config; another"),
+    (["-o", "{folder}/out.txt"], "error: -o: {folder}/out.txt does not end in .yaml"),
+])
+def test_tune_bad_arguments_are_one_line_and_write_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
+        expected: str) -> None:
+    config = _write_config(tmp_path)
+    before = _listing(tmp_path)
+    args = [a.replace("{folder}", str(tmp_path)) for a in args]
+    status, stdout, stderr = _run(capsys, "tune", str(config), *args)
+    _assert_refused(status, stdout, stderr, expected.replace("{folder}", str(tmp_path)))
+    assert _listing(tmp_path) == before
+
+
+@pytest.mark.parametrize(("tuning", "expected"), [
+    ({"populations": 0}, "error: tuning.populations: 0 is out of range; an integer 1..100"),
+    ({"objective": "rms"}, "error: tuning.objective: 'rms' is not an objective"),
+    ({"max_generations": 2, "bounds": {"lower": [0, -6e4, 0, 0], "upper": [0, -5e4, 0, 0]}},
+     "error: MPGA found no feasible candidate"),
+])
+def test_tune_bad_configs_are_one_line_and_write_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], tuning: dict,
+        expected: str) -> None:
+    config = _write_config(tmp_path, tuning=tuning, duration=0.2)
+    before = _listing(tmp_path)
+    status, stdout, stderr = _run(capsys, "tune", str(config))
+    _assert_refused(status, stdout, stderr, expected)
+    assert _listing(tmp_path) == before
+
+
+def _assert_refused(status: int, stdout: str, stderr: str, expected: str) -> None:
+    assert status == 2 and stdout == ""
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(expected), stderr
+    assert "Traceback" not in stderr
+
+
+@pytest.fixture(scope="module")
+def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    folder = tmp_path_factory.mktemp("report")
+    config = _write_config(folder, duration=1.0)
+    out = folder / "rep"
+    return {"status": main(["report", str(config), "-o", str(out)]), "out": out,
+            "config": config}
+
+
+def test_report_writes_the_figures_and_the_table(report_folder: dict) -> None:
+    assert report_folder["status"] == 0
+    files = _listing(report_folder["out"])
+    assert sorted(files) == sorted(["report.md", *FIGURES])
+    for name in FIGURES:
+        assert files[name].startswith(PNG_SIGNATURE)
+        assert f"]({name})" in files["report.md"].decode()
+
+
+def test_report_table_equals_the_design_report(report_folder: dict) -> None:
+    text = (report_folder["out"] / "report.md").read_text()
+    metrics = build_report(load_config(report_folder["config"]))["metrics"]
+    co, ilo = metrics["CO"], metrics["ILO"]
+    expected = {f"w({c['x']:g} m)": (c, i) for c, i in zip(co["points"], ilo["points"],
+                                                            strict=True)}
+    expected["w(L), tip"] = (co["tip_deflection"], ilo["tip_deflection"])
+    expected["Z, slider"] = (co["slider_position"], ilo["slider_position"])
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[0] in expected:
+            rows[cells[0]] = [float(v) for v in cells[2:8]]
+    assert sorted(rows) == sorted(expected)
+    for name, (c, i) in expected.items():
+        wanted = [c["rms"], i["rms"], c["max"], i["max"], c["iae"], i["iae"]]
+        assert rows[name] == [float(f"{v:.4e}") for v in wanted], name
+    assert load_config(report_folder["config"]).config_hash in text
+
+
+def test_report_default_folder_and_rerun(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    config = _write_config(tmp_path, duration=0.3)
+    monkeypatch.chdir(tmp_path)
+    assert _run(capsys, "report", config.name)[0] == 0
+    first = _listing(tmp_path / "build" / "tflm-report")
+    assert "report.md" in first
+    status, stdout, _ = _run(capsys, "report", config.name)
+    assert status == 0 and "build/tflm-report" in stdout
+    assert _listing(tmp_path / "build" / "tflm-report") == first
+
+
+@pytest.mark.parametrize(("setup", "expected"), [
+    ("foreign", "error: -o: {out} holds files that are not part of a report (notes.txt); "
+                "a new folder or a previous report folder is allowed"),
+    ("file", "error: -o: {out} is a file; a folder path is allowed"),
+    ("unstable", "error: observer design refused: unstable"),
+    ("invalid", "error: plant.length: -1 is out of range; a number > 0 is allowed"),
+])
+def test_report_bad_input_is_one_line_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], setup: str,
+        expected: str) -> None:
+    config = _write_config(tmp_path, duration=0.2)
+    out = tmp_path / "rep"
+    if setup == "foreign":
+        out.mkdir()
+        (out / "notes.txt").write_text("keep me")
+    elif setup == "file":
+        out.write_text("not a folder")
+    elif setup == "unstable":
+        config.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+    else:
+        config.write_text(config.read_text().replace("length: 0.635", "length: -1"))
+    before = _listing(tmp_path)
+    status, stdout, stderr = _run(capsys, "report", str(config), "-o", str(out))
+    _assert_refused(status, stdout, stderr, expected.replace("{out}", str(out)))
+    assert _listing(tmp_path) == before
+

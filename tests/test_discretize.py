@@ -1,0 +1,99 @@
+"""Batched discretization and simulation against their single-observer references."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from codegen.config import load_config
+from codegen.discretize import simulate_batch, spectral_radius, zoh
+from codegen.observer import design_observer
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+
+
+def _stable_observers(count: int, nx: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Random observers with spectral radius 0.9..0.999 and clustered slow modes."""
+    rng = np.random.default_rng(seed)
+    Phi = np.eye(nx) + 0.05 * rng.standard_normal((count, nx, nx))
+    Phi *= (rng.uniform(0.9, 0.999, count) / spectral_radius(Phi))[:, None, None]
+    return Phi, rng.standard_normal((count, nx)), rng.standard_normal((count, nx, 2))
+
+
+def _stepwise(Phi: np.ndarray, Gamma_u: np.ndarray, Gamma_y: np.ndarray, u: np.ndarray,
+              y: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """x[k+1] = Φ x[k] + Γ_u u[k] + Γ_y y[k], one matrix-vector product per sample."""
+    xs = [x0]
+    for k in range(u.size):
+        xs.append(Phi @ xs[-1] + Gamma_u * u[k] + Gamma_y @ y[k])
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("steps", [0, 1, 15, 16, 17, 31, 200])
+def test_simulate_batch_equals_the_stepwise_recursion(steps: int) -> None:
+    """Every block-length edge case: N + 1 below, at and above multiples of the block."""
+    Phi, Gu, Gy = _stable_observers(5, 4, seed=steps)
+    rng = np.random.default_rng(100 + steps)
+    u, y, x0 = rng.standard_normal(steps), rng.standard_normal((steps, 2)), rng.standard_normal(4)
+    xs = simulate_batch(Phi, Gu, Gy, u, y, x0)
+    assert xs.shape == (5, steps + 1, 4)
+    for p in range(5):
+        ref = _stepwise(Phi[p], Gu[p], Gy[p], u, y, x0)
+        assert np.abs(xs[p] - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+def test_simulate_batch_rows_give_the_outputs_of_the_states() -> None:
+    Phi, Gu, Gy = _stable_observers(3, 6, seed=7)
+    rng = np.random.default_rng(8)
+    u, y = rng.standard_normal(500), rng.standard_normal((500, 2))
+    rows = rng.standard_normal((2, 6))
+    states = simulate_batch(Phi, Gu, Gy, u, y, np.zeros(6))
+    outputs = simulate_batch(Phi, Gu, Gy, u, y, np.zeros(6), rows=rows)
+    assert outputs.shape == (3, 501, 2)
+    assert np.abs(outputs - states @ rows.T).max() <= 1e-13 * np.abs(outputs).max()
+
+
+def test_simulate_batch_matches_the_l0_reference_on_the_scenario() -> None:
+    """The shipped observer over 2.5 s (2500 samples, radius 0.997): same trajectory."""
+    design = design_observer(load_config(EXAMPLE))
+    d = design.discrete
+    rng = np.random.default_rng(3)
+    u = 20.0 * rng.standard_normal(2500)
+    y = np.column_stack((np.linspace(0.3, 0.9, 2500), 1e-3 * rng.standard_normal(2500)))
+    ref = d.simulate(u, y, np.zeros(4))
+    xs = simulate_batch(d.Phi[None], d.Gamma_u[None], d.Gamma_y[None], u, y, np.zeros(4))[0]
+    assert np.all(np.abs(xs - ref).max(axis=0) <= 1e-12 * np.abs(ref).max(axis=0))
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 5.0, 60.0])
+def test_stacked_zoh_equals_the_per_matrix_one(scale: float) -> None:
+    """Norms from far below to ~10x above 1 (0 to several scaling-and-squaring steps)."""
+    rng = np.random.default_rng(int(scale * 1000))
+    A = rng.standard_normal((6, 5, 5)) * scale / 5.0
+    B = rng.standard_normal((6, 5, 2))
+    Phi, Gamma = zoh(A, B, 0.5)
+    for i in range(6):
+        p1, g1 = zoh(A[i], B[i], 0.5)
+        assert np.abs(Phi[i] - p1).max() <= 1e-12 * np.abs(p1).max()
+        assert np.abs(Gamma[i] - g1).max() <= 1e-12 * np.abs(g1).max()
+        assert np.abs(Phi[i] - expm(A[i] * 0.5)).max() <= 1e-12 * np.abs(p1).max()
+
+
+def test_stacked_zoh_of_an_oscillator_is_exact() -> None:
+    """dx/dt = [[0, w], [-w, 0]] x + [0, 1] v: Φ is a rotation, Γ its integral."""
+    w = np.array([0.5, 3.0, 40.0])
+    A = np.zeros((3, 2, 2))
+    A[:, 0, 1], A[:, 1, 0] = w, -w
+    B = np.broadcast_to(np.array([[0.0], [1.0]]), (3, 2, 1))
+    T = 0.1
+    Phi, Gamma = zoh(A, B, T)
+    c, s = np.cos(w * T), np.sin(w * T)
+    # scipy's scaling and squaring: ~1e-14 relative after the squarings of wT = 4
+    assert Phi[:, 0, 0] == pytest.approx(c, rel=1e-13, abs=1e-15)
+    assert Phi[:, 0, 1] == pytest.approx(s, rel=1e-13, abs=1e-15)
+    assert Phi[:, 1, 0] == pytest.approx(-s, rel=1e-13, abs=1e-15)
+    assert Gamma[:, 0, 0] == pytest.approx((1 - c) / w, rel=1e-13)
+    assert Gamma[:, 1, 0] == pytest.approx(s / w, rel=1e-13)

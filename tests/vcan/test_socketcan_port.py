@@ -1,0 +1,87 @@
+"""The generated SocketCAN port (ports/socketcan/<name>_socketcan.c) on kernel vcan0.
+
+The port runs as its own process; python-can on the same interface plays the plant with
+frames from the Python codec, checks the frames the port sends with the same E2E, and stops
+the port with SIGTERM (and SIGINT), which must end it with exit status 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from codegen.commands.generate import generate
+from firmware_sim import toolchain
+from firmware_sim.can_app import app_sources
+from firmware_sim.can_codec import CanCodec, E2EReceiver, E2ESender
+
+pytestmark = pytest.mark.vcan
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+CHANNEL = "vcan0"
+
+
+@pytest.fixture(scope="module")
+def port(tmp_path_factory) -> tuple[Path, CanCodec]:
+    work = tmp_path_factory.mktemp("socketcan")
+    out = generate(EXAMPLE, work / "tflm")
+    exe = toolchain.host_build_executable(
+        [*app_sources(out), out / "ports" / "socketcan" / "tflm_socketcan.c"],
+        work / "tflm_socketcan", include_dirs=[out])
+    return exe, CanCodec.from_folder(out)
+
+
+def _start(exe: Path, mode: str) -> subprocess.Popen[str]:
+    proc = subprocess.Popen([str(exe), CHANNEL, "--mode", mode], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline() == f"ready {CHANNEL} {mode}\n"
+    return proc
+
+
+def _stop(proc: subprocess.Popen[str], signum: int) -> str:
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=10)
+    assert proc.returncode == 0, stderr
+    return stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_event_mode_answers_every_sample_and_stops_cleanly(port, signum: int) -> None:
+    exe, codec = port
+    with can.Bus(interface="socketcan", channel=CHANNEL, fd=True) as bus:
+        proc = _start(exe, "event")
+        sender, receiver = E2ESender(), E2EReceiver(codec)
+        estimates = 0
+        for k in range(50):
+            bus.send(codec.encode("Sensor", {"SliderPosition": 0.001 * k,
+                                             "TipDeflection": 0.0, "Force": 1.0},
+                                  sender.next("Sensor")))
+            deadline = time.monotonic() + 2.0
+            got = set()
+            while {"Estimate1", "Estimate2"} - got and time.monotonic() < deadline:
+                msg = bus.recv(timeout=0.5)
+                if msg is not None and msg.arbitration_id != 0x100:
+                    got.add(receiver.receive(msg).name)
+            estimates += {"Estimate1", "Estimate2"} <= got
+        stderr = _stop(proc, signum)
+    assert estimates == 50
+    assert stderr.startswith("stopped: 50 steps, state 1")
+
+
+def test_periodic_mode_steps_on_its_own_tick(port) -> None:
+    exe, codec = port
+    with can.Bus(interface="socketcan", channel=CHANNEL, fd=True) as bus:
+        proc = _start(exe, "periodic")
+        bus.send(codec.encode("Sensor", {"SliderPosition": 0.01, "TipDeflection": 0.0,
+                                         "Force": 0.0}, 0))
+        time.sleep(0.2)                # held for 10 ms, then stale: a handful of steps
+        stderr = _stop(proc, signal.SIGTERM)
+    steps = int(stderr.split()[1])
+    assert 1 <= steps <= 12 and "state 2" in stderr         # DEGRADED: input went stale
