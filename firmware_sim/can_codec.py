@@ -83,6 +83,10 @@ class CanCodec:
         """The DBC message ``name`` (e.g. ``Sensor``, ``Estimate1``, ``Status``)."""
         return self.db.get_message_by_name(name)
 
+    def frame_ids_from(self, node: str) -> frozenset[int]:
+        """Identifiers of the frames ``node`` sends (DBC senders, e.g. ``Observer``)."""
+        return frozenset(m.frame_id for m in self.db.messages if node in m.senders)
+
     def data_id(self, name: str) -> int:
         """E2E data ID of a frame (DBC attribute ``E2EDataID``)."""
         return int(self.message(name).dbc.attributes["E2EDataID"].value)
