@@ -20,6 +20,7 @@ import yaml
 
 from codegen.can_map import CAN_KEYS, CanConfig, parse_can
 from codegen.errors import ConfigError
+from codegen.mpga import MPGASettings
 
 __all__ = [
     "MAX_MODES",
@@ -177,18 +178,10 @@ class TuningConfig:
         ``lower[i] <= upper[i]`` (equal fixes that element).
     final_time : float
         t_f of eq. 23 in s (0 < t_f <= scenario.duration; default scenario.duration).
-    populations, individuals : int
-        M populations of N individuals.
-    crossover_range, mutation_range : tuple of float
-        (low, high) in [0, 1] from which each population draws its crossover (per pair)
-        and mutation (per gene) probability.
-    stall_generations : int
-        Stop after this many generations without improvement (the paper's "retentive
-        generations").
-    max_generations : int
-        Upper bound on the generations.
-    seed : int
-        Seed of the MPGA's random generator (``tune --seed`` overrides it).
+    mpga : MPGASettings
+        Populations, individuals, crossover and mutation ranges, stall and maximum
+        generations and seed of :func:`codegen.mpga.minimize` (``tune --seed`` overrides
+        the seed).
     objective : str
         ``tip``: J = ∫ |w̃(L, t)| dt (eq. 23); ``points``: J = ∫ Σ_l |w̃(x_l, t)| dt over
         ``observer.points``; in m s, against the FE truth plant.
@@ -197,13 +190,7 @@ class TuningConfig:
     lower: tuple[float, ...]
     upper: tuple[float, ...]
     final_time: float
-    populations: int = 10
-    individuals: int = 40
-    crossover_range: tuple[float, float] = (0.7, 0.9)
-    mutation_range: tuple[float, float] = (0.001, 0.05)
-    stall_generations: int = 10
-    max_generations: int = 200
-    seed: int = 0
+    mpga: MPGASettings = field(default_factory=MPGASettings)
     objective: str = "tip"
 
 
@@ -454,17 +441,18 @@ def _parse_tuning(sec: _Section, nx: int, duration: float, sample_time: float) -
                           f"observer.sample_time = {sample_time:g} s <= final_time <= "
                           f"scenario.duration = {duration:g} s is allowed")
     lower, upper = _parse_bounds(sec, nx)
-    return TuningConfig(
-        lower=lower, upper=upper, final_time=final_time,
-        populations=sec.integer("populations", d.populations, 1, 100),
-        individuals=sec.integer("individuals", d.individuals, 2, 1000),
-        crossover_range=_parse_range(sec, "crossover_range", d.crossover_range, 0.0, 1.0),
-        mutation_range=_parse_range(sec, "mutation_range", d.mutation_range, 0.0, 1.0),
-        stall_generations=sec.integer("stall_generations", d.stall_generations, 1, 1000),
-        max_generations=sec.integer("max_generations", d.max_generations, 1, 10000),
-        seed=sec.integer("seed", d.seed, 0, 2**32 - 1),
-        objective=objective,
+    m = d.mpga
+    mpga = MPGASettings(
+        populations=sec.integer("populations", m.populations, 1, 100),
+        individuals=sec.integer("individuals", m.individuals, 2, 1000),
+        crossover_range=_parse_range(sec, "crossover_range", m.crossover_range, 0.0, 1.0),
+        mutation_range=_parse_range(sec, "mutation_range", m.mutation_range, 0.0, 1.0),
+        stall_generations=sec.integer("stall_generations", m.stall_generations, 1, 1000),
+        max_generations=sec.integer("max_generations", m.max_generations, 1, 10000),
+        seed=sec.integer("seed", m.seed, 0, 2**32 - 1),
     )
+    return TuningConfig(lower=lower, upper=upper, final_time=final_time, mpga=mpga,
+                        objective=objective)
 
 
 def _parse_range(sec: _Section, key: str, default: tuple[float, float], lo: float,

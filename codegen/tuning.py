@@ -23,7 +23,7 @@ and the feasible ones are simulated together by :func:`codegen.discretize.simula
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -170,12 +170,8 @@ def single_threaded_blas() -> threadpool_limits:
 
 def mpga_settings(config: Config, seed: int | None = None) -> MPGASettings:
     """MPGA settings of ``config.tuning``; ``seed`` overrides ``tuning.seed``."""
-    t = config.tuning
-    return MPGASettings(populations=t.populations, individuals=t.individuals,
-                        crossover_range=t.crossover_range, mutation_range=t.mutation_range,
-                        stall_generations=t.stall_generations,
-                        max_generations=t.max_generations,
-                        seed=t.seed if seed is None else seed)
+    settings = config.tuning.mpga
+    return settings if seed is None else replace(settings, seed=seed)
 
 
 def tune(config: Config, seed: int | None = None, fitness: Fitness | None = None,

@@ -157,8 +157,9 @@ def test_validation_errors(raw: dict, message: str) -> None:
 
 def test_tuning_defaults_and_bounds() -> None:
     t = parse_config(MINIMAL).tuning
-    assert (t.populations, t.individuals, t.stall_generations, t.seed) == (10, 40, 10, 0)
-    assert t.crossover_range == (0.7, 0.9) and t.mutation_range == (0.001, 0.05)
+    m = t.mpga
+    assert (m.populations, m.individuals, m.stall_generations, m.seed) == (10, 40, 10, 0)
+    assert m.crossover_range == (0.7, 0.9) and m.mutation_range == (0.001, 0.05)
     assert t.lower == (-2000.0,) * 4 and t.upper == (2000.0,) * 4
     assert t.objective == "tip" and t.final_time == 2.5
     assert parse_config(_with("scenario.duration", 1.2)).tuning.final_time == 1.2
@@ -172,7 +173,7 @@ def test_tuning_defaults_and_bounds() -> None:
 def test_tuning_settings_do_not_change_the_config_hash() -> None:
     tuned = _with("tuning", {"populations": 3, "seed": 9, "objective": "points"})
     assert parse_config(tuned).config_hash == parse_config(MINIMAL).config_hash
-    assert parse_config(tuned).to_dict()["tuning"]["populations"] == 3
+    assert parse_config(tuned).to_dict()["tuning"]["mpga"]["populations"] == 3
 
 
 def test_yaml_syntax_error_gives_line_and_column(tmp_path: Path) -> None:

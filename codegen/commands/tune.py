@@ -68,7 +68,7 @@ def run_tuning(config: Config, seed: int | None, runs: int,
     codegen.mpga.InfeasibleError
         No K_p in the box gives a stable observer.
     """
-    first = config.tuning.seed if seed is None else seed
+    first = config.tuning.mpga.seed if seed is None else seed
     if first + runs - 1 > _MAX_SEED:
         raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
                           f"seeds up to {_MAX_SEED} are allowed")
@@ -76,7 +76,7 @@ def run_tuning(config: Config, seed: int | None, runs: int,
     results = []
     for i in range(runs):
         bar = _ProgressBar(stream, f"run {i + 1}/{runs} seed {first + i}",
-                           config.tuning.stall_generations)
+                           config.tuning.mpga.stall_generations)
         try:
             result = tune(config, seed=first + i, fitness=fitness, progress=bar)
         except BaseException:
@@ -157,7 +157,7 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
         "over the section 4 scenario against the FE truth plant:",
         f"  J = {best.J:.6e} m s   (conventional observer, K_p = 0: J = "
         f"{best.J_conventional:.6e} m s)",
-        f"MPGA: {t.populations} populations x {t.individuals} individuals, "
+        f"MPGA: {t.mpga.populations} populations x {t.mpga.individuals} individuals, "
         f"{_box(t.lower, t.upper)};",
         f"  best run: seed {best.seed}, {best.generations} generations "
         f"(stopped by {best.stopped_by}), {best.evaluations} evaluations.",
