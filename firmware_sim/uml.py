@@ -38,6 +38,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -597,6 +598,10 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _exit_on_signal(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the command's exit status (2 for usage or set-up errors)."""
     parser = _parser()
@@ -604,6 +609,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = args.command[1:] if args.command[:1] == ["--"] else args.command
     if not command:
         parser.error("no command given: python -m firmware_sim.uml -- COMMAND [ARG...]")
+    # SIGTERM (e.g. from `timeout` or a CI runner) must unwind like Ctrl-C, so that
+    # run_in_uml's cleanup kills the guest's process group instead of orphaning it.
+    signal.signal(signal.SIGTERM, _exit_on_signal)
     try:
         install = ensure_uml(args.cache_dir)
         result = run_in_uml(command, timeout=args.timeout, install=install, stream=True,

@@ -27,8 +27,15 @@ def built(tmp_path_factory) -> tuple[Path, CanCodec]:
 
 
 def _exchange(bus: can.BusABC, codec: CanCodec, sender: E2ESender, samples: int) -> int:
-    """Send ``samples`` sensor frames; count the complete estimate sets that come back."""
+    """Send ``samples`` sensor frames; count the complete estimate sets that come back.
+
+    Frames still queued from an earlier firmware run are drained first; status frames
+    (sent on the firmware's own 10 ms period) are not part of an answer.
+    """
+    while bus.recv(timeout=0.0) is not None:
+        pass
     receiver = E2EReceiver(codec)
+    estimate_ids = {codec.message(n).frame_id for n in ("Estimate1", "Estimate2")}
     answered = 0
     for k in range(samples):
         bus.send(codec.encode("Sensor", {"SliderPosition": 0.001 * k, "TipDeflection": 0.0,
@@ -37,7 +44,7 @@ def _exchange(bus: can.BusABC, codec: CanCodec, sender: E2ESender, samples: int)
         deadline = time.monotonic() + 2.0
         while {"Estimate1", "Estimate2"} - got and time.monotonic() < deadline:
             msg = bus.recv(timeout=0.2)
-            if msg is not None and msg.arbitration_id in codec.frame_ids_from("Observer"):
+            if msg is not None and msg.arbitration_id in estimate_ids:
                 got.add(receiver.receive(msg).name)
         answered += {"Estimate1", "Estimate2"} <= got
     return answered
