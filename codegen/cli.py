@@ -13,12 +13,13 @@ import sys
 from collections.abc import Sequence
 
 from codegen import __version__
-from codegen.commands import check, generate, report, tune
+from codegen.commands import check, generate, hil, replay, report, tune
 from codegen.errors import TflmError
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = {"generate": generate, "check": check, "tune": tune, "report": report}
+_SUBCOMMANDS = {"generate": generate, "check": check, "tune": tune, "report": report,
+                "hil": hil, "replay": replay}
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -1,0 +1,171 @@
+"""``tflm-codegen hil`` and ``tflm-codegen replay`` on the command line (inproc lane).
+
+A short inproc run writes its folder and prints the summary table; its bus log, replayed
+offline through the host-built firmware, gives the same estimate frames byte for byte.
+Bad input is one ``error:`` line with exit status 2 and nothing written; the uml lane
+re-executes the command with ``--lane vcan`` (checked here without booting UML:
+tests/test_uml.py and tests/vcan cover the lane itself).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import can
+import pytest
+
+from codegen.cli import main
+from firmware_sim import hil
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+ESTIMATE_IDS = (0x200, 0x201)
+
+
+def _estimate_frames(path: Path) -> list[tuple[int, bytes]]:
+    return [(m.arbitration_id, bytes(m.data)) for m in can.LogReader(path)
+            if m.arbitration_id in ESTIMATE_IDS]
+
+
+@pytest.fixture(scope="module")
+def hil_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("cli") / "hil"
+    capture = io.StringIO()
+    import contextlib
+
+    with contextlib.redirect_stdout(capture):
+        assert main(["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "400",
+                     "--out", str(out)]) == 0
+    return out, capture.getvalue()
+
+
+def test_hil_writes_the_folder_and_prints_the_summary(hil_folder) -> None:
+    out, stdout = hil_folder
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["bus.log", "hil.csv", "summary.json", "fig5_slider_position.png",
+         "fig6_slider_velocity.png", "fig7_vibration.png", "fig8_vibration_error.png",
+         "firmware"])
+    assert (out / "firmware" / "report.json").is_file()
+    lines = stdout.splitlines()
+    assert lines[0].startswith("hil run: tflm  lane inproc")
+    assert "400 in" in lines[1] and "steps/s" in lines[1]
+    assert lines[2].startswith("frames:    sent 400, received 840, rejected 0")
+    assert any(line.startswith("  w(0.4 m)") for line in lines)
+    assert lines[-1].startswith(f"wrote {out}")
+    assert len(list(csv.DictReader((out / "hil.csv").open()))) == 400
+
+
+def test_replay_gives_the_same_estimate_frames(hil_folder, capsys) -> None:
+    out, _ = hil_folder
+    assert main(["replay", str(out / "firmware"), str(out / "bus.log")]) == 0
+    replayed = out / "bus-replay"
+    assert _estimate_frames(replayed / "replay.log") == _estimate_frames(out / "bus.log")
+    assert len(_estimate_frames(out / "bus.log")) == 800
+    rows = list(csv.DictReader((replayed / "estimates.csv").open()))
+    assert len(rows) == 400 and set(rows[0]) >= {"t_s", "counter", "Deflection2"}
+    printed = capsys.readouterr().out
+    assert "replayed 400 input frames (event mode): ACCEPTED 400" in printed
+    # a HIL folder with its replay folder in it may be run into again
+    assert main(["replay", str(out / "firmware"), str(out / "bus.log"), "--mode",
+                 "periodic", "--out", str(tmp := out.parent / "periodic")]) == 0
+    assert (tmp / "replay.log").is_file()
+
+
+def _error(capsys, argv: list[str], progress: bool = False) -> str:
+    """The one ``error:`` line of a refused command (after progress lines if ``progress``)."""
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert "Traceback" not in captured.err
+    if progress:
+        assert all(" samples" in line for line in lines[:-1]), captured.err
+    else:
+        assert len(lines) == 1, captured.err
+    assert lines[-1].startswith("error: ") and captured.out == "", captured
+    return lines[-1]
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--lane", "can9"], "error: --lane: 'can9' is not allowed; one of vcan, uml, inproc"),
+    (["--mode", "fast"], "error: --mode: 'fast' is not allowed; one of lockstep, realtime"),
+    (["--steps", "0"], "error: --steps: 0 is not positive"),
+    (["--steps", "ten"], "error: --steps: 'ten' is not an integer"),
+    (["--steps", "2501"], "error: --steps: 2501 samples is more than the scenario has; "
+                          "1..2500"),
+    (["--log", "bus.mp3"], "error: --log: 'bus.mp3' is not a log file name"),
+])
+def test_bad_hil_arguments_are_one_line_errors(capsys, tmp_path: Path, extra: list[str],
+                                               message: str) -> None:
+    out = tmp_path / "hil"
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--out", str(out),
+                           *extra])
+    assert line.startswith(message), line
+    assert not out.exists()
+
+
+def test_missing_config_and_foreign_folder(capsys, tmp_path: Path) -> None:
+    line = _error(capsys, ["hil", str(tmp_path / "none.yaml"), "--lane", "inproc"])
+    assert "none.yaml" in line
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--out", str(foreign)])
+    assert "holds files that are not part of a HIL run (notes.txt)" in line
+    assert [p.name for p in foreign.iterdir()] == ["notes.txt"]
+
+
+def test_a_missing_channel_is_a_lane_error(capsys, tmp_path: Path) -> None:
+    out = tmp_path / "hil"
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "vcan", "--channel", "nosuchcan7",
+                           "--out", str(out)])
+    assert line.startswith("error: --channel: nosuchcan7 cannot be opened (")
+    assert line.endswith("an existing, up vcan interface is allowed (or --lane uml / inproc)")
+    assert not out.exists()
+
+
+def test_values_outside_the_can_ranges_stop_the_run(capsys, tmp_path: Path) -> None:
+    config = tmp_path / "long.yaml"
+    config.write_text(EXAMPLE.read_text().replace("duration: 2.5 ", "duration: 5.0 "))
+    out = tmp_path / "hil"
+    line = _error(capsys, ["hil", str(config), "--lane", "inproc", "--out", str(out)],
+                  progress=True)
+    assert line.startswith("error: sample 2925 (t = 2.925 s): Sensor frame:")
+    assert "SliderPosition" in line and line.endswith("values inside the can.signals "
+                                                       "ranges are allowed")
+    assert not out.exists()
+
+
+def test_bad_replay_arguments_are_one_line_errors(capsys, hil_folder, tmp_path: Path) -> None:
+    out, _ = hil_folder
+    line = _error(capsys, ["replay", str(tmp_path), str(out / "bus.log")])
+    assert "is not a generated firmware folder" in line
+    line = _error(capsys, ["replay", str(out / "firmware"), str(tmp_path / "none.log")])
+    assert line.startswith("error: LOGFILE:") and "none.log is not a file" in line
+    garbage = tmp_path / "garbage.blf"
+    garbage.write_bytes(b"not a blf file at all")
+    line = _error(capsys, ["replay", str(out / "firmware"), str(garbage)])
+    assert "cannot be read as a bus log" in line
+    only_output = tmp_path / "estimates_only.log"
+    only_output.write_text("".join(line for line in (out / "bus.log").read_text().splitlines(
+        keepends=True) if " 200#" in line))
+    line = _error(capsys, ["replay", str(out / "firmware"), str(only_output)])
+    assert "holds no frame for the observer" in line
+    line = _error(capsys, ["replay", str(out / "firmware"), str(out / "bus.log"),
+                           "--mode", "sometimes"])
+    assert line.startswith("error: --mode: 'sometimes' is not allowed")
+    assert not (tmp_path / "estimates_only-replay").exists()
+
+
+def test_uml_lane_reruns_the_command_inside_uml(monkeypatch, tmp_path: Path) -> None:
+    calls: list[list[str]] = []
+    monkeypatch.setattr(hil, "run_in_uml_lane", lambda argv: calls.append(argv) or 7)
+    monkeypatch.setattr("firmware_sim.uml.kernel_has_vcan", lambda interface="vcan0": False)
+    out = tmp_path / "hil"
+    assert main(["hil", str(EXAMPLE), "--out", str(out), "--steps", "10",
+                 "--mode", "realtime"]) == 7          # no --lane and no vcan: uml
+    assert calls == [["hil", str(EXAMPLE), "--lane", "vcan", "--mode", "realtime",
+                      "--channel", "vcan0", "--out", str(out), "--log", "bus.log",
+                      "--as-lane", "uml", "--steps", "10"]]
+    assert not out.exists()
