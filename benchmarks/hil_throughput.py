@@ -205,7 +205,8 @@ def _floor_inproc(frames: list[can.Message], codec: CanCodec) -> float:
     answers = _answer_frames(codec)
     channel = f"hil-floor-{time.monotonic_ns()}"
     echo = _VirtualEcho(channel, answers)
-    bus = EchoBus(lane_bus("inproc", channel), preserve_timestamps=True, after_send=echo.pump)
+    bus = EchoBus(lane_bus("inproc", channel), clock=lambda msg: msg.timestamp,
+                  after_send=echo.pump)
     try:
         return _ping_pong(bus, frames, {ident for ident, _ in answers})
     finally:
