@@ -225,7 +225,6 @@ class CanApp:
         self._app = ctypes.create_string_buffer(lib.harness_app_size())
         self._frames = (Frame * capacity)()
         self._capture = Capture(capacity, 0, 0, ctypes.cast(self._frames, ctypes.POINTER(Frame)))
-        self._taken = 0
         self._init = getattr(lib, f"{self.name}_app_init")
         self._init.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_float, ctypes.c_void_p]
         self._rx = getattr(lib, f"{self.name}_app_rx")
@@ -239,7 +238,6 @@ class CanApp:
     def init(self, mode: str = "event", slider_pos0: float = 0.0) -> None:
         """``<name>_app_init`` (and forget the frames captured so far)."""
         self._capture.count = 0
-        self._taken = 0
         self._init(self._app, MODES[mode], slider_pos0, ctypes.byref(self._capture))
 
     def rx(self, msg: can.Message, now_us: int) -> str:
@@ -271,19 +269,15 @@ class CanApp:
         self._capture.fail = 1 if fail else 0
 
     def sent(self) -> list[can.Message]:
-        """Frames sent since the last call (or since :meth:`init`)."""
+        """Frames sent since the last call (or since :meth:`init`); the capture starts over."""
         count = min(self._capture.count, self._capture.capacity)
-        frames = []
-        for frame in self._frames[self._taken:count]:
-            frames.append(can.Message(
-                arbitration_id=frame.id, is_extended_id=bool(frame.flags & FLAG_EXTENDED),
-                is_fd=bool(frame.flags & FLAG_FD), data=bytes(frame.data[:frame.len])))
+        frames = [can.Message(arbitration_id=frame.id,
+                              is_extended_id=bool(frame.flags & FLAG_EXTENDED),
+                              is_fd=bool(frame.flags & FLAG_FD), data=bytes(frame.data[:frame.len]))
+                  for frame in self._frames[:count]]
         if self._capture.count > self._capture.capacity:
             raise RuntimeError("capture port overflowed; call sent() more often")
-        self._taken = count
-        if count == self._capture.capacity:
-            self._capture.count = 0
-            self._taken = 0
+        self._capture.count = 0
         return frames
 
     def xhat(self) -> np.ndarray:

@@ -36,20 +36,9 @@ import can
 from firmware_sim.can_app import STATES, CanApp
 from firmware_sim.firmware import FirmwareError, FirmwareResult
 
-__all__ = ["AppPort", "InprocFirmware", "PortedApp"]
+__all__ = ["AppPort", "InprocFirmware"]
 
 _MODES = ("event", "periodic")
-
-
-class PortedApp(CanApp):
-    """:class:`CanApp` whose captured frames are drained completely after every call."""
-
-    def drain(self) -> list[can.Message]:
-        """Frames sent since the last drain; the capture buffer starts over empty."""
-        frames = self.sent()
-        self._capture.count = 0
-        self._taken = 0
-        return frames
 
 
 class AppPort(can.Listener):
@@ -57,7 +46,7 @@ class AppPort(can.Listener):
 
     Parameters
     ----------
-    app : PortedApp
+    app : CanApp
         The initialized application.
     bus : can.BusABC
         The firmware's own bus (``virtual``, ``preserve_timestamps=True``).
@@ -66,7 +55,7 @@ class AppPort(can.Listener):
         timestamps (event mode).
     """
 
-    def __init__(self, app: PortedApp, bus: can.BusABC, clock=None) -> None:
+    def __init__(self, app: CanApp, bus: can.BusABC, clock=None) -> None:
         self.app = app
         self.bus = bus
         self.lock = threading.Lock()
@@ -97,7 +86,7 @@ class AppPort(can.Listener):
             self._transmit(now)
 
     def _transmit(self, now: float) -> None:
-        for frame in self.app.drain():
+        for frame in self.app.sent():
             frame.timestamp = now
             self.bus.send(frame)
 
@@ -123,7 +112,7 @@ class InprocFirmware:
                  sample_time: float = 1e-3) -> None:
         if mode not in _MODES:
             raise ValueError(f"mode: {mode!r} is not a mode; event or periodic is allowed")
-        self.app = PortedApp(library, out)
+        self.app = CanApp(library, out)
         self.channel = channel
         self.mode = mode
         self.sample_time = sample_time
