@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -24,13 +25,34 @@ def _tree(folder: Path) -> dict[str, bytes]:
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+def _close(a: object, b: object) -> bool:
+    """Same JSON structure, equal strings/ints/bools, floats equal to 1e-9 relative."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) or isinstance(b, float):
+        return isinstance(a, int | float) and isinstance(b, int | float) and math.isclose(
+            a, b, rel_tol=1e-9, abs_tol=1e-15)
+    return a == b
+
+
 def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
-    """The C in the repository is exactly what the generator produces."""
+    """The C in the repository is exactly what the generator produces.
+
+    Every file is compared byte for byte except report.json, whose scenario metrics are
+    float64 sums over the FE simulation: their last digits follow the BLAS build of the
+    machine, so its numbers are compared to 1e-9 relative (its keys and strings exactly).
+    Same-machine byte identity of report.json is test_two_runs_give_identical_bytes.
+    """
     out = generate(EXAMPLE, tmp_path / "tflm")
     produced, golden = _tree(out), _tree(GOLDEN)
     assert sorted(produced) == sorted(golden), GOLDEN_NOTE
     for name in produced:
-        assert produced[name] == golden[name], f"{name} differs; {GOLDEN_NOTE}"
+        if name == "report.json":
+            assert _close(json.loads(produced[name]), json.loads(golden[name])), GOLDEN_NOTE
+        else:
+            assert produced[name] == golden[name], f"{name} differs; {GOLDEN_NOTE}"
 
 
 def test_output_folder_layout(tmp_path: Path) -> None:
