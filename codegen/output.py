@@ -12,12 +12,31 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from codegen.errors import TflmError
+from codegen.errors import ConfigError, TflmError
 
-__all__ = ["write_files", "write_folder"]
+__all__ = ["check_replaceable", "write_files", "write_folder"]
+
+
+def check_replaceable(out: Path, option: str, owns: Callable[[Path], bool], what: str,
+                      kind: str) -> None:
+    """Refuse an output folder that a command may not replace as a whole.
+
+    ``out`` may be absent or a folder holding only entries ``owns(path)`` recognizes (a
+    previous run's output); anything else is a one-line :class:`ConfigError` on
+    ``option``, e.g. ``--out: build/x holds files that are not part of a replay (a.txt);
+    a new folder or a previous replay folder is allowed``.
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError(option, f"{out} is a file", "a folder path is allowed")
+    if out.is_dir():
+        foreign = sorted(p.name for p in out.iterdir() if not owns(p))
+        if foreign:
+            raise ConfigError(option, f"{out} holds files that are not part of {what} "
+                              f"({', '.join(foreign[:3])})",
+                              f"a new folder or a previous {kind} folder is allowed")
 
 
 def write_folder(out: Path, files: Mapping[str, bytes]) -> None:

@@ -31,6 +31,7 @@ from typing import TextIO
 
 from codegen.config import load_config
 from codegen.errors import ConfigError
+from codegen.output import check_replaceable
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
@@ -146,17 +147,9 @@ def _positive(option: str, text: str) -> int:
 
 
 def _check_folder(out: Path, log_name: str) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"{out} is a file", "a folder path is allowed")
-    if out.is_dir():
-        known = {*hil_entries(), log_name}
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in known
-                         and not _is_log(p.name)
-                         and not (p.is_dir() and p.name.endswith("-replay")))
-        if foreign:
-            raise ConfigError("--out", f"{out} holds files that are not part of a HIL run "
-                              f"({', '.join(foreign[:3])})",
-                              "a new folder or a previous HIL folder is allowed")
+    known = {*hil_entries(), log_name}
+    check_replaceable(out, "--out", lambda p: p.name in known or _is_log(p.name)
+                      or (p.is_dir() and p.name.endswith("-replay")), "a HIL run", "HIL")
 
 
 def _is_log(name: str) -> bool:

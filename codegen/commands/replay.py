@@ -44,7 +44,7 @@ def default_folder(logfile: Path) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from codegen.output import write_folder
+    from codegen.output import check_replaceable, write_folder
     from firmware_sim.replay_log import REPLAY_FILES, replay_log
 
     if args.mode not in _MODES:
@@ -56,14 +56,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("LOGFILE", f"{logfile} is not a file", "a recorded bus log is "
                           "allowed")
     out = Path(args.out) if args.out is not None else default_folder(logfile)
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"{out} is a file", "a folder path is allowed")
-    if out.is_dir():
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in REPLAY_FILES)
-        if foreign:
-            raise ConfigError("--out", f"{out} holds files that are not part of a replay "
-                              f"({', '.join(foreign[:3])})",
-                              "a new folder or a previous replay folder is allowed")
+    check_replaceable(out, "--out", lambda p: p.name in REPLAY_FILES, "a replay", "replay")
     result = replay_log(folder, logfile, args.mode)
     write_folder(out, result.files)
     verdicts = {v: result.replay.verdicts.count(v) for v in sorted(set(result.replay.verdicts))}

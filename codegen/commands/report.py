@@ -15,8 +15,7 @@ import argparse
 from pathlib import Path
 
 from codegen.config import load_config
-from codegen.errors import ConfigError
-from codegen.output import write_folder
+from codegen.output import check_replaceable, write_folder
 from codegen.section4 import FIGURES, report_files, run_section4
 
 __all__ = ["REPORT_FILES", "add_subparser", "default_folder"]
@@ -50,11 +49,4 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _check_folder(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError("-o", f"{out} is a file", "a folder path is allowed")
-    if out.is_dir():
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in REPORT_FILES)
-        if foreign:
-            raise ConfigError("-o", f"{out} holds files that are not part of a report "
-                              f"({', '.join(foreign[:3])})",
-                              "a new folder or a previous report folder is allowed")
+    check_replaceable(out, "-o", lambda p: p.name in REPORT_FILES, "a report", "report")
