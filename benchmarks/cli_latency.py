@@ -39,9 +39,9 @@ def main() -> int:
         commands = {
             "baseline (import numpy, scipy.linalg)":
                 [*python, "-c", "import numpy, scipy.linalg"],
-            "tflm-codegen check --json": [*python, "-m", "codegen.cli", "check", str(EXAMPLE),
+            "tflm-codegen check --json": [*python, "-m", "tflm_codegen.cli", "check", str(EXAMPLE),
                                           "--json"],
-            "tflm-codegen CONFIG -o OUT": [*python, "-m", "codegen.cli", str(EXAMPLE), "-o",
+            "tflm-codegen CONFIG -o OUT": [*python, "-m", "tflm_codegen.cli", str(EXAMPLE), "-o",
                                            str(work / "out")],
         }
         samples: dict[str, list[float]] = {name: [] for name in commands}

@@ -2,12 +2,12 @@
 
 For each lane, interleaved ``--repeats`` times in the same run (medians reported):
 
-* **lockstep**: :meth:`firmware_sim.plant_node.PlantNode.run_lockstep` over the whole
-  section 4 scenario of the shipped example (FE truth plant, controller, E2E frames, the
+* **lockstep**: :meth:`tflm_codegen.firmware_sim.hil.plant_node.PlantNode.run_lockstep` over the
+  whole section 4 scenario of the shipped example (FE truth plant, controller, E2E frames, the
   firmware in ``event`` mode answering every sample), as opened by
-  :func:`firmware_sim.lanes.open_lane`;
+  :func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`;
 * **floor**: a plain python-can ping-pong on the same lane bus (the same
-  :class:`firmware_sim.lanes.EchoBus` over the same python-can interface): the
+  :class:`tflm_codegen.firmware_sim.hil.lanes.EchoBus` over the same python-can interface): the
   pre-encoded sensor frames of the scenario go out one at a time and each waits for two
   frames back (the two estimate frames the firmware sends per step; its 10 ms status frame
   is left out), sent by a trivial responder: on vcan a C raw-socket echo process (compiled
@@ -49,13 +49,14 @@ from pathlib import Path
 import can
 import numpy as np
 
-from codegen.commands.generate import generate
-from codegen.config import Config, load_config
-from codegen.scenario import ClosedLoop
-from firmware_sim import toolchain, uml
-from firmware_sim.can_codec import CanCodec, E2ESender
-from firmware_sim.lanes import EchoBus, build_firmware, lane_bus, open_lane
-from firmware_sim.plant_node import PlantNode
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.hil import uml
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
+from tflm_codegen.firmware_sim.hil.lanes import EchoBus, build_firmware, lane_bus, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.sim.scenario import ClosedLoop
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"

@@ -1,8 +1,8 @@
 """Fitness evaluations per second of the batched MPGA evaluator against per-individual baselines.
 
-The tuner (:class:`codegen.tuning.Fitness`) scores a whole population at once: one
+The tuner (:class:`tflm_codegen.tuning.tune.Fitness`) scores a whole population at once: one
 stacked ZOH for all candidates, a stability screen, then one blocked simulation of the
-feasible ones (:func:`codegen.discretize.simulate_batch`). The baselines score the same
+feasible ones (:func:`tflm_codegen.sim.batch.simulate_batch`). The baselines score the same
 population one individual at a time, as a straightforward implementation would:
 
 * ``dlsim``: ``design_observer`` + ``scipy.signal.dlsim`` of the discrete observer;
@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import dlsim
 
-from codegen.config import load_config
-from codegen.discretize import observer_matrices
-from codegen.observer import design_observer, measurement_matrix
-from codegen.scenario import estimate, simulate_truth
-from codegen.tuning import Fitness, single_threaded_blas, tune
+from tflm_codegen.config.document import load_config
+from tflm_codegen.design.discretize import observer_matrices
+from tflm_codegen.design.observer import design_observer, measurement_matrix
+from tflm_codegen.sim.scenario import estimate, simulate_truth
+from tflm_codegen.tuning.tune import Fitness, single_threaded_blas, tune
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"

@@ -8,7 +8,8 @@ of the same innovation-form predictor step,
 
 with the same float32 constants (``const float`` arrays, loops, no hand optimization),
 the same API shape (``init``/``step``) and exactly the same compiler flags
-(:mod:`firmware_sim.toolchain`). It then measures, per configuration and implementation:
+(:mod:`tflm_codegen.firmware_sim.build.toolchain`). It then measures, per configuration and
+implementation:
 
 * instructions per ``step`` call on the emulated Cortex-M4 (qemu ``-icount shift=0`` and
   the port's exact instruction counter; emulated instructions, not cycles);
@@ -18,8 +19,8 @@ the same API shape (``init``/``step``) and exactly the same compiler flags
   (``-fstack-usage``: its own frame plus the frames it calls).
 
 Both implementations are checked to agree within the rigorous float32 error bound of
-:mod:`firmware_sim.float_error` (each lies within its bound of the float64 reference).
-It prints a Markdown table with ratios generated / dense, then PASS/FAIL against the
+:mod:`tflm_codegen.firmware_sim.build.float_error` (each lies within its bound of the float64
+reference). It prints a Markdown table with ratios generated / dense, then PASS/FAIL against the
 targets and exits with status 1 when one is missed.
 
 Run: ``python3 benchmarks/step_cost.py [--keep DIR]``.
@@ -40,14 +41,14 @@ from string import Template
 import numpy as np
 import yaml
 
-from codegen.casadi_step import NY, format_float32
-from codegen.commands.generate import generate
-from codegen.config import Config, load_config
-from codegen.emit import _without_roundoff
-from codegen.observer import ObserverDesign, design_observer
-from codegen.scenario import simulate_truth
-from firmware_sim import replay, toolchain
-from firmware_sim.float_error import state_error_bound
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.emit.c_literals import format_float32
+from tflm_codegen.emit.casadi_step import NY
+from tflm_codegen.emit.pipeline import generate, without_roundoff
+from tflm_codegen.firmware_sim.build import replay, toolchain
+from tflm_codegen.firmware_sim.build.float_error import state_error_bound
+from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
@@ -342,7 +343,7 @@ def write_dense(variant: Variant) -> Path:
     nx = disc.F.shape[0]
     (folder / "dense.h").write_text(_DENSE_HEADER.substitute(nx=nx, ny=NY))
     (folder / "dense.c").write_text(_DENSE_SOURCE.substitute(
-        F=_c_array(_without_roundoff(disc.F)), G_u=_c_array(disc.Gamma_u),
+        F=_c_array(without_roundoff(disc.F)), G_u=_c_array(disc.Gamma_u),
         G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C)))
     (folder / "dense_replay_bm.c").write_text(_DENSE_BM_MAIN.substitute())
     return folder
@@ -469,7 +470,7 @@ def agreement(variant: Variant, generated: Cost, baseline: Cost) -> tuple[bool, 
     """
     disc = variant.design.discrete
     records = variant.records[:QEMU_STEPS]
-    emitted = _without_roundoff(disc.F)
+    emitted = without_roundoff(disc.F)
     bound = sum(state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, cost.states,
                                   records, F_emitted=emitted)
                 for cost in (generated, baseline))

@@ -1,3 +1,8 @@
-"""tflm-codegen: design-time package (config, physics, observer design, tuning, C emission, CLI)."""
+"""tflm-codegen: a vibration observer of a flexible arm, from a YAML config to C99 firmware.
+
+The design-time stages (config, model, design, sim, tuning, report, emit, with the CAN map
+beside the config) are subpackages of this package, one stage each; the command line is
+:mod:`tflm_codegen.cli`. The run-time harness is :mod:`tflm_codegen.firmware_sim`.
+"""
 
 __version__ = "0.1.0"

@@ -1,9 +1,11 @@
 """Run-time harness of tflm-codegen: builds the emitted C and runs it on each verification rung.
 
-Modules of the build/run infrastructure (rungs L1-L3):
+It consumes the generated folder and the physics of :mod:`tflm_codegen`; nothing of the
+design-time package imports it.
 
-* :mod:`firmware_sim.toolchain` — strict host and Cortex-M4F compiles, size, stack usage,
-  symbol and include checks;
-* :mod:`firmware_sim.qemu` — semihosted runs on the emulated MPS2 AN386 board and exact
-  instruction counts.
+* :mod:`~.build`: strict host and Cortex-M4F builds, the emulated MCU, the replay programs
+  and the CAN application as a host library (rungs L1-L3);
+* :mod:`~.hil`: hardware in the loop over CAN (lanes vcan, uml, inproc; plant node,
+  records, offline replay of bus logs) (rung L4);
+* :mod:`~.commands`: the ``hil`` and ``replay`` subcommands.
 """

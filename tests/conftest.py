@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import pytest
 
-from firmware_sim.uml import kernel_has_vcan
+from tflm_codegen.firmware_sim.hil.uml import kernel_has_vcan
 
 _LANE = pytest.StashKey[str]()
 _DESELECTED = pytest.StashKey[int]()
@@ -57,7 +57,7 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter,
         terminalreporter.write_line(
             f"note: {count} vcan-marked test(s) deselected: this kernel has no vcan0. "
             "tests/test_uml.py runs them inside User-Mode Linux; by hand: "
-            "python -m firmware_sim.uml -- python -m pytest -m vcan tests/vcan")
+            "python -m tflm_codegen.firmware_sim.hil.uml -- python -m pytest -m vcan tests/vcan")
 
 
 @pytest.fixture

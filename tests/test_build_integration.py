@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from firmware_sim import replay, toolchain
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import replay, toolchain
 
 pytestmark = pytest.mark.toolchain
 

@@ -1,6 +1,7 @@
-"""The generated CAN application at C level, driven through ctypes (firmware_sim.can_app).
+"""The generated CAN application at C level, driven through ctypes
+(tflm_codegen.firmware_sim.build.can_app).
 
-Frames come from the Python codec (cantools + codegen.e2e on the generated DBC); every
+Frames come from the Python codec (cantools + tflm_codegen.can.e2e on the generated DBC); every
 frame the C application sends is checked and decoded the same way. The reference of the
 estimates is the observer alone (ports/host/<name>_replay.c) on the same quantized inputs.
 
@@ -20,13 +21,13 @@ import can
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import Config, load_config
-from codegen.e2e import frame_crc
-from codegen.scenario import simulate_truth
-from firmware_sim import replay
-from firmware_sim.can_app import CanApp, build_app_library
-from firmware_sim.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.can.e2e import frame_crc
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import replay
+from tflm_codegen.firmware_sim.build.can_app import CanApp, build_app_library
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
 

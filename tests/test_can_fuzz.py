@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from codegen.commands.generate import generate
-from firmware_sim import toolchain
-from firmware_sim.can_app import app_sources
-from firmware_sim.can_codec import CanCodec, E2ESender
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.can_app import app_sources
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
 
 pytestmark = pytest.mark.toolchain
 

@@ -1,4 +1,4 @@
-"""The CAN map: ``can:`` validation, the frame layout and the DBC (codegen.can_map)."""
+"""The CAN map: ``can:`` validation, the frame layout and the DBC (tflm_codegen.can.layout)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ from pathlib import Path
 import cantools
 import pytest
 
-from codegen.can_map import FD_LENGTHS, dbc_text, frame_layout, load_dbc
-from codegen.commands.generate import generate
-from codegen.config import load_config, parse_config
-from codegen.errors import ConfigError
+from tflm_codegen.can.dbc import dbc_text, load_dbc
+from tflm_codegen.can.layout import FD_LENGTHS, frame_layout
+from tflm_codegen.config.document import load_config, parse_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
@@ -172,7 +173,7 @@ def test_timeout_shorter_than_a_sample_is_refused() -> None:
 def test_bad_can_map_on_the_command_line_writes_nothing(tmp_path: Path) -> None:
     config = tmp_path / "bad.yaml"
     config.write_text(EXAMPLE.read_text() + "can:\n  frames:\n    status: {id: 0x200}\n")
-    result = subprocess.run([sys.executable, "-m", "codegen.cli", str(config), "-o",
+    result = subprocess.run([sys.executable, "-m", "tflm_codegen.cli", str(config), "-o",
                              str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and not (tmp_path / "out").exists()
     assert result.stderr == ("error: can.frames.status.id: 0x200 (Status) is already the "

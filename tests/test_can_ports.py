@@ -12,10 +12,10 @@ import can
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.e2e import frame_crc
-from firmware_sim import toolchain
-from firmware_sim.can_app import (
+from tflm_codegen.can.e2e import frame_crc
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.can_app import (
     Event,
     build_arm_can_replay,
     build_host_can_replay,
@@ -24,7 +24,7 @@ from firmware_sim.can_app import (
     run_host_can_replay,
     write_events,
 )
-from firmware_sim.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
 pytestmark = pytest.mark.toolchain
 

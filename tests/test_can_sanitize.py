@@ -1,8 +1,8 @@
 """The CAN application built with -fsanitize=address,undefined runs the RX/TX tests clean.
 
 tests/test_can_app.py is rerun in a subprocess with TFLM_CAN_SANITIZE=1 (its library is then
-built with firmware_sim.can_app.SANITIZE_FLAGS, aborting on the first report) and the ASan
-runtime preloaded into the interpreter, so any memory error or undefined behaviour in the
+built with tflm_codegen.firmware_sim.build.can_app.SANITIZE_FLAGS, aborting on the first report) and
+the ASan runtime preloaded into the interpreter, so any memory error or undefined behaviour in the
 generated C fails the run.
 """
 

@@ -1,4 +1,4 @@
-"""Tests of :mod:`codegen.casadi_step`: the CasADi-emitted observer step as C99.
+"""Tests of :mod:`tflm_codegen.emit.casadi_step`: the CasADi-emitted observer step as C99.
 
 The emitted C is compiled with the strict warning set on the host and for the Cortex-M4F,
 inspected (includes, static state, literals, symbols, instruction count) and run on the
@@ -15,16 +15,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from codegen import casadi_step
-from codegen.casadi_step import (
-    NY,
-    CasadiOutputError,
-    emit_observer,
-    emit_observer_c,
-    format_float32,
-)
-from firmware_sim import toolchain
-from firmware_sim.float_error import output_error_bound, state_error_bound
+from tflm_codegen.emit import casadi_step
+from tflm_codegen.emit.c_literals import format_float32
+from tflm_codegen.emit.casadi_step import NY, CasadiOutputError, emit_observer, emit_observer_c
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.float_error import output_error_bound, state_error_bound
 
 WARNINGS = list(toolchain.COMMON_FLAGS)
 ARM_FLAGS = list(toolchain.ARM_FLAGS)

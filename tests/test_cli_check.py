@@ -14,7 +14,7 @@ CONSOLE_SCRIPT = Path(sys.executable).parent / "tflm-codegen"
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "codegen.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "tflm_codegen.cli", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=120)
 
 

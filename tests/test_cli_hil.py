@@ -16,8 +16,8 @@ from pathlib import Path
 import can
 import pytest
 
-from codegen.cli import main
-from firmware_sim import hil
+from tflm_codegen.cli import main
+from tflm_codegen.firmware_sim.hil import run as hil_run
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
@@ -160,8 +160,9 @@ def test_bad_replay_arguments_are_one_line_errors(capsys, hil_folder, tmp_path: 
 
 def test_uml_lane_reruns_the_command_inside_uml(monkeypatch, tmp_path: Path) -> None:
     calls: list[list[str]] = []
-    monkeypatch.setattr(hil, "run_in_uml_lane", lambda argv: calls.append(argv) or 7)
-    monkeypatch.setattr("firmware_sim.uml.kernel_has_vcan", lambda interface="vcan0": False)
+    monkeypatch.setattr(hil_run, "run_in_uml_lane", lambda argv: calls.append(argv) or 7)
+    monkeypatch.setattr("tflm_codegen.firmware_sim.hil.uml.kernel_has_vcan",
+                        lambda interface="vcan0": False)
     out = tmp_path / "hil"
     assert main(["hil", str(EXAMPLE), "--out", str(out), "--steps", "10",
                  "--mode", "realtime"]) == 7          # no --lane and no vcan: uml

@@ -9,10 +9,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from codegen.cli import main
-from codegen.config import load_config, load_yaml
-from codegen.design_report import build_report
-from codegen.section4 import FIGURES
+from tflm_codegen.cli import main
+from tflm_codegen.config.document import load_config
+from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.report.design_report import build_report
+from tflm_codegen.report.paper_section4 import FIGURES
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from codegen.config import load_config, parse_config
-from codegen.errors import ConfigError
+from tflm_codegen.config.document import load_config, parse_config
+from tflm_codegen.errors import ConfigError
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from codegen.config import load_config
-from codegen.discretize import simulate_batch, spectral_radius, zoh
-from codegen.observer import design_observer
+from tflm_codegen.config.document import load_config
+from tflm_codegen.design.discretize import spectral_radius, zoh
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.sim.batch import simulate_batch
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 

@@ -1,11 +1,11 @@
-"""E2E protection (codegen.e2e): CRC-8 SAE J1850 and the alive-counter classification."""
+"""E2E protection (tflm_codegen.can.e2e): CRC-8 SAE J1850 and the alive-counter classification."""
 
 from __future__ import annotations
 
 import pytest
 
-from codegen import e2e
-from codegen.e2e import CounterCheck, check_counter, crc8_sae_j1850, frame_crc
+from tflm_codegen.can import e2e
+from tflm_codegen.can.e2e import CounterCheck, check_counter, crc8_sae_j1850, frame_crc
 
 
 def _crc_bitwise(data: bytes) -> int:

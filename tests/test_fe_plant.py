@@ -1,4 +1,4 @@
-"""Tests of the finite-element truth plant (codegen.fe_plant)."""
+"""Tests of the finite-element truth plant (tflm_codegen.model.fe_plant)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 import scipy.linalg
 from scipy.optimize import brentq
 
-from codegen.config import PlantConfig
-from codegen.fe_plant import V_EPS, FEPlant
+from tflm_codegen.config.plant import PlantConfig
+from tflm_codegen.model.fe_plant import V_EPS, FEPlant
 
 DT = 1e-3
 CANTILEVER_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382])

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from codegen import output
-from codegen.commands.generate import generate
-from codegen.errors import DesignError, TflmError
+from tflm_codegen.emit import output
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.errors import DesignError, TflmError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
@@ -118,7 +118,7 @@ def test_failure_while_writing_leaves_the_folder_as_it_was(tmp_path: Path,
 
 
 def test_cli_default_command_and_errors(tmp_path: Path) -> None:
-    run = [sys.executable, "-m", "codegen.cli"]
+    run = [sys.executable, "-m", "tflm_codegen.cli"]
     result = subprocess.run([*run, str(EXAMPLE), "-o", str(tmp_path / "o")], capture_output=True,
                             text=True, cwd=tmp_path, timeout=120)
     assert result.returncode == 0 and (tmp_path / "o" / "tflm.h").is_file()

@@ -1,8 +1,8 @@
 """HIL on the inproc lane: the generated application in-process on python-can ``virtual``.
 
-The whole section 4 scenario in lockstep (:func:`firmware_sim.hil.run_hil`): the firmware's
-improved observer (ILO, from its estimate frames) tracks the FE truth much better than the
-Python float64 conventional observer (CO) on the same measurements, and agrees with the
+The whole section 4 scenario in lockstep (:func:`tflm_codegen.firmware_sim.hil.run.run_hil`): the
+firmware's improved observer (ILO, from its estimate frames) tracks the FE truth much better than
+the Python float64 conventional observer (CO) on the same measurements, and agrees with the
 Python float64 ILO on those measurements within half an output step plus the float32
 error; every record is written. Then the harness itself: determinism of the simulated
 clock, the send hook and status listeners the fault tests rely on, a power cycle of the
@@ -26,14 +26,14 @@ import can
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import load_config
-from codegen.observer import design_observer
-from codegen.scenario import estimate
-from firmware_sim.can_codec import CanCodec
-from firmware_sim.hil import HilRun, run_hil
-from firmware_sim.lanes import build_firmware, open_lane
-from firmware_sim.plant_node import PlantNode
+from tflm_codegen.config.document import load_config
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.lanes import build_firmware, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.firmware_sim.hil.run import HilRun, run_hil
+from tflm_codegen.sim.scenario import estimate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"

@@ -11,13 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import Config, load_config
-from codegen.emit import _without_roundoff, output_map
-from codegen.observer import design_observer
-from codegen.scenario import simulate_truth
-from firmware_sim import replay, toolchain
-from firmware_sim.float_error import output_error_bound, state_error_bound
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
+from tflm_codegen.firmware_sim.build import replay, toolchain
+from tflm_codegen.firmware_sim.build.float_error import output_error_bound, state_error_bound
+from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
 
@@ -68,8 +67,8 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     """L0 -> L1 over 10,000 steps of the scenario (10 s at 1 kHz).
 
     L0 is the Python float64 predictor-form observer x[k+1] = Φ x + Γ_u u + Γ_y y on the
-    same float32 inputs; the bound is derived in firmware_sim.float_error from float32
-    precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
+    same float32 inputs; the bound is derived in tflm_codegen.firmware_sim.build.float_error from
+    float32 precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
     """
     records = built.records(10.0)
     assert len(records) >= 10_000
@@ -79,7 +78,7 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
                               np.zeros(built.nx))[1:]
     bound = state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, host.states, records,
-                              F_emitted=_without_roundoff(disc.F))
+                              F_emitted=without_roundoff(disc.F))
     error = np.abs(host.states.astype(float) - reference)
     assert np.all(error <= bound), f"worst error/bound {np.max(error / bound):.3g}"
 

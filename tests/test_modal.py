@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from codegen.config import ModelConfig, PlantConfig
-from codegen.modal import beta_roots, build_model
+from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from tflm_codegen.model.modal import beta_roots, build_model
 
 PLANT = PlantConfig()
 # Textbook clamped-free roots of 1 + cos(x) cosh(x) = 0 (e.g. Blevins, Table 8-1).

@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from codegen.config import ModelConfig, PlantConfig
-from codegen.fe_plant import FEPlant
-from codegen.modal import build_model
+from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from tflm_codegen.model.fe_plant import FEPlant
+from tflm_codegen.model.modal import build_model
 
 PLANT = PlantConfig()
 

@@ -1,4 +1,4 @@
-"""Tests of the multiple-population genetic algorithm (:mod:`codegen.mpga`).
+"""Tests of the multiple-population genetic algorithm (:mod:`tflm_codegen.tuning.mpga`).
 
 Tolerances are relative to the paper's use: K_p is searched in ``[-2000, 2000]`` (box
 width 4000) and reported to 0.1, i.e. 2.5e-5 of the width. The sphere tests demand a
@@ -15,8 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from codegen.errors import TflmError
-from codegen.mpga import GENERATION_GAP, InfeasibleError, MPGAResult, MPGASettings, minimize
+from tflm_codegen.config.tuning import MPGASettings
+from tflm_codegen.errors import TflmError
+from tflm_codegen.tuning.mpga import GENERATION_GAP, InfeasibleError, MPGAResult, minimize
 
 SEEDS = (0, 1, 2)
 SHIFT = np.array([1234.5, -777.7, 10.0, -1999.0])  # last component 1 from the bound

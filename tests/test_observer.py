@@ -10,15 +10,16 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from codegen.config import parse_config
-from codegen.discretize import simulate_batch, zoh
-from codegen.errors import DesignError
-from codegen.observer import (
+from tflm_codegen.config.document import parse_config
+from tflm_codegen.design.discretize import zoh
+from tflm_codegen.design.observer import (
     STABILITY_MARGIN,
     design_observer,
     measurement_matrix,
     observability,
 )
+from tflm_codegen.errors import DesignError
+from tflm_codegen.sim.batch import simulate_batch
 
 
 def _config(modes: int = 1, **observer: object):

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.config import load_config
-from codegen.design_report import scenario_metrics
-from codegen.observer import design_observer
-from codegen.scenario import error_metrics, estimate, reference_motion, simulate_truth
+from tflm_codegen.config.document import load_config
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.report.design_report import scenario_metrics
+from tflm_codegen.sim.scenario import error_metrics, estimate, reference_motion, simulate_truth
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 

@@ -1,4 +1,5 @@
-"""Build/run infrastructure of verification rungs L1–L3 (firmware_sim.toolchain, .qemu).
+"""Build/run infrastructure of verification rungs L1–L3 (tflm_codegen.firmware_sim.build.toolchain,
+.qemu).
 
 Fixtures in tests/data/toolchain: a float32 library (dot product, biquad step), a driver
 that prints results as float bits on the host (stdio) and on the emulated Cortex-M4
@@ -18,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_sim import qemu, toolchain
-from firmware_sim.toolchain import Include
+from tflm_codegen.firmware_sim.build import qemu, toolchain
+from tflm_codegen.firmware_sim.build.toolchain import Include
 
 pytestmark = pytest.mark.toolchain
 

@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen import tuning
-from codegen.config import load_config, load_yaml, parse_config
-from codegen.design_report import build_report
-from codegen.mpga import InfeasibleError
-from codegen.observer import design_observer
-from codegen.scenario import error_metrics, estimate, simulate_truth
-from codegen.tuning import Fitness, spread, tune
+from tflm_codegen.config.document import load_config, parse_config
+from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.report.design_report import build_report
+from tflm_codegen.sim.scenario import error_metrics, estimate, simulate_truth
+from tflm_codegen.tuning import tune as tuning
+from tflm_codegen.tuning.mpga import InfeasibleError
+from tflm_codegen.tuning.tune import Fitness, spread, tune
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 SMALL = {"populations": 4, "individuals": 12, "stall_generations": 4, "max_generations": 30}

@@ -1,4 +1,5 @@
-"""The uml lane (firmware_sim.uml): User-Mode Linux with kernel SocketCAN, set up by the project.
+"""The uml lane (tflm_codegen.firmware_sim.hil.uml): User-Mode Linux with kernel SocketCAN, set up
+by the project.
 
 Runs the vcan-marked suite inside UML through the command line and requires that it really
 ran (a minimum number passed, none failed, errored or skipped), then checks the runner
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim import uml
+from tflm_codegen.firmware_sim.hil import uml
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_VCAN_PASSED = 6
@@ -43,8 +44,8 @@ def _counts(output: str) -> dict[str, int]:
 
 
 def _cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "firmware_sim.uml", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout, check=False)
+    return subprocess.run([sys.executable, "-m", "tflm_codegen.firmware_sim.hil.uml", *args],
+                          cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False)
 
 
 def test_vcan_suite_runs_inside_uml(install: uml.UmlInstall, tmp_path: Path) -> None:
@@ -114,7 +115,7 @@ def test_cache_under_dev_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_lane_choice_inside_uml_and_here(install: uml.UmlInstall) -> None:
-    probe = "from firmware_sim.uml import choose_lane; print(choose_lane())"
+    probe = "from tflm_codegen.firmware_sim.hil.uml import choose_lane; print(choose_lane())"
     result = uml.run_in_uml([sys.executable, "-c", probe], cwd=ROOT, install=install,
                             timeout=120)
     assert (result.returncode, result.stdout) == (0, "vcan\n"), result.stderr

@@ -9,9 +9,9 @@ import argparse
 import json
 from typing import Any
 
-from codegen.config import load_config
-from codegen.design_report import build_report
-from codegen.errors import DesignError
+from tflm_codegen.config.document import load_config
+from tflm_codegen.errors import DesignError
+from tflm_codegen.report.design_report import build_report
 
 __all__ = ["add_subparser", "format_report"]
 
@@ -43,7 +43,7 @@ def _eq22_text(report: dict[str, Any]) -> str:
 
 
 def format_report(report: dict[str, Any]) -> str:
-    """Human-readable rendering of :func:`codegen.design_report.build_report`."""
+    """Human-readable rendering of :func:`tflm_codegen.report.design_report.build_report`."""
     def vec(values: list[float]) -> str:
         return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from codegen.config import load_config
-from codegen.output import check_replaceable, write_folder
-from codegen.section4 import FIGURES, report_files, run_section4
+from tflm_codegen.config.document import load_config
+from tflm_codegen.emit.output import check_replaceable, write_folder
+from tflm_codegen.report.paper_section4 import FIGURES, report_files, run_section4
 
 __all__ = ["REPORT_FILES", "add_subparser", "default_folder"]
 

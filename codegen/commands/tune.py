@@ -24,13 +24,15 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from codegen import __version__
-from codegen.config import Config, load_yaml, parse_config
-from codegen.errors import ConfigError
-from codegen.output import write_files
-from codegen.section4 import convergence_png
-from codegen.tuned_config import tuned_yaml
-from codegen.tuning import Fitness, TuningResult, spread, tune
+from tflm_codegen import __version__
+from tflm_codegen.commands.helpers import ProgressLine, integer_option
+from tflm_codegen.config.document import Config, parse_config
+from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.emit.output import write_files
+from tflm_codegen.errors import ConfigError
+from tflm_codegen.report.paper_section4 import convergence_png
+from tflm_codegen.tuning.tune import Fitness, TuningResult, spread, tune
+from tflm_codegen.tuning.tuned_config import tuned_yaml
 
 __all__ = ["add_subparser", "default_output", "run_tuning"]
 
@@ -65,7 +67,7 @@ def run_tuning(config: Config, seed: int | None, runs: int,
     ------
     ConfigError
         The seeds would exceed 2^32 - 1.
-    codegen.mpga.InfeasibleError
+    tflm_codegen.tuning.mpga.InfeasibleError
         No K_p in the box gives a stable observer.
     """
     first = config.tuning.mpga.seed if seed is None else seed
@@ -75,7 +77,7 @@ def run_tuning(config: Config, seed: int | None, runs: int,
     fitness = Fitness(config)
     results = []
     for i in range(runs):
-        bar = _ProgressBar(stream, f"run {i + 1}/{runs} seed {first + i}",
+        bar = _StallProgress(stream, f"run {i + 1}/{runs} seed {first + i}",
                            config.tuning.mpga.stall_generations)
         try:
             result = tune(config, seed=first + i, fitness=fitness, progress=bar)
@@ -89,8 +91,8 @@ def run_tuning(config: Config, seed: int | None, runs: int,
 
 def _run(args: argparse.Namespace) -> int:
     config_path = Path(args.config)
-    seed = _integer("--seed", args.seed, 0, _MAX_SEED) if args.seed is not None else None
-    runs = _integer("--runs", args.runs, 1, MAX_RUNS)
+    seed = integer_option("--seed", args.seed, (0, _MAX_SEED)) if args.seed is not None else None
+    runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
     out = Path(args.out) if args.out is not None else default_output(config_path)
     _check_output(out, config_path)
     raw = load_yaml(config_path)
@@ -108,17 +110,6 @@ def _run(args: argparse.Namespace) -> int:
     print(f"wrote {out}")
     print(f"wrote {plot}")
     return 0
-
-
-def _integer(option: str, text: str, lo: int, hi: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise ConfigError(option, f"{text!r} is not an integer",
-                          f"an integer {lo}..{hi} is allowed") from None
-    if not lo <= value <= hi:
-        raise ConfigError(option, f"{value} is out of range", f"an integer {lo}..{hi} is allowed")
-    return value
 
 
 def _check_output(out: Path, config_path: Path) -> None:
@@ -196,25 +187,21 @@ def _vector(values: Any) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + "]"
 
 
-class _ProgressBar:
-    """Plain-text progress of one MPGA run on a stream (redrawn in place on a terminal).
+class _StallProgress:
+    """Progress of one MPGA run: the bar fills with the stall counter.
 
-    The bar fills with the stall counter: the run ends when it reaches
-    ``tuning.stall_generations`` (or at ``max_generations``).
+    The run ends when it reaches ``tuning.stall_generations`` (or at ``max_generations``).
     """
 
     WIDTH = 20
 
     def __init__(self, stream: TextIO | None, label: str, stall_limit: int) -> None:
-        self._stream = stream
-        self._tty = bool(stream is not None and stream.isatty())
+        self._line = ProgressLine(stream)
         self._label = label
         self._limit = stall_limit
         self._generation = 0
         self._stall = 0
         self._best = float("inf")
-        self._drawn = False
-        self._width = 0
 
     def __call__(self, generation: int, best: float) -> None:
         if best < self._best:
@@ -222,29 +209,17 @@ class _ProgressBar:
         elif np.isfinite(best):
             self._stall += 1
         self._generation, self._best = generation, best
-        if self._tty:
-            self._stream.write("\r" + self._line().ljust(self._width))
-            self._stream.flush()
-            self._drawn = True
+        self._line.redraw(self._text())
 
     def close(self, result: TuningResult) -> None:
-        if self._stream is None:
-            return
-        end = (f"  done: {result.generations} generations (stopped by {result.stopped_by}), "
-               f"{result.evaluations} evaluations")
-        self._stream.write(("\r" if self._tty else "") + self._line() + end + "\n")
-        self._stream.flush()
+        self._line.write(self._text() + f"  done: {result.generations} generations (stopped "
+                         f"by {result.stopped_by}), {result.evaluations} evaluations")
 
     def abort(self) -> None:
         """End a redrawn line so that an error message starts on its own line."""
-        if self._drawn:
-            self._stream.write("\n")
-            self._stream.flush()
+        self._line.end()
 
-    def _line(self) -> str:
+    def _text(self) -> str:
         filled = round(self.WIDTH * min(self._stall, self._limit) / self._limit)
-        bar = "#" * filled + "." * (self.WIDTH - filled)
-        line = (f"{self._label}: gen {self._generation:3d} [{bar}] stall "
-                f"{self._stall}/{self._limit}  best J {self._best:.4e} m s")
-        self._width = max(self._width, len(line))
-        return line
+        return (f"{self._label}: gen {self._generation:3d} [{ProgressLine.bar(filled, self.WIDTH)}]"
+                f" stall {self._stall}/{self._limit}  best J {self._best:.4e} m s")

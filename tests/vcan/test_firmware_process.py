@@ -1,4 +1,5 @@
-"""firmware_sim.firmware: the SocketCAN port built by its Makefile fragment, started, stopped."""
+"""tflm_codegen.firmware_sim.build.firmware: the SocketCAN port built by its Makefile fragment,
+started, stopped."""
 
 from __future__ import annotations
 
@@ -9,9 +10,13 @@ from pathlib import Path
 import can
 import pytest
 
-from codegen.commands.generate import generate
-from firmware_sim.can_codec import CanCodec, E2EReceiver, E2ESender
-from firmware_sim.firmware import FirmwareError, FirmwareProcess, build_socketcan_port
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build.firmware import (
+    FirmwareError,
+    FirmwareProcess,
+    build_socketcan_port,
+)
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
 pytestmark = pytest.mark.vcan
 

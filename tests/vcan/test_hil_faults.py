@@ -1,14 +1,15 @@
 """HIL fault suite: the real firmware process on vcan0, the section 4 scenario in lockstep.
 
-One lockstep run of the whole scenario (2,500 samples, :class:`firmware_sim.plant_node.
-PlantNode` on the vcan lane of :func:`firmware_sim.lanes.open_lane`) with ten fault windows
-(:func:`_windows`), injected by :class:`firmware_sim.faults.FaultInjector` between the
-plant node and the bus (the node's ``send`` hook); the tests read that one run:
+One lockstep run of the whole scenario (2,500 samples,
+:class:`tflm_codegen.firmware_sim.hil.plant_node. PlantNode` on the vcan lane of
+:func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`) with ten fault windows (:func:`_windows`),
+injected by :class:`helpers.faults.FaultInjector` between the plant node and the bus (the node's
+``send`` hook); the tests read that one run:
 
 * every estimate frame on the bus passes the E2E check (CRC, consecutive counters in each
   firmware lifetime) and decodes to finite values;
-* the firmware steps on exactly the samples that :class:`firmware_sim.faults.RxModel` (the
-  RX validation rules, from the DBC and ``codegen.e2e``) accepts: its own step count, the
+* the firmware steps on exactly the samples that :class:`helpers.faults.RxModel` (the
+  RX validation rules, from the DBC and ``tflm_codegen.can.e2e``) accepts: its own step count, the
   estimate frames and the plant's log agree;
 * every status frame's counters lie between what the firmware must have counted (all
   frames up to the last answered sample) and what was sent so far; each window adds
@@ -20,7 +21,7 @@ plant node and the bus (the node's ``send`` hook); the tests read that one run:
   :data:`RECOVERY_SAMPLES` samples after each window (and meets it without faults).
 
 A sample that the firmware will not answer is not waited for; the fault injector holds it
-for one sample time instead (:class:`firmware_sim.faults.FaultyBus`), so a window takes
+for one sample time instead (:class:`helpers.faults.FaultyBus`), so a window takes
 the real time it would take on the machine. The firmware is built from the shipped example
 with ``can.timeout_ms: 50`` (default 10): a window of 12 to 15 rejected frames (12-15 ms)
 then outlasts the 10 ms status cycle, so a status frame reports it as DEGRADED, without
@@ -39,13 +40,13 @@ import can
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import Config, load_config
-from firmware_sim import faults
-from firmware_sim.can_codec import CanCodec, DecodedFrame, E2EReceiver
-from firmware_sim.faults import FaultInjector, FaultyBus
-from firmware_sim.lanes import build_firmware, open_lane
-from firmware_sim.plant_node import PlantLog, PlantNode, estimate_signals
+from helpers import faults
+from helpers.faults import FaultInjector, FaultyBus
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, DecodedFrame, E2EReceiver
+from tflm_codegen.firmware_sim.hil.lanes import build_firmware, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantLog, PlantNode, estimate_signals
 
 pytestmark = pytest.mark.vcan
 

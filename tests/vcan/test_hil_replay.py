@@ -2,8 +2,8 @@
 
 A lockstep run of the real firmware process (SocketCAN port, event mode) on vcan0 is
 recorded by a python-can :class:`can.Logger` beside the plant node, in two formats (candump
-``-L`` ``.log`` and Vector ``.blf``). :func:`firmware_sim.replay_log.replay_log` feeds the
-recorded sensor frames, at their recorded times, through the folder's host CAN replay
+``-L`` ``.log`` and Vector ``.blf``). :func:`tflm_codegen.firmware_sim.hil.replay_log.replay_log`
+feeds the recorded sensor frames, at their recorded times, through the folder's host CAN replay
 port (the same application C, built with the strict flags): every estimate frame it sends
 equals the live one (identifier and payload, CRC and alive counter included), in order.
 """
@@ -15,12 +15,12 @@ from pathlib import Path
 import can
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import load_config
-from firmware_sim.can_codec import CanCodec
-from firmware_sim.lanes import build_firmware, open_lane
-from firmware_sim.plant_node import PlantNode
-from firmware_sim.replay_log import replay_log
+from tflm_codegen.config.document import load_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.lanes import build_firmware, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.firmware_sim.hil.replay_log import replay_log
 
 pytestmark = pytest.mark.vcan
 

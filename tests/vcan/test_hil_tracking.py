@@ -1,8 +1,9 @@
 """HIL tracking over kernel SocketCAN: the real firmware process against the FE plant.
 
 The firmware is the generated SocketCAN port built by its Makefile fragment
-(:func:`firmware_sim.lanes.build_firmware`), a process of its own on vcan0; the plant node
-(:mod:`firmware_sim.plant_node`) runs the section 4 scenario through python-can.
+(:func:`tflm_codegen.firmware_sim.hil.lanes.build_firmware`), a process of its own on vcan0; the
+plant node (:mod:`tflm_codegen.firmware_sim.hil.plant_node`) runs the section 4 scenario through
+python-can.
 
 * lockstep, the whole scenario (2,500 samples): the firmware's improved observer (ILO)
   beats the Python float64 conventional observer (CO) on the same measurements by
@@ -24,14 +25,14 @@ import can
 import numpy as np
 import pytest
 
-from codegen.commands.generate import generate
-from codegen.config import load_config
-from codegen.observer import design_observer
-from codegen.scenario import estimate
-from firmware_sim.can_codec import CanCodec, E2EReceiver
-from firmware_sim.lanes import build_firmware, open_lane
-from firmware_sim.plant_node import PlantLog, PlantNode
-from firmware_sim.records import HilRecords, build_records
+from tflm_codegen.config.document import load_config
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver
+from tflm_codegen.firmware_sim.hil.lanes import build_firmware, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantLog, PlantNode
+from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
+from tflm_codegen.sim.scenario import estimate
 
 pytestmark = pytest.mark.vcan
 

@@ -1,0 +1,119 @@
+"""The DBC of a frame layout (cantools' writer) and its strict reader.
+
+The DBC text is the single source of truth of the layout and of the E2E parameters:
+the C codecs, the C application and the Python codec all read it back with
+:func:`load_dbc`.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import cantools
+from cantools.database import Message, Node, Signal
+from cantools.database.can import Database
+from cantools.database.can.formats.dbc.dbc_attribute import DbcAttribute
+from cantools.database.can.formats.dbc.dbc_attribute_definition import DbcAttributeDefinition
+from cantools.database.can.formats.dbc.dbc_specifics import DbcSpecifics
+from cantools.database.conversion import BaseConversion
+
+from tflm_codegen.can.layout import (
+    NODE_CONTROLLER,
+    NODE_OBSERVER,
+    NODE_PLANT,
+    FrameLayout,
+    SignalLayout,
+)
+
+__all__ = ["build_database", "dbc_text", "load_dbc"]
+
+
+def _definitions() -> OrderedDict[str, DbcAttributeDefinition]:
+    definitions: OrderedDict[str, DbcAttributeDefinition] = OrderedDict()
+    for name, kind, type_name, default, lo, hi in (
+            ("BusType", None, "STRING", "CAN", None, None),
+            ("DBName", None, "STRING", "", None, None),
+            ("E2EDataID", "BO_", "INT", 0, 0, 0xFFFF),
+            ("E2EMaxDeltaCounter", "BO_", "INT", 0, 0, 14),
+            ("GenMsgTimeoutTime", "BO_", "INT", 0, 0, 65_535)):
+        definitions[name] = DbcAttributeDefinition(name, default_value=default, kind=kind,
+                                                   type_name=type_name, minimum=lo, maximum=hi)
+    return definitions
+
+
+def _dbc_signal(s: SignalLayout) -> Signal:
+    multiplexed = s.mux.startswith("m")
+    return Signal(
+        s.name, s.start, s.length, byte_order="little_endian", is_signed=s.signed,
+        conversion=BaseConversion.factory(scale=s.scale, offset=0, choices=s.choices,
+                                          is_float=False),
+        minimum=s.minimum, maximum=s.maximum, unit=s.unit or None, comment=s.comment,
+        is_multiplexer=s.mux == "M",
+        multiplexer_ids=[int(s.mux[1:])] if multiplexed else None,
+        multiplexer_signal="Page" if multiplexed else None)
+
+
+def build_database(layout: tuple[FrameLayout, ...], name: str,
+                   max_counter_delta: int) -> Database:
+    """The cantools database of a frame layout.
+
+    Parameters
+    ----------
+    layout : tuple of FrameLayout
+        From :func:`tflm_codegen.can.layout.frame_layout`.
+    name : str
+        Config name (``DBName``).
+    max_counter_delta : int
+        ``E2EMaxDeltaCounter`` of the received frames.
+
+    Returns
+    -------
+    Database
+        Messages in layout order; attributes ``E2EDataID`` (every frame),
+        ``E2EMaxDeltaCounter`` (received frames), ``GenMsgTimeoutTime`` (supervised inputs),
+        ``GenMsgCycleTime`` (cyclic frames), ``BusType`` and ``DBName``.
+    """
+    definitions = _definitions()
+    fd = any(frame.fd for frame in layout)
+
+    def attribute(key: str, value: int | str) -> DbcAttribute:
+        return DbcAttribute(value, definitions[key])
+
+    messages = []
+    for frame in layout:
+        attributes: OrderedDict[str, DbcAttribute] = OrderedDict()
+        attributes["E2EDataID"] = attribute("E2EDataID", frame.data_id)
+        if NODE_OBSERVER in frame.receivers:
+            attributes["E2EMaxDeltaCounter"] = attribute("E2EMaxDeltaCounter", max_counter_delta)
+        if frame.timeout_ms is not None:
+            attributes["GenMsgTimeoutTime"] = attribute("GenMsgTimeoutTime", frame.timeout_ms)
+        signals = [_dbc_signal(s) for s in frame.signals]
+        for signal in signals:
+            signal.receivers.extend(frame.receivers)
+        messages.append(Message(
+            frame.frame_id, frame.name, frame.length, signals, comment=frame.comment,
+            senders=[frame.sender], cycle_time=frame.cycle_ms,
+            dbc_specifics=DbcSpecifics(attributes=attributes),
+            is_extended_frame=frame.extended, is_fd=frame.fd, sort_signals=None))
+    nodes = [Node(NODE_PLANT, comment="drive I/O: slider encoder and tip deflection sensor"),
+             Node(NODE_CONTROLLER, comment="motion controller: force, commands"),
+             Node(NODE_OBSERVER, comment=f"{name} vibration observer (tflm-codegen)")]
+    database_attributes: OrderedDict[str, DbcAttribute] = OrderedDict()
+    database_attributes["BusType"] = DbcAttribute("CAN FD" if fd else "CAN",
+                                                  definitions["BusType"])
+    database_attributes["DBName"] = DbcAttribute(name, definitions["DBName"])
+    return Database(messages=messages, nodes=nodes, version="",
+                    dbc_specifics=DbcSpecifics(attributes=database_attributes,
+                                               attribute_definitions=definitions),
+                    sort_signals=None)
+
+
+def dbc_text(layout: tuple[FrameLayout, ...], name: str, max_counter_delta: int) -> str:
+    """The DBC file of a frame layout (cantools' writer; deterministic)."""
+    return build_database(layout, name, max_counter_delta).as_dbc_string(sort_signals=None)
+
+
+def load_dbc(text: str) -> Database:
+    """Parse DBC text with cantools in strict mode (overlapping signals are errors)."""
+    return cantools.database.load_string(text, database_format="dbc", strict=True,
+                                         sort_signals=None)

@@ -1,0 +1,164 @@
+"""The CAN map's settings: identifiers, data IDs, signal ranges and fault bounds.
+
+The typed form of the ``can:`` section of ``gains.yaml`` (parsed and validated by
+:func:`tflm_codegen.config.can.parse_can`) with the defaults of every key; the frame
+layout (:mod:`tflm_codegen.can.layout`) is computed from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+__all__ = [
+    "DEFAULT_FRAMES",
+    "MAX_11BIT_ID",
+    "MAX_29BIT_ID",
+    "MAX_SIGNAL_BITS",
+    "SEPARATE_FORCE_DATA_ID",
+    "CanConfig",
+    "FaultConfig",
+    "FrameConfig",
+    "SignalRange",
+    "default_signals",
+]
+
+MAX_SIGNAL_BITS = 24
+"""Widest raw value of a physical signal: every raw value is then exact in float32."""
+
+MAX_11BIT_ID, MAX_29BIT_ID = 0x7FF, 0x1FFF_FFFF
+"""Largest standard (11-bit) and extended (29-bit) CAN identifier."""
+
+
+@dataclass(frozen=True)
+class SignalRange:
+    """Range and resolution of one physical signal on the bus.
+
+    Attributes
+    ----------
+    minimum, maximum : float
+        Range in the signal's SI unit (the DBC ``[min|max]``; the C application rejects
+        received values outside it and clamps sent values into it).
+    resolution : float
+        Value of one raw step, the DBC scale (offset 0, signed raw integer).
+    """
+
+    minimum: float
+    maximum: float
+    resolution: float
+
+    @property
+    def raw_limits(self) -> tuple[int, int]:
+        """Smallest and largest raw value the range needs."""
+        lo = self.minimum / self.resolution
+        hi = self.maximum / self.resolution
+        return math.floor(lo + 1e-9 * abs(lo)), math.ceil(hi - 1e-9 * abs(hi))
+
+    @property
+    def bits(self) -> int:
+        """Width of the signed raw integer that covers the range (two's complement)."""
+        lo, hi = self.raw_limits
+        bits = 2
+        while -(1 << (bits - 1)) > lo or (1 << (bits - 1)) - 1 < hi:
+            bits += 1
+        return bits
+
+
+@dataclass(frozen=True)
+class FrameConfig:
+    """Identifier and E2E data ID of one frame (``can.frames.<role>``).
+
+    Attributes
+    ----------
+    id : int
+        CAN identifier (the first of consecutive ones for ``estimate``).
+    extended : bool
+        29-bit identifier; else 11-bit.
+    data_id : int
+        16-bit E2E data ID (the first of consecutive ones for ``estimate``).
+    """
+
+    id: int
+    extended: bool
+    data_id: int
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """When the application declares FAULT (``can.fault``).
+
+    Attributes
+    ----------
+    innovation_slider_position : float
+        Bound of |Z - Ẑ| in m.
+    innovation_tip_deflection : float
+        Bound of |w(L) - ŵ(L)| in m.
+    samples : int
+        FAULT after this many consecutive samples with either bound exceeded.
+    """
+
+    innovation_slider_position: float = 0.5
+    innovation_tip_deflection: float = 0.05
+    samples: int = 100
+
+
+def default_signals() -> dict[str, SignalRange]:
+    """Range and resolution of each signal when ``can.signals`` leaves it out."""
+    return {
+        "slider_position": SignalRange(-1.0, 1.0, 2e-6),
+        "tip_deflection": SignalRange(-0.06, 0.06, 2e-6),
+        "force": SignalRange(-300.0, 300.0, 0.01),
+        "slider_velocity": SignalRange(-5.0, 5.0, 2e-4),
+        "deflection": SignalRange(-0.06, 0.06, 2e-6),
+    }
+
+
+DEFAULT_FRAMES = {
+    "sensor": FrameConfig(0x100, False, 0x0101),
+    "force": FrameConfig(0x100, False, 0x0101),
+    "command": FrameConfig(0x080, False, 0x0103),
+    "estimate": FrameConfig(0x200, False, 0x0110),
+    "status": FrameConfig(0x300, False, 0x0120),
+}
+SEPARATE_FORCE_DATA_ID = 0x0102
+"""E2E data ID of a force frame of its own when ``data_id`` is left out."""
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    """The validated ``can:`` section (every key optional).
+
+    Attributes
+    ----------
+    fd : bool
+        CAN FD frames (up to 64 bytes) instead of classic CAN (8 bytes).
+    timeout_ms : int
+        An input sample older than this is stale: the application stops stepping.
+    max_counter_delta : int
+        Largest accepted alive-counter step (1..14).
+    status_cycle_ms : int
+        Period of the status frame.
+    frames : dict of str to FrameConfig
+        ``sensor``, ``force`` (same id as ``sensor``: one shared frame), ``command``,
+        ``estimate``, ``status``.
+    signals : dict of str to SignalRange
+        ``slider_position`` (m), ``tip_deflection`` (m), ``force`` (N),
+        ``slider_velocity`` (m/s), ``deflection`` (m, the estimates at the points).
+    fault : FaultConfig
+        Innovation bounds of the FAULT state.
+    """
+
+    fd: bool = False
+    timeout_ms: int = 10
+    max_counter_delta: int = 2
+    status_cycle_ms: int = 10
+    frames: dict[str, FrameConfig] = field(default_factory=lambda: dict(DEFAULT_FRAMES))
+    signals: dict[str, SignalRange] = field(default_factory=default_signals)
+    fault: FaultConfig = field(default_factory=FaultConfig)
+
+    @property
+    def force_shared(self) -> bool:
+        """The force travels in the sensor frame."""
+        return self.frames["force"].id == self.frames["sensor"].id
+
+

@@ -1,0 +1,92 @@
+"""What the subcommands share: option parsers with one-line errors, and a progress line.
+
+The parsers raise :class:`~tflm_codegen.errors.ConfigError` on the option's name, so a bad
+value ends as ``error: --steps: 'x' is not an integer; a positive integer is allowed``.
+:class:`ProgressLine` is the one text progress display of the long-running commands
+(``tune``, ``hil``): redrawn in place on a terminal, whole lines elsewhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TextIO
+
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["ProgressLine", "choice_option", "integer_option"]
+
+
+def choice_option(option: str, value: str, allowed: Sequence[str]) -> str:
+    """``value`` if it is one of ``allowed``, else a :class:`ConfigError` on ``option``."""
+    if value not in allowed:
+        raise ConfigError(option, f"{value!r} is not allowed", f"one of {', '.join(allowed)} "
+                          "is allowed")
+    return value
+
+
+def integer_option(option: str, text: str, bounds: tuple[int, int] | None = None) -> int:
+    """The integer ``text`` of ``option``: within ``bounds`` (inclusive), or positive.
+
+    Raises
+    ------
+    ConfigError
+        ``text`` is not an integer or out of range, e.g. ``--runs: 0 is out of range; an
+        integer 1..100 is allowed`` (``bounds=(1, 100)``) or ``--steps: 0 is not positive;
+        a positive integer is allowed`` (no ``bounds``).
+    """
+    allowed = ("a positive integer is allowed" if bounds is None
+               else f"an integer {bounds[0]}..{bounds[1]} is allowed")
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError(option, f"{text!r} is not an integer", allowed) from None
+    if bounds is None and value < 1:
+        raise ConfigError(option, f"{value} is not positive", allowed)
+    if bounds is not None and not bounds[0] <= value <= bounds[1]:
+        raise ConfigError(option, f"{value} is out of range", allowed)
+    return value
+
+
+class ProgressLine:
+    """One line of progress on a stream (stderr): redrawn in place on a terminal.
+
+    Parameters
+    ----------
+    stream : TextIO or None
+        Where to write; None writes nothing.
+    """
+
+    def __init__(self, stream: TextIO | None) -> None:
+        self._stream = stream
+        self.tty = bool(stream is not None and stream.isatty())
+        self._drawn = False
+        self._width = 0
+
+    @staticmethod
+    def bar(filled: int, width: int) -> str:
+        """``###....``: ``filled`` of ``width`` cells."""
+        return "#" * filled + "." * (width - filled)
+
+    def redraw(self, line: str) -> None:
+        """Terminal only: overwrite the current line with ``line`` (padded to the widest)."""
+        if self._stream is None or not self.tty:
+            return
+        self._width = max(self._width, len(line))
+        self._stream.write("\r" + line.ljust(self._width))
+        self._stream.flush()
+        self._drawn = True
+
+    def write(self, line: str) -> None:
+        """``line`` as a finished line (over the redrawn one on a terminal)."""
+        if self._stream is None:
+            return
+        self._stream.write(("\r" if self.tty else "") + line + "\n")
+        self._stream.flush()
+        self._drawn = False
+
+    def end(self) -> None:
+        """End a redrawn line, so that what follows (e.g. an error) starts on its own line."""
+        if self._drawn and self._stream is not None:
+            self._stream.write("\n")
+            self._stream.flush()
+            self._drawn = False

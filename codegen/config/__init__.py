@@ -1,0 +1,7 @@
+"""Stage 1, config: ``gains.yaml`` read, validated and typed.
+
+:mod:`~.document` (the whole :class:`~.document.Config`, :func:`~.document.load_config`),
+one module per section (:mod:`~.plant`, :mod:`~.observer`, :mod:`~.scenario`,
+:mod:`~.tuning`, :mod:`~.can`), the strict YAML reader (:mod:`~.yaml_loader`) and the typed
+accessor every section parser reads through (:mod:`~.section`).
+"""

@@ -1,0 +1,167 @@
+"""The ``can:`` section: identifiers, E2E data IDs, signal ranges, timeouts, fault bounds.
+
+Validated into a :class:`~tflm_codegen.can.settings.CanConfig` whose frame layout
+(:func:`tflm_codegen.can.layout.frame_layout`) is known to succeed, with distinct
+identifiers and data IDs.
+"""
+
+from __future__ import annotations
+
+from tflm_codegen.can.layout import FrameLayout, frame_layout
+from tflm_codegen.can.settings import (
+    DEFAULT_FRAMES,
+    MAX_11BIT_ID,
+    MAX_29BIT_ID,
+    MAX_SIGNAL_BITS,
+    SEPARATE_FORCE_DATA_ID,
+    CanConfig,
+    FaultConfig,
+    FrameConfig,
+    SignalRange,
+    default_signals,
+)
+from tflm_codegen.config.section import Section
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["CAN_KEYS", "parse_can"]
+
+CAN_KEYS = {"fd", "timeout_ms", "max_counter_delta", "status_cycle_ms", "frames", "signals",
+            "fault"}
+"""Keys of the ``can:`` section."""
+
+_FRAME_KEYS = ("sensor", "force", "command", "estimate", "status")
+_SIGNAL_KEYS = ("slider_position", "tip_deflection", "force", "slider_velocity", "deflection")
+
+
+def parse_can(sec: Section, points: tuple[float, ...], sample_time: float) -> CanConfig:
+    """Validate the ``can:`` section (``sec``, already restricted to :data:`CAN_KEYS`).
+
+    Parameters
+    ----------
+    sec : section
+        The ``can`` mapping.
+    points : tuple of float
+        ``observer.points`` in m (their number sets the estimate frames).
+    sample_time : float
+        ``observer.sample_time`` in s (cycle time of inputs and estimates).
+
+    Returns
+    -------
+    CanConfig
+        Whose :func:`frame_layout` is known to succeed.
+
+    Raises
+    ------
+    ConfigError
+        For a bad value, overlapping identifiers or data IDs, a signal that does not fit
+        its frame, or a resolution that cannot cover its range.
+    """
+    d = CanConfig()
+    fd = _boolean(sec, "fd", d.fd)
+    timeout_ms = sec.integer("timeout_ms", d.timeout_ms, 1, 60_000)
+    if timeout_ms < sample_time * 1000.0:
+        raise ConfigError(sec.path("timeout_ms"), f"{timeout_ms} ms is shorter than one sample",
+                          f"at least observer.sample_time = {sample_time * 1000.0:g} ms "
+                          "is allowed")
+    config = CanConfig(
+        fd=fd,
+        timeout_ms=timeout_ms,
+        max_counter_delta=sec.integer("max_counter_delta", d.max_counter_delta, 1, 14),
+        status_cycle_ms=sec.integer("status_cycle_ms", d.status_cycle_ms, 1, 10_000),
+        frames=_parse_frames(sec.section("frames", set(_FRAME_KEYS))),
+        signals=_parse_signals(sec.section("signals", set(_SIGNAL_KEYS))),
+        fault=_parse_fault(sec.section("fault", set(FaultConfig.__dataclass_fields__))),
+    )
+    layout = frame_layout(config, points, sample_time, prefix=sec.path(""))
+    _check_unique(layout, sec.path(""))
+    return config
+
+
+def _boolean(sec: Section, key: str, default: bool) -> bool:
+    value = sec.require(key) if sec.has(key) else default
+    if not isinstance(value, bool):
+        raise ConfigError(sec.path(key), f"is {value!r}", "true or false is allowed")
+    return value
+
+
+def _parse_frames(sec: Section) -> dict[str, FrameConfig]:
+    frames = {}
+    for role in ("sensor", "command", "estimate", "status"):
+        frames[role] = _parse_frame(sec.section(role, {"id", "extended", "data_id"}),
+                                    DEFAULT_FRAMES[role])
+    force_sec = sec.section("force", {"id", "extended", "data_id"})
+    sensor = frames["sensor"]
+    if force_sec.integer("id", sensor.id, 0, MAX_29BIT_ID) == sensor.id:
+        for key in ("extended", "data_id"):
+            if force_sec.has(key):
+                raise ConfigError(force_sec.path(key), "is given for a force sharing the "
+                                  "sensor frame", f"omitting it (the frame's {key} is "
+                                  f"can.frames.sensor.{key}) is allowed")
+        frames["force"] = sensor
+    else:
+        frames["force"] = _parse_frame(force_sec, FrameConfig(sensor.id, False,
+                                                              SEPARATE_FORCE_DATA_ID))
+    return {role: frames[role] for role in _FRAME_KEYS}
+
+
+def _parse_frame(sec: Section, default: FrameConfig) -> FrameConfig:
+    extended = _boolean(sec, "extended", default.extended)
+    frame_id = sec.integer("id", default.id, 0, MAX_29BIT_ID)
+    if not extended and frame_id > MAX_11BIT_ID:
+        raise ConfigError(sec.path("id"), f"0x{frame_id:X} does not fit an 11-bit identifier",
+                          "0..0x7FF is allowed (or extended: true for 0..0x1FFFFFFF)")
+    data_id = sec.integer("data_id", default.data_id, 0, 0xFFFF)
+    return FrameConfig(id=frame_id, extended=extended, data_id=data_id)
+
+
+def _parse_signals(sec: Section) -> dict[str, SignalRange]:
+    defaults = default_signals()
+    signals = {}
+    for key in _SIGNAL_KEYS:
+        sub = sec.section(key, {"min", "max", "resolution"})
+        d = defaults[key]
+        lo = sub.number("min", d.minimum)
+        hi = sub.number("max", d.maximum)
+        if hi <= lo:
+            raise ConfigError(sub.path("max"), f"{hi:g} is not above min = {lo:g}",
+                              "max > min is allowed")
+        resolution = sub.number("resolution", d.resolution, minimum=0.0, strict=True)
+        signal = SignalRange(lo, hi, resolution)
+        if signal.bits > MAX_SIGNAL_BITS:
+            finest = max(abs(lo), abs(hi)) / ((1 << (MAX_SIGNAL_BITS - 1)) - 1)
+            raise ConfigError(sub.path("resolution"), f"{resolution:g} needs {signal.bits} bits "
+                              f"to cover [{lo:g}, {hi:g}]", f"a resolution >= {finest:.6g} "
+                              f"(at most {MAX_SIGNAL_BITS} bits) is allowed")
+        if resolution > hi - lo:
+            raise ConfigError(sub.path("resolution"), f"{resolution:g} is coarser than the "
+                              f"range [{lo:g}, {hi:g}]", f"a resolution <= {hi - lo:g} is allowed")
+        signals[key] = signal
+    return signals
+
+
+def _parse_fault(sec: Section) -> FaultConfig:
+    d = FaultConfig()
+    return FaultConfig(
+        innovation_slider_position=sec.number("innovation_slider_position",
+                                              d.innovation_slider_position, minimum=0.0,
+                                              strict=True),
+        innovation_tip_deflection=sec.number("innovation_tip_deflection",
+                                             d.innovation_tip_deflection, minimum=0.0,
+                                             strict=True),
+        samples=sec.integer("samples", d.samples, 1, 65_535),
+    )
+
+
+def _check_unique(layout: tuple[FrameLayout, ...], prefix: str) -> None:
+    """Distinct identifiers (11- and 29-bit alike: tools key frames by number) and data IDs."""
+    ids: dict[int, str] = {}
+    data_ids: dict[int, str] = {}
+    for frame in layout:
+        role_path = f"{prefix}frames.{frame.role}"
+        for table, value, key, what in ((ids, frame.frame_id, "id", "identifier"),
+                                        (data_ids, frame.data_id, "data_id", "E2E data ID")):
+            if value in table:
+                raise ConfigError(f"{role_path}.{key}", f"0x{value:X} ({frame.name}) is already "
+                                  f"the {what} of {table[value]}", f"a distinct {what} "
+                                  "for every frame is allowed")
+            table[value] = frame.name

@@ -1,0 +1,105 @@
+"""The ``gains.yaml`` configuration: loading, validation and the typed result.
+
+All physical values are SI (m, kg, N, s, Pa). Every validation failure raises
+:class:`~tflm_codegen.errors.ConfigError` naming the dotted key path, what is wrong and
+what is allowed; nothing is partially accepted. Each section has its module
+(:mod:`~tflm_codegen.config.plant`, :mod:`~tflm_codegen.config.observer`,
+:mod:`~tflm_codegen.config.scenario`, :mod:`~tflm_codegen.config.tuning`,
+:mod:`~tflm_codegen.config.can`); this one holds the whole document.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tflm_codegen.can.settings import CanConfig
+from tflm_codegen.config.can import CAN_KEYS, parse_can
+from tflm_codegen.config.observer import ObserverConfig, parse_observer
+from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
+from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
+from tflm_codegen.config.section import Section
+from tflm_codegen.config.tuning import TUNING_KEYS, TuningConfig, parse_tuning
+from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["Config", "load_config", "parse_config"]
+
+_NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated ``gains.yaml``."""
+
+    name: str
+    plant: PlantConfig
+    model: ModelConfig
+    observer: ObserverConfig
+    scenario: ScenarioConfig
+    tuning: TuningConfig
+    can: CanConfig = field(default_factory=CanConfig)
+
+    @property
+    def state_dim(self) -> int:
+        """Observer state dimension 2n+2, ordered [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]."""
+        return 2 * self.model.modes + 2
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict of every value (tuples as lists), sorted by key when dumped."""
+        return json.loads(json.dumps(asdict(self)))
+
+    @property
+    def config_hash(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of the validated values.
+
+        Formatting and comments of the YAML do not change it; any value does, except the
+        ``tuning`` settings: they say how K_p was searched, not what the observer is.
+        """
+        values = self.to_dict()
+        del values["tuning"]
+        canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a ``gains.yaml`` file.
+
+    Raises
+    ------
+    ConfigError
+        The file is unreadable, is not valid YAML (the message gives line and column) or
+        holds an invalid value.
+    """
+    return parse_config(load_yaml(path))
+
+
+def parse_config(raw: Any) -> Config:
+    """Validate an already-parsed YAML document (a mapping) into a :class:`Config`."""
+    top = Section(raw, "", {"name", "plant", "model", "observer", "scenario", "tuning",
+                               "can"})
+    name = top.string("name", "tflm")
+    if not _NAME_PATTERN.fullmatch(name):
+        raise ConfigError("name", f"{name!r} is not a C identifier prefix",
+                          "[a-z][a-z0-9_]* is allowed")
+    plant = parse_plant(top.section("plant", set(PlantConfig.__dataclass_fields__)))
+    model = parse_model(top.section("model", {"modes", "formulation"}))
+    observer = parse_observer(
+        top.section("observer", {"sample_time", "points", "K_e", "riccati", "K_p"}),
+        plant, model,
+    )
+    scenario = parse_scenario(top.section("scenario", {
+        "duration", "initial_offset", "acceleration", "acceleration_time", "controller", "noise",
+    }))
+    if scenario.duration < observer.sample_time:
+        raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
+                          f"at least observer.sample_time = {observer.sample_time} s is allowed")
+    tuning = parse_tuning(top.section("tuning", TUNING_KEYS), 2 * model.modes + 2,
+                           scenario.duration, observer.sample_time)
+    can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
+    return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
+                  tuning=tuning, can=can)

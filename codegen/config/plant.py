@@ -1,0 +1,101 @@
+"""The ``plant:`` and ``model:`` sections: the arm's physics and the assumed-modes model."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from tflm_codegen.config.section import Section
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["FORMULATIONS", "MAX_MODES", "ModelConfig", "PlantConfig", "parse_model",
+           "parse_plant"]
+
+MAX_MODES = 6
+FORMULATIONS = ("consistent", "paper")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Physical parameters of the arm (paper Table 1 and eq. 3–5).
+
+    Attributes
+    ----------
+    length : float
+        Beam length L_b in m.
+    density : float
+        Beam density rho_b in kg/m^3.
+    area : float
+        Beam cross-section A_b in m^2.
+    youngs_modulus : float
+        E_b in Pa.
+    second_moment : float
+        Area moment I_b in m^4.
+    slider_mass, payload_mass : float
+        m_b and m_t in kg (payload may be 0).
+    guide_friction : float
+        Viscous slider friction v_c in N s/m (may be 0).
+    structural_damping : float
+        mu_s in N s/m^2: distributed damping force per unit length per unit
+        deflection velocity (eq. 5); may be 0.
+    coulomb_friction : float
+        Coulomb slider friction in N; truth plant only (the observer model is linear).
+    fe_elements : int
+        Number of Hermite beam elements of the truth plant.
+    """
+
+    length: float = 0.635
+    density: float = 7850.0
+    area: float = 2.83e-5
+    youngs_modulus: float = 197e9
+    second_moment: float = 6.3617e-11
+    slider_mass: float = 0.5
+    payload_mass: float = 0.2
+    guide_friction: float = 2.0
+    structural_damping: float = 0.01
+    coulomb_friction: float = 0.0
+    fe_elements: int = 20
+
+    @property
+    def mass_per_length(self) -> float:
+        """rho_b * A_b in kg/m."""
+        return self.density * self.area
+
+    @property
+    def bending_stiffness(self) -> float:
+        """E_b * I_b in N m^2."""
+        return self.youngs_modulus * self.second_moment
+
+    @property
+    def total_mass(self) -> float:
+        """Slider + beam + payload in kg (the rigid-body mass, paper's ``a``)."""
+        return self.slider_mass + self.mass_per_length * self.length + self.payload_mass
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Assumed-modes model settings: number of modes, formulation ``consistent`` or ``paper``."""
+
+    modes: int = 1
+    formulation: str = "consistent"
+
+
+def parse_plant(sec: Section) -> PlantConfig:
+    d = PlantConfig()
+    positive = ("length", "density", "area", "youngs_modulus", "second_moment", "slider_mass")
+    nonneg = ("payload_mass", "guide_friction", "structural_damping", "coulomb_friction")
+    values: dict[str, Any] = {k: sec.number(k, getattr(d, k), minimum=0.0, strict=True)
+                              for k in positive}
+    values.update({k: sec.number(k, getattr(d, k), minimum=0.0) for k in nonneg})
+    values["fe_elements"] = sec.integer("fe_elements", d.fe_elements, 2, 200)
+    return PlantConfig(**values)
+
+
+def parse_model(sec: Section) -> ModelConfig:
+    d = ModelConfig()
+    modes = sec.integer("modes", d.modes, 1, MAX_MODES)
+    formulation = sec.string("formulation", d.formulation)
+    if formulation not in FORMULATIONS:
+        raise ConfigError(sec.path("formulation"), f"{formulation!r} is not a formulation",
+                          " or ".join(FORMULATIONS) + " is allowed")
+    return ModelConfig(modes=modes, formulation=formulation)

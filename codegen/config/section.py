@@ -1,0 +1,116 @@
+"""Typed reading of one mapping of the ``gains.yaml`` document, with its key path.
+
+Every section parser of :mod:`tflm_codegen.config` (and the ``can:`` parser) reads its
+values through :class:`Section`, so every error names the full dotted key path, what is
+wrong and what is allowed (:class:`~tflm_codegen.errors.ConfigError`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["Section", "type_name"]
+
+
+class Section:
+    """A mapping of the YAML document with its key path, read with typed accessors.
+
+    Unknown keys are rejected on construction; each accessor names the full key path in
+    its error.
+    """
+
+    def __init__(self, raw: Any, prefix: str, allowed: set[str]) -> None:
+        where = prefix or "top level"
+        if raw is None:
+            raw = {}
+        if not isinstance(raw, dict):
+            raise ConfigError(where, f"is a {type_name(raw)}", "a mapping of keys is allowed")
+        for key in raw:
+            if key not in allowed:
+                raise ConfigError(self._join(prefix, str(key)), "unknown key",
+                                  "keys allowed here: " + ", ".join(sorted(allowed)))
+        self._raw = raw
+        self._prefix = prefix
+
+    @staticmethod
+    def _join(prefix: str, key: str) -> str:
+        return f"{prefix}.{key}" if prefix else key
+
+    def path(self, key: str) -> str:
+        """Dotted key path of ``key`` in this section."""
+        return self._join(self._prefix, key)
+
+    def has(self, key: str) -> bool:
+        return key in self._raw
+
+    def require(self, key: str) -> Any:
+        if key not in self._raw:
+            raise ConfigError(self.path(key), "is missing", "a value is required here")
+        return self._raw[key]
+
+    def section(self, key: str, allowed: set[str]) -> Section:
+        return Section(self._raw.get(key), self.path(key), allowed)
+
+    def string(self, key: str, default: str | None) -> str:
+        value = self._raw.get(key, default) if default is not None else self.require(key)
+        if not isinstance(value, str):
+            raise ConfigError(self.path(key), f"is a {type_name(value)}", "a string is allowed")
+        return value
+
+    def number(self, key: str, default: float | None, *, minimum: float | None = None,
+               strict: bool = False, maximum: float | None = None) -> float:
+        """A finite real; ``minimum`` is exclusive when ``strict``, else inclusive."""
+        value = self._raw.get(key, default) if default is not None else self.require(key)
+        return Section.as_number(value, self.path(key), minimum=minimum, strict=strict,
+                                  maximum=maximum)
+
+    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
+        value = self._raw.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(self.path(key), f"is a {type_name(value)}",
+                              f"an integer {lo}..{hi} is allowed")
+        if not lo <= value <= hi:
+            raise ConfigError(self.path(key), f"{value} is out of range",
+                              f"an integer {lo}..{hi} is allowed")
+        return value
+
+    def vector(self, key: str, default: tuple[float, ...] | None,
+               length: int | None = None) -> tuple[float, ...]:
+        if default is not None and key not in self._raw:
+            return default
+        return Section.as_vector(self.require(key), self.path(key), length)
+
+    @staticmethod
+    def as_number(value: Any, path: str, *, minimum: float | None = None,
+                  strict: bool = False, maximum: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(path, f"is a {type_name(value)}", "a number is allowed")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(path, f"{value} is not finite", "a finite number is allowed")
+        if minimum is not None and (value <= minimum if strict else value < minimum):
+            bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
+            raise ConfigError(path, f"{value:g} is out of range", f"a number {bound} is allowed")
+        if maximum is not None and value > maximum:
+            raise ConfigError(path, f"{value:g} is out of range",
+                              f"a number <= {maximum:g} is allowed")
+        return value
+
+    @staticmethod
+    def as_vector(value: Any, path: str, length: int | None) -> tuple[float, ...]:
+        expected = f"a list of {length} numbers" if length else "a list of numbers"
+        if not isinstance(value, list):
+            raise ConfigError(path, f"is a {type_name(value)}", f"{expected} is allowed")
+        if length is not None and len(value) != length:
+            raise ConfigError(path, f"has {len(value)} values", f"{expected} "
+                              "(2*modes+2, state order [Z, q_1..q_n, dZ, dq_1..dq_n]) is allowed")
+        return tuple(Section.as_number(v, f"{path}[{i}]") for i, v in enumerate(value))
+
+
+def type_name(value: Any) -> str:
+    """YAML name of the type of ``value`` (``mapping``, ``list``, ``string``, ...)."""
+    return {dict: "mapping", list: "list", str: "string", bool: "boolean",
+            type(None): "null"}.get(type(value), type(value).__name__)

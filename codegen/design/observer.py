@@ -1,0 +1,241 @@
+r"""Observer design of paper section 3 (eq. 14–22), generalized to n modes.
+
+Correction exactly as eq. 14:
+
+.. math:: \dot{\hat x} = A\hat x + Bu + K_e(Z - \hat Z) + K_p(\omega(L) - \hat\omega(L)),
+          \qquad \omega(L) = \sum_i \phi_i(L) q_i,
+
+i.e. the gain L_o = [K_e, K_p] acts on the measurement y = [Z, ω(L)] through
+C = [C_1; C_tip] and the error x̃ = x - x̂ obeys dx̃/dt = (A - K_e C_1 - K_p C_tip) x̃ (eq. 15).
+
+* K_e either comes from the config or from the Riccati equation eq. 17 with the
+  slider-position row C_1, K_e = (R^-1 C_1 P)^T (eq. 16): the Kalman-filter Riccati
+  equation that python-control's ``lqe`` solves with G = I (the tests check they agree).
+  It is solved with ``scipy.linalg.solve_continuous_are`` on the dual pair directly,
+  because importing python-control (it loads scipy.signal) alone takes ~1.3 s of the
+  3 s budget of ``tflm-codegen check``.
+* The Lyapunov matrix P of eq. 18 is that Riccati solution; with an explicit K_e it is the
+  solution of (A - K_e C_1) P + P (A - K_e C_1)^T + I = 0, which exists (P > 0) only when
+  A - K_e C_1 is Hurwitz; otherwise there is no P and eq. 22 is not evaluated.
+* Eq. 22 is evaluated, not assumed: the smallest eigenvalue of
+  S = K_p C_tip P + (K_p C_tip P)^T is reported. S has rank <= 2 with eigenvalues
+  c ± |K_p||P C_tip^T| (c = C_tip P K_p), so for any K_p != 0 it is indefinite unless
+  K_p ∥ P C_tip^T: eq. 22 is a sufficient condition that almost no useful K_p meets.
+  Stability is therefore decided by the eigenvalues of the discrete observer, which is
+  what runs on the target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
+
+from tflm_codegen.config.document import Config
+from tflm_codegen.design.discretize import DiscreteObserver, discretize_observer
+from tflm_codegen.errors import DesignError
+from tflm_codegen.model.modal import ModalModel, build_model
+
+__all__ = [
+    "STABILITY_MARGIN",
+    "Observability",
+    "ObserverDesign",
+    "design_observer",
+    "measurement_matrix",
+    "observability",
+    "riccati_gain",
+]
+
+STABILITY_MARGIN = 1e-9
+"""A discrete design is refused when its spectral radius is >= 1 - STABILITY_MARGIN."""
+
+_PBH_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Observability:
+    """Observability of (A, C).
+
+    Attributes
+    ----------
+    observable : bool
+        Every mode of A is seen by C (PBH test rank [λI - A; C] = nx).
+    rank : int
+        nx minus the number of modes that fail the test.
+    condition : float
+        Condition number (2-norm) of the observability matrix [C; C Â; ...; C Â^(nx-1)]
+        of Â = A/ω_max, A scaled by its spectral radius so that powers stay bounded.
+    weakest_eigenvalue : complex
+        The eigenvalue of A with the smallest PBH margin.
+    margin : float
+        Its modal margin ‖C v‖ / ‖p‖ (see :func:`observability`), 0 when unobservable.
+    """
+
+    observable: bool
+    rank: int
+    condition: float
+    weakest_eigenvalue: complex
+    margin: float
+
+
+def observability(A: np.ndarray, C: np.ndarray) -> Observability:
+    """Modal (PBH) observability test and scaled observability-matrix condition of (A, C).
+
+    A is the first-order form of a mechanical system (positions first, then velocities),
+    so each eigenvector is v = [p; λp]. The margin of a mode is ‖C v‖ / ‖p‖: how strongly
+    the measurement sees a mode of unit position amplitude (independent of its
+    frequency). A zero margin is exactly a PBH rank loss of [λI - A; C].
+    """
+    nx = A.shape[0]
+    eigenvalues, vectors = np.linalg.eig(A)
+    margins = (np.linalg.norm(C @ vectors, axis=0)
+               / np.linalg.norm(vectors[: nx // 2], axis=0))
+    weakest = int(np.argmin(margins))
+    failing = int(np.count_nonzero(margins < _PBH_TOLERANCE))
+    omega_max = max(np.abs(eigenvalues).max(), 1.0)
+    scaled = A / omega_max
+    powers = [C]
+    for _ in range(nx - 1):
+        powers.append(powers[-1] @ scaled)
+    singular = np.linalg.svd(np.vstack(powers), compute_uv=False)
+    condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
+    return Observability(observable=failing == 0, rank=nx - failing, condition=condition,
+                         weakest_eigenvalue=complex(eigenvalues[weakest]),
+                         margin=float(margins[weakest]))
+
+
+def measurement_matrix(model: ModalModel) -> np.ndarray:
+    """C (2, nx): rows C_1 (slider position) and C_tip (tip deflection ω(L))."""
+    return np.vstack((model.slider_row, model.tip_row))
+
+
+def riccati_gain(model: ModalModel, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """K_e and P from eq. 16–17: A P + P A^T - P C_1^T R^-1 C_1 P + Q = 0.
+
+    Raises
+    ------
+    DesignError
+        The Riccati equation has no stabilizing solution ((A, C_1) not detectable).
+    """
+    C1 = model.slider_row[None, :]
+    try:
+        P = solve_continuous_are(model.A.T, C1.T, Q, np.array([[R]]))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise DesignError(f"observer.riccati: eq. 17 has no stabilizing solution ({exc})") \
+            from None
+    return (C1 @ P)[0] / R, P
+
+
+@dataclass(frozen=True)
+class ObserverDesign:
+    """A complete observer design with everything the report needs.
+
+    Attributes
+    ----------
+    model : ModalModel
+    K_e, K_p : ndarray (nx,)
+        Gains of eq. 14 on the slider-position and tip-deflection errors (m -> state/s).
+    P : ndarray (nx, nx) or None
+        Lyapunov matrix of eq. 18 (see module docstring for its source); None when an
+        explicit K_e leaves A - K_e C_1 unstable.
+    P_source : str
+        ``riccati``, ``lyapunov`` or ``none``.
+    observability : Observability
+        Of (A, C) with both measurements.
+    error_eigenvalues : ndarray (nx,) complex
+        Eigenvalues of A - K_e C_1 - K_p C_tip in 1/s, ascending real part.
+    lyapunov_min_eig : float or None
+        Smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22 holds); None without P.
+    discrete : DiscreteObserver
+    """
+
+    model: ModalModel
+    K_e: np.ndarray
+    K_p: np.ndarray
+    P: np.ndarray | None
+    P_source: str
+    observability: Observability
+    error_eigenvalues: np.ndarray
+    lyapunov_min_eig: float | None
+    discrete: DiscreteObserver
+
+    @property
+    def is_conventional(self) -> bool:
+        """True for K_p = 0 (the paper's conventional observer, CO)."""
+        return not np.any(self.K_p)
+
+    @property
+    def spectral_radius(self) -> float:
+        return self.discrete.spectral_radius
+
+    def refusal(self) -> str | None:
+        """Why this design must not be used, or None when it is usable."""
+        obs = self.observability
+        if not obs.observable:
+            return (f"unobservable: the mode at eigenvalue {_fmt_complex(obs.weakest_eigenvalue)}"
+                    " 1/s is not seen by [Z, w(L)] (PBH margin "
+                    f"{obs.margin:.3g}); a design observable from the slider position and "
+                    "tip deflection is required")
+        z = np.linalg.eigvals(self.discrete.Phi)
+        worst = int(np.argmax(np.abs(z)))
+        if abs(z[worst]) >= 1.0 - STABILITY_MARGIN:
+            s = np.log(complex(z[worst])) / self.discrete.sample_time
+            return (f"unstable: discrete observer eigenvalue {_fmt_complex(z[worst])} has "
+                    f"|z| = {abs(z[worst]):.12f} (continuous {_fmt_complex(s)} 1/s); "
+                    f"spectral radius < 1 - {STABILITY_MARGIN:g} is required")
+        return None
+
+    def require_usable(self) -> None:
+        """Raise :class:`DesignError` with the reason when :meth:`refusal` finds one."""
+        reason = self.refusal()
+        if reason is not None:
+            raise DesignError(f"observer design refused: {reason}")
+
+
+def design_observer(config: Config, model: ModalModel | None = None,
+                    K_p: np.ndarray | None = None) -> ObserverDesign:
+    """Design the observer of ``config`` (K_p from the config unless given).
+
+    Never raises for an unstable or unobservable result: the returned design says so in
+    :meth:`ObserverDesign.refusal`, so the report can still be printed. Raises
+    :class:`DesignError` only when no K_e exists (Riccati without solution).
+    """
+    model = model or build_model(config.plant, config.model)
+    obs_cfg = config.observer
+    C = measurement_matrix(model)
+    if obs_cfg.riccati is not None:
+        K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
+        P_source = "riccati"
+    else:
+        K_e = np.array(obs_cfg.K_e)
+        P = _lyapunov_matrix(model.A - np.outer(K_e, model.slider_row))
+        P_source = "lyapunov" if P is not None else "none"
+    K_p = np.array(obs_cfg.K_p if K_p is None else K_p, dtype=float)
+    gain = np.column_stack((K_e, K_p))
+    error_eig = np.linalg.eigvals(model.A - gain @ C)
+    return ObserverDesign(
+        model=model, K_e=K_e, K_p=K_p, P=P, P_source=P_source,
+        observability=observability(model.A, C),
+        error_eigenvalues=error_eig[np.lexsort((error_eig.imag, error_eig.real))],
+        lyapunov_min_eig=None if P is None else _eq22_min_eig(K_p, model.tip_row, P),
+        discrete=discretize_observer(model.A, model.B, gain, C, obs_cfg.sample_time),
+    )
+
+
+def _lyapunov_matrix(A_ke: np.ndarray) -> np.ndarray | None:
+    """P > 0 with A_ke P + P A_ke^T + I = 0, or None when A_ke is not Hurwitz."""
+    if np.linalg.eigvals(A_ke).real.max() >= 0.0:
+        return None
+    return solve_continuous_lyapunov(A_ke, -np.eye(A_ke.shape[0]))
+
+
+def _eq22_min_eig(K_p: np.ndarray, tip_row: np.ndarray, P: np.ndarray) -> float:
+    """Smallest eigenvalue of (K_p C_tip P)^T + K_p C_tip P (eq. 22 with n modes)."""
+    coupling = np.outer(K_p, tip_row) @ P
+    return float(np.linalg.eigvalsh(coupling + coupling.T).min())
+
+
+def _fmt_complex(z: complex) -> str:
+    z = complex(z)
+    return f"{z.real:.6g}{z.imag:+.6g}j" if z.imag else f"{z.real:.6g}"

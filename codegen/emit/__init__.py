@@ -1,0 +1,7 @@
+"""Stage 7, emit: the firmware folder, C text out, written atomically.
+
+:mod:`~.pipeline` (config to folder: :func:`~.pipeline.generate`), :mod:`~.casadi_step`
+(the observer step through CasADi), :mod:`~.can_codecs` and :mod:`~.app_context` (the CAN
+C), :mod:`~.c_literals` (float32 literals), :mod:`~.resources` (the templates) and
+:mod:`~.output` (the atomic writer).
+"""

@@ -1,0 +1,218 @@
+"""The CAN application's template context, and the CAN part of the output folder.
+
+:func:`app_context` is the view-model of ``templates/app.in.{h,c}``: identifiers, lengths,
+data IDs and the per-frame C fragments (unpack, range check and assignment of each received
+frame, clamp and encode of each estimate frame) as plain strings. Like the codecs
+(:mod:`tflm_codegen.emit.can_codecs`) it reads the layout from the DBC as parsed back,
+never from the config.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cantools.database.can import Database, Message
+from cantools.database.can.c_source import camel_to_snake_case
+
+from tflm_codegen.can.dbc import dbc_text, load_dbc
+from tflm_codegen.can.e2e import crc8_table
+from tflm_codegen.can.layout import CAUSE_CHOICES, STATUS_PAGES, frame_layout
+from tflm_codegen.config.document import Config
+from tflm_codegen.emit.c_literals import format_float32
+from tflm_codegen.emit.can_codecs import CantoolsOutputError, codec_sources
+
+__all__ = ["app_context", "can_files"]
+
+
+_RX_FIELDS = {"SliderPosition": "slider_pos", "TipDeflection": "tip_deflection",
+              "Force": "force"}
+"""Received signal -> ``<name>_app_t`` member that holds its latest valid value."""
+
+_TX_FIELDS = {"SliderPosition": "e->slider_pos", "SliderVelocity": "e->slider_vel",
+              "TipDeflection": "e->tip_deflection"}
+"""Estimate signal -> ``<name>_estimate_t`` expression (``Deflection<k>``: deflection[k-1])."""
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """View of one DBC message for the templates."""
+
+    message: Message
+    c_name: str
+    NAME: str
+
+    @property
+    def flags(self) -> str:
+        parts = [f"{self.NAME}_FRAME_EXTENDED" if self.message.is_extended_frame else "",
+                 f"{self.NAME}_FRAME_FD" if self.message.is_fd else ""]
+        return " | ".join(p for p in parts if p) or "0u"
+
+    @property
+    def data_id(self) -> int:
+        return int(self.message.dbc.attributes["E2EDataID"].value)
+
+
+def _frames(db: Database, name: str) -> dict[str, _Frame]:
+    for message in db.messages:
+        crc, counter = message.get_signal_by_name("CRC"), message.get_signal_by_name("Counter")
+        if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
+            raise CantoolsOutputError(f"{message.name}: CRC must be bits 0..7 and Counter "
+                                      "bits 8..11 (tflm_codegen.can.e2e)")
+    return {m.name: _Frame(m, camel_to_snake_case(m.name), name.upper()) for m in db.messages}
+
+
+def _take_function(frame: _Frame, name: str, NAME: str) -> str:
+    """``<name>_app_take_<frame>``: unpack, range-check, then store the received signals."""
+    db = f"{name}_can_{frame.c_name}"
+    signals = [s for s in frame.message.signals if s.name in _RX_FIELDS]
+    checks = "\n        || ".join(
+        f"!{db}_{camel_to_snake_case(s.name)}_is_in_range(m.{camel_to_snake_case(s.name)})"
+        for s in signals)
+    stores = "".join(f"    app->{_RX_FIELDS[s.name]} = {db}_{camel_to_snake_case(s.name)}"
+                     f"_decode(m.{camel_to_snake_case(s.name)});\n" for s in signals)
+    names = {s.name for s in signals}
+    stamps = ""
+    if "SliderPosition" in names:
+        stamps += ("    app->sensor_time_us = now_us;\n    app->sensor_valid = true;\n"
+                   "    app->sensor_fresh = true;\n")
+    if "Force" in names:
+        stamps += ("    app->force_time_us = now_us;\n    app->force_valid = true;\n"
+                   "    app->force_fresh = true;\n")
+    return (f"/* {frame.message.name}: {', '.join(s.name for s in signals)}. */\n"
+            f"static {name}_app_rx_t {name}_app_take_{frame.c_name}({name}_app_t *app,\n"
+            f"    const {name}_frame_t *frame, uint32_t now_us)\n{{\n"
+            f"    struct {db}_t m;\n"
+            f"    (void){db}_unpack(&m, frame->data, frame->len);\n"
+            f"    if ({checks}) {{\n        return {NAME}_APP_RX_OUT_OF_RANGE;\n    }}\n"
+            f"{stores}{stamps}    return {NAME}_APP_RX_ACCEPTED;\n}}\n")
+
+
+def _tx_expression(signal_name: str) -> str:
+    if signal_name.startswith("Deflection"):
+        return f"e->deflection[{int(signal_name[len('Deflection'):]) - 1}]"
+    return _TX_FIELDS[signal_name]
+
+
+def _send_function(frame: _Frame, index: int, name: str, NAME: str) -> str:
+    """``<name>_app_send_<frame>``: clamp each estimate into its DBC range, encode, send."""
+    db = f"{name}_can_{frame.c_name}"
+    lines = []
+    for s in frame.message.signals:
+        if s.name in ("CRC", "Counter"):
+            continue
+        member = camel_to_snake_case(s.name)
+        lo, hi = format_float32(s.minimum), format_float32(s.maximum)
+        lines.append(f"    m.{member} = {db}_{member}_encode(\n"
+                     f"        {name}_app_clamp({_tx_expression(s.name)}, {lo}, {hi}));\n")
+    m = frame.message
+    return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app,\n"
+            f"    const {name}_estimate_t *e)\n{{\n"
+            f"    struct {db}_t m;\n    {name}_frame_t frame;\n"
+            f"    m.crc = 0u;\n    m.counter = app->tx_counter[{index}];\n"
+            + "".join(lines) +
+            f"    (void){db}_pack(frame.data, &m, sizeof frame.data);\n"
+            f"    {name}_app_transmit(app, {index}u, &frame, 0x{m.frame_id:X}u, {frame.flags}, "
+            f"{m.length}u, 0x{frame.data_id:04X}u);\n}}\n")
+
+
+def _crc_table() -> str:
+    values = [f"0x{v:02X}u" for v in crc8_table()]
+    rows = [", ".join(values[i:i + 8]) for i in range(0, 256, 8)]
+    return ",\n    ".join(rows)
+
+
+def app_context(db: Database, config: Config) -> dict[str, str]:
+    """Strings substituted into ``app.in.h``, ``app.in.c``, ``port.in.h`` and the ports.
+
+    Parameters
+    ----------
+    db : Database
+        The parsed ``<name>.dbc``.
+    config : Config
+        For the settings that are not layout: fault bounds, sample time, config hash.
+
+    Returns
+    -------
+    dict of str to str
+        Sorted by key.
+    """
+    name, NAME = config.name, config.name.upper()
+    frames = _frames(db, name)
+    rx = [frames[n] for n in ("Command", "Sensor", "Force") if n in frames]
+    estimates = [f for n, f in frames.items() if n.startswith("Estimate")]
+    status = frames["Status"]
+    kinds = {"Command": f"{NAME}_APP_KIND_COMMAND", "Sensor": f"{NAME}_APP_KIND_SENSOR",
+             "Force": f"{NAME}_APP_KIND_FORCE"}
+    rx_table = ",\n    ".join(
+        f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u, "
+        f"{kinds[f.message.name]}}}" for f in rx)
+    take_cases = "".join(
+        f"    case {kinds[f.message.name]}:\n"
+        f"        return {name}_app_take_{f.c_name}(app, frame, now_us);\n"
+        for f in rx if f.message.name != "Command")
+    fd = any(m.is_fd for m in db.messages)
+    sensor = frames["Sensor"].message
+    can = config.can
+    context = {
+        "name": name,
+        "NAME": NAME,
+        "frame_max_len": "64" if fd else "8",
+        "bus": "CAN FD" if fd else "classic CAN",
+        "nrx": str(len(rx)),
+        "ntx": str(len(estimates) + 1),
+        "status_index": str(len(estimates)),
+        "rx_table": rx_table,
+        "tx_id_list": ", ".join(f"0x{f.message.frame_id:X}u" for f in [*estimates, status]),
+        "tx_data_id_list": ", ".join(f"0x{f.data_id:04X}u" for f in [*estimates, status]),
+        "rx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}" for f in rx),
+        "tx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}"
+                                   for f in [*estimates, status]),
+        "take_functions": "\n".join(_take_function(f, name, NAME) for f in rx
+                                    if f.message.name != "Command"),
+        "take_cases": take_cases,
+        "send_functions": "\n".join(_send_function(f, i, name, NAME)
+                                    for i, f in enumerate(estimates)),
+        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e);\n" for f in estimates),
+        "status_id": f"0x{status.message.frame_id:X}u",
+        "status_flags": status.flags,
+        "status_len": f"{status.message.length}u",
+        "status_data_id": f"0x{status.data_id:04X}u",
+        "status_pages": str(len(STATUS_PAGES)),
+        "crc_table": _crc_table(),
+        "config_hash32": f"0x{config.config_hash[:8].upper()}u",
+        "timeout_us": str(int(sensor.dbc.attributes["GenMsgTimeoutTime"].value) * 1000),
+        "max_counter_delta": str(int(sensor.dbc.attributes["E2EMaxDeltaCounter"].value)),
+        "status_period_us": str(int(status.message.cycle_time) * 1000),
+        "sample_period_us": str(round(config.observer.sample_time * 1e6)),
+        "innovation_slider": format_float32(can.fault.innovation_slider_position),
+        "innovation_tip": format_float32(can.fault.innovation_tip_deflection),
+        "fault_samples": str(can.fault.samples),
+        "force_shared": "yes" if "Force" not in frames else "no",
+        "cause_list": ", ".join(f"{k} {v}" for k, v in CAUSE_CHOICES.items()),
+    }
+    return dict(sorted(context.items()))
+
+
+def can_files(config: Config) -> tuple[dict[str, bytes], dict[str, str]]:
+    """The CAN part of the output folder and the template context of the application.
+
+    Parameters
+    ----------
+    config : Config
+        Validated config (its ``can`` map is known to lay out).
+
+    Returns
+    -------
+    files : dict of str to bytes
+        ``<name>.dbc``, ``<name>_can.h``, ``<name>_can.c``.
+    context : dict of str to str
+        :func:`app_context` of the DBC as parsed back.
+    """
+    name = config.name
+    layout = frame_layout(config.can, config.observer.points, config.observer.sample_time)
+    text = dbc_text(layout, name, config.can.max_counter_delta)
+    db = load_dbc(text)
+    header, source = codec_sources(db, name)
+    files = {f"{name}.dbc": text.encode(), f"{name}_can.h": header.encode(),
+             f"{name}_can.c": source.encode()}
+    return files, app_context(db, config)

@@ -1,0 +1,165 @@
+"""Emission of the firmware folder: design in, file texts out; :func:`generate` writes them.
+
+:func:`emit_files` is a pure function (no file is written there). One list (:data:`TEMPLATES`) maps
+each template of ``templates/`` to its output path; the render context is a plain dict of strings
+(:func:`render_context`), rendered with :class:`string.Template` (``${key}``; ``$$`` is a literal
+``$``). The observer step itself comes from :mod:`tflm_codegen.emit.casadi_step`, the CAN part from
+:mod:`tflm_codegen.emit.app_context`. Nothing depends on the date, the machine
+or absolute paths, so the same config gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from string import Template
+from typing import Any
+
+import casadi
+import numpy as np
+
+from tflm_codegen import __version__
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.emit.app_context import can_files
+from tflm_codegen.emit.c_literals import format_float32
+from tflm_codegen.emit.casadi_step import emit_observer
+from tflm_codegen.emit.output import write_folder
+from tflm_codegen.emit.resources import template_dir
+from tflm_codegen.report.design_report import build_report
+
+__all__ = ["TEMPLATES", "emit_files", "generate", "output_map", "render_context",
+           "without_roundoff"]
+
+TEMPLATES: tuple[tuple[str, str], ...] = (
+    ("observer.in.h", "{name}.h"),
+    ("observer.in.c", "{name}.c"),
+    ("build.in.mk", "{name}.mk"),
+    ("CMakeLists.in.txt", "CMakeLists.txt"),
+    ("ports/host/replay.in.c", "ports/host/{name}_replay.c"),
+    ("ports/baremetal/replay.in.c", "ports/baremetal/{name}_replay_bm.c"),
+    ("port.in.h", "{name}_port.h"),
+    ("app.in.h", "{name}_app.h"),
+    ("app.in.c", "{name}_app.c"),
+    ("ports/host/can_replay.in.c", "ports/host/{name}_can_replay.c"),
+    ("ports/baremetal/can_replay.in.c", "ports/baremetal/{name}_can_replay_bm.c"),
+    ("ports/socketcan/socketcan.in.c", "ports/socketcan/{name}_socketcan.c"),
+    ("ports/fuzz/rx_fuzzer.in.c", "ports/fuzz/{name}_rx_fuzzer.c"),
+)
+"""(template relative to templates/, output path relative to OUT with ``{name}``)."""
+
+_VERBATIM_DIRS = ("ports/baremetal",)
+"""Folders whose non-template files are copied unchanged (the bare-metal runtime)."""
+
+
+def without_roundoff(matrix: np.ndarray) -> np.ndarray:
+    """Zero the entries below 16 float64 ulps of their row's largest entry.
+
+    F = Φ + Γ_y C carries ~1e-16 residues where the exact value is zero (e.g. the slider
+    position column of the velocity rows); they are far below float32 resolution of the
+    row's sum but would each cost a multiply-add on the target.
+    """
+    tolerance = 16 * np.finfo(float).eps * np.abs(matrix).max(axis=1, keepdims=True)
+    return np.where(np.abs(matrix) <= tolerance, 0.0, matrix)
+
+
+def output_map(design: ObserverDesign, points: tuple[float, ...]) -> np.ndarray:
+    """H (3 + n_points, nx): rows Ẑ, dẐ/dt, ω̂(L), ω̂(x_l) of the C estimate."""
+    model = design.model
+    return np.vstack((model.slider_row, model.velocity_row, model.tip_row,
+                      model.deflection_rows(points)))
+
+
+def _vector(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.9g}" for v in values) + "]"
+
+
+def _complex_list(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{z.real:.6g}{z.imag:+.6g}j" if z.imag else f"{z.real:.6g}"
+                           for z in values) + "]"
+
+
+def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
+    """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
+    name = config.name
+    eq22 = design.lyapunov_min_eig
+    context = {
+        "name": name,
+        "NAME": name.upper(),
+        "guard": f"{name.upper()}_H",
+        "generator": f"tflm-codegen {__version__}",
+        "casadi_version": casadi.__version__,
+        "config_hash": config.config_hash,
+        "modes": str(config.model.modes),
+        "formulation": config.model.formulation,
+        "state_order": "[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]",
+        "sample_time": f"{config.observer.sample_time:.9g}",
+        "sample_time_literal": format_float32(config.observer.sample_time),
+        "model_frequencies": _vector(design.model.frequencies_hz()),
+        "K_e": _vector(design.K_e),
+        "K_p": _vector(design.K_p),
+        "error_eigenvalues": _complex_list(design.error_eigenvalues),
+        "spectral_radius": f"{design.spectral_radius:.12f}",
+        "lyapunov_min_eig": "not evaluated (no Lyapunov matrix P)" if eq22 is None
+                            else f"{eq22:.6g} ({'holds' if eq22 >= 0 else 'does not hold'})",
+        "points": _vector(np.array(config.observer.points)),
+        "points_literals": ", ".join(format_float32(x) for x in config.observer.points),
+        "nx": str(design.model.state_dim),
+        "init_zeros": "\n".join(f"    s->xhat[{i}] = 0.0f;"
+                                for i in range(1, design.model.state_dim)),
+        "copy_deflections": "\n".join(f"    e->deflection[{i}] = out[{3 + i}];"
+                                      for i in range(len(config.observer.points))),
+        "npoints": str(len(config.observer.points)),
+    }
+    return dict(sorted(context.items()))
+
+
+def emit_files(config: Config, design: ObserverDesign,
+               report: dict[str, Any]) -> dict[str, bytes]:
+    """Every file of the output folder: relative path -> content.
+
+    ``design`` must be usable (:meth:`ObserverDesign.require_usable` is called here too,
+    so no code can be emitted for an unstable or unobservable design).
+    """
+    design.require_usable()
+    disc = design.discrete
+    step = emit_observer(config.name, without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
+                         disc.C,
+                         output_map(design, config.observer.points))
+    can, can_context = can_files(config)
+    context = {**render_context(config, design), **can_context}
+    root = template_dir()
+    files: dict[str, bytes] = {
+        **can,
+        step.header_name: step.header.encode(),
+        f"{config.name}_casadi.c": step.source.encode(),
+        "report.json": (json.dumps(report, indent=2, sort_keys=True) + "\n").encode(),
+    }
+    for template, target in TEMPLATES:
+        text = Template((root / template).read_text(encoding="utf-8")).substitute(context)
+        files[target.format(name=config.name)] = text.encode()
+    for folder in _VERBATIM_DIRS:
+        for path in sorted((root / folder).iterdir()):
+            if path.is_file() and ".in." not in path.name:
+                files[f"{folder}/{path.name}"] = path.read_bytes()
+    return dict(sorted(files.items()))
+
+
+def generate(config_path: str | Path, out: Path | None = None) -> Path:
+    """Validate, design, emit and write; returns the output folder.
+
+    Default ``out`` is ``build/<name>``; the folder is written atomically
+    (:func:`tflm_codegen.emit.output.write_folder`).
+
+    Raises
+    ------
+    tflm_codegen.errors.TflmError
+        Invalid config, a refused design, or a folder that cannot be written.
+    """
+    config = load_config(config_path)
+    design = design_observer(config)
+    design.require_usable()
+    files = emit_files(config, design, build_report(config, design))
+    out = out if out is not None else Path("build") / config.name
+    write_folder(out, files)
+    return out

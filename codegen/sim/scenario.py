@@ -1,0 +1,191 @@
+"""The simulation of paper section 4: truth plant under position control, CO vs ILO.
+
+Sampling convention: sample k is taken at t_k = k T. The controller and the observers
+read the sample-k measurements; the force computed at k is held over [t_k, t_k+1). An
+observer's estimate compared with the truth at t_k is x̂[k], i.e. the predictor state
+before it consumes sample k (what ``<name>_estimate`` returns before ``<name>_step``).
+
+The truth plant (FE model) is simulated once; observers only read its force and
+measurements, so any number of them can be run on the same trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tflm_codegen.config.document import Config
+from tflm_codegen.design.observer import ObserverDesign
+from tflm_codegen.model.fe_plant import FEPlant
+
+__all__ = [
+    "ClosedLoop",
+    "Estimates",
+    "Sample",
+    "Trajectory",
+    "error_metrics",
+    "estimate",
+    "reference_motion",
+    "simulate_truth",
+]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Truth and measurements of one scenario run, at samples k = 0..N-1.
+
+    Attributes
+    ----------
+    time : ndarray (N,)
+        t_k in s.
+    force : ndarray (N,)
+        Force in N held over [t_k, t_k+1).
+    slider_position, slider_velocity : ndarray (N,)
+        True Z (m) and dZ/dt (m/s).
+    tip_deflection : ndarray (N,)
+        True w(L) in m (relative to the slider).
+    deflection : ndarray (N, n_points)
+        True w(x_l) in m at the configured points.
+    measurements : ndarray (N, 2)
+        [Z, w(L)] as the sensors report them (with the configured noise).
+    """
+
+    time: np.ndarray
+    force: np.ndarray
+    slider_position: np.ndarray
+    slider_velocity: np.ndarray
+    tip_deflection: np.ndarray
+    deflection: np.ndarray
+    measurements: np.ndarray
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """Observer outputs x̂[k] mapped to physical signals, aligned with the trajectory."""
+
+    slider_position: np.ndarray
+    slider_velocity: np.ndarray
+    tip_deflection: np.ndarray
+    deflection: np.ndarray
+
+
+def reference_motion(config: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                              np.ndarray]:
+    """Reference position (m), velocity (m/s) and acceleration (m/s^2) of the move.
+
+    Uniform acceleration a for t < t_a, then constant velocity a t_a; it starts at the
+    plant's initial slider position ``initial_offset``.
+    """
+    sc = config.scenario
+    a, ta, z0 = sc.acceleration, sc.acceleration_time, sc.initial_offset
+    accelerating = t < ta
+    tc = np.minimum(t, ta)
+    position = z0 + 0.5 * a * tc**2 + a * ta * (t - tc)
+    velocity = a * tc
+    acceleration = np.where(accelerating, a, 0.0)
+    return position, velocity, acceleration
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample k of the closed loop (see :class:`Trajectory` for units)."""
+
+    time: float
+    force: float
+    slider_position: float
+    slider_velocity: float
+    tip_deflection: float
+    deflection: np.ndarray
+    measurements: np.ndarray
+
+
+class ClosedLoop:
+    """The FE truth plant under the scenario's PD position controller, sample by sample.
+
+    The controller sees the measured slider position and its backward difference; it adds
+    rigid-body and viscous-friction feed-forward of the reference. :meth:`sample` reads
+    sample k (truth, measurements and the force computed from them); :meth:`advance` holds
+    that force over [t_k, t_k+1). The hardware-in-the-loop plant node and
+    :func:`simulate_truth` both run this loop.
+    """
+
+    def __init__(self, config: Config, plant: FEPlant | None = None) -> None:
+        sc = config.scenario
+        self.sample_time = config.observer.sample_time
+        self.plant = plant or FEPlant(config.plant, self.sample_time)
+        self.steps = round(sc.duration / self.sample_time)
+        self._gains = (sc.controller_stiffness, sc.controller_damping)
+        time = np.arange(self.steps) * self.sample_time
+        self._z_ref, self._v_ref, a_ref = reference_motion(config, time)
+        self._feed_forward = (config.plant.total_mass * a_ref
+                              + config.plant.guide_friction * self._v_ref)
+        self._rows = self.plant.deflection_row([*config.observer.points, config.plant.length])
+        rng = np.random.default_rng(sc.noise.seed)
+        self._noise = rng.standard_normal((self.steps, 2)) * [sc.noise.slider_position,
+                                                              sc.noise.tip_deflection]
+        self._state = self.plant.initial_state(sc.initial_offset)
+        self._z_meas_prev = sc.initial_offset + self._noise[0, 0]
+        self.k = 0
+        self._current: Sample | None = None
+
+    def sample(self) -> Sample:
+        """Sample k: truth, sensor readings and the controller's force (idempotent)."""
+        if self._current is None:
+            k, state, T = self.k, self._state, self.sample_time
+            w = self._rows @ state[: self.plant.n_dof]
+            measured = np.array([state[0], w[-1]]) + self._noise[k]
+            v_meas = (measured[0] - self._z_meas_prev) / T if k else 0.0
+            kp, kd = self._gains
+            force = (self._feed_forward[k] + kp * (self._z_ref[k] - measured[0])
+                     + kd * (self._v_ref[k] - v_meas))
+            self._current = Sample(time=k * T, force=float(force),
+                                   slider_position=float(state[0]),
+                                   slider_velocity=float(state[self.plant.n_dof]),
+                                   tip_deflection=float(w[-1]), deflection=w[:-1],
+                                   measurements=measured)
+        return self._current
+
+    def advance(self) -> None:
+        """Hold sample k's force over one sample time; move on to sample k + 1."""
+        current = self.sample()
+        self._z_meas_prev = current.measurements[0]
+        self._state = self.plant.step(self._state, current.force)
+        self._current = None
+        self.k += 1
+
+
+def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
+    """Run the whole scenario (:class:`ClosedLoop`) and return its trajectory."""
+    loop = ClosedLoop(config, plant)
+    samples = []
+    for _ in range(loop.steps):
+        samples.append(loop.sample())
+        loop.advance()
+    return Trajectory(
+        time=np.array([s.time for s in samples]),
+        force=np.array([s.force for s in samples]),
+        slider_position=np.array([s.slider_position for s in samples]),
+        slider_velocity=np.array([s.slider_velocity for s in samples]),
+        tip_deflection=np.array([s.tip_deflection for s in samples]),
+        deflection=np.array([s.deflection for s in samples]).reshape(loop.steps, -1),
+        measurements=np.array([s.measurements for s in samples]),
+    )
+
+
+def estimate(design: ObserverDesign, trajectory: Trajectory,
+             points: tuple[float, ...]) -> Estimates:
+    """Run the float64 discrete observer on a trajectory; x̂[0] = 0 (the observer start)."""
+    xs = design.discrete.simulate(trajectory.force, trajectory.measurements,
+                                  np.zeros(design.model.state_dim))[:-1]
+    model = design.model
+    return Estimates(slider_position=xs[:, 0], slider_velocity=xs @ model.velocity_row,
+                     tip_deflection=xs @ model.tip_row,
+                     deflection=xs @ model.deflection_rows(points).T)
+
+
+def error_metrics(error: np.ndarray, sample_time: float) -> dict[str, float]:
+    """RMS, max |e| and ∫|e| dt (rectangle rule over the samples) of an error signal."""
+    magnitude = np.abs(error)
+    return {"rms": float(np.sqrt(np.mean(error**2))), "max": float(magnitude.max()),
+            "iae": float(magnitude.sum() * sample_time)}

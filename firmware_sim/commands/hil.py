@@ -1,0 +1,168 @@
+"""``tflm-codegen hil CONFIG``: hardware-in-the-loop run of the generated firmware over CAN.
+
+Generates and builds the firmware of CONFIG, runs it against the Python FE plant (the
+section 4 scenario) over a CAN lane and writes, atomically, into DIR (default
+``build/<name>-hil``): the bus log (``bus.log``, candump ``-L``; ``--log`` picks another
+name or python-can format), ``hil.csv`` (per sample: truth, measurements, ILO estimates
+from the firmware's frames, CO estimates of the Python float64 conventional observer on
+the same measurements), ``summary.json``, figures ``fig5..fig8*.png`` and ``firmware/``
+(the generated folder, for ``tflm-codegen replay``). DIR is replaced as a whole (with any
+``*-replay`` folder of ``tflm-codegen replay`` in it); a folder holding other files is
+refused.
+
+Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
+(the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
+there), ``inproc`` (the application as a library in this process on python-can's virtual
+bus; for quick checks only). Default: vcan if the kernel has the channel, else uml.
+Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
+allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
+timer; deadline misses, latency and jitter are reported).
+
+A progress bar goes to stderr, the summary table to stdout. Exit status 0; 2 on bad input
+(nothing written); the inner run's status for ``--lane uml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TextIO
+
+from tflm_codegen.commands.helpers import ProgressLine, choice_option, integer_option
+from tflm_codegen.config.document import load_config
+from tflm_codegen.emit.output import check_replaceable
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["add_subparser", "default_folder", "hil_entries"]
+
+_LANES = ("vcan", "uml", "inproc")
+_MODES = ("lockstep", "realtime")
+
+
+def hil_entries() -> tuple[str, ...]:
+    """Entries of a HIL folder besides the bus log (records, figures, ``firmware``)."""
+    from tflm_codegen.firmware_sim.hil.records import CSV_FILE, SUMMARY_FILE
+    from tflm_codegen.firmware_sim.hil.run import FIRMWARE_FOLDER
+    from tflm_codegen.report.paper_section4 import FIGURES
+
+    return (CSV_FILE, SUMMARY_FILE, *FIGURES, FIRMWARE_FOLDER)
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("hil", help="hardware-in-the-loop run over CAN (vcan, uml, "
+                                   "inproc)", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("config", help="gains.yaml")
+    parser.add_argument("--lane", default=None,
+                        help="vcan, uml or inproc (default vcan if the kernel has --channel, "
+                             "else uml)")
+    parser.add_argument("--mode", default="lockstep", help="lockstep (default) or realtime")
+    parser.add_argument("--channel", default="vcan0", help="CAN interface (default vcan0)")
+    parser.add_argument("--out", "-o", default=None,
+                        help="output folder (default build/<name>-hil)")
+    parser.add_argument("--steps", default=None,
+                        help="samples to run (default the whole scenario)")
+    parser.add_argument("--log", default="bus.log",
+                        help="bus log file name in DIR; its suffix picks the format: .log "
+                             "(candump -L, default), .asc, .blf, .csv, .trc, .db")
+    parser.add_argument("--as-lane", default=None, help=argparse.SUPPRESS)
+    parser.set_defaults(func=_run)
+
+
+def default_folder(name: str) -> Path:
+    """``build/<name>-hil`` (relative to the working folder)."""
+    return Path("build") / f"{name}-hil"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
+    from tflm_codegen.firmware_sim.hil.uml import choose_lane
+
+    mode = choice_option("--mode", args.mode, _MODES)
+    lane = choice_option("--lane", args.lane, _LANES) if args.lane is not None else None
+    steps = integer_option("--steps", args.steps) if args.steps is not None else None
+    if not log_suffix_ok(args.log):
+        raise ConfigError("--log", f"{args.log!r} is not a log file name",
+                          "a plain file name ending in .log, .asc, .blf, .csv, .trc or .db is "
+                          "allowed")
+    config = load_config(args.config)
+    samples = round(config.scenario.duration / config.observer.sample_time)
+    if steps is not None and steps > samples:
+        raise ConfigError("--steps", f"{steps} samples is more than the scenario has",
+                          f"1..{samples} (scenario.duration / observer.sample_time) is allowed")
+    out = Path(args.out) if args.out is not None else default_folder(config.name)
+    _check_folder(out, args.log)
+    lane = lane or choose_lane(args.channel)
+    if lane == "uml":
+        return _run_in_uml(args, mode, out)
+    return _run_here(args, lane, mode, steps, out)
+
+
+def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
+              out: Path) -> int:
+    from tflm_codegen.emit.output import write_folder
+    from tflm_codegen.firmware_sim.hil.records import summary_lines
+    from tflm_codegen.firmware_sim.hil.run import run_hil
+
+    bar = _SampleProgress(sys.stderr, f"hil {args.as_lane or lane} {mode}")
+    try:
+        run = run_hil(args.config, lane, mode, args.channel, steps, args.log, progress=bar,
+                      label=args.as_lane)
+    finally:
+        bar.close()
+    write_folder(out, run.files)
+    print("\n".join(summary_lines(run.records.summary, run.config.observer.points)))
+    print(f"wrote {out} ({args.log}, {', '.join(hil_entries())})")
+    return 0
+
+
+def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
+    from tflm_codegen.firmware_sim.hil.run import run_in_uml_lane
+
+    argv = ["hil", str(args.config), "--lane", "vcan", "--mode", mode, "--channel",
+            args.channel, "--out", str(out), "--log", args.log, "--as-lane", "uml"]
+    if args.steps is not None:
+        argv += ["--steps", str(args.steps)]
+    if args.debug:
+        argv.insert(0, "--debug")
+    return run_in_uml_lane(argv)
+
+
+def _check_folder(out: Path, log_name: str) -> None:
+    known = {*hil_entries(), log_name}
+    check_replaceable(out, "--out", lambda p: p.name in known or _is_log(p.name)
+                      or (p.is_dir() and p.name.endswith("-replay")), "a HIL run", "HIL")
+
+
+def _is_log(name: str) -> bool:
+    from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
+
+    return name.startswith("bus") and log_suffix_ok(name)
+
+
+class _SampleProgress:
+    """Progress of a run in samples: redrawn in place on a terminal, else a line every 10 %."""
+
+    WIDTH = 30
+
+    def __init__(self, stream: TextIO, label: str) -> None:
+        self._line = ProgressLine(stream)
+        self._label = label
+        self._tenth = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        tenth = 10 * done // total
+        if not self._line.tty and tenth == self._tenth:
+            return
+        self._tenth = tenth
+        text = (f"{self._label} [{ProgressLine.bar(self.WIDTH * done // total, self.WIDTH)}] "
+                f"{done}/{total} samples")
+        if self._line.tty:
+            self._line.redraw(text)
+        else:
+            self._line.write(text)
+
+    def close(self) -> None:
+        """End a redrawn line (so that what follows starts on its own line)."""
+        self._line.end()

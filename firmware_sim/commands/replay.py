@@ -1,0 +1,77 @@
+"""``tflm-codegen replay OUT LOGFILE [--out DIR]``: a recorded bus log through the firmware.
+
+OUT is the generated folder the log was recorded with (``<hil DIR>/firmware``); LOGFILE a
+bus log in any format python-can reads (candump ``-L`` ``.log``, ``.asc``, ``.blf``, ...).
+The frames of the log that the observer does not send itself (sensor, force, command,
+foreign identifiers) run, at their recorded times, through the folder's host CAN replay
+port (``ports/host/<name>_can_replay.c``, built here with the strict flags): the same
+application C as the live firmware. Writes, atomically, into DIR (default
+``<LOGFILE without suffix>-replay`` beside it): ``replay.log`` (candump ``-L``: every frame
+the firmware sent) and ``estimates.csv`` (one row per estimate set). ``--mode event``
+(default; reproduces a lockstep run's estimate frames byte for byte) or ``periodic``
+(ticks every sample time from the first frame; an approximation of a realtime run).
+Exit 0; 2 on bad input (nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tflm_codegen.commands.helpers import choice_option
+from tflm_codegen.errors import ConfigError
+
+__all__ = ["add_subparser", "default_folder"]
+
+_MODES = ("event", "periodic")
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("replay", help="replay a recorded bus log through the "
+                                   "host-built firmware", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("folder", metavar="OUT", help="generated firmware folder")
+    parser.add_argument("logfile", metavar="LOGFILE", help="recorded bus log")
+    parser.add_argument("--out", "-o", default=None,
+                        help="output folder (default <LOGFILE without suffix>-replay)")
+    parser.add_argument("--mode", default="event", help="event (default) or periodic")
+    parser.set_defaults(func=_run)
+
+
+def default_folder(logfile: Path) -> Path:
+    """``<LOGFILE without suffix>-replay`` beside the log."""
+    return logfile.with_name(f"{logfile.name.split('.')[0]}-replay")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from tflm_codegen.emit.output import check_replaceable, write_folder
+    from tflm_codegen.firmware_sim.hil.replay_log import REPLAY_FILES, replay_log
+
+    choice_option("--mode", args.mode, _MODES)
+    folder, logfile = Path(args.folder), Path(args.logfile)
+    _check_firmware(folder)
+    if not logfile.is_file():
+        raise ConfigError("LOGFILE", f"{logfile} is not a file", "a recorded bus log is "
+                          "allowed")
+    out = Path(args.out) if args.out is not None else default_folder(logfile)
+    check_replaceable(out, "--out", lambda p: p.name in REPLAY_FILES, "a replay", "replay")
+    result = replay_log(folder, logfile, args.mode)
+    write_folder(out, result.files)
+    verdicts = {v: result.replay.verdicts.count(v) for v in sorted(set(result.replay.verdicts))}
+    sets = result.files["estimates.csv"].count(b"\n") - 1
+    print(f"replayed {result.inputs} input frames ({args.mode} mode): "
+          + ", ".join(f"{v} {n}" for v, n in verdicts.items()))
+    print(f"firmware: {result.replay.steps} steps, {sets} estimate sets, "
+          f"{len(result.frames)} frames sent, final state {result.replay.state}")
+    print(f"wrote {out} ({', '.join(REPLAY_FILES)})")
+    return 0
+
+
+def _check_firmware(folder: Path) -> None:
+    try:
+        json.loads((folder / "report.json").read_text())["name"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ConfigError("OUT", f"{folder} is not a generated firmware folder (no readable "
+                          "report.json)", "a folder written by tflm-codegen (e.g. "
+                          "<hil DIR>/firmware) is allowed") from None

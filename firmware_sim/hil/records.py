@@ -1,0 +1,227 @@
+"""Records of a HIL run: CO reference, error metrics, CSV, figures and the summary table.
+
+Given the :class:`tflm_codegen.firmware_sim.hil.plant_node.PlantLog` of a run:
+
+* the **ILO** estimates are the firmware's, decoded from its estimate frames (row k =
+  x̂[k], see :mod:`tflm_codegen.firmware_sim.hil.plant_node`);
+* the **CO** estimates come from the Python float64 conventional observer (same K_e,
+  K_p = 0) run on the same measurements: the values the sensor/force frames carried
+  (decoded from the frames as sent, i.e. quantized like the firmware's inputs);
+* error metrics (truth − estimate, :func:`tflm_codegen.report.design_report.scenario_metrics`) over
+  the rows where the firmware's estimate is valid (both observers on the same rows);
+* ``hil.csv`` (one row per sample), ``summary.json`` and the figures of
+  :func:`tflm_codegen.report.paper_section4.report_files` drawn from the HIL data
+  (``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``: truth vs CO
+  and ILO at each point, ``fig8_vibration_error.png``: their errors).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from tflm_codegen.config.document import Config
+from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.plant_node import PlantLog
+from tflm_codegen.report.design_report import scenario_metrics
+from tflm_codegen.report.paper_section4 import FIGURES, Section4, report_files
+from tflm_codegen.sim.scenario import Estimates, Trajectory, estimate
+
+__all__ = ["CSV_FILE", "SUMMARY_FILE", "HilRecords", "build_records", "summary_lines"]
+
+CSV_FILE = "hil.csv"
+SUMMARY_FILE = "summary.json"
+
+
+@dataclass(frozen=True)
+class HilRecords:
+    """Everything written about one run.
+
+    Attributes
+    ----------
+    truth : Trajectory
+        Truth and the measurements as sent (quantized).
+    estimates : dict of str to Estimates
+        ``CO`` (Python float64) and ``ILO`` (firmware frames; NaN where invalid).
+    valid : ndarray of bool (N,)
+        Rows with a complete, valid firmware estimate.
+    metrics : dict
+        ``{"CO": ..., "ILO": ...}`` over the valid rows (scenario_metrics layout).
+    summary : dict
+        JSON-ready run summary (see :func:`build_records`).
+    files : dict of str to bytes
+        ``hil.csv``, ``summary.json`` and the figures.
+    """
+
+    truth: Trajectory
+    estimates: dict[str, Estimates]
+    valid: np.ndarray
+    metrics: dict[str, Any]
+    summary: dict[str, Any]
+    files: dict[str, bytes]
+
+
+def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: PlantLog,
+                  run_info: dict[str, Any], plant_frequencies_hz: np.ndarray) -> HilRecords:
+    """CO reference, metrics, CSV, figures and summary of a run.
+
+    Parameters
+    ----------
+    config, design : Config, ObserverDesign
+        The config and its (improved) observer design.
+    codec : CanCodec
+        Codec of the generated folder (decodes the frames as sent).
+    log : PlantLog
+        The plant node's log.
+    run_info : dict
+        ``lane``, ``mode``, ``channel``, ``firmware`` (its stop line) and anything else to
+        keep in ``summary.json``.
+    plant_frequencies_hz : ndarray
+        FE plant frequencies (for the figures' report context).
+
+    Returns
+    -------
+    HilRecords
+    """
+    truth = _truth(codec, log)
+    conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+    co = estimate(conventional, truth, config.observer.points)
+    rows = log.estimates[:-1]
+    ilo = Estimates(slider_position=rows[:, 0], slider_velocity=rows[:, 1],
+                    tip_deflection=rows[:, 2], deflection=rows[:, 3:])
+    valid = np.isfinite(rows).all(axis=1)
+    if valid.any():
+        metrics = {name: scenario_metrics(config, _rows(truth, valid), _rows(est, valid))
+                   for name, est in (("CO", co), ("ILO", ilo))}
+    else:
+        metrics = {}
+    summary = _summary(log, run_info, metrics, int(valid.sum()))
+    run = Section4(config=config, design=design, plant_frequencies_hz=plant_frequencies_hz,
+                   conventional_radius=conventional.spectral_radius, truth=truth,
+                   estimates={"CO": co, "ILO": ilo}, metrics=metrics)
+    files = {CSV_FILE: _csv(config, truth, co, ilo, log).encode(),
+             SUMMARY_FILE: (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
+    files.update({name: png for name, png in report_files(run, "hil").items()
+                  if name in FIGURES})
+    return HilRecords(truth, {"CO": co, "ILO": ilo}, valid, metrics, summary, files)
+
+
+def _truth(codec: CanCodec, log: PlantLog) -> Trajectory:
+    """The truth of the log with force and measurements as the frames carried them."""
+    force = np.full(log.steps, np.nan)
+    measured = np.full((log.steps, 2), np.nan)
+    for k, frames in enumerate(log.sent):
+        for msg in frames:
+            signals = codec.decode(msg).signals
+            force[k] = signals.get("Force", force[k])
+            if "SliderPosition" in signals:
+                measured[k] = signals["SliderPosition"], signals["TipDeflection"]
+    return Trajectory(time=log.time, force=force, slider_position=log.slider_position,
+                      slider_velocity=log.slider_velocity, tip_deflection=log.tip_deflection,
+                      deflection=log.deflection, measurements=measured)
+
+
+def _rows(record: Trajectory | Estimates, mask: np.ndarray) -> Any:
+    return replace(record, **{f.name: getattr(record, f.name)[mask] for f in fields(record)})
+
+
+def _stats(values: np.ndarray) -> dict[str, float] | None:
+    """p50, p99, max (µs) of the finite values; None when there are none."""
+    finite = values[np.isfinite(values)] * 1e6
+    if finite.size == 0:
+        return None
+    p50, p99 = np.percentile(finite, [50, 99])
+    return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(finite.max())}
+
+
+def _summary(log: PlantLog, run_info: dict[str, Any], metrics: dict[str, Any],
+             valid_rows: int) -> dict[str, Any]:
+    return {**run_info, "steps": log.steps, "sample_time_s": log.sample_time,
+            "elapsed_s": log.elapsed, "plan_time_s": log.plan_time,
+            "steps_per_s": log.steps / log.elapsed if log.elapsed > 0 else None,
+            "counts": dict(sorted(log.counts.items())), "valid_rows": valid_rows,
+            "latency": _stats(log.latency),
+            "lateness": _stats(log.lateness) if log.mode == "realtime" else None,
+            "metrics": metrics}
+
+
+def _csv(config: Config, truth: Trajectory, co: Estimates, ilo: Estimates,
+         log: PlantLog) -> str:
+    """One row per sample k: time, truth, measurements as sent, ILO, CO, timing."""
+    points = [f"w({x:g})_m" for x in config.observer.points]
+    signals = ["Z_m", "dZdt_mps", "wL_m", *points]
+    header = ["k", "t_s", "force_N", *(f"truth_{s}" for s in signals), "meas_Z_m",
+              "meas_wL_m", *(f"ILO_{s}" for s in signals), *(f"CO_{s}" for s in signals),
+              "latency_s", "lateness_s"]
+
+    def columns(source: Trajectory | Estimates) -> list[np.ndarray]:
+        return [source.slider_position, source.slider_velocity, source.tip_deflection,
+                *source.deflection.T]
+
+    table = np.column_stack([np.arange(log.steps), truth.time, truth.force, *columns(truth),
+                             *truth.measurements.T, *columns(ilo), *columns(co),
+                             log.latency, log.lateness])
+    buffer = io.StringIO()
+    buffer.write(",".join(header) + "\n")
+    for row in table:
+        buffer.write(",".join(_number(v) for v in row) + "\n")
+    return buffer.getvalue()
+
+
+def _number(value: float) -> str:
+    if not np.isfinite(value):
+        return ""
+    return f"{int(value)}" if float(value).is_integer() and abs(value) < 1e9 else f"{value:.9g}"
+
+
+def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[str]:
+    """The summary table printed by ``tflm-codegen hil`` (see README)."""
+    counts = summary["counts"]
+    rate = summary["steps_per_s"]
+    plan = (f"; plant run ahead in {summary['plan_time_s']:.2f} s"
+            if summary["plan_time_s"] else "; plant computed in the loop")
+    lines = [f"hil run: {summary['name']}  lane {summary['lane']} ({summary['transport']}), "
+             f"mode {summary['mode']}",
+             f"steps:     {summary['steps']} in {summary['elapsed_s']:.3f} s = "
+             f"{rate:,.0f} steps/s{plan}",
+             f"frames:    sent {counts['sent']}, received {counts['received']}, rejected "
+             f"{counts['rejected']}, foreign {counts['foreign']}; samples unanswered "
+             f"{counts['unanswered']}, invalid {counts['invalid']}"]
+    if summary["latency"] is not None:
+        lat = summary["latency"]
+        lines.append(f"latency:   p50 {lat['p50_us']:.0f} µs, p99 {lat['p99_us']:.0f} µs, "
+                     f"max {lat['max_us']:.0f} µs (sensor frame to estimate set, bus "
+                     "timestamps)")
+    if summary["mode"] == "realtime":
+        late = summary["lateness"]
+        lines.append(f"deadlines: {counts['deadline_misses']} missed of {summary['steps']} "
+                     f"(sent ≥ T = {summary['sample_time_s'] * 1e3:g} ms late); lateness p50 "
+                     f"{late['p50_us']:.0f} µs, p99 {late['p99_us']:.0f} µs, max "
+                     f"{late['max_us']:.0f} µs; stale rows {counts['stale']}")
+    else:
+        lines.append("deadlines: none (lockstep)")
+    lines.append(f"firmware:  {summary['firmware']}")
+    metrics = summary["metrics"]
+    if not metrics:
+        lines.append("errors:    no valid estimate from the firmware")
+        return lines
+    lines.append(f"errors (truth − estimate) over the {summary['valid_rows']} rows with a "
+                 "valid firmware estimate:")
+    lines.append(f"  {'':<16}{'CO rms':<13}{'ILO rms':<13}{'CO max':<13}{'ILO max':<13}"
+                 "CO/ILO rms")
+    co, ilo = metrics["CO"], metrics["ILO"]
+    rows = [(f"w({x:g} m)", c, i) for x, c, i in zip(points, co["points"], ilo["points"],
+                                                       strict=True)]
+    rows += [("w(L), tip", co["tip_deflection"], ilo["tip_deflection"]),
+             ("Z, slider", co["slider_position"], ilo["slider_position"]),
+             ("dZ/dt, slider", co["slider_velocity"], ilo["slider_velocity"])]
+    for name, c, i in rows:
+        ratio = f"{c['rms'] / i['rms']:.3g}" if i["rms"] > 0 else "—"
+        lines.append(f"  {name:<16}{c['rms']:<13.4e}{i['rms']:<13.4e}{c['max']:<13.4e}"
+                     f"{i['max']:<13.4e}{ratio}")
+    return lines

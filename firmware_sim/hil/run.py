@@ -1,0 +1,159 @@
+"""One hardware-in-the-loop run, from a config to its records (``tflm-codegen hil``).
+
+:func:`run_hil` designs the observer, generates the firmware folder, builds it for the lane,
+opens the lane (:func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`), runs the plant node
+(:mod:`tflm_codegen.firmware_sim.hil.plant_node`) in lockstep or real time with a
+:class:`can.Logger` recording the bus, and returns every output file
+(:mod:`tflm_codegen.firmware_sim.hil.records`), which the caller writes atomically:
+
+* ``bus.log`` (candump ``-L`` format; any python-can :class:`can.Logger` suffix works, e.g.
+  ``bus.asc``, ``bus.blf``): every frame on the bus, own frames marked ``T``;
+* ``hil.csv``, ``summary.json``, ``fig5..fig8*.png``;
+* ``firmware/``: the generated folder that ran (for ``tflm-codegen replay``).
+
+The ``uml`` lane is this run inside User-Mode Linux: :func:`run_in_uml_lane` re-executes
+the command there with ``--lane vcan`` (files land on the shared root file system).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.observer import design_observer
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantNode, Progress
+from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
+
+__all__ = ["FIRMWARE_FOLDER", "LOG_SUFFIXES", "MODES", "TRANSPORTS", "HilRun",
+           "log_suffix_ok", "run_hil", "run_in_uml_lane"]
+
+MODES = {"lockstep": "event", "realtime": "periodic"}
+"""Run mode -> firmware scheduling mode."""
+
+TRANSPORTS = {"vcan": "kernel SocketCAN, firmware process",
+              "inproc": "python-can virtual, firmware library in-process",
+              "uml": "kernel SocketCAN inside User-Mode Linux"}
+
+FIRMWARE_FOLDER = "firmware"
+
+
+@dataclass(frozen=True)
+class HilRun:
+    """A finished run: its records and every file to write (relative path -> bytes)."""
+
+    config: Config
+    records: HilRecords
+    files: dict[str, bytes]
+
+
+LOG_SUFFIXES = (".log", ".asc", ".blf", ".csv", ".trc", ".db")
+"""Bus log formats python-can both writes (:class:`can.Logger`) and reads back
+(:class:`can.LogReader`, used by ``tflm-codegen replay``); ``.log`` is candump ``-L``."""
+
+
+def log_suffix_ok(name: str) -> bool:
+    """Whether ``name`` ends in one of :data:`LOG_SUFFIXES` (case-insensitive)."""
+    return Path(name).suffix.lower() in LOG_SUFFIXES and Path(name).name == name
+
+
+def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0",
+            steps: int | None = None, log_name: str = "bus.log",
+            progress: Progress | None = None, answer_timeout: float = 0.5,
+            label: str | None = None) -> HilRun:
+    """Run the scenario of ``config_path`` against the firmware on ``lane``.
+
+    Parameters
+    ----------
+    config_path : path
+        ``gains.yaml``.
+    lane : str
+        ``vcan`` or ``inproc`` (``uml``: see :func:`run_in_uml_lane`).
+    mode : str
+        ``lockstep`` (firmware in event mode) or ``realtime`` (periodic mode, paced at T).
+    channel : str
+        CAN interface.
+    steps : int, optional
+        Samples to run (default the whole scenario).
+    log_name : str
+        File name of the bus log; its suffix chooses the python-can writer.
+    progress : callable, optional
+        ``progress(done, total)``.
+    answer_timeout : float
+        Lockstep wait for one answer, s.
+    label : str, optional
+        Lane name recorded in the summary (default ``lane``).
+
+    Returns
+    -------
+    HilRun
+
+    Raises
+    ------
+    tflm_codegen.errors.TflmError
+        Invalid config, refused design, a lane that cannot be opened, out-of-range values.
+    """
+    if mode not in MODES:
+        raise LaneError(f"--mode: {mode!r} is not a mode; lockstep or realtime is allowed")
+    config = load_config(config_path)
+    design = design_observer(config)
+    design.require_usable()
+    with tempfile.TemporaryDirectory(prefix="tflm-hil-") as tmp:
+        work = Path(tmp)
+        out = generate(config_path, work / FIRMWARE_FOLDER)
+        codec = CanCodec.from_folder(out)
+        log_path = work / log_name
+        with open_lane(lane, out, work / "build", channel, MODES[mode],
+                       sample_time=config.observer.sample_time) as (bus, firmware):
+            logger = can.Logger(log_path)
+            try:
+                node = PlantNode(config, codec, bus, [logger], answer_timeout=answer_timeout)
+                log = (node.run_lockstep(steps, progress) if mode == "lockstep"
+                       else node.run_realtime(steps, progress))
+            finally:
+                logger.stop()
+            stopped = firmware.stop()
+        run_info: dict[str, Any] = {
+            "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
+            "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
+            "channel": channel, "log": log_name,
+            "firmware": stopped.stderr.strip() or f"exit status {stopped.returncode}"}
+        records = build_records(config, design, codec, log, run_info,
+                                node.loop.plant.natural_frequencies_hz(3))
+        files = dict(records.files)
+        files[log_name] = log_path.read_bytes()
+        for path in sorted(p for p in out.rglob("*") if p.is_file()):
+            files[f"{FIRMWARE_FOLDER}/{path.relative_to(out)}"] = path.read_bytes()
+    return HilRun(config, records, files)
+
+
+def run_in_uml_lane(argv: Sequence[str], timeout: float = 900.0) -> int:
+    """Run ``python -m tflm_codegen.cli ARGV`` inside User-Mode Linux; returns its exit status.
+
+    ``argv`` is the ``hil`` command line with ``--lane vcan``; output is streamed. Paths
+    are the same inside (the guest's root is the host's), so the files it writes land where
+    the caller asked.
+
+    Raises
+    ------
+    LaneError
+        UML cannot be set up or did not finish (the message says why).
+    """
+    from tflm_codegen.firmware_sim.hil.uml import UmlError, run_in_uml
+
+    python = str(Path(sys.executable).resolve())
+    try:
+        result = run_in_uml([python, "-m", "tflm_codegen.cli", *argv], timeout=timeout, stream=True)
+    except UmlError as exc:
+        first = str(exc).splitlines()[0]
+        raise LaneError(f"--lane uml: {first}") from None
+    return result.returncode
