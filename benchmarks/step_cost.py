@@ -45,8 +45,9 @@ from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import NY
-from tflm_codegen.emit.pipeline import generate, without_roundoff
-from tflm_codegen.firmware_sim.build import replay, toolchain
+from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
+from tflm_codegen.emit.resources import template_dir
+from tflm_codegen.firmware_sim.build import programs, replay, toolchain
 from tflm_codegen.firmware_sim.build.float_error import state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
@@ -72,12 +73,22 @@ _DENSE_HEADER = Template("""\
 #define DENSE_NX $nx
 #define DENSE_NY $ny
 
+#define DENSE_NPOINTS $npoints
+
 typedef struct {
     float xhat[DENSE_NX];
 } dense_state_t;
 
+typedef struct {
+    float slider_pos;
+    float slider_vel;
+    float tip_deflection;
+    float deflection[DENSE_NPOINTS];
+} dense_estimate_t;
+
 void dense_init(dense_state_t *s, float slider_pos0);
 void dense_step(dense_state_t *s, float force, float slider_pos, float tip_deflection);
+void dense_estimate(const dense_state_t *s, dense_estimate_t *e);
 
 #endif /* DENSE_H */
 """)
@@ -131,61 +142,29 @@ void dense_step(dense_state_t *s, float force, float slider_pos, float tip_defle
 }
 """)
 
-# Same structure as the generated ports/baremetal/<name>_replay_bm.c (same measured call).
-_DENSE_BM_MAIN = Template("""\
-/* dense_replay_bm.c - replay of the dense baseline on the emulated Cortex-M4. */
-#include <stdint.h>
-
-#include "bm_counter.h"
-#include "bm_semihost.h"
+_DENSE_ESTIMATE = Template("""\
+/* dense_estimate.c - out = H x, for the replay main's output lines (not measured). */
 #include "dense.h"
 
-static void print_line(const dense_state_t *s)
+static const float H[3 + DENSE_NPOINTS][DENSE_NX] = $H;
+
+void dense_estimate(const dense_state_t *s, dense_estimate_t *e)
 {
+    float out[3 + DENSE_NPOINTS];
     int i;
-    for (i = 0; i < DENSE_NX; ++i) {
-        bm_put_f32_bits(s->xhat[i]);
-        bm_puts(i + 1 < DENSE_NX ? " " : "\\n");
+    int j;
+    for (i = 0; i < 3 + DENSE_NPOINTS; ++i) {
+        out[i] = 0.0f;
+        for (j = 0; j < DENSE_NX; ++j) {
+            out[i] += H[i][j] * s->xhat[j];
+        }
     }
-}
-
-int main(void)
-{
-    char cmdline[256];
-    char path[256];
-    float slider_pos0;
-    float record[3];
-    dense_state_t state;
-    uint32_t count;
-    uint32_t count_min = UINT32_MAX;
-    uint32_t count_max = 0u;
-    int32_t handle;
-
-    if (!bm_get_cmdline(cmdline, sizeof cmdline)
-        || !bm_cmdline_word(cmdline, 1u, path, sizeof path)) {
-        bm_eputs("usage: dense_replay_bm.elf INPUT\\n");
-        return 2;
+    e->slider_pos = out[0];
+    e->slider_vel = out[1];
+    e->tip_deflection = out[2];
+    for (i = 0; i < DENSE_NPOINTS; ++i) {
+        e->deflection[i] = out[3 + i];
     }
-    handle = bm_file_open(path, BM_OPEN_RB);
-    if (handle < 0 || bm_file_read(handle, &slider_pos0, sizeof slider_pos0)
-                          != (int32_t)sizeof slider_pos0) {
-        bm_eputs("error: cannot read input\\n");
-        return 2;
-    }
-    bm_counter_init();
-    dense_init(&state, slider_pos0);
-    while (bm_file_read(handle, record, sizeof record) == (int32_t)sizeof record) {
-        bm_counter_start();
-        dense_step(&state, record[0], record[1], record[2]);
-        count = bm_counter_read();
-        count_min = count < count_min ? count : count_min;
-        count_max = count > count_max ? count : count_max;
-        print_line(&state);
-    }
-    (void)bm_file_close(handle);
-    bm_counter_report("step_min", count_min);
-    bm_counter_report("step_max", count_max);
-    return 0;
 }
 """)
 
@@ -332,20 +311,28 @@ def _c_array(values: np.ndarray) -> str:
 
 
 def write_dense(variant: Variant) -> Path:
-    """Write dense.h, dense.c and the bare-metal main; returns their folder.
+    """Write dense.h, dense.c, dense_estimate.c and the bare-metal main; returns their folder.
 
     The constants are those of the generated code: the emitter's F (roundoff residues
-    dropped), Γ_u, Γ_y and C, each rounded to float32 by :func:`format_float32`.
+    dropped), Γ_u, Γ_y and C, each rounded to float32 by :func:`format_float32`. The main
+    is the generated folder's own template (``templates/ports/baremetal/replay.in.c``)
+    rendered for the prefix ``dense``, so both implementations are measured by the same
+    program; ``dense_estimate`` (the output map, outside the measured call) only feeds its
+    output lines.
     """
     disc = variant.design.discrete
     folder = variant.work / DENSE
     folder.mkdir()
-    nx = disc.F.shape[0]
-    (folder / "dense.h").write_text(_DENSE_HEADER.substitute(nx=nx, ny=NY))
+    nx, points = disc.F.shape[0], variant.config.observer.points
+    (folder / "dense.h").write_text(_DENSE_HEADER.substitute(nx=nx, ny=NY, npoints=len(points)))
     (folder / "dense.c").write_text(_DENSE_SOURCE.substitute(
         F=_c_array(without_roundoff(disc.F)), G_u=_c_array(disc.Gamma_u),
         G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C)))
-    (folder / "dense_replay_bm.c").write_text(_DENSE_BM_MAIN.substitute())
+    (folder / "dense_estimate.c").write_text(_DENSE_ESTIMATE.substitute(
+        H=_c_array(output_map(variant.design, points))))
+    main = (template_dir() / "ports" / "baremetal" / "replay.in.c").read_text()
+    (folder / "dense_replay_bm.c").write_text(Template(main).substitute(
+        name=DENSE, NAME=DENSE.upper(), generator="benchmarks/step_cost.py"))
     return folder
 
 
@@ -369,7 +356,7 @@ def _flash(objects: Sequence[Path], skip: Sequence[str] = ()) -> int:
 
 def _run_qemu(elf: Path, input_path: Path, nx: int) -> tuple[int, np.ndarray]:
     """Instructions of one step call (checked constant) and the replayed states."""
-    output = replay.run_arm_replay(elf, input_path, nx)
+    output = replay.parse_output(programs.run_arm(elf, [input_path]), nx)
     low, high = output.counts["step_min"], output.counts["step_max"]
     if low != high:
         print(f"note: {elf.name}: step costs {low}..{high} instructions; quoting the max")
@@ -430,9 +417,10 @@ def measure(variant: Variant) -> tuple[Cost, Cost]:
     qemu_input = replay.write_input(work / "qemu.bin", 0.0, variant.records[:QEMU_STEPS])
     host_input = replay.write_input(work / "host.bin", 0.0, variant.records)
 
-    gen_image = replay.build_arm_replay(variant.out, work / "arm")
+    gen_image = programs.build_arm(programs.OBSERVER_REPLAY, variant.out, work / "arm")
     dense_image = toolchain.arm_build_semihosted(
-        [dense / "dense.c", dense / "dense_replay_bm.c"], work / "arm" / "dense_replay_bm.elf",
+        [dense / "dense.c", dense / "dense_estimate.c", dense / "dense_replay_bm.c"],
+        work / "arm" / "dense_replay_bm.elf",
         include_dirs=[dense], port_dir=variant.out / "ports" / "baremetal")
     gen_objects = _objects(gen_image, (name, f"{name}_casadi"))
     dense_objects = _objects(dense_image, (DENSE,))
@@ -442,7 +430,7 @@ def measure(variant: Variant) -> tuple[Cost, Cost]:
     dense_count, dense_states = _run_qemu(dense_image.elf, qemu_input, nx)
 
     timers = [
-        build_host_timer(name, f"{name}.h", replay.core_sources(variant.out), variant.out,
+        build_host_timer(name, f"{name}.h", programs.core_sources(variant.out), variant.out,
                          work / "host"),
         build_host_timer(DENSE, "dense.h", [dense / "dense.c"], dense, work / "host"),
     ]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import replay, toolchain
+from tflm_codegen.firmware_sim.build import programs, replay, toolchain
 
 pytestmark = pytest.mark.toolchain
 
@@ -28,8 +28,8 @@ def reference_output(out: Path, tmp_path_factory) -> tuple[Path, str]:
     work = tmp_path_factory.mktemp("ref")
     records = np.random.default_rng(3).normal(size=(50, 3)).astype(np.float32) * [1, 0.1, 1e-3]
     path = replay.write_input(work / "in.bin", 0.25, records)
-    executable = replay.build_host_replay(out, work)
-    return path, replay.run_host_replay(executable, path, 4).text
+    executable = programs.build_host(programs.OBSERVER_REPLAY, out, work)
+    return path, replay.parse_output(programs.run_host(executable, [path]), 4).text
 
 
 def _make(folder: Path, *args: str) -> None:

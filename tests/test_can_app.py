@@ -24,7 +24,7 @@ import pytest
 from tflm_codegen.can.e2e import frame_crc
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import replay
+from tflm_codegen.firmware_sim.build import programs, replay
 from tflm_codegen.firmware_sim.build.can_app import CanApp, build_app_library
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 from tflm_codegen.sim.scenario import simulate_truth
@@ -65,7 +65,7 @@ def built(request, tmp_path_factory) -> Built:
     out = generate(path, work / "out")
     library = build_app_library(out, work / "lib", sanitize=SANITIZE)
     return Built(load_config(path), out, CanApp(library, out), CanCodec.from_folder(out),
-                 replay.build_host_replay(out, work / "replay"), work)
+                 programs.build_host(programs.OBSERVER_REPLAY, out, work / "replay"), work)
 
 
 def _records(config: Config, duration: float) -> np.ndarray:
@@ -162,7 +162,8 @@ def test_lockstep_frames_decode_to_the_values_the_observer_computed(built: Built
     assert counters["ACCEPTED"] == len(records) * (2 if built.separate_force else 1)
     quantized = np.array([plant.quantized(*r) for r in records], dtype=np.float32)
     path = replay.write_input(built.work / "lockstep.bin", 0.0, quantized)
-    reference = replay.run_host_replay(built.observer_replay, path, built.config.state_dim)
+    reference = replay.parse_output(programs.run_host(built.observer_replay, [path]),
+                                    built.config.state_dim)
     assert np.array_equal(app.xhat(), reference.states[-1])      # same observer, bit for bit
     for decoded, row in zip(decoded_steps, reference.estimates, strict=True):
         _assert_close(built, decoded, _expected(built, row))
@@ -347,7 +348,8 @@ def test_periodic_mode_steps_with_the_latest_valid_sample(built: Built) -> None:
         app.tick((k + 1) * PERIOD_US)
     quantized = np.array([plant.quantized(*r) for r in records], dtype=np.float32)
     path = replay.write_input(built.work / "periodic.bin", 0.0, quantized)
-    reference = replay.run_host_replay(built.observer_replay, path, built.config.state_dim)
+    reference = replay.parse_output(programs.run_host(built.observer_replay, [path]),
+                                    built.config.state_dim)
     assert np.array_equal(app.xhat(), reference.states[-1])
 
 

@@ -15,14 +15,13 @@ import pytest
 from tflm_codegen.can.e2e import frame_crc
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.can_app import (
-    Event,
-    build_arm_can_replay,
-    build_host_can_replay,
-    parse_replay,
-    run_arm_can_replay,
-    run_host_can_replay,
-    write_events,
+from tflm_codegen.firmware_sim.build.can_app import Event, ReplayLog, parse_replay, write_events
+from tflm_codegen.firmware_sim.build.programs import (
+    CAN_REPLAY,
+    build_arm,
+    build_host,
+    run_arm,
+    run_host,
 )
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
@@ -42,7 +41,15 @@ def out(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def arm_image(out: Path, tmp_path_factory) -> toolchain.ArmImage:
-    return build_arm_can_replay(out, tmp_path_factory.mktemp("arm"))
+    return build_arm(CAN_REPLAY, out, tmp_path_factory.mktemp("arm"))
+
+
+def _host(executable: Path, events: Path, mode: str) -> ReplayLog:
+    return parse_replay(run_host(executable, [events, mode]))
+
+
+def _arm(elf: Path, events: Path, mode: str) -> ReplayLog:
+    return parse_replay(run_arm(elf, [events, mode], timeout=120.0))
 
 
 def _events(codec: CanCodec) -> list[Event]:
@@ -115,10 +122,10 @@ def test_l3_bare_metal_port_sends_the_same_frames_as_the_host_build(out: Path, a
                                                                    tmp_path: Path) -> None:
     codec = CanCodec.from_folder(out)
     events = write_events(tmp_path / "events.bin", _events(codec))
-    host_exe = build_host_can_replay(out, tmp_path / "host")
+    host_exe = build_host(CAN_REPLAY, out, tmp_path / "host")
     for mode in ("event", "periodic"):
-        host = run_host_can_replay(host_exe, events, mode)
-        arm = run_arm_can_replay(arm_image.elf, events, mode)
+        host = _host(host_exe, events, mode)
+        arm = _arm(arm_image.elf, events, mode)
         assert arm.text == host.text
         assert {"ACCEPTED", "BAD_CRC", "BAD_DLC", "UNKNOWN_ID", "REPEATED_COUNTER",
                 "JUMPED_COUNTER"} <= set(host.verdicts)
@@ -164,8 +171,8 @@ def test_makefile_builds_the_can_library_and_both_ports(out: Path, tmp_path: Pat
     assert sorted(members) == sorted(f"{s}.o" for s in CORE)
     codec = CanCodec.from_folder(out)
     events = write_events(tmp_path / "events.bin", _events(codec)[:200])
-    host = run_host_can_replay(tmp_path / "host" / "tflm_can_replay", events, "event")
-    arm = run_arm_can_replay(tmp_path / "arm" / "tflm_can_replay_bm.elf", events, "event")
+    host = _host(tmp_path / "host" / "tflm_can_replay", events, "event")
+    arm = _arm(tmp_path / "arm" / "tflm_can_replay_bm.elf", events, "event")
     assert arm.text == host.text and host.sent
     assert not list(out.rglob("*.o"))
 
@@ -178,7 +185,7 @@ def test_cmake_builds_the_can_library_and_the_host_ports(out: Path, tmp_path: Pa
                     "tflm_can_replay"], check=True, capture_output=True, timeout=300)
     codec = CanCodec.from_folder(out)
     events = write_events(tmp_path / "events.bin", _events(codec)[:50])
-    log = run_host_can_replay(build / "tflm_can_replay", events, "event")
+    log = _host(build / "tflm_can_replay", events, "event")
     assert log.verdicts[0] == "ACCEPTED" and log.steps > 0
     assert (build / "tflm_socketcan").is_file() and (build / "libtflm_can.a").is_file()
 

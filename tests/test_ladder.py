@@ -14,7 +14,7 @@ import pytest
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
-from tflm_codegen.firmware_sim.build import replay, toolchain
+from tflm_codegen.firmware_sim.build import programs, replay, toolchain
 from tflm_codegen.firmware_sim.build.float_error import output_error_bound, state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
@@ -44,8 +44,8 @@ class Built:
         self.config: Config = load_config(config_path)
         self.design = design_observer(self.config)
         self.out = generate(config_path, work / "out")
-        self.host = replay.build_host_replay(self.out, work / "host")
-        self.arm = replay.build_arm_replay(self.out, work / "arm")
+        self.host = programs.build_host(programs.OBSERVER_REPLAY, self.out, work / "host")
+        self.arm = programs.build_arm(programs.OBSERVER_REPLAY, self.out, work / "arm")
         self.nx = self.config.state_dim
 
     def records(self, duration: float) -> np.ndarray:
@@ -72,8 +72,8 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     """
     records = built.records(10.0)
     assert len(records) >= 10_000
-    host = replay.run_host_replay(built.host, replay.write_input(tmp_path / "in.bin", 0.0,
-                                                                 records), built.nx)
+    path = replay.write_input(tmp_path / "in.bin", 0.0, records)
+    host = replay.parse_output(programs.run_host(built.host, [path]), built.nx)
     disc = built.design.discrete
     reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
                               np.zeros(built.nx))[1:]
@@ -134,8 +134,8 @@ def test_l3_emulated_cortex_m4_is_bit_identical_to_the_host_build(built: Built,
                                                                   tmp_path: Path) -> None:
     records = built.records(2.0)
     path = replay.write_input(tmp_path / "in.bin", 0.0, records)
-    host = replay.run_host_replay(built.host, path, built.nx)
-    arm = replay.run_arm_replay(built.arm.elf, path, built.nx)
+    host = replay.parse_output(programs.run_host(built.host, [path]), built.nx)
+    arm = replay.parse_output(programs.run_arm(built.arm.elf, [path]), built.nx)
     assert len(arm.states) == len(records)
     assert arm.text == host.text
     # the instruction counter worked and the straight-line step costs the same every call

@@ -59,6 +59,31 @@ class Trajectory:
     deflection: np.ndarray
     measurements: np.ndarray
 
+    @classmethod
+    def unfilled(cls, steps: int, points: int) -> Trajectory:
+        """``steps`` samples of ``points`` deflections, all NaN until :meth:`store` fills them."""
+        return cls(time=np.full(steps, np.nan), force=np.full(steps, np.nan),
+                   slider_position=np.full(steps, np.nan),
+                   slider_velocity=np.full(steps, np.nan),
+                   tip_deflection=np.full(steps, np.nan),
+                   deflection=np.full((steps, points), np.nan),
+                   measurements=np.full((steps, 2), np.nan))
+
+    @property
+    def steps(self) -> int:
+        """Number N of samples."""
+        return int(self.time.size)
+
+    def store(self, k: int, sample: Sample) -> None:
+        """Write sample k into the arrays (in place; the arrays are shared, not copied)."""
+        self.time[k] = sample.time
+        self.force[k] = sample.force
+        self.slider_position[k] = sample.slider_position
+        self.slider_velocity[k] = sample.slider_velocity
+        self.tip_deflection[k] = sample.tip_deflection
+        self.deflection[k] = sample.deflection
+        self.measurements[k] = sample.measurements
+
 
 @dataclass(frozen=True)
 class Estimates:
@@ -158,19 +183,11 @@ class ClosedLoop:
 def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
     """Run the whole scenario (:class:`ClosedLoop`) and return its trajectory."""
     loop = ClosedLoop(config, plant)
-    samples = []
-    for _ in range(loop.steps):
-        samples.append(loop.sample())
+    truth = Trajectory.unfilled(loop.steps, len(config.observer.points))
+    for k in range(loop.steps):
+        truth.store(k, loop.sample())
         loop.advance()
-    return Trajectory(
-        time=np.array([s.time for s in samples]),
-        force=np.array([s.force for s in samples]),
-        slider_position=np.array([s.slider_position for s in samples]),
-        slider_velocity=np.array([s.slider_velocity for s in samples]),
-        tip_deflection=np.array([s.tip_deflection for s in samples]),
-        deflection=np.array([s.deflection for s in samples]).reshape(loop.steps, -1),
-        measurements=np.array([s.measurements for s in samples]),
-    )
+    return truth
 
 
 def estimate(design: ObserverDesign, trajectory: Trajectory,

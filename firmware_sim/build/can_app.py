@@ -5,7 +5,8 @@
   port that records every frame the application sends; tests call ``rx``/``tick`` and
   read the observer state and the counters back.
 * The replay programs of the generated folder (``ports/host/<name>_can_replay.c`` and the
-  bare-metal ``ports/baremetal/<name>_can_replay_bm.c``) read the same event file
+  bare-metal ``ports/baremetal/<name>_can_replay_bm.c``, built and run as
+  :data:`tflm_codegen.firmware_sim.build.programs.CAN_REPLAY`) read the same event file
   (:func:`write_events`) and print the same lines (:func:`parse_replay`), so a host run and
   an emulated Cortex-M4 run compare byte for byte.
 
@@ -26,8 +27,8 @@ from pathlib import Path
 import can
 import numpy as np
 
-from tflm_codegen.firmware_sim.build import qemu, toolchain
-from tflm_codegen.firmware_sim.build.replay import core_sources, folder_name
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.programs import app_sources, folder_name
 
 __all__ = [
     "EVENT_RECORD",
@@ -38,13 +39,8 @@ __all__ = [
     "CanApp",
     "Event",
     "ReplayLog",
-    "app_sources",
     "build_app_library",
-    "build_arm_can_replay",
-    "build_host_can_replay",
     "parse_replay",
-    "run_arm_can_replay",
-    "run_host_can_replay",
     "write_events",
 ]
 
@@ -147,12 +143,6 @@ def _max_len(out: Path) -> int:
     if match is None:
         raise ValueError(f"no FRAME_MAX_LEN in the port header of {out}")
     return int(match.group(1))
-
-
-def app_sources(out: Path) -> list[Path]:
-    """The portable core of the CAN application: observer, codecs, application."""
-    name = folder_name(out)
-    return [*core_sources(out), Path(out) / f"{name}_can.c", Path(out) / f"{name}_app.c"]
 
 
 def build_app_library(out: Path, build_dir: Path, sanitize: bool = False) -> Path:
@@ -373,34 +363,3 @@ def parse_replay(text: str) -> ReplayLog:
             state, steps = STATES[int(words[1])], int(words[2])
             xhat = np.array([int(w, 16) for w in words[3:]], dtype=np.uint32).view(np.float32)
     return ReplayLog(verdicts, sent, state, steps, xhat, text)
-
-
-def build_host_can_replay(out: Path, build_dir: Path, extra_flags: Sequence[str] = ()) -> Path:
-    """Compile ``ports/host/<name>_can_replay.c`` with the strict flags."""
-    name = folder_name(out)
-    return toolchain.host_build_executable(
-        [*app_sources(out), Path(out) / "ports" / "host" / f"{name}_can_replay.c"],
-        Path(build_dir) / f"{name}_can_replay", include_dirs=[out], extra_flags=extra_flags,
-        libs=extra_flags)
-
-
-def build_arm_can_replay(out: Path, build_dir: Path) -> toolchain.ArmImage:
-    """Cross-compile the bare-metal CAN replay for the emulated Cortex-M4F."""
-    name = folder_name(out)
-    port = Path(out) / "ports" / "baremetal"
-    return toolchain.arm_build_semihosted(
-        [*app_sources(out), port / f"{name}_can_replay_bm.c"],
-        Path(build_dir) / f"{name}_can_replay_bm.elf", include_dirs=[out], port_dir=port)
-
-
-def run_host_can_replay(executable: Path, events: Path, mode: str) -> ReplayLog:
-    """Run the host CAN replay on an event file."""
-    result = subprocess.run([str(executable), str(events), mode], capture_output=True,
-                            text=True, timeout=120, check=True)
-    return parse_replay(result.stdout)
-
-
-def run_arm_can_replay(elf: Path, events: Path, mode: str, timeout: float = 120.0) -> ReplayLog:
-    """Run the bare-metal CAN replay under qemu."""
-    result = qemu.run_semihosted(elf, args=[Path(events), mode], timeout=timeout, check=True)
-    return parse_replay(result.stdout)

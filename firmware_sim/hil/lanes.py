@@ -153,14 +153,19 @@ class SampleClock:
 class EchoBus(can.BusABC):
     """A bus that also hands back its own frames, like ``receive_own_messages=True``.
 
-    Every frame sent (after it was accepted by the inner bus) is queued and returned by the
-    next :meth:`recv` before anything the inner bus received, with ``is_rx = False``; frames
-    from the inner bus come with ``is_rx = True`` (python-can's socketcan marks every frame
-    created on the local host, so every vcan frame, as not received). So one reader (a
+    Every frame sent (after it was accepted by the inner bus) is queued and received next,
+    before anything the inner bus received, with ``is_rx = False``; frames from the inner
+    bus come with ``is_rx = True`` (python-can's socketcan marks every frame created on the
+    local host, so every vcan frame, as not received). So one reader (a
     :class:`can.Notifier`, or the plant node's loop) sees the whole traffic and a
     :class:`can.Logger` records it. Cheaper than the kernel's own-message loopback: no
     second trip through the socket. The order of the frames is the reader's: an echo comes
     before frames that were already waiting in the inner bus.
+
+    Only python-can's documented extension points are implemented (``send``,
+    ``_recv_internal``, ``shutdown``); the inner bus is read through its public ``recv``,
+    which applies the inner bus's filters, and this bus's own filters (``set_filters``)
+    apply to both kinds of frame.
 
     Parameters
     ----------
@@ -202,20 +207,14 @@ class EchoBus(can.BusABC):
         if self.after_send is not None:
             self.after_send()
 
-    def recv(self, timeout: float | None = None) -> can.Message | None:
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self._own:
-            return self._own.popleft()
-        while True:                    # the inner bus's recv without its clock reading
-            msg, filtered = self.inner._recv_internal(timeout)
-            if msg is None or filtered or self.inner._matches_filters(msg):
-                break
+            return self._own.popleft(), False
+        msg = self.inner.recv(timeout)
         if msg is not None:
             msg.channel = self._channel
             msg.is_rx = True
-        return msg
-
-    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        return self.recv(timeout), False
+        return msg, False
 
     def shutdown(self) -> None:
         super().shutdown()

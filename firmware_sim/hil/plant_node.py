@@ -64,7 +64,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import (
     E2ESender,
 )
 from tflm_codegen.firmware_sim.hil.lanes import HilError
-from tflm_codegen.sim.scenario import ClosedLoop, Sample
+from tflm_codegen.sim.scenario import ClosedLoop, Sample, Trajectory
 
 __all__ = ["ESTIMATE_SIGNALS", "PlantLog", "PlantNode", "Progress", "estimate_signals"]
 
@@ -88,7 +88,7 @@ def estimate_signals(codec: CanCodec) -> tuple[str, ...]:
 
 @dataclass
 class PlantLog:
-    """What the plant node saw, per sample k = 0..N-1 (truth units as :class:`Sample`).
+    """What the plant node saw, per sample k = 0..N-1.
 
     Attributes
     ----------
@@ -96,12 +96,10 @@ class PlantLog:
         ``lockstep`` or ``realtime``.
     sample_time : float
         T in s.
-    time, force, slider_position, slider_velocity, tip_deflection : ndarray (N,)
-        t_k (s), force held over [t_k, t_k+1) (N), true Z (m), dZ/dt (m/s), w(L) (m).
-    deflection : ndarray (N, n_points)
-        True w(x_l) in m.
-    measurements : ndarray (N, 2)
-        [Z, w(L)] the sensors read (m), before quantization into the frame.
+    truth : Trajectory
+        Truth of each sample (t_k, the force held over [t_k, t_k+1), Z, dZ/dt, w(L),
+        w(x_l)) and the measurements [Z, w(L)] the sensors read, before quantization into
+        the frame.
     sent : list of list of can.Message
         The frames of each sample as handed to ``send`` (the bus log has what went out).
     estimates : ndarray (N + 1, 3 + n_points)
@@ -136,13 +134,7 @@ class PlantLog:
 
     mode: str
     sample_time: float
-    time: np.ndarray
-    force: np.ndarray
-    slider_position: np.ndarray
-    slider_velocity: np.ndarray
-    tip_deflection: np.ndarray
-    deflection: np.ndarray
-    measurements: np.ndarray
+    truth: Trajectory
     sent: list[list[can.Message]]
     estimates: np.ndarray
     send_time: np.ndarray
@@ -155,28 +147,15 @@ class PlantLog:
 
     @property
     def steps(self) -> int:
-        return int(self.time.size)
+        return self.truth.steps
 
     @classmethod
     def empty(cls, mode: str, steps: int, points: int, columns: int,
               sample_time: float) -> PlantLog:
-        nan = np.full(steps, np.nan)
-        return cls(mode=mode, sample_time=sample_time, time=nan.copy(), force=nan.copy(),
-                   slider_position=nan.copy(), slider_velocity=nan.copy(),
-                   tip_deflection=nan.copy(), deflection=np.full((steps, points), np.nan),
-                   measurements=np.full((steps, 2), np.nan), sent=[],
-                   estimates=np.full((steps + 1, columns), np.nan), send_time=nan.copy(),
-                   lateness=np.zeros(steps), latency=nan.copy())
-
-    def record(self, k: int, sample: Sample) -> None:
-        """Store the truth of sample k."""
-        self.time[k] = sample.time
-        self.force[k] = sample.force
-        self.slider_position[k] = sample.slider_position
-        self.slider_velocity[k] = sample.slider_velocity
-        self.tip_deflection[k] = sample.tip_deflection
-        self.deflection[k] = sample.deflection
-        self.measurements[k] = sample.measurements
+        return cls(mode=mode, sample_time=sample_time, truth=Trajectory.unfilled(steps, points),
+                   sent=[], estimates=np.full((steps + 1, columns), np.nan),
+                   send_time=np.full(steps, np.nan), lateness=np.zeros(steps),
+                   latency=np.full(steps, np.nan))
 
 
 class PlantNode(can.Listener):
@@ -365,7 +344,7 @@ class PlantNode(can.Listener):
         log.plan_time = start - planned if precompute else 0.0
         for k in range(steps):
             sample, frames = current
-            log.record(k, sample)
+            log.truth.store(k, sample)
             self._pending, self._answer, self._sensor_stamp = {}, None, np.nan
             for frame in frames:
                 self.send(frame)
@@ -419,7 +398,7 @@ class PlantNode(can.Listener):
                     self.send(frame)
                 log.sent.append(frames)
                 log.lateness[k] = now - deadline
-                log.record(k, sample)
+                log.truth.store(k, sample)
                 if progress is not None and ((k + 1) % every == 0 or k + 1 == steps):
                     progress(k + 1, steps)
             log.elapsed = time.perf_counter() - start

@@ -121,9 +121,7 @@ def _truth(codec: CanCodec, log: PlantLog) -> Trajectory:
             force[k] = signals.get("Force", force[k])
             if "SliderPosition" in signals:
                 measured[k] = signals["SliderPosition"], signals["TipDeflection"]
-    return Trajectory(time=log.time, force=force, slider_position=log.slider_position,
-                      slider_velocity=log.slider_velocity, tip_deflection=log.tip_deflection,
-                      deflection=log.deflection, measurements=measured)
+    return replace(log.truth, force=force, measurements=measured)
 
 
 def _rows(record: Trajectory | Estimates, mask: np.ndarray) -> Any:

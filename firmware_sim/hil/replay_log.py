@@ -4,7 +4,7 @@ The frames of a log (any format :class:`can.LogReader` reads: candump ``.log``, 
 ``.blf``, ...) that the ``Observer`` node does not send itself (sensor, force, command, and
 any foreign identifier) go, with their recorded times, into the generated folder's own
 CAN replay port (``ports/host/<name>_can_replay.c``, built with the strict flags by
-:func:`tflm_codegen.firmware_sim.build.can_app.build_host_can_replay`): the same application C and
+:func:`tflm_codegen.firmware_sim.build.programs.build_host`): the same application C and
 the same ``<name>_app_rx`` path as the live firmware, only with the time taken from the log. This
 port was chosen over the in-process library because it is the shipped program, prints its
 frames exactly, and is the one the emulated Cortex-M4 replay is compared with.
@@ -37,10 +37,10 @@ from tflm_codegen.errors import TflmError
 from tflm_codegen.firmware_sim.build.can_app import (
     Event,
     ReplayLog,
-    build_host_can_replay,
-    run_host_can_replay,
+    parse_replay,
     write_events,
 )
+from tflm_codegen.firmware_sim.build.programs import CAN_REPLAY, build_host, run_host
 from tflm_codegen.firmware_sim.build.toolchain import ToolchainError
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
 from tflm_codegen.firmware_sim.hil.plant_node import estimate_signals
@@ -145,8 +145,8 @@ def replay_log(out: Path, path: Path, mode: str = "event") -> ReplayResult:
     with tempfile.TemporaryDirectory(prefix="tflm-replay-") as tmp:
         events = write_events(Path(tmp) / "events.bin", _events(frames, period_us))
         try:
-            program = build_host_can_replay(out, Path(tmp))
-            replay = run_host_can_replay(program, events, mode)
+            program = build_host(CAN_REPLAY, out, Path(tmp))
+            replay = parse_replay(run_host(program, [events, mode]))
         except (subprocess.CalledProcessError, subprocess.TimeoutExpired,
                 ToolchainError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

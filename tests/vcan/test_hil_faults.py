@@ -359,10 +359,10 @@ def _errors(run: FaultRun) -> dict[str, np.ndarray]:
     est = log.estimates[1:-1]
     col = {n: i for i, n in enumerate(names)}
     return {
-        "SliderPosition": np.abs(est[:, col["SliderPosition"]] - log.slider_position[1:]),
-        "TipDeflection": np.abs(est[:, col["TipDeflection"]] - log.tip_deflection[1:]),
+        "SliderPosition": np.abs(est[:, col["SliderPosition"]] - log.truth.slider_position[1:]),
+        "TipDeflection": np.abs(est[:, col["TipDeflection"]] - log.truth.tip_deflection[1:]),
         "Deflection": np.abs(est[:, [col[n] for n in names[3:]]]
-                             - log.deflection[1:]).max(axis=1),
+                             - log.truth.deflection[1:]).max(axis=1),
     }
 
 

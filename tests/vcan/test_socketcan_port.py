@@ -17,7 +17,7 @@ import pytest
 
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.can_app import app_sources
+from tflm_codegen.firmware_sim.build.programs import app_sources
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
 pytestmark = pytest.mark.vcan
