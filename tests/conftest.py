@@ -2,7 +2,7 @@
 
 Tests marked ``vcan`` need kernel SocketCAN with ``vcan0`` up. Where the running kernel has
 it they run natively; elsewhere they are deselected here (reported in the header and the
-terminal summary) and ``tests/test_uml.py`` runs them inside User-Mode Linux instead, so
+terminal summary) and ``tests/hil/test_uml.py`` runs them inside User-Mode Linux instead, so
 they never silently not run.
 
 The ``vcan_report`` fixture lets a test record a measurement (e.g. frames/s), printed in a
@@ -32,7 +32,7 @@ def pytest_report_header(config: pytest.Config) -> str:
     if config.stash[_LANE] == "vcan":
         return "vcan lane: native (the kernel has vcan0); vcan-marked tests run here"
     return ("vcan lane: uml (the kernel has no vcan0); vcan-marked tests are deselected here "
-            "and run inside User-Mode Linux by tests/test_uml.py")
+            "and run inside User-Mode Linux by tests/hil/test_uml.py")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -56,7 +56,7 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter,
     if count:
         terminalreporter.write_line(
             f"note: {count} vcan-marked test(s) deselected: this kernel has no vcan0. "
-            "tests/test_uml.py runs them inside User-Mode Linux; by hand: "
+            "tests/hil/test_uml.py runs them inside User-Mode Linux; by hand: "
             "python -m tflm_codegen.firmware_sim.hil.uml -- python -m pytest -m vcan tests/vcan")
 
 

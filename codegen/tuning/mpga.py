@@ -52,7 +52,7 @@ generation does, for every population at once (arrays of shape ``(M, N, d)``):
    the best elite member, hence the best-so-far value is monotone non-increasing.
 
 The constants above were chosen on sphere, shifted sphere, Rastrigin and Rosenbrock
-(``tests/test_mpga.py``): ``SP = 1.6`` keeps enough diversity to find Rastrigin's global
+(``tests/tuning/test_mpga.py``): ``SP = 1.6`` keeps enough diversity to find Rastrigin's global
 basin in a ``±2000`` box, which ``SP = 2`` misses in some seeds.
 
 Termination and counting

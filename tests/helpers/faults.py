@@ -1,5 +1,8 @@
 """Fault injection between a plant node and the CAN bus, with the verdicts the firmware owes.
 
+Test-only code (``tests/vcan/test_hil_faults.py``), kept out of the wheel; pytest finds it
+through the ``pythonpath`` setting in ``pyproject.toml``.
+
 A :class:`FaultInjector` rewrites the frames the plant/controller side sends, sample by
 sample (sample k = the k-th ``Sensor`` frame), according to a list of :class:`Fault`
 windows: dropped frames, corrupted CRC, frozen or jumping alive counters, wrong length,

@@ -1,8 +1,8 @@
 """Kernel SocketCAN on vcan0: python-can buses and a C raw-socket echo program.
 
 These run where the kernel has vcan0 (natively, or inside User-Mode Linux through
-``python -m tflm_codegen.firmware_sim.hil.uml``; ``tests/test_uml.py`` does the latter on kernels
-without CAN). The throughput tests report their rates in the "vcan measurements" summary and
+``python -m tflm_codegen.firmware_sim.hil.uml``; ``tests/hil/test_uml.py`` does the latter on
+kernels without CAN). The throughput tests report their rates in the "vcan measurements" summary and
 assert only correctness, never speed.
 """
 

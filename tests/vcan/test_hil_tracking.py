@@ -43,7 +43,7 @@ MIN_RATIO_RT = 5.0
 REALTIME_STEPS = 1000
 REFERENCE_BOUND = {"slider_position": 2e-6, "slider_velocity": 2e-4, "tip_deflection": 1.1e-6,
                    "deflection": 1.1e-6}
-"""|firmware − float64 ILO| per signal (m, m/s, m, m), as tests/test_hil_inproc.py."""
+"""|firmware − float64 ILO| per signal (m, m/s, m, m), as tests/hil/test_hil_inproc.py."""
 
 Report = Callable[[str, float, str], None]
 

@@ -13,7 +13,7 @@ from tflm_codegen.design.observer import design_observer
 from tflm_codegen.report.design_report import scenario_metrics
 from tflm_codegen.sim.scenario import error_metrics, estimate, reference_motion, simulate_truth
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 CONSOLE_SCRIPT = Path(sys.executable).parent / "tflm-codegen"
 
 

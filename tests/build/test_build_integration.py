@@ -13,7 +13,7 @@ from tflm_codegen.firmware_sim.build import programs, replay, toolchain
 
 pytestmark = pytest.mark.toolchain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 STRICT = " ".join(toolchain.COMMON_FLAGS)
 

@@ -20,7 +20,7 @@ from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 
 

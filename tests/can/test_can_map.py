@@ -16,7 +16,7 @@ from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 
 MINIMAL = {

@@ -21,7 +21,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
 
 pytestmark = pytest.mark.toolchain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 RUNS = 300_000
 

@@ -22,7 +22,9 @@ import pytest
 
 from tflm_codegen.firmware_sim.hil import uml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
+needs_uml = pytest.mark.toolchain
+"""Tests that boot User-Mode Linux (downloaded with apt-get, or a filled cache)."""
 MIN_VCAN_PASSED = 6
 """Tests in tests/vcan that must pass inside UML (all of them: none may skip there)."""
 
@@ -48,6 +50,7 @@ def _cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.Compl
                           cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False)
 
 
+@needs_uml
 def test_vcan_suite_runs_inside_uml(install: uml.UmlInstall, tmp_path: Path) -> None:
     proc = _cli("--", sys.executable, "-m", "pytest", "-q", "-m", "vcan", "tests/vcan",
                 "-p", "no:cacheprovider", f"--basetemp={tmp_path / 'inner'}")
@@ -61,11 +64,13 @@ def test_vcan_suite_runs_inside_uml(install: uml.UmlInstall, tmp_path: Path) -> 
     print(proc.stdout[proc.stdout.find("vcan measurements"):])
 
 
+@needs_uml
 def test_cli_exit_status_propagates(install: uml.UmlInstall) -> None:
     proc = _cli("--", "sh", "-c", "exit 3")
     assert proc.returncode == 3, proc.stderr
 
 
+@needs_uml
 def test_environment_cwd_and_output(install: uml.UmlInstall, tmp_path: Path) -> None:
     value = "a b 'c' $d \"e\"\nsecond line"
     script = ('printf "%s\\n" "$TFLM_UML_PROBE"; pwd; echo to-stderr >&2; '
@@ -79,12 +84,14 @@ def test_environment_cwd_and_output(install: uml.UmlInstall, tmp_path: Path) -> 
     assert result.wall_time < 60
 
 
+@needs_uml
 def test_missing_working_folder_is_a_setup_error(install: uml.UmlInstall,
                                                  tmp_path: Path) -> None:
     with pytest.raises(uml.UmlError, match="setup step failed: cd "):
         uml.run_in_uml(["true"], cwd=tmp_path / "missing", install=install, timeout=120)
 
 
+@needs_uml
 def test_timeout_kills_the_guest(install: uml.UmlInstall) -> None:
     start = time.monotonic()
     with pytest.raises(uml.UmlError, match="did not finish within 4"):
@@ -92,6 +99,7 @@ def test_timeout_kills_the_guest(install: uml.UmlInstall) -> None:
     assert time.monotonic() - start < 20
 
 
+@needs_uml
 def test_ensure_uml_is_idempotent(install: uml.UmlInstall,
                                   monkeypatch: pytest.MonkeyPatch) -> None:
     def no_subprocess(*args: object, **kwargs: object) -> None:
@@ -114,6 +122,7 @@ def test_cache_under_dev_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
         uml.ensure_uml()
 
 
+@needs_uml
 def test_lane_choice_inside_uml_and_here(install: uml.UmlInstall) -> None:
     probe = "from tflm_codegen.firmware_sim.hil.uml import choose_lane; print(choose_lane())"
     result = uml.run_in_uml([sys.executable, "-c", probe], cwd=ROOT, install=install,

@@ -4,7 +4,7 @@ A short inproc run writes its folder and prints the summary table; its bus log, 
 offline through the host-built firmware, gives the same estimate frames byte for byte.
 Bad input is one ``error:`` line with exit status 2 and nothing written; the uml lane
 re-executes the command with ``--lane vcan`` (checked here without booting UML:
-tests/test_uml.py and tests/vcan cover the lane itself).
+tests/hil/test_uml.py and tests/vcan cover the lane itself).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 from tflm_codegen.cli import main
 from tflm_codegen.firmware_sim.hil import run as hil_run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 ESTIMATE_IDS = (0x200, 0x201)
 

@@ -15,7 +15,7 @@ from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.report.design_report import build_report
 from tflm_codegen.report.paper_section4 import FIGURES
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SMALL = {"populations": 3, "individuals": 10, "stall_generations": 3, "max_generations": 12}
 

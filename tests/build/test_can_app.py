@@ -6,7 +6,7 @@ frame the C application sends is checked and decoded the same way. The reference
 estimates is the observer alone (ports/host/<name>_replay.c) on the same quantized inputs.
 
 ``TFLM_CAN_SANITIZE=1`` builds the application with AddressSanitizer and UBSan
-(tests/test_can_sanitize.py reruns this whole file that way).
+(tests/build/test_can_sanitize.py reruns this whole file that way).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 SANITIZE = os.environ.get("TFLM_CAN_SANITIZE") == "1"
 PERIOD_US = 1000

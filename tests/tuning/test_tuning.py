@@ -17,7 +17,7 @@ from tflm_codegen.tuning import tune as tuning
 from tflm_codegen.tuning.mpga import InfeasibleError
 from tflm_codegen.tuning.tune import Fitness, spread, tune
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 SMALL = {"populations": 4, "individuals": 12, "stall_generations": 4, "max_generations": 30}
 UNSTABLE = [0.0, -5e4, 0.0, 0.0]
 

@@ -35,7 +35,7 @@ from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
 from tflm_codegen.firmware_sim.hil.run import HilRun, run_hil
 from tflm_codegen.sim.scenario import estimate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 MIN_RATIO = 10.0
 REFERENCE_BOUND = {"slider_position": 2e-6, "slider_velocity": 2e-4, "tip_deflection": 1.1e-6,

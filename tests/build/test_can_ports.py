@@ -27,7 +27,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESe
 
 pytestmark = pytest.mark.toolchain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 STRICT = " ".join((*toolchain.COMMON_FLAGS, *toolchain.HOST_FLAGS))
 ARM = " ".join((*toolchain.COMMON_FLAGS, *toolchain.ARM_FLAGS))

@@ -14,7 +14,7 @@ from tflm_codegen.emit import output
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.errors import DesignError, TflmError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 GOLDEN = ROOT / "tests" / "golden" / "tflm"
 GOLDEN_NOTE = "regenerate with: tflm-codegen examples/paper_table1.yaml -o tests/golden/tflm"

@@ -10,7 +10,7 @@ import pytest
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.errors import ConfigError
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 
 MINIMAL = {
     "observer": {"sample_time": 0.001, "points": [0.4, 0.5],

@@ -24,7 +24,7 @@ from tflm_codegen.firmware_sim.build.toolchain import Include
 
 pytestmark = pytest.mark.toolchain
 
-DATA = Path(__file__).parent / "data" / "toolchain"
+DATA = Path(__file__).resolve().parents[1] / "data" / "toolchain"
 LIB_SOURCES = [DATA / "fixture_lib.c"]
 FX_N = 16
 FX_SAMPLES = 64
@@ -156,7 +156,7 @@ def test_includes_and_allowed_include_check() -> None:
 
 def test_baremetal_port_is_dependency_free() -> None:
     port = toolchain.baremetal_port_dir()
-    # *.in.c are templates, checked once rendered (tests/test_ladder.py)
+    # *.in.c are templates, checked once rendered (tests/build/test_ladder.py)
     files = sorted(p for p in port.glob("*.[ch]") if ".in." not in p.name)
     assert {f.name for f in files} >= {
         "bm_startup.c",
