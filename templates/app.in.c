@@ -24,7 +24,7 @@ static const ${name}_app_rx_spec_t ${name}_app_rx_specs[${NAME}_APP_NRX] = {
     ${rx_table}
 };
 
-/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/e2e.py. */
+/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
 static const uint8_t ${name}_app_crc8_table[256] = {
     ${crc_table}
 };

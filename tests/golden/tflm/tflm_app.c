@@ -25,7 +25,7 @@ static const tflm_app_rx_spec_t tflm_app_rx_specs[TFLM_APP_NRX] = {
     {0x100u, 0u, 8u, 0x0101u, TFLM_APP_KIND_SENSOR}
 };
 
-/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/e2e.py. */
+/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
 static const uint8_t tflm_app_crc8_table[256] = {
     0x00u, 0x1Du, 0x3Au, 0x27u, 0x74u, 0x69u, 0x4Eu, 0x53u,
     0xE8u, 0xF5u, 0xD2u, 0xCFu, 0x9Cu, 0x81u, 0xA6u, 0xBBu,

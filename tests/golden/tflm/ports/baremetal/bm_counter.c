@@ -30,8 +30,8 @@
  *   count = E_read - X_start - 1      (the `bl bm_counter_read` excluded)
  * modulo BM_COUNTER_WRAP.
  *
- * Compiles warning-free under the strict arm flags of firmware_sim.toolchain
- * (naked functions contain basic asm only). No libc.
+ * Compiles warning-free under the strict arm flags of
+ * tflm_codegen.firmware_sim.build.toolchain (naked functions contain basic asm only). No libc.
  */
 #include <stdbool.h>
 #include <stdint.h>
