@@ -1,12 +1,18 @@
-# The arm of the paper's Table 1 (Ju et al., JVE 2015, section 4), SI units.
-# K_e comes from the Riccati equation (paper eq. 16-17). K_p is the tip-feedback gain of
-# eq. 14, tuned by the MPGA (paper section 3) to minimize J = integral |w~(L, t)| dt
-# (eq. 23, t_f = 2.5 s) over the scenario below against the FE truth plant, K_e fixed,
-# with the default tuning settings (10 populations x 40 individuals, stall 10 generations,
-# K_p in [-2000, 2000] per element):
-#   tflm-codegen tune examples/paper_table1.yaml --runs 5 -o docs/tune/paper_table1.tuned.yaml
-# All five seeds (0..4) end at this K_p, a corner of the box: J = 6.608243e-05 m s
-# (conventional observer, K_p = 0: J = 1.507550e-03 m s).
+# The arm of the paper's Table 1 (Ju et al., JVE 2015, section 4: a 6 mm round steel rod on
+# a linear guide, 0.2 kg payload) with the recommended observer for it. SI units.
+#
+# Envelope (the design is tuned over it, tuning.scenarios below, and checked on other
+# cases inside it by the tests and benchmarks/accuracy.py):
+#   slider encoder sigma 1 um; tip-deflection sensor sigma up to 1e-4 m;
+#   payload 0.1-0.4 kg; Young's modulus +-10 %; Coulomb guide friction up to 0.6 N;
+#   point-to-point moves up to a = 100 m/s^2, v = 1 m/s;
+#   the observer started at the measured slider position (<name>_init(s, Z measured)).
+# Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
+# force-disturbance state for friction, and the steady-state discrete Kalman gains of the
+# two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
+#   tflm-codegen tune examples/paper_table1.yaml -o examples/paper_table1.yaml
+# The paper's own section 4 (cantilever basis, noise-free, 0.3 m offset):
+# examples/paper_section4.yaml.
 name: tflm
 plant:
   length: 0.635             # L_b m
@@ -15,30 +21,56 @@ plant:
   youngs_modulus: 197e9     # E_b Pa
   second_moment: 6.3617e-11 # I_b m^4 (not in Table 1: A_b = pi*(3 mm)^2, a 6 mm round rod)
   slider_mass: 0.5          # m_b kg
-  payload_mass: 0.2         # m_t kg
+  payload_mass: 0.2         # m_t kg, nominal
   guide_friction: 2.0       # v_c N s/m
   structural_damping: 0.01  # mu_s N s/m^2
-  coulomb_friction: 0.0     # N, truth plant only
+  coulomb_friction: 0.0     # N, truth plant only (the scenario set varies it)
   fe_elements: 20           # truth plant mesh
 model:
-  modes: 1
+  modes: 2
+  basis: loaded             # modes of the clamped beam with its payload
   formulation: consistent
+  force_disturbance: true   # state d (N): an unknown slider force, tracked from Z
 observer:
-  sample_time: 0.001
-  points: [0.4, 0.5]
-  riccati:
-    Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]   # diag over [Z, q_1, dZ, dq_1]
-    R: 1.0e-6                          # slider position, m^2
-  K_p: [-2000.0, 2000.0, 2000.0, 2000.0]
+  sample_time: 0.001        # s
+  points: [0.4, 0.5]        # m from the clamp
+  noise:                    # sensor specs: standard deviation of one sample, m
+    slider_position: 1.0e-6
+    tip_deflection: 1.0e-4
+  kalman:                   # process noise (tuned)
+    force: 1.1e-3           # white force on the slider, N/sqrt(Hz)
+    modes: [0.34, 0.0116]   # white tip acceleration per mode, m s^-2/sqrt(Hz)
+    force_drift: 2.1        # random walk of d, N s^-1/sqrt(Hz)
 scenario:
-  duration: 2.5             # s
-  initial_offset: 0.3       # m, plant Z(0) minus observer Z^(0)
-  acceleration: 1.0         # m/s^2 during the uniform-acceleration phase
-  acceleration_time: 0.25   # s, then constant velocity
+  duration: 2.0             # s
+  initial_offset: 0.0       # m, plant Z(0)
+  move: {distance: 0.5, velocity: 0.5, acceleration: 2.0}
+  observer_start: measured  # xhat(0) = [measured Z, 0, ...], as the firmware starts
+  metrics_start: 0.5        # s, errors are scored from here on
   controller:
     stiffness: 400.0        # N/m
     damping: 40.0           # N s/m
   noise:
-    slider_position: 0.0    # m (standard deviation)
-    tip_deflection: 0.0     # m
+    slider_position: 1.0e-6 # m (standard deviation)
+    tip_deflection: 5.0e-5  # m
     seed: 0
+tuning:
+  search: kalman            # the MPGA searches observer.kalman's weights (log10)
+  bounds: [1.0e-5, 1.0e+3]  # every weight, in its unit
+  objective: points
+  aggregate: relative       # vs the static mode-shape estimate: geometric mean x worst
+  error_limit: 0.07         # soft limit of the normalized RMS error
+  populations: 4
+  individuals: 20
+  stall_generations: 8
+  max_generations: 30
+  scenarios:                # the envelope: every combination of these levels
+    payload_mass: [0.1, 0.4]
+    youngs_modulus_scale: [0.9, 1.1]
+    coulomb_friction: [0.0, 0.6]
+    tip_noise: [0.0, 1.0e-4]
+    moves:
+      - {distance: 0.5, velocity: 0.5, acceleration: 2.0}
+      - {distance: 0.5, velocity: 1.0, acceleration: 30.0}
+      - {distance: 0.5, velocity: 1.0, acceleration: 100.0}
+    fe_elements: 10

@@ -1,5 +1,9 @@
 """``tflm-codegen check CONFIG [--json]``: validate, design and print the design report.
 
+The report gives every error mode's frequency and damping ratio (a nearly undamped one,
+damping ratio < 0.02, is also warned about on stderr) and the scenario errors of the
+design (ILO) next to the conventional observer (CO, started as the scenario says and at
+the measured position) and the static mode-shape estimate.
 Exit status 0 when the design is usable, 2 when it is refused (reason on stderr).
 """
 
@@ -7,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from tflm_codegen.config.document import load_config
@@ -30,6 +35,10 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(report, indent=2, sort_keys=True))
     else:
         print(format_report(report))
+    for frequency, zeta in ((m["frequency_hz"], m["damping_ratio"])
+                            for m in report["undamped_error_modes"]):
+        print(f"warning: error mode at {frequency:.4g} Hz has damping ratio {zeta:.3g} "
+              "(< 0.02): its estimate rings", file=sys.stderr)
     if not report["usable"]:
         raise DesignError(f"observer design refused: {report['verdict']}")
     return 0
@@ -42,6 +51,26 @@ def _eq22_text(report: dict[str, Any]) -> str:
     return f"{report['lyapunov_min_eig']:.6g} ({verdict}; P from {report['P_source']})"
 
 
+_LABELS = {"ILO": "ILO", "CO": "CO", "CO_measured": "CO meas.", "static": "static"}
+
+
+def _error_table(report: dict[str, Any]) -> list[str]:
+    metrics = report["metrics"]
+    names = [n for n in _LABELS if n in metrics]
+    head = "".join(f"{_LABELS[n] + ' rms':<14}" for n in names)
+    head += "".join(f"{_LABELS[n] + ' %':<11}" for n in names)
+    lines = ["scenario errors (rms; % = rms / rms(truth)):", f"  {'signal':<17} {head}"]
+    rows = [(name, [metrics[n][name] for n in names])
+            for name in ("slider_position", "slider_velocity", "tip_deflection")]
+    rows += [(f"w({point['x']:g} m)", [metrics[n]["points"][i] for n in names])
+             for i, point in enumerate(metrics["ILO"]["points"])]
+    for name, cells in rows:
+        rms = "".join(f"{c['rms']:<14.4e}" if c else f"{'-':<14}" for c in cells)
+        pct = "".join(f"{100 * c['nrms']:<11.3g}" if c else f"{'-':<11}" for c in cells)
+        lines.append(f"  {name:<17} {rms}{pct}")
+    return lines
+
+
 def format_report(report: dict[str, Any]) -> str:
     """Human-readable rendering of :func:`tflm_codegen.report.design_report.build_report`."""
     def vec(values: list[float]) -> str:
@@ -51,29 +80,26 @@ def format_report(report: dict[str, Any]) -> str:
     lines = [
         f"design report: {report['name']}  (config {report['config_hash'][:16]}, "
         f"{report['generator']})",
-        f"model:            {report['model']['modes']} mode(s), "
-        f"{report['model']['formulation']} formulation, state {report['model']['state_order']}",
+        f"model:            {report['model']['modes']} mode(s), {report['model']['basis']} "
+        f"basis, {report['model']['formulation']} formulation, state "
+        f"{report['model']['state_order']}",
         f"model freq (Hz):  {vec(report['model_frequencies_hz'])}",
         f"plant freq (Hz):  {vec(report['plant_frequencies_hz'])}  (FE truth plant)",
         f"observable:       {report['observable']} (rank {obs['rank']}, condition "
         f"{obs['condition']:.3g}, weakest mode margin {obs['margin']:.3g})",
+        f"design route:     {report['route']} (gains: {report['gain_units']})",
         f"K_e:              {vec(report['K_e'])}",
         f"K_p:              {vec(report['K_p'])}",
-        "error eigenvalues (1/s):",
-        *(f"    {re:+.6g} {im:+.6g}j" for re, im in report["error_eigenvalues"]),
+        "error modes:      eigenvalue (1/s)                frequency (Hz)  damping ratio",
+        *(f"    {re:+14.6g} {im:+14.6g}j  {m['frequency_hz']:<15.6g} {m['damping_ratio']:.4g}"
+          + ("  (nearly undamped)" if m["damping_ratio"] < 0.02 else "")
+          for (re, im), m in zip(report["error_eigenvalues"], report["error_modes"],
+                                 strict=True)),
         f"spectral radius:  {report['spectral_radius']:.12f}",
-        f"eq. 22 min eig:   {_eq22_text(report)}",
+        (f"Lyapunov:         {_eq22_text(report)} (discrete decrease of V, eq. 18-21)"
+         if report["route"] == "kalman" else f"eq. 22 min eig:   {_eq22_text(report)}"),
         f"verdict:          {report['verdict']}",
     ]
     if report["metrics"]:
-        lines.append("scenario errors     CO rms       CO max       ILO rms      ILO max      "
-                     "CO iae       ILO iae")
-        co, ilo = report["metrics"]["CO"], report["metrics"]["ILO"]
-        rows = [(name, co[name], ilo[name])
-                for name in ("slider_position", "slider_velocity", "tip_deflection")]
-        rows += [(f"w({c['x']:g} m)", c, i) for c, i in zip(co["points"], ilo["points"],
-                                                            strict=True)]
-        lines += [f"  {name:<17} {c['rms']:<12.4e} {c['max']:<12.4e} {i['rms']:<12.4e} "
-                  f"{i['max']:<12.4e} {c['iae']:<12.4e} {i['iae']:<12.4e}"
-                  for name, c, i in rows]
+        lines += _error_table(report)
     return "\n".join(lines)

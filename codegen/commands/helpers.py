@@ -8,12 +8,30 @@ value ends as ``error: --steps: 'x' is not an integer; a positive integer is all
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Sequence
 from typing import TextIO
 
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.sim.executor import Executor, open_executor
 
-__all__ = ["ProgressLine", "choice_option", "integer_option"]
+__all__ = ["ProgressLine", "add_executor_options", "choice_option", "executor_option",
+           "integer_option"]
+
+
+def add_executor_options(parser: argparse.ArgumentParser) -> None:
+    """``--workers W`` and ``--scheduler ADDRESS`` of the commands that run scenario sets."""
+    parser.add_argument("--workers", default=None,
+                        help="local Dask workers (default one per CPU; 1: no Dask)")
+    parser.add_argument("--scheduler", default=None,
+                        help="address of a running Dask scheduler (tcp://host:8786)")
+
+
+def executor_option(args: argparse.Namespace) -> Executor:
+    """The executor of :func:`add_executor_options` (close it when done)."""
+    workers = integer_option("--workers", args.workers, (1, 256)) \
+        if args.workers is not None else None
+    return open_executor(args.scheduler, workers)
 
 
 def choice_option(option: str, value: str, allowed: Sequence[str]) -> str:

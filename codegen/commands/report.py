@@ -1,12 +1,15 @@
-"""``tflm-codegen report CONFIG [-o DIR]``: the paper's section 4 reproduced for a config.
+"""``tflm-codegen report CONFIG [-o DIR] [--workers W | --scheduler ADDRESS]``: the paper's
+section 4 reproduced for a config, with robustness maps.
 
-Designs the observer (refused designs: exit 2, nothing written), runs the section 4
-scenario for the conventional (CO, K_p = 0) and the improved observer (ILO) against the
-FE truth plant and writes, atomically, into DIR (default ``build/<name>-report``):
-``report.md`` (what was run, CO vs ILO error table) and ``fig5_slider_position.png``,
-``fig6_slider_velocity.png``, ``fig7_vibration.png``, ``fig8_vibration_error.png``
-(the paper's Figs. 5–8). DIR is replaced as a whole; a folder holding anything else than
-a previous report is refused.
+Designs the observer (refused designs: exit 2, nothing written), runs the config's
+scenario for the improved observer (ILO) and the baselines (conventional observer CO,
+also started at the measured position; static mode-shape estimate) against the FE truth
+plant, sweeps payload, stiffness, tip noise and move acceleration over the envelope (on
+Dask workers, as ``tune``), and writes, atomically, into DIR (default
+``build/<name>-report``): ``report.md`` (what was run, error table, robustness table),
+``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``,
+``fig8_vibration_error.png`` (the paper's Figs. 5–8) and ``robustness.png``. DIR is
+replaced as a whole; a folder holding anything else than a previous report is refused.
 """
 
 from __future__ import annotations
@@ -14,13 +17,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tflm_codegen.commands.helpers import add_executor_options, executor_option
 from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.output import check_replaceable, write_folder
-from tflm_codegen.report.paper_section4 import FIGURES, report_files, run_section4
+from tflm_codegen.report.paper_section4 import (
+    FIGURES,
+    ROBUSTNESS_FIGURE,
+    report_files,
+    run_section4,
+)
 
 __all__ = ["REPORT_FILES", "add_subparser", "default_folder"]
 
-REPORT_FILES = ("report.md", *FIGURES)
+REPORT_FILES = ("report.md", *FIGURES, ROBUSTNESS_FIGURE)
 """Every file of a report folder."""
 
 
@@ -30,6 +39,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("config", help="gains.yaml")
     parser.add_argument("-o", "--out", default=None,
                         help="report folder (default build/<name>-report)")
+    add_executor_options(parser)
     parser.set_defaults(func=_run)
 
 
@@ -42,7 +52,12 @@ def _run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     _check_folder(out)
-    files = report_files(run_section4(config), str(args.config))
+    executor = executor_option(args)
+    try:
+        run = run_section4(config, executor)
+    finally:
+        executor.close()
+    files = report_files(run, str(args.config))
     write_folder(out, files)
     print(f"wrote {out} ({', '.join(files)})")
     return 0

@@ -1,18 +1,24 @@
-"""``tflm-codegen tune CONFIG [-o TUNED.yaml] [--seed S] [--runs R]``: MPGA tuning of K_p.
+"""``tflm-codegen tune CONFIG [-o TUNED.yaml] [--seed S] [--runs R] [--workers W |
+--scheduler ADDRESS]``: MPGA tuning of the observer gains.
 
 Runs the MPGA of the config's ``tuning:`` section R times (seeds S..S+R-1; S defaults to
-``tuning.seed``, R to 1) on the section 4 scenario against the FE truth plant, with K_e
-fixed, and keeps the best K_p of all runs. Writes, atomically:
+``tuning.seed``, R to 1) against the FE truth plant, on the config's scenario or on the
+scenario set ``tuning.scenarios``, and keeps the best result of all runs: K_p with K_e
+fixed (``search: K_p``, the paper's route) or the Kalman process-noise weights
+(``search: kalman``). The scenario set is simulated and the populations are scored on
+Dask workers: a local cluster of W single-threaded processes (default: one per CPU;
+``--workers 1`` runs everything in this process) or the cluster at ``--scheduler``.
+Writes, atomically:
 
 * ``TUNED.yaml`` (default ``<CONFIG without .yaml>.tuned.yaml`` beside CONFIG): the input
-  config with the tuned K_p and the K_e used (explicit values; ``riccati`` left out) and a
-  comment block with J, generations, seed and objective. ``tflm-codegen check`` and
-  ``tflm-codegen`` accept it as it is.
+  config with the tuned gains (``search: K_p``: K_p and the K_e used, explicit,
+  ``riccati`` left out) and a comment block with J, generations, seed and objective.
+  ``tflm-codegen check`` and ``tflm-codegen`` accept it as it is.
 * ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
 
-A progress bar goes to stderr, the summary (with the spread of the best J across seeds)
-to stdout. Exit 0; 2 on bad input or when no stable K_p exists in the box (nothing
-written).
+A progress bar goes to stderr, the summary (with the spread of the best J across seeds,
+the distance of the optimum to each bound and a warning when it lies on one) to stdout.
+Exit 0; 2 on bad input or when no stable candidate exists in the box (nothing written).
 """
 
 from __future__ import annotations
@@ -25,13 +31,19 @@ from typing import Any, TextIO
 import numpy as np
 
 from tflm_codegen import __version__
-from tflm_codegen.commands.helpers import ProgressLine, integer_option
+from tflm_codegen.commands.helpers import (
+    ProgressLine,
+    add_executor_options,
+    executor_option,
+    integer_option,
+)
 from tflm_codegen.config.document import Config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import write_files
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.report.paper_section4 import convergence_png
-from tflm_codegen.tuning.tune import Fitness, TuningResult, spread, tune
+from tflm_codegen.sim.executor import Executor
+from tflm_codegen.tuning.tune import BOUND_MARGIN, TuningResult, prepare_fitness, spread, tune
 from tflm_codegen.tuning.tuned_config import tuned_yaml
 
 __all__ = ["add_subparser", "default_output", "run_tuning"]
@@ -41,7 +53,7 @@ _MAX_SEED = 2**32 - 1
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("tune", help="tune K_p with the MPGA and write the gains",
+    parser = subparsers.add_parser("tune", help="tune the gains with the MPGA and write them",
                                    description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", help="gains.yaml")
@@ -49,6 +61,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="tuned gains file (default <CONFIG stem>.tuned.yaml beside CONFIG)")
     parser.add_argument("--seed", default=None, help="first MPGA seed (default tuning.seed)")
     parser.add_argument("--runs", default="1", help=f"MPGA runs, seeds S..S+R-1 (1..{MAX_RUNS})")
+    add_executor_options(parser)
     parser.set_defaults(func=_run)
 
 
@@ -57,24 +70,25 @@ def default_output(config_path: Path) -> Path:
     return config_path.with_name(f"{config_path.stem}.tuned.yaml")
 
 
-def run_tuning(config: Config, seed: int | None, runs: int,
-               stream: TextIO | None = None) -> list[TuningResult]:
+def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | None = None,
+               executor: Executor | None = None) -> list[TuningResult]:
     """Tune ``config`` ``runs`` times with seeds from ``seed`` (default ``tuning.seed``).
 
-    The truth plant is simulated once for all runs; progress goes to ``stream``.
+    The truth plant (or scenario set) is simulated once for all runs, on ``executor``
+    (default in-process); progress goes to ``stream``.
 
     Raises
     ------
     ConfigError
         The seeds would exceed 2^32 - 1.
     tflm_codegen.tuning.mpga.InfeasibleError
-        No K_p in the box gives a stable observer.
+        No candidate in the box gives a stable observer.
     """
     first = config.tuning.mpga.seed if seed is None else seed
     if first + runs - 1 > _MAX_SEED:
         raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
                           f"seeds up to {_MAX_SEED} are allowed")
-    fitness = Fitness(config)
+    fitness = prepare_fitness(config, executor)
     results = []
     for i in range(runs):
         bar = _StallProgress(stream, f"run {i + 1}/{runs} seed {first + i}",
@@ -97,14 +111,19 @@ def _run(args: argparse.Namespace) -> int:
     _check_output(out, config_path)
     raw = load_yaml(config_path)
     config = parse_config(raw)
-    results = run_tuning(config, seed, runs, sys.stderr)
+    executor = executor_option(args)
+    try:
+        results = run_tuning(config, seed, runs, sys.stderr, executor)
+    finally:
+        executor.close()
     best = min(results, key=lambda r: r.J)
     comments = _comments(_command(args, seed, runs), config_path, config, results, best)
-    text = tuned_yaml(raw, best.K_e, best.K_p, comments)
+    text = tuned_yaml(raw, best, comments)
     plot = out.with_name(f"{out.stem}.convergence.png")
     png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
                           f"MPGA convergence (paper Fig. 4): objective {best.objective}, "
-                          f"t_f = {best.final_time:g} s")
+                          f"aggregate {best.aggregate}, {best.scenarios} scenario(s), "
+                          f"t_f = {best.final_time:g} s", _unit(best).strip())
     write_files({out: text.encode(), plot: png})
     print("\n".join(_summary(results, best)))
     print(f"wrote {out}")
@@ -131,7 +150,26 @@ def _command(args: argparse.Namespace, seed: int | None, runs: int) -> str:
         words += ["--seed", str(seed)]
     if runs != 1:
         words += ["--runs", str(runs)]
+    if args.scheduler is not None:
+        words += ["--scheduler", str(args.scheduler)]
     return " ".join(words)
+
+
+def _unit(result: TuningResult) -> str:
+    """Unit of J with a leading space: none for the ``relative`` aggregate, else m s."""
+    return "" if result.aggregate == "relative" else " m s"
+
+
+def _what(result: TuningResult) -> str:
+    return "the Kalman weights" if result.search == "kalman" else "K_p"
+
+
+def _gains(result: TuningResult) -> str:
+    if result.kalman is not None:
+        k = result.kalman
+        drift = "" if k.force_drift is None else f", force_drift {k.force_drift:.6g}"
+        return f"force {k.force:.6g}, modes {_vector(k.modes)}{drift}"
+    return _vector(result.K_p)
 
 
 def _comments(command: str, config_path: Path, config: Config, results: list[TuningResult],
@@ -139,48 +177,83 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
     t = config.tuning
     integrand = "|w~(L, t)|" if best.objective == "tip" else "sum_l |w~(x_l, t)|"
     seeds = ", ".join(str(r.seed) for r in results)
+    unit = _unit(best)
+    if best.aggregate == "relative":
+        criterion = ("J = geometric mean x worst of the normalized RMS error relative to "
+                     f"the static estimate (soft limit {t.error_limit:g})")
+    else:
+        criterion = (f"J = {best.aggregate} over the scenarios of integral {integrand} dt "
+                     f"(objective {best.objective}, eq. 23)")
     lines = [
         f"Tuned gains written by tflm-codegen {__version__}:",
         f"  {command}",
         f"from {config_path} (config hash {config.config_hash[:16]}).",
-        f"K_p minimizes J = integral_0^t_f {integrand} dt (objective {best.objective}, "
-        f"t_f = {best.final_time:g} s; eq. 23)",
-        "over the section 4 scenario against the FE truth plant:",
-        f"  J = {best.J:.6e} m s   (conventional observer, K_p = 0: J = "
-        f"{best.J_conventional:.6e} m s)",
+        f"{_what(best)} minimize {criterion},",
+        f"t = {config.scenario.metrics_start:g}..{best.final_time:g} s, over {best.scenarios} "
+        "scenario(s) against the FE truth plant:",
+        f"  J = {best.J:.6e}{unit}   (conventional observer: J = "
+        f"{best.J_conventional:.6e}{unit})",
         f"MPGA: {t.mpga.populations} populations x {t.mpga.individuals} individuals, "
-        f"{_box(t.lower, t.upper)};",
+        f"{_box(best)};",
         f"  best run: seed {best.seed}, {best.generations} generations "
         f"(stopped by {best.stopped_by}), {best.evaluations} evaluations.",
+        f"  {_what(best)}: {_gains(best)}",
+        *(f"  {line}" for line in _bound_lines(best)),
     ]
     if len(results) > 1:
         s = spread([r.J for r in results])
         lines += [f"Best J over seeds {seeds}:",
                   f"  min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e} m s "
                   f"(relative spread {s['relative']:.3g})."]
-    source = "observer.riccati" if config.observer.riccati is not None else "observer.K_e"
-    lines += [f"K_e: the values the tuning used (from {source} of the input), explicit;",
-              "  riccati is left out (exactly one of K_e and riccati is allowed)."]
+    if best.search == "K_p":
+        source = "observer.riccati" if config.observer.riccati is not None else "observer.K_e"
+        lines += [f"K_e: the values the tuning used (from {source} of the input), explicit;",
+                  "  riccati is left out (exactly one of K_e and riccati is allowed)."]
+    return lines
+
+
+def _bound_lines(best: TuningResult) -> list[str]:
+    """Distance of each optimum element to its bounds, and a warning for those on one."""
+    space = "log10 decades" if best.search == "kalman" else "1/s per m"
+    distances = best.bound_distances()
+    width = best.upper - best.lower
+    lines = [f"distance to the bounds ({space}; share of the box): " + ", ".join(
+        f"[{i}] {low * w:.3g} / {high * w:.3g} ({min(low, high):.0%})"
+        for i, ((low, high), w) in enumerate(zip(distances, width, strict=True))
+        if np.isfinite(low))]
+    on = best.on_bounds()
+    if on:
+        lines.append(f"warning: the optimum lies on (within {BOUND_MARGIN:.0%} of) a bound "
+                     "in " + ", ".join(f"element {i} ({side})" for i, side in on)
+                     + ": the box, not the fitness, decides these elements")
     return lines
 
 
 def _summary(results: list[TuningResult], best: TuningResult) -> list[str]:
     lines = []
+    unit = _unit(best)
     if len(results) > 1:
         s = spread([r.J for r in results])
         verdict = "consistent" if s["relative"] < 1e-3 else "not consistent"
         lines.append(f"best J over seeds {results[0].seed}..{results[-1].seed}: "
-                     f"min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e} m s; "
-                     f"relative spread {s['relative']:.3g} ({verdict})")
-    lines += [f"K_p:  {_vector(best.K_p)}  (seed {best.seed})",
-              f"J:    {best.J:.6e} m s  (CO, K_p = 0: {best.J_conventional:.6e} m s)"]
+                     f"min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e}"
+                     f"{unit}; relative spread {s['relative']:.3g} ({verdict})")
+    label = "kalman:" if best.search == "kalman" else "K_p: "
+    lines += [f"{label} {_gains(best)}  (seed {best.seed})",
+              f"J:    {best.J:.6e}{unit}  (CO: {best.J_conventional:.6e}{unit}; "
+              f"{best.scenarios} scenario(s))",
+              *_bound_lines(best)]
     return lines
 
 
-def _box(lower: tuple[float, ...], upper: tuple[float, ...]) -> str:
+def _box(best: TuningResult) -> str:
+    lower, upper = best.lower, best.upper
+    if best.search == "kalman":
+        lower, upper = 10.0**lower, 10.0**upper
+    name = "weights" if best.search == "kalman" else "K_p"
     if len(set(lower)) == 1 and len(set(upper)) == 1:
-        return f"K_p in [{lower[0]:g}, {upper[0]:g}] per element"
-    return f"K_p in [{_vector(lower)}, {_vector(upper)}]"
+        return f"{name} in [{lower[0]:g}, {upper[0]:g}] per element"
+    return f"{name} in [{_vector(lower)}, {_vector(upper)}]"
 
 
 def _vector(values: Any) -> str:
@@ -222,4 +295,4 @@ class _StallProgress:
     def _text(self) -> str:
         filled = round(self.WIDTH * min(self._stall, self._limit) / self._limit)
         return (f"{self._label}: gen {self._generation:3d} [{ProgressLine.bar(filled, self.WIDTH)}]"
-                f" stall {self._stall}/{self._limit}  best J {self._best:.4e} m s")
+                f" stall {self._stall}/{self._limit}  best J {self._best:.4e}")

@@ -19,9 +19,15 @@ from typing import Any
 
 from tflm_codegen.can.settings import CanConfig
 from tflm_codegen.config.can import CAN_KEYS, parse_can
-from tflm_codegen.config.observer import ObserverConfig, parse_observer
-from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
-from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
+from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
+from tflm_codegen.config.plant import (
+    MODEL_KEYS,
+    ModelConfig,
+    PlantConfig,
+    parse_model,
+    parse_plant,
+)
+from tflm_codegen.config.scenario import SCENARIO_KEYS, ScenarioConfig, parse_scenario
 from tflm_codegen.config.section import Section
 from tflm_codegen.config.tuning import TUNING_KEYS, TuningConfig, parse_tuning
 from tflm_codegen.config.yaml_loader import load_yaml
@@ -46,8 +52,8 @@ class Config:
 
     @property
     def state_dim(self) -> int:
-        """Observer state dimension 2n+2, ordered [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]."""
-        return 2 * self.model.modes + 2
+        """Observer state dimension nx (see :attr:`ModelConfig.state_dim`)."""
+        return self.model.state_dim
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict of every value (tuples as lists), sorted by key when dumped."""
@@ -87,19 +93,14 @@ def parse_config(raw: Any) -> Config:
         raise ConfigError("name", f"{name!r} is not a C identifier prefix",
                           "[a-z][a-z0-9_]* is allowed")
     plant = parse_plant(top.section("plant", set(PlantConfig.__dataclass_fields__)))
-    model = parse_model(top.section("model", {"modes", "formulation"}))
-    observer = parse_observer(
-        top.section("observer", {"sample_time", "points", "K_e", "riccati", "K_p"}),
-        plant, model,
-    )
-    scenario = parse_scenario(top.section("scenario", {
-        "duration", "initial_offset", "acceleration", "acceleration_time", "controller", "noise",
-    }))
+    model = parse_model(top.section("model", MODEL_KEYS))
+    observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)
+    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS))
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")
-    tuning = parse_tuning(top.section("tuning", TUNING_KEYS), 2 * model.modes + 2,
-                           scenario.duration, observer.sample_time)
+    tuning = parse_tuning(top.section("tuning", TUNING_KEYS), plant, observer, scenario,
+                          model.state_dim)
     can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
                   tuning=tuning, can=can)

@@ -1,4 +1,13 @@
-"""The ``observer:`` section: sample time, estimated points and the gains of eq. 14."""
+"""The ``observer:`` section: sample time, estimated points and the gains of eq. 14.
+
+Two design routes give the gains (exactly one of ``K_e``, ``riccati`` and ``kalman``):
+
+* the paper's (section 3): K_e explicit or from the Riccati equation eq. 16–17, K_p
+  explicit or tuned by the MPGA;
+* ``kalman``: the steady-state discrete Kalman filter of the two-measurement system
+  y = [Z, ω(L)] with the sensor noise ``noise`` and the process noise of ``kalman``
+  (:mod:`tflm_codegen.design.kalman`); its two gain columns are K_e and K_p of eq. 14.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +19,10 @@ from tflm_codegen.config.plant import ModelConfig, PlantConfig
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["ObserverConfig", "RiccatiConfig", "parse_observer", "parse_riccati"]
+__all__ = ["OBSERVER_KEYS", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "SensorNoise",
+           "parse_observer", "parse_riccati"]
+
+OBSERVER_KEYS = {"sample_time", "points", "K_e", "riccati", "kalman", "K_p", "noise"}
 
 
 @dataclass(frozen=True)
@@ -26,12 +38,54 @@ class RiccatiConfig:
 
 
 @dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations (m) of one sample of the slider-position and tip-deflection sensors."""
+
+    slider_position: float
+    tip_deflection: float
+
+
+@dataclass(frozen=True)
+class KalmanConfig:
+    """Process noise of the Kalman design: white-noise densities the model lacks.
+
+    Attributes
+    ----------
+    force : float
+        σ_F of a white force on the slider, N/√Hz (N s^1/2).
+    modes : tuple of float
+        Per mode i: σ_i of a white acceleration of the tip deflection in that mode
+        (φ_i(L) q̈_i), m s^-2/√Hz (m s^-3/2); it stands for what the mode's model lacks.
+    force_drift : float or None
+        σ_d of the random walk of the force disturbance d, N s^-1/√Hz (N s^-1/2);
+        set exactly when ``model.force_disturbance`` is.
+    """
+
+    force: float
+    modes: tuple[float, ...]
+    force_drift: float | None
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        """The weights in search order: force, modes..., force_drift (when set)."""
+        drift = () if self.force_drift is None else (self.force_drift,)
+        return (self.force, *self.modes, *drift)
+
+    def with_weights(self, weights: tuple[float, ...]) -> KalmanConfig:
+        """The same structure with new weights (order of :attr:`weights`)."""
+        n = len(self.modes)
+        return KalmanConfig(force=weights[0], modes=tuple(weights[1:1 + n]),
+                            force_drift=None if self.force_drift is None else weights[1 + n])
+
+
+@dataclass(frozen=True)
 class ObserverConfig:
     """Observer settings.
 
-    Exactly one of ``K_e`` (explicit gain, 2n+2 values) and ``riccati`` is set.
-    ``K_p`` is the tip-feedback gain of eq. 14 (all zeros: conventional observer).
-    ``points`` are the x_l in m where the deflection is estimated.
+    Exactly one of ``K_e`` (explicit gain, nx values), ``riccati`` and ``kalman`` is set.
+    ``K_p`` is the tip-feedback gain of eq. 14 of the paper's route (all zeros:
+    conventional observer); the Kalman route computes both. ``points`` are the x_l in m
+    where the deflection is estimated; ``noise`` the sensor specs (required by ``kalman``).
     """
 
     sample_time: float
@@ -39,10 +93,17 @@ class ObserverConfig:
     K_e: tuple[float, ...] | None
     riccati: RiccatiConfig | None
     K_p: tuple[float, ...]
+    kalman: KalmanConfig | None = None
+    noise: SensorNoise | None = None
+
+    @property
+    def route(self) -> str:
+        """``kalman`` or ``paper`` (explicit or Riccati K_e with K_p)."""
+        return "kalman" if self.kalman is not None else "paper"
 
 
 def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> ObserverConfig:
-    nx = 2 * model.modes + 2
+    nx = model.state_dim
     sample_time = sec.number("sample_time", None, minimum=0.0, strict=True)
     if sample_time > 0.1:
         raise ConfigError(sec.path("sample_time"), f"{sample_time} s is too long for a vibration "
@@ -57,16 +118,53 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
         if not 0.0 <= x <= plant.length:
             raise ConfigError(sec.path(f"points[{i}]"), f"{x} m is outside the beam",
                               f"0 <= x_l <= plant.length = {plant.length} m is allowed")
-    has_ke, has_riccati = sec.has("K_e"), sec.has("riccati")
-    if has_ke == has_riccati:
-        raise ConfigError(sec.path("K_e"), "both K_e and riccati given" if has_ke
-                          else "neither K_e nor riccati given",
-                          "exactly one of K_e (2*modes+2 values) and riccati {Q, R} is allowed")
-    K_e = sec.vector("K_e", None, length=nx) if has_ke else None
-    riccati = parse_riccati(sec.section("riccati", {"Q", "R"}), nx) if has_riccati else None
+    routes = [key for key in ("K_e", "riccati", "kalman") if sec.has(key)]
+    if len(routes) != 1:
+        raise ConfigError(sec.path(routes[1] if routes else "K_e"),
+                          " and ".join(routes) + " given" if routes
+                          else "none of K_e, riccati and kalman given",
+                          f"exactly one of K_e ({nx} values), riccati {{Q, R}} and kalman "
+                          "{force, modes, force_drift} is allowed")
+    noise = _parse_noise(sec.section("noise", {"slider_position", "tip_deflection"})) \
+        if sec.has("noise") else None
+    kalman = None
+    if routes == ["kalman"]:
+        if sec.has("K_p"):
+            raise ConfigError(sec.path("K_p"), "is given with kalman",
+                              "K_p from the Kalman design (leave K_p out) is allowed")
+        if noise is None:
+            raise ConfigError(sec.path("noise"), "is missing",
+                              "the sensor noise {slider_position, tip_deflection} is required "
+                              "by kalman")
+        kalman = _parse_kalman(sec.section("kalman", {"force", "modes", "force_drift"}), model)
+    K_e = sec.vector("K_e", None, length=nx) if routes == ["K_e"] else None
+    riccati = parse_riccati(sec.section("riccati", {"Q", "R"}), nx) \
+        if routes == ["riccati"] else None
     K_p = sec.vector("K_p", (0.0,) * nx, length=nx)
     return ObserverConfig(sample_time=sample_time, points=points, K_e=K_e, riccati=riccati,
-                          K_p=K_p)
+                          K_p=K_p, kalman=kalman, noise=noise)
+
+
+def _parse_noise(sec: Section) -> SensorNoise:
+    return SensorNoise(*(sec.number(key, None, minimum=0.0, strict=True)
+                         for key in ("slider_position", "tip_deflection")))
+
+
+def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
+    modes = sec.vector("modes", None, length=model.modes)
+    for i, value in enumerate(modes):
+        if value <= 0.0:
+            raise ConfigError(sec.path(f"modes[{i}]"), f"{value:g} is out of range",
+                              "a number > 0 (m s^-3/2) is allowed")
+    if sec.has("force_drift") != model.force_disturbance:
+        raise ConfigError(sec.path("force_drift"),
+                          "is given without model.force_disturbance" if sec.has("force_drift")
+                          else "is missing although model.force_disturbance is true",
+                          "force_drift exactly when model.force_disturbance is true is allowed")
+    drift = sec.number("force_drift", None, minimum=0.0, strict=True) \
+        if model.force_disturbance else None
+    return KalmanConfig(force=sec.number("force", None, minimum=0.0, strict=True),
+                        modes=modes, force_drift=drift)
 
 
 def parse_riccati(sec: Section, nx: int) -> RiccatiConfig:

@@ -8,11 +8,13 @@ from typing import Any
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["FORMULATIONS", "MAX_MODES", "ModelConfig", "PlantConfig", "parse_model",
-           "parse_plant"]
+__all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "MODEL_KEYS", "ModelConfig", "PlantConfig",
+           "parse_model", "parse_plant"]
 
 MAX_MODES = 6
 FORMULATIONS = ("consistent", "paper")
+BASES = ("loaded", "cantilever")
+MODEL_KEYS = {"modes", "formulation", "basis", "force_disturbance"}
 
 
 @dataclass(frozen=True)
@@ -74,10 +76,31 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Assumed-modes model settings: number of modes, formulation ``consistent`` or ``paper``."""
+    """Assumed-modes model settings (:mod:`tflm_codegen.model.modal`).
+
+    Attributes
+    ----------
+    modes : int
+        Assumed modes n (1..MAX_MODES).
+    formulation : str
+        ``consistent`` (energies eq. 3–4, payload in every term) or ``paper`` (eq. 11 as
+        printed; cantilever basis only).
+    basis : str
+        ``loaded``: modes of the clamped beam carrying its payload; ``cantilever``: the
+        paper's eq. 2 (no tip mass).
+    force_disturbance : bool
+        Append the slider force disturbance d (N) to the state.
+    """
 
     modes: int = 1
     formulation: str = "consistent"
+    basis: str = "loaded"
+    force_disturbance: bool = False
+
+    @property
+    def state_dim(self) -> int:
+        """nx = 2n+2, plus 1 with the force disturbance."""
+        return 2 * self.modes + 2 + int(self.force_disturbance)
 
 
 def parse_plant(sec: Section) -> PlantConfig:
@@ -94,8 +117,12 @@ def parse_plant(sec: Section) -> PlantConfig:
 def parse_model(sec: Section) -> ModelConfig:
     d = ModelConfig()
     modes = sec.integer("modes", d.modes, 1, MAX_MODES)
-    formulation = sec.string("formulation", d.formulation)
-    if formulation not in FORMULATIONS:
-        raise ConfigError(sec.path("formulation"), f"{formulation!r} is not a formulation",
-                          " or ".join(FORMULATIONS) + " is allowed")
-    return ModelConfig(modes=modes, formulation=formulation)
+    formulation = sec.choice("formulation", d.formulation, FORMULATIONS, "a formulation")
+    basis = sec.choice("basis", d.basis, BASES, "a mode basis")
+    if formulation == "paper" and basis != "cantilever":
+        raise ConfigError(sec.path("formulation"), "paper (eq. 11 as printed) is written for "
+                          f"the cantilever shapes, not the {basis} basis",
+                          "formulation: paper with basis: cantilever, or formulation: "
+                          "consistent is allowed")
+    return ModelConfig(modes=modes, formulation=formulation, basis=basis,
+                       force_disturbance=sec.boolean("force_disturbance", d.force_disturbance))

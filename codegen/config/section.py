@@ -60,6 +60,22 @@ class Section:
             raise ConfigError(self.path(key), f"is a {type_name(value)}", "a string is allowed")
         return value
 
+    def choice(self, key: str, default: str | None, allowed: tuple[str, ...],
+               what: str) -> str:
+        """A string from ``allowed``; ``what`` names it in the error ("a formulation")."""
+        value = self.string(key, default)
+        if value not in allowed:
+            raise ConfigError(self.path(key), f"{value!r} is not {what}",
+                              " or ".join(allowed) + " is allowed")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self._raw.get(key, default)
+        if not isinstance(value, bool):
+            raise ConfigError(self.path(key), f"is a {type_name(value)}",
+                              "true or false is allowed")
+        return value
+
     def number(self, key: str, default: float | None, *, minimum: float | None = None,
                strict: bool = False, maximum: float | None = None) -> float:
         """A finite real; ``minimum`` is exclusive when ``strict``, else inclusive."""

@@ -1,8 +1,10 @@
-"""The ``tuning:`` section: the MPGA search of K_p (paper section 3, eq. 23).
+"""The ``tuning:`` section: the MPGA search of the observer gains (paper section 3, eq. 23).
 
 :class:`MPGASettings` are the settings of the minimizer
 :func:`tflm_codegen.tuning.mpga.minimize`; :class:`TuningConfig` adds what is searched
-(the box of K_p) and against what (objective, final time).
+(the box of K_p, or of the Kalman process-noise weights) and against what (objective,
+aggregate, final time, and the :class:`ScenarioSetConfig` of off-nominal plants, noise
+and moves the gains must work on).
 """
 
 from __future__ import annotations
@@ -11,15 +13,27 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tflm_codegen.config.observer import ObserverConfig
+from tflm_codegen.config.plant import PlantConfig
+from tflm_codegen.config.scenario import MoveConfig, ScenarioConfig, parse_move
 from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["DEFAULT_BOUND", "OBJECTIVES", "TUNING_KEYS", "MPGASettings", "TuningConfig",
-           "parse_tuning"]
+__all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "OBJECTIVES",
+           "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "MPGASettings",
+           "ScenarioSetConfig", "TuningConfig", "parse_tuning"]
 
 OBJECTIVES = ("tip", "points")
+SEARCHES = ("K_p", "kalman")
+AGGREGATES = ("mean", "worst", "relative")
 DEFAULT_BOUND = 2000.0
 """Default MPGA search box of every K_p element: [-DEFAULT_BOUND, DEFAULT_BOUND] (1/s per m)."""
+KALMAN_SPAN = 1000.0
+"""Default box of each Kalman weight: [w / KALMAN_SPAN, w * KALMAN_SPAN] around its value."""
+DEFAULT_ERROR_LIMIT = 0.07
+"""Default soft limit of the normalized RMS error of the ``relative`` aggregate."""
+SCENARIO_SET_KEYS = {"payload_mass", "youngs_modulus_scale", "structural_damping",
+                     "coulomb_friction", "tip_noise", "moves", "fe_elements"}
 
 
 def _check_int(name: str, value: object, minimum: int) -> None:
@@ -96,23 +110,77 @@ class MPGASettings:
 
 
 @dataclass(frozen=True)
+class ScenarioSetConfig:
+    """A set of closed-loop scenarios: the Cartesian product of its levels.
+
+    Each scenario is the config's scenario (controller, duration, slider noise) run on a
+    truth plant that differs from ``plant`` in the listed parameters; the observer and
+    the controller keep the nominal ``plant``. A level list not given is the nominal value.
+
+    Attributes
+    ----------
+    payload_mass : tuple of float
+        m_t of the truth plant, kg.
+    youngs_modulus_scale : tuple of float
+        E_b of the truth plant as a multiple of ``plant.youngs_modulus`` (stiffness tolerance).
+    structural_damping : tuple of float
+        μ_s of the truth plant, N s/m².
+    coulomb_friction : tuple of float
+        Coulomb slider friction of the truth plant, N.
+    tip_noise : tuple of float
+        σ of the tip-deflection sensor noise, m (each scenario has its own seed).
+    moves : tuple of MoveConfig, or None
+        Trapezoid moves; None: the scenario's own move.
+    fe_elements : int
+        Beam elements of the set's truth plants (a numerical setting).
+    """
+
+    payload_mass: tuple[float, ...]
+    youngs_modulus_scale: tuple[float, ...]
+    structural_damping: tuple[float, ...]
+    coulomb_friction: tuple[float, ...]
+    tip_noise: tuple[float, ...]
+    moves: tuple[MoveConfig, ...] | None
+    fe_elements: int
+
+    @property
+    def size(self) -> int:
+        """Number of scenarios (the product of the level counts)."""
+        return (len(self.payload_mass) * len(self.youngs_modulus_scale)
+                * len(self.structural_damping) * len(self.coulomb_friction)
+                * len(self.tip_noise) * (len(self.moves) if self.moves else 1))
+
+
+@dataclass(frozen=True)
 class TuningConfig:
-    """Settings of the MPGA tuning of K_p (``tflm-codegen tune``, paper section 3, eq. 23).
+    """Settings of the MPGA tuning (``tflm-codegen tune``, paper section 3, eq. 23).
 
     Attributes
     ----------
     lower, upper : tuple of float
-        Search box of K_p, 2n+2 values each (state order, 1/s per m of tip deflection);
-        ``lower[i] <= upper[i]`` (equal fixes that element).
+        Search box: of K_p (``search: K_p``, nx values each, state order, 1/s per m of
+        tip deflection), or of the Kalman weights (``search: kalman``, in the order
+        force, modes..., force_drift, in their units; searched in log10); ``lower[i] <=
+        upper[i]`` (equal fixes that element).
     final_time : float
         t_f of eq. 23 in s (0 < t_f <= scenario.duration; default scenario.duration).
     mpga : MPGASettings
         Populations, individuals, crossover and mutation ranges, stall and maximum
-        generations and seed of :func:`tflm_codegen.tuning.mpga.minimize` (``tune --seed`` overrides
-        the seed).
+        generations and seed of :func:`tflm_codegen.tuning.mpga.minimize` (``tune --seed``
+        overrides the seed).
     objective : str
-        ``tip``: J = ∫ |w̃(L, t)| dt (eq. 23); ``points``: J = ∫ Σ_l |w̃(x_l, t)| dt over
-        ``observer.points``; in m s, against the FE truth plant.
+        ``tip``: the error of ω(L) (eq. 23); ``points``: the errors at ``observer.points``.
+    search : str
+        ``K_p`` (the paper's route, K_e fixed) or ``kalman`` (the process-noise weights of
+        ``observer.kalman``; every candidate is stable by construction).
+    scenarios : ScenarioSetConfig or None
+        The scenario set; None: the config's scenario alone.
+    aggregate : str
+        Over the set: ``mean`` or ``worst`` of J_s = ∫ |error| dt (eq. 23 per scenario,
+        m s), or ``relative`` (see :mod:`tflm_codegen.tuning.fitness`): errors relative to
+        the static mode-shape estimate, geometric mean times worst, with a soft limit.
+    error_limit : float
+        Soft limit of the normalized RMS error of the ``relative`` aggregate.
     """
 
     lower: tuple[float, ...]
@@ -120,24 +188,46 @@ class TuningConfig:
     final_time: float
     mpga: MPGASettings = field(default_factory=MPGASettings)
     objective: str = "tip"
+    search: str = "K_p"
+    scenarios: ScenarioSetConfig | None = None
+    aggregate: str = "mean"
+    error_limit: float = DEFAULT_ERROR_LIMIT
 
 
 TUNING_KEYS = {"populations", "individuals", "crossover_range", "mutation_range", "bounds",
-                "stall_generations", "max_generations", "seed", "objective", "final_time"}
+               "stall_generations", "max_generations", "seed", "objective", "final_time",
+               "search", "scenarios", "aggregate", "error_limit"}
 
 
-def parse_tuning(sec: Section, nx: int, duration: float, sample_time: float) -> TuningConfig:
+def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
+                 scenario: ScenarioConfig, nx: int) -> TuningConfig:
+    duration, sample_time = scenario.duration, observer.sample_time
     d = TuningConfig(lower=(), upper=(), final_time=duration)
-    objective = sec.string("objective", d.objective)
-    if objective not in OBJECTIVES:
-        raise ConfigError(sec.path("objective"), f"{objective!r} is not an objective",
-                          " or ".join(OBJECTIVES) + " is allowed")
+    objective = sec.choice("objective", d.objective, OBJECTIVES, "an objective")
+    search = sec.choice("search", observer.route if observer.route == "kalman" else "K_p",
+                        SEARCHES, "a search")
+    if (search == "kalman") != (observer.route == "kalman"):
+        raise ConfigError(sec.path("search"), f"{search} does not fit the observer's design "
+                          "route", "search: kalman with observer.kalman, search: K_p with "
+                          "observer.K_e or observer.riccati is allowed")
+    scenarios = _parse_scenario_set(sec.section("scenarios", SCENARIO_SET_KEYS), plant,
+                                    scenario) if sec.has("scenarios") else None
+    default_aggregate = "relative" if scenarios and objective == "points" else d.aggregate
+    aggregate = sec.choice("aggregate", default_aggregate, AGGREGATES, "an aggregate")
+    if aggregate == "relative" and objective != "points":
+        raise ConfigError(sec.path("aggregate"), "relative needs objective: points (the "
+                          "static estimate is of the points)", "objective: points with "
+                          "aggregate: relative, or aggregate: mean or worst is allowed")
+    error_limit = sec.number("error_limit", d.error_limit, minimum=0.0, strict=True)
     final_time = sec.number("final_time", duration, minimum=0.0, strict=True)
     if not sample_time <= final_time <= duration:
         raise ConfigError(sec.path("final_time"), f"{final_time:g} s is out of range",
                           f"observer.sample_time = {sample_time:g} s <= final_time <= "
                           f"scenario.duration = {duration:g} s is allowed")
-    lower, upper = _parse_bounds(sec, nx)
+    if search == "kalman":
+        lower, upper = _parse_weight_bounds(sec, observer.kalman.weights)
+    else:
+        lower, upper = _parse_bounds(sec, nx)
     m = d.mpga
     mpga = MPGASettings(
         populations=sec.integer("populations", m.populations, 1, 100),
@@ -149,7 +239,54 @@ def parse_tuning(sec: Section, nx: int, duration: float, sample_time: float) -> 
         seed=sec.integer("seed", m.seed, 0, 2**32 - 1),
     )
     return TuningConfig(lower=lower, upper=upper, final_time=final_time, mpga=mpga,
-                        objective=objective)
+                        objective=objective, search=search, scenarios=scenarios,
+                        aggregate=aggregate, error_limit=error_limit)
+
+
+def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConfig
+                        ) -> ScenarioSetConfig:
+    def levels(key: str, nominal: float, minimum: float, strict: bool) -> tuple[float, ...]:
+        values = sec.vector(key, (nominal,))
+        if not values:
+            raise ConfigError(sec.path(key), "is empty", "a list of at least one level is "
+                              "allowed")
+        for i, v in enumerate(values):
+            Section.as_number(v, sec.path(f"{key}[{i}]"), minimum=minimum, strict=strict)
+        return values
+
+    moves = None
+    if sec.has("moves"):
+        raw = sec.require("moves")
+        if not isinstance(raw, list) or not raw:
+            raise ConfigError(sec.path("moves"), "is not a non-empty list",
+                              "a list of {distance, velocity, acceleration} is allowed")
+        moves = tuple(parse_move(Section(item, sec.path(f"moves[{i}]"),
+                                         {"distance", "velocity", "acceleration"}))
+                      for i, item in enumerate(raw))
+    return ScenarioSetConfig(
+        payload_mass=levels("payload_mass", plant.payload_mass, 0.0, False),
+        youngs_modulus_scale=levels("youngs_modulus_scale", 1.0, 0.0, True),
+        structural_damping=levels("structural_damping", plant.structural_damping, 0.0, False),
+        coulomb_friction=levels("coulomb_friction", plant.coulomb_friction, 0.0, False),
+        tip_noise=levels("tip_noise", scenario.noise.tip_deflection, 0.0, False),
+        moves=moves,
+        fe_elements=sec.integer("fe_elements", plant.fe_elements, 2, 200),
+    )
+
+
+def _parse_weight_bounds(sec: Section, weights: tuple[float, ...]
+                         ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Box of the Kalman weights: ``[low, high]`` for all, or ``{lower, upper}``; > 0."""
+    if not sec.has("bounds"):
+        return (tuple(w / KALMAN_SPAN for w in weights),
+                tuple(w * KALMAN_SPAN for w in weights))
+    lower, upper = _parse_bounds(sec, len(weights))
+    for i, low in enumerate(lower):
+        if low <= 0.0:
+            raise ConfigError(sec.path("bounds"), f"lower bound {low:g} of weight {i} is not "
+                              "positive", "positive bounds (the weights are searched in "
+                              "log10) are allowed")
+    return lower, upper
 
 
 def _parse_range(sec: Section, key: str, default: tuple[float, float], lo: float,
@@ -181,8 +318,8 @@ def _parse_bounds(sec: Section, nx: int) -> tuple[tuple[float, ...], tuple[float
         lower, upper = (low,) * nx, (high,) * nx
     else:
         what = f"has {len(raw)} values" if isinstance(raw, list) else f"is a {type_name(raw)}"
-        raise ConfigError(path, what, f"a list [low, high] for every K_p element or a mapping "
-                          f"{{lower, upper}} of {nx} values each is allowed")
+        raise ConfigError(path, what, f"a list [low, high] for every searched element or a "
+                          f"mapping {{lower, upper}} of {nx} values each is allowed")
     for i, (low, high) in enumerate(zip(lower, upper, strict=True)):
         if low > high:
             where = f"{path}.lower[{i}]" if isinstance(raw, dict) else path

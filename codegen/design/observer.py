@@ -23,6 +23,14 @@ C = [C_1; C_tip] and the error x̃ = x - x̂ obeys dx̃/dt = (A - K_e C_1 - K_p 
   K_p ∥ P C_tip^T: eq. 22 is a sufficient condition that almost no useful K_p meets.
   Stability is therefore decided by the eigenvalues of the discrete observer, which is
   what runs on the target.
+
+The ``kalman`` route (:mod:`.kalman`) computes both columns as the steady-state discrete
+Kalman gain of y = [Z, ω(L)]; its error eigenvalues are reported as their continuous
+equivalents ln(z)/T and its Lyapunov figure is the discrete decrease of V = x̃ᵀP⁻¹x̃.
+
+Error modes: each error eigenvalue s (1/s) is also given as a frequency |s|/2π (Hz) and a
+damping ratio ζ = −Re s/|s|; a design with an error mode below :data:`UNDAMPED_RATIO`
+corrects that mode so slowly that its estimate rings (``check`` warns).
 """
 
 from __future__ import annotations
@@ -33,19 +41,26 @@ import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from tflm_codegen.config.document import Config
+from tflm_codegen.config.observer import KalmanConfig
 from tflm_codegen.design.discretize import DiscreteObserver, discretize_observer
+from tflm_codegen.design.kalman import kalman_gain, lyapunov_decrease
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel, build_model
 
 __all__ = [
     "STABILITY_MARGIN",
+    "UNDAMPED_RATIO",
     "Observability",
     "ObserverDesign",
+    "conventional_design",
     "design_observer",
     "measurement_matrix",
     "observability",
     "riccati_gain",
 ]
+
+UNDAMPED_RATIO = 0.02
+"""Error modes with a damping ratio below this are reported as nearly undamped."""
 
 STABILITY_MARGIN = 1e-9
 """A discrete design is refused when its spectral radius is >= 1 - STABILITY_MARGIN."""
@@ -135,19 +150,26 @@ class ObserverDesign:
     ----------
     model : ModalModel
     K_e, K_p : ndarray (nx,)
-        Gains of eq. 14 on the slider-position and tip-deflection errors (m -> state/s).
+        Gains of eq. 14 on the slider-position and tip-deflection errors: continuous
+        (state/s per m) for the paper's route, per sample (state per m) for ``kalman``.
     P : ndarray (nx, nx) or None
         Lyapunov matrix of eq. 18 (see module docstring for its source); None when an
         explicit K_e leaves A - K_e C_1 unstable.
     P_source : str
-        ``riccati``, ``lyapunov`` or ``none``.
+        ``riccati``, ``lyapunov``, ``none`` or ``kalman``.
     observability : Observability
         Of (A, C) with both measurements.
     error_eigenvalues : ndarray (nx,) complex
-        Eigenvalues of A - K_e C_1 - K_p C_tip in 1/s, ascending real part.
+        Eigenvalues of A - K_e C_1 - K_p C_tip in 1/s (``kalman``: ln(z)/T of the discrete
+        error eigenvalues z), ascending real part.
     lyapunov_min_eig : float or None
-        Smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22 holds); None without P.
+        Paper's route: smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22
+        holds), None without P. ``kalman``: :func:`.kalman.lyapunov_decrease`.
     discrete : DiscreteObserver
+    route : str
+        ``paper`` or ``kalman``.
+    kalman : KalmanConfig or None
+        The process-noise weights of a ``kalman`` design.
     """
 
     model: ModalModel
@@ -159,6 +181,19 @@ class ObserverDesign:
     error_eigenvalues: np.ndarray
     lyapunov_min_eig: float | None
     discrete: DiscreteObserver
+    route: str = "paper"
+    kalman: KalmanConfig | None = None
+
+    @property
+    def error_modes(self) -> list[tuple[float, float]]:
+        """(frequency Hz, damping ratio) of each error eigenvalue, in its order."""
+        return [(abs(s) / (2 * np.pi), -s.real / abs(s) if s != 0 else 1.0)
+                for s in self.error_eigenvalues]
+
+    @property
+    def undamped_error_modes(self) -> list[tuple[float, float]]:
+        """The error modes with a damping ratio below :data:`UNDAMPED_RATIO`."""
+        return [mode for mode in self.error_modes if mode[1] < UNDAMPED_RATIO]
 
     @property
     def is_conventional(self) -> bool:
@@ -194,16 +229,20 @@ class ObserverDesign:
 
 
 def design_observer(config: Config, model: ModalModel | None = None,
-                    K_p: np.ndarray | None = None) -> ObserverDesign:
-    """Design the observer of ``config`` (K_p from the config unless given).
+                    K_p: np.ndarray | None = None,
+                    kalman: KalmanConfig | None = None) -> ObserverDesign:
+    """Design the observer of ``config`` (K_p, or the Kalman weights, from the config
+    unless given).
 
     Never raises for an unstable or unobservable result: the returned design says so in
     :meth:`ObserverDesign.refusal`, so the report can still be printed. Raises
-    :class:`DesignError` only when no K_e exists (Riccati without solution).
+    :class:`DesignError` only when no gain exists (Riccati without solution).
     """
     model = model or build_model(config.plant, config.model)
     obs_cfg = config.observer
     C = measurement_matrix(model)
+    if obs_cfg.kalman is not None:
+        return _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
     if obs_cfg.riccati is not None:
         K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
         P_source = "riccati"
@@ -220,6 +259,37 @@ def design_observer(config: Config, model: ModalModel | None = None,
         error_eigenvalues=error_eig[np.lexsort((error_eig.imag, error_eig.real))],
         lyapunov_min_eig=None if P is None else _eq22_min_eig(K_p, model.tip_row, P),
         discrete=discretize_observer(model.A, model.B, gain, C, obs_cfg.sample_time),
+    )
+
+
+def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesign:
+    """The conventional observer (CO) next to ``design``: no tip-deflection feedback.
+
+    Paper's route: the same K_e with K_p = 0. ``kalman``: the steady-state Kalman filter
+    of the same noise model that measures the slider position only (the best observer
+    that does not use the tip sensor).
+    """
+    if design.route == "kalman":
+        return _kalman_design(config, design.model, measurement_matrix(design.model),
+                              design.kalman, slice(0, 1))
+    return design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+
+
+def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: KalmanConfig,
+                   measured: slice) -> ObserverDesign:
+    T = config.observer.sample_time
+    gain = kalman_gain(model, C, kalman, config.observer.noise, T, measured)
+    Phi = gain.A_d - gain.L @ C
+    z = np.linalg.eigvals(Phi).astype(complex)
+    s = np.log(z) / T
+    return ObserverDesign(
+        model=model, K_e=gain.L[:, 0], K_p=gain.L[:, 1], P=gain.P, P_source="kalman",
+        observability=observability(model.A, C),
+        error_eigenvalues=s[np.lexsort((s.imag, s.real))],
+        lyapunov_min_eig=lyapunov_decrease(Phi, gain.P),
+        discrete=DiscreteObserver(sample_time=T, Phi=Phi, Gamma_u=gain.B_d, Gamma_y=gain.L,
+                                  C=C),
+        route="kalman", kalman=kalman,
     )
 
 

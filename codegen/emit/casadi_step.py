@@ -192,11 +192,12 @@ def _validated(
     F: ArrayLike, G_u: ArrayLike, G_y: ArrayLike, C: ArrayLike, H: ArrayLike
 ) -> tuple[np.ndarray, ...]:
     """All five matrices as float64 arrays; nx is read from the columns of F."""
-    allowed = tuple(2 * n + 2 for n in range(1, MAX_MODES + 1))
+    allowed = tuple(2 * n + 2 + d for n in range(1, MAX_MODES + 1) for d in (0, 1))
     f_shape = _as_real_array("F", F).shape
     if len(f_shape) != 2 or f_shape[1] not in allowed:
         raise ValueError(
-            f"F: expected (nx, nx) with nx = 2n+2 in {allowed} but found {tuple(f_shape)}"
+            f"F: expected (nx, nx) with nx = 2n+2 (+1 with the force disturbance) in "
+            f"{allowed} but found {tuple(f_shape)}"
         )
     nx = int(f_shape[1])
     F = _checked_matrix("F", F, nx, nx)

@@ -79,10 +79,19 @@ def _complex_list(values: np.ndarray) -> str:
                            for z in values) + "]"
 
 
+def _lyapunov_text(design: ObserverDesign) -> str:
+    value = design.lyapunov_min_eig
+    if value is None:
+        return "eq. 22 not evaluated (no Lyapunov matrix P)"
+    if design.route == "kalman":
+        return (f"{value:.6g}, discrete decrease of V = x~' P^-1 x~ (eq. 18-21) "
+                f"{'holds' if value > 0 else 'does not hold'}")
+    return f"eq. 22 min eig {value:.6g} ({'holds' if value >= 0 else 'does not hold'})"
+
+
 def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
     """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
     name = config.name
-    eq22 = design.lyapunov_min_eig
     context = {
         "name": name,
         "NAME": name.upper(),
@@ -92,7 +101,9 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "config_hash": config.config_hash,
         "modes": str(config.model.modes),
         "formulation": config.model.formulation,
-        "state_order": "[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]",
+        "basis": config.model.basis,
+        "route": design.route,
+        "state_order": design.model.state_order,
         "sample_time": f"{config.observer.sample_time:.9g}",
         "sample_time_literal": format_float32(config.observer.sample_time),
         "model_frequencies": _vector(design.model.frequencies_hz()),
@@ -100,8 +111,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "K_p": _vector(design.K_p),
         "error_eigenvalues": _complex_list(design.error_eigenvalues),
         "spectral_radius": f"{design.spectral_radius:.12f}",
-        "lyapunov_min_eig": "not evaluated (no Lyapunov matrix P)" if eq22 is None
-                            else f"{eq22:.6g} ({'holds' if eq22 >= 0 else 'does not hold'})",
+        "lyapunov": _lyapunov_text(design),
         "points": _vector(np.array(config.observer.points)),
         "points_literals": ", ".join(format_float32(x) for x in config.observer.points),
         "nx": str(design.model.state_dim),

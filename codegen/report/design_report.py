@@ -5,28 +5,38 @@ Keys (units SI; frequencies in Hz, eigenvalues in 1/s as [real, imag]):
 ``name``, ``config_hash``, ``generator``
     identification.
 ``model``
-    ``{modes, formulation, state_order}``.
+    ``{modes, formulation, basis, force_disturbance, state_order}``.
 ``model_frequencies_hz``
     flexible natural frequencies of the assumed-modes model, slider free, ascending.
 ``plant_frequencies_hz``
     first three flexible frequencies of the FE truth plant, slider free.
 ``observable``, ``observability``
     bool; ``{rank, condition, weakest_eigenvalue, margin}`` (see tflm_codegen.design.observer).
+``route``, ``gain_units``
+    ``paper`` (Riccati or explicit K_e, K_p) or ``kalman``; the units of K_e and K_p.
 ``K_e``, ``K_p``, ``P_source``
     observer gains of eq. 14 (state order) and where the Lyapunov matrix P came from.
 ``error_eigenvalues``
-    eigenvalues of A - K_e C_1 - K_p C_tip.
+    eigenvalues of A - K_e C_1 - K_p C_tip (``kalman``: ln z / T of the discrete ones).
+``error_modes``
+    ``[{frequency_hz, damping_ratio}, ...]`` of the error eigenvalues, in their order.
+``undamped_error_modes``
+    the error modes with damping ratio < ``UNDAMPED_RATIO`` (0.02): their estimates ring.
 ``spectral_radius``
     of the discrete observer matrix Φ.
 ``lyapunov_min_eig``, ``eq22_satisfied``
-    smallest eigenvalue of the eq. 22 matrix (``null`` when no Lyapunov matrix P exists)
-    and whether it is >= 0.
+    paper's route: smallest eigenvalue of the eq. 22 matrix (``null`` when no Lyapunov
+    matrix P exists) and whether it is >= 0; ``kalman``: the discrete decrease of
+    V = x̃ᵀP⁻¹x̃ (:func:`tflm_codegen.design.kalman.lyapunov_decrease`) and whether it is > 0.
 ``stable``, ``usable``, ``verdict``
     spectral radius < 1 - 1e-9; observable and stable; ``"usable"`` or the refusal reason.
 ``metrics``
-    ``{"CO": ..., "ILO": ...}`` each ``{slider_position, slider_velocity, tip_deflection:
-    {rms, max, iae}, points: [{x, rms, max, iae}, ...]}`` over the section 4 scenario
-    (``null`` for a refused design).
+    over the config's scenario from ``scenario.metrics_start`` on (``null`` for a refused
+    design): ``ILO`` (the design), ``CO`` (the conventional observer, no tip feedback),
+    both started as ``scenario.observer_start`` says, ``CO_measured`` (the CO started at
+    the measured slider position) and ``static`` (measured tip × φ₁(x)/φ₁(L),
+    deflections only). Each ``{slider_position, slider_velocity, tip_deflection: {rms,
+    max, iae, nrms}, points: [{x, rms, max, iae, nrms}, ...]}``; nrms = rms / RMS(truth).
 """
 
 from __future__ import annotations
@@ -37,41 +47,77 @@ import numpy as np
 
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config
-from tflm_codegen.design.observer import STABILITY_MARGIN, ObserverDesign, design_observer
+from tflm_codegen.design.observer import (
+    STABILITY_MARGIN,
+    ObserverDesign,
+    conventional_design,
+    design_observer,
+)
 from tflm_codegen.model.fe_plant import FEPlant
-from tflm_codegen.sim.scenario import Estimates, Trajectory, error_metrics, estimate, simulate_truth
+from tflm_codegen.sim.baselines import static_deflection
+from tflm_codegen.sim.scenario import (
+    Estimates,
+    Trajectory,
+    error_metrics,
+    estimate,
+    simulate_truth,
+)
 
-__all__ = ["STATE_ORDER", "build_report", "scenario_estimates", "scenario_metrics"]
+__all__ = ["ESTIMATORS", "baseline_estimates", "build_report", "scenario_estimates",
+           "scenario_metrics"]
 
-STATE_ORDER = "[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt]"
+ESTIMATORS = ("ILO", "CO", "CO_measured", "static")
+"""The estimators of ``metrics``, in display order."""
 
 
 def scenario_metrics(config: Config, truth: Trajectory, est: Estimates) -> dict[str, Any]:
-    """Error metrics (truth - estimate) of one observer over the scenario."""
+    """Error metrics (truth - estimate) of one estimator from ``scenario.metrics_start`` on.
+
+    Signals the estimator does not give (NaN, the static estimate's slider) are left out.
+    """
     T = config.observer.sample_time
-    return {
-        "slider_position": error_metrics(truth.slider_position - est.slider_position, T),
-        "slider_velocity": error_metrics(truth.slider_velocity - est.slider_velocity, T),
-        "tip_deflection": error_metrics(truth.tip_deflection - est.tip_deflection, T),
-        "points": [
-            {"x": x, **error_metrics(truth.deflection[:, i] - est.deflection[:, i], T)}
-            for i, x in enumerate(config.observer.points)
-        ],
+    scored = slice(min(round(config.scenario.metrics_start / T), truth.steps - 1), None)
+
+    def metrics(true: np.ndarray, estimated: np.ndarray) -> dict[str, float] | None:
+        if np.isnan(estimated).any():
+            return None
+        return error_metrics(true[scored] - estimated[scored], T, true[scored])
+
+    result: dict[str, Any] = {
+        name: metrics(getattr(truth, name), getattr(est, name))
+        for name in ("slider_position", "slider_velocity", "tip_deflection")
     }
+    result["points"] = [{"x": x, **metrics(truth.deflection[:, i], est.deflection[:, i])}
+                        for i, x in enumerate(config.observer.points)]
+    return result
 
 
 def scenario_estimates(config: Config, design: ObserverDesign, plant: FEPlant | None = None
                        ) -> tuple[Trajectory, dict[str, Estimates]]:
-    """The section 4 scenario: truth run and the estimates of CO and ILO on it.
+    """The config's scenario: truth run and the estimates of every estimator on it.
 
-    Returns the truth trajectory and ``{"CO": ..., "ILO": ...}``: the conventional observer
-    (same K_e, K_p = 0) and ``design`` (the improved observer with its K_p).
+    Returns the truth trajectory and ``{name: estimates}`` for :data:`ESTIMATORS`: the
+    design (ILO), the conventional observer (CO, no tip feedback) started as the scenario
+    says and at the measured position, and the static mode-shape estimate.
     """
     truth = simulate_truth(config, plant)
-    conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+    ilo = estimate(design, truth, config.observer.points, config.scenario.observer_start)
+    return truth, {"ILO": ilo, **baseline_estimates(config, design, truth)}
+
+
+def baseline_estimates(config: Config, design: ObserverDesign, truth: Trajectory
+                       ) -> dict[str, Estimates]:
+    """``CO``, ``CO_measured`` and ``static`` (see :data:`ESTIMATORS`) on ``truth``."""
+    conventional = conventional_design(config, design)
     points = config.observer.points
-    return truth, {"CO": estimate(conventional, truth, points),
-                   "ILO": estimate(design, truth, points)}
+    nan = np.full(truth.steps, np.nan)
+    return {
+        "CO": estimate(conventional, truth, points, config.scenario.observer_start),
+        "CO_measured": estimate(conventional, truth, points, "measured"),
+        "static": Estimates(slider_position=nan, slider_velocity=nan,
+                            tip_deflection=truth.measurements[:, 1],
+                            deflection=static_deflection(config, truth)),
+    }
 
 
 def build_report(config: Config, design: ObserverDesign | None = None) -> dict[str, Any]:
@@ -84,30 +130,43 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         truth, estimates = scenario_estimates(config, design, plant)
         metrics = {label: scenario_metrics(config, truth, est) for label, est in estimates.items()}
     obs = design.observability
+    lyapunov = design.lyapunov_min_eig
+    holds = lyapunov is not None and (lyapunov > 0 if design.route == "kalman" else lyapunov >= 0)
     return {
         "name": config.name,
         "config_hash": config.config_hash,
         "generator": f"tflm-codegen {__version__}",
         "model": {"modes": config.model.modes, "formulation": config.model.formulation,
-                  "state_order": STATE_ORDER},
+                  "basis": config.model.basis,
+                  "force_disturbance": config.model.force_disturbance,
+                  "state_order": design.model.state_order},
         "model_frequencies_hz": design.model.frequencies_hz().tolist(),
         "plant_frequencies_hz": plant.natural_frequencies_hz(3).tolist(),
         "observable": obs.observable,
         "observability": {"rank": obs.rank, "condition": obs.condition,
                           "weakest_eigenvalue": _pair(obs.weakest_eigenvalue),
                           "margin": obs.margin},
+        "route": design.route,
+        "gain_units": ("state change per sample per m (discrete Kalman gain)"
+                       if design.route == "kalman" else "state derivative (1/s) per m"),
         "K_e": design.K_e.tolist(),
         "K_p": design.K_p.tolist(),
         "P_source": design.P_source,
         "error_eigenvalues": [_pair(z) for z in design.error_eigenvalues],
+        "error_modes": _modes(design.error_modes),
+        "undamped_error_modes": _modes(design.undamped_error_modes),
         "spectral_radius": design.spectral_radius,
-        "lyapunov_min_eig": design.lyapunov_min_eig,
-        "eq22_satisfied": design.lyapunov_min_eig is not None and design.lyapunov_min_eig >= 0,
+        "lyapunov_min_eig": lyapunov,
+        "eq22_satisfied": holds,
         "stable": design.spectral_radius < 1.0 - STABILITY_MARGIN,
         "usable": refusal is None,
         "verdict": refusal or "usable",
         "metrics": metrics,
     }
+
+
+def _modes(modes: list[tuple[float, float]]) -> list[dict[str, float]]:
+    return [{"frequency_hz": f, "damping_ratio": zeta} for f, zeta in modes]
 
 
 def _pair(z: complex) -> list[float]:

@@ -1,10 +1,12 @@
-"""The paper's section 4 for a config: Figs. 4–8 as PNG and the CO vs ILO error table.
+"""The paper's section 4 for a config: Figs. 4–8 as PNG, the error table, robustness.
 
-``tflm-codegen report`` writes :func:`report_files` (``report.md`` and Figs. 5–8);
-``tflm-codegen tune`` writes :func:`convergence_png` (Fig. 4). Figures are drawn with
-matplotlib's object-oriented API on the Agg canvas (no pyplot state, no display) and
-saved without a software tag, so the same config gives byte-identical files. matplotlib
-is imported only when a figure is drawn: ``tflm-codegen check`` does not pay for it.
+``tflm-codegen report`` writes :func:`report_files` (``report.md``, Figs. 5–8 and the
+robustness figure of :mod:`.robustness`); ``tflm-codegen tune`` writes
+:func:`convergence_png` (Fig. 4). Every table and figure shows the improved observer (ILO)
+next to the sceptic's alternatives: the conventional observer (CO, no tip feedback;
+started as the scenario says and at the measured position) and the static mode-shape
+estimate. Figures come from :mod:`.figures` (byte-identical for the same config;
+matplotlib is imported only when a figure is drawn).
 
 Paper figures and their files:
 
@@ -14,14 +16,15 @@ Paper figures and their files:
 * Fig. 6 — slider speed dZ/dt, likewise (``fig6_slider_velocity.png``);
 * Fig. 7 — vibration w(x_l) at each configured point: truth (VS), CO, ILO
   (``fig7_vibration.png``);
-* Fig. 8 — their tracking errors (``fig8_vibration_error.png``).
+* Fig. 8 — their tracking errors (``fig8_vibration_error.png``);
+* robustness — error against payload, stiffness, tip noise and move acceleration
+  (``robustness.png``).
 """
 
 from __future__ import annotations
 
-import io
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
@@ -29,12 +32,16 @@ import numpy as np
 
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config
-from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.design.observer import ObserverDesign, conventional_design, design_observer
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.report.design_report import scenario_estimates, scenario_metrics
+from tflm_codegen.report.figures import figure, png
+from tflm_codegen.report.robustness import Sweep, robustness_markdown, robustness_png, run_sweeps
+from tflm_codegen.sim.executor import Executor
 from tflm_codegen.sim.scenario import Estimates, Trajectory
 
-__all__ = ["FIGURES", "Section4", "convergence_png", "markdown", "report_files", "run_section4"]
+__all__ = ["FIGURES", "ROBUSTNESS_FIGURE", "Section4", "convergence_png", "markdown",
+           "report_files", "run_section4"]
 
 FIGURES = {
     "fig5_slider_position.png": "Fig. 5: slider displacement",
@@ -42,16 +49,22 @@ FIGURES = {
     "fig7_vibration.png": "Fig. 7: vibration at the observed points",
     "fig8_vibration_error.png": "Fig. 8: tracking error of the vibration",
 }
-"""Report figure file names and captions."""
+"""Figure file names and captions of a scenario run (the report's and the HIL's)."""
+
+ROBUSTNESS_FIGURE = "robustness.png"
 
 _STYLE = {"truth": {"color": "black", "linewidth": 1.6, "label": "truth (VS)"},
           "CO": {"color": "tab:orange", "linestyle": "--", "linewidth": 1.2, "label": "CO"},
+          "CO_measured": {"color": "tab:red", "linestyle": "-.", "linewidth": 1.0,
+                          "label": "CO, measured start"},
+          "static": {"color": "tab:green", "linestyle": ":", "linewidth": 1.2,
+                     "label": "static"},
           "ILO": {"color": "tab:blue", "linewidth": 1.0, "label": "ILO"}}
 
 
 @dataclass(frozen=True)
 class Section4:
-    """One run of the section 4 scenario with everything the report shows.
+    """One run of the config's scenario with everything the report shows.
 
     Attributes
     ----------
@@ -64,9 +77,11 @@ class Section4:
         Spectral radius of the CO's Φ.
     truth : Trajectory
     estimates : dict of str to Estimates
-        ``CO`` and ``ILO``.
+        ``ILO`` and the baselines (:data:`~.design_report.ESTIMATORS`).
     metrics : dict
-        ``{"CO": ..., "ILO": ...}`` of :func:`tflm_codegen.report.design_report.scenario_metrics`.
+        Per estimator, :func:`tflm_codegen.report.design_report.scenario_metrics`.
+    sweeps : list of Sweep
+        Robustness sweeps (empty: no robustness section).
     """
 
     config: Config
@@ -76,10 +91,12 @@ class Section4:
     truth: Trajectory
     estimates: dict[str, Estimates]
     metrics: dict[str, Any]
+    sweeps: list[Sweep] = field(default_factory=list)
 
 
-def run_section4(config: Config) -> Section4:
-    """Design the observer and run the scenario for CO and ILO.
+def run_section4(config: Config, executor: Executor | None = None) -> Section4:
+    """Design the observer, run the scenario for ILO and the baselines, and the
+    robustness sweeps (on ``executor``).
 
     Raises
     ------
@@ -90,48 +107,59 @@ def run_section4(config: Config) -> Section4:
     design.require_usable()
     plant = FEPlant(config.plant, config.observer.sample_time)
     truth, estimates = scenario_estimates(config, design, plant)
-    conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
     return Section4(
         config=config, design=design, plant_frequencies_hz=plant.natural_frequencies_hz(3),
-        conventional_radius=conventional.spectral_radius, truth=truth, estimates=estimates,
+        conventional_radius=conventional_design(config, design).spectral_radius, truth=truth,
+        estimates=estimates,
         metrics={label: scenario_metrics(config, truth, est) for label, est in estimates.items()},
+        sweeps=run_sweeps(config, design, executor),
     )
 
 
 def report_files(run: Section4, config_label: str) -> dict[str, bytes]:
-    """``report.md`` and the four figure PNGs, as file name -> bytes."""
+    """``report.md``, the four figure PNGs and the robustness figure (with sweeps)."""
     files = {"report.md": markdown(run, config_label).encode()}
     files.update({name: _FIGURE_MAKERS[name](run, caption=caption)
                   for name, caption in FIGURES.items()})
+    if run.sweeps:
+        files[ROBUSTNESS_FIGURE] = robustness_png(
+            run.sweeps, "Robustness: error off the nominal arm (ILO vs CO vs static)")
     return files
 
 
 def markdown(run: Section4, config_label: str) -> str:
-    """The report text: what was run, the error table and the figures."""
+    """The report text: what was run, the error table, robustness and the figures."""
     cfg, design = run.config, run.design
     sc, noise = cfg.scenario, cfg.scenario.noise
     lines = [
         f"# Section 4 reproduced: `{cfg.name}`",
         "",
         f"Generated by `tflm-codegen report {config_label}` (tflm-codegen {__version__}).",
-        "The FE truth plant stands in for the paper's ADAMS model; CO is the conventional",
-        "observer (same K_e, K_p = 0), ILO the improved observer with the config's K_p.",
+        "The FE truth plant stands in for the paper's ADAMS model. ILO is the config's",
+        "observer; CO the conventional observer (no tip feedback: "
+        + ("the same K_e with K_p = 0" if design.route == "paper" else
+           "the Kalman filter of the same noise model that measures the slider only")
+        + "), also started at the measured slider position (CO meas.); static the",
+        "measured tip deflection times the loaded first mode's ratio φ₁(x)/φ₁(L).",
         "",
         "## What was run",
         "",
         f"- config `{config_label}`, hash `{cfg.config_hash}`",
         f"- truth plant: FE beam with {cfg.plant.fe_elements} Hermite elements, flexible "
         f"frequencies {_hz(run.plant_frequencies_hz)} Hz (slider free)",
-        f"- observer model: {cfg.model.modes} assumed mode(s), `{cfg.model.formulation}` "
-        f"formulation, frequencies {_hz(design.model.frequencies_hz())} Hz; sample time "
+        f"- observer model: {cfg.model.modes} assumed mode(s), `{cfg.model.basis}` basis, "
+        f"`{cfg.model.formulation}` formulation"
+        + (", force-disturbance state" if cfg.model.force_disturbance else "")
+        + f", frequencies {_hz(design.model.frequencies_hz())} Hz; sample time "
         f"T = {cfg.observer.sample_time:g} s, exact ZOH",
-        f"- scenario: {sc.duration:g} s; Z(0) − Ẑ(0) = {sc.initial_offset:g} m; move at "
-        f"{sc.acceleration:g} m/s² for {sc.acceleration_time:g} s, then constant velocity; "
-        f"PD control {sc.controller_stiffness:g} N/m, {sc.controller_damping:g} N s/m; "
-        f"sensor noise σ_Z = {noise.slider_position:g} m, σ_ω = {noise.tip_deflection:g} m "
-        f"(seed {noise.seed})",
-        f"- K_e = {_vector(design.K_e)} (from {_ke_source(cfg)})",
-        f"- K_p = {_vector(design.K_p)} (ILO)",
+        f"- scenario: {sc.duration:g} s; plant Z(0) = {sc.initial_offset:g} m, observer "
+        f"started at {'the measured Z' if sc.observer_start == 'measured' else '0'}; "
+        f"{_move(cfg)}; PD control {sc.controller_stiffness:g} N/m, "
+        f"{sc.controller_damping:g} N s/m; sensor noise σ_Z = {noise.slider_position:g} m, "
+        f"σ_ω = {noise.tip_deflection:g} m (seed {noise.seed}); errors from "
+        f"t = {sc.metrics_start:g} s",
+        f"- gains ({design.route} route): K_e = {_vector(design.K_e)} ({_ke_source(cfg)})",
+        f"- K_p = {_vector(design.K_p)}",
         f"- spectral radius of Φ: ILO {design.spectral_radius:.12f}, "
         f"CO {run.conventional_radius:.12f}",
         "",
@@ -139,69 +167,88 @@ def markdown(run: Section4, config_label: str) -> str:
         "",
         *_error_table(run.metrics),
         "",
-        "## Figures",
-        "",
-        *(f"![{caption}]({name})" for name, caption in FIGURES.items()),
-        "",
     ]
+    if run.sweeps:
+        lines += ["## Robustness", "", *robustness_markdown(run.sweeps), "",
+                  f"![Robustness]({ROBUSTNESS_FIGURE})", ""]
+    lines += ["## Figures", "", *(f"![{caption}]({name})" for name, caption in FIGURES.items()),
+              ""]
     return "\n".join(lines)
 
 
-def _error_table(metrics: dict[str, Any]) -> list[str]:
-    """Markdown table of CO vs ILO RMS, max and ∫|e| dt per point, tip and slider.
+def _move(cfg: Config) -> str:
+    sc = cfg.scenario
+    if sc.move is not None:
+        return (f"trapezoid move of {sc.move.distance:g} m at {sc.move.velocity:g} m/s, "
+                f"{sc.move.acceleration:g} m/s²")
+    return (f"move at {sc.acceleration:g} m/s² for {sc.acceleration_time:g} s, then constant "
+            "velocity")
 
-    Numbers are formatted ``.4e`` like ``tflm-codegen check``.
+
+_TABLE_LABELS = {"ILO": "ILO", "CO": "CO", "CO_measured": "CO meas.", "static": "static"}
+
+
+def _error_table(metrics: dict[str, Any]) -> list[str]:
+    """Markdown table: RMS and normalized RMS of every estimator per point, tip, slider.
+
+    Numbers are formatted ``.4e`` like ``tflm-codegen check``; ``—`` where an estimator
+    has no value (the static estimate of the slider).
     """
-    co, ilo = metrics["CO"], metrics["ILO"]
-    rows = [(f"w({c['x']:g} m)", "m", c, i)
-            for c, i in zip(co["points"], ilo["points"], strict=True)]
-    rows += [("w(L), tip", "m", co["tip_deflection"], ilo["tip_deflection"]),
-             ("Z, slider", "m", co["slider_position"], ilo["slider_position"]),
-             ("dZ/dt, slider", "m/s", co["slider_velocity"], ilo["slider_velocity"])]
-    lines = ["| signal | unit | CO rms | ILO rms | CO max | ILO max | CO ∫\\|e\\| dt | "
-             "ILO ∫\\|e\\| dt | CO/ILO rms |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for name, unit, c, i in rows:
-        ratio = f"{c['rms'] / i['rms']:.3g}" if i["rms"] > 0 else "—"
-        lines.append(f"| {name} | {unit} | {c['rms']:.4e} | {i['rms']:.4e} | {c['max']:.4e} | "
-                     f"{i['max']:.4e} | {c['iae']:.4e} | {i['iae']:.4e} | {ratio} |")
-    lines.append("")
-    lines.append("∫|e| dt is in unit · s (rectangle rule over the samples).")
+    names = [n for n in _TABLE_LABELS if n in metrics]
+    rows = [(f"w({p['x']:g} m)", "m", [metrics[n]["points"][i] for n in names])
+            for i, p in enumerate(metrics["ILO"]["points"])]
+    rows += [(label, unit, [metrics[n][key] for n in names])
+             for label, unit, key in (("w(L), tip", "m", "tip_deflection"),
+                                      ("Z, slider", "m", "slider_position"),
+                                      ("dZ/dt, slider", "m/s", "slider_velocity"))]
+    head = " | ".join(f"{_TABLE_LABELS[n]} rms" for n in names)
+    pct = " | ".join(f"{_TABLE_LABELS[n]} %" for n in names)
+    lines = [f"| signal | unit | {head} | {pct} |",
+             "|---|---|" + "---:|" * (2 * len(names))]
+    for label, unit, cells in rows:
+        rms = " | ".join(f"{c['rms']:.4e}" if c else "—" for c in cells)
+        rel = " | ".join(f"{100 * c['nrms']:.3g}" if c else "—" for c in cells)
+        lines.append(f"| {label} | {unit} | {rms} | {rel} |")
+    lines += ["", "% = RMS(error) / RMS(signal), from `scenario.metrics_start` on."]
     return lines
 
 
 def convergence_png(histories: Sequence[tuple[int, np.ndarray]], conventional: float,
-                    title: str) -> bytes:
-    """Fig. 4: best J (m s) per generation of each MPGA run.
+                    title: str, unit: str = "m s") -> bytes:
+    """Fig. 4: best J per generation of each MPGA run.
 
     Parameters
     ----------
     histories : sequence of (seed, history)
-        ``history[g]`` is the best J after generation g (inf until a feasible K_p is
-        found; not drawn).
+        ``history[g]`` is the best J after generation g (inf until a feasible candidate
+        is found; not drawn).
     conventional : float
-        J of the conventional observer (K_p = 0), quoted in the legend.
+        J of the conventional observer (no tip feedback), quoted in the legend.
     title : str
+    unit : str
+        Unit of J (empty: dimensionless).
     """
     from matplotlib.ticker import MaxNLocator
 
-    fig, ax = _figure(1, title)
+    fig, ax = figure(1, title)
     for seed, history in histories:
         ax[0].plot(np.arange(history.size), history, marker="o", markersize=3,
                    label=f"seed {seed}")
-    ax[0].plot([], [], " ", label=f"CO (K_p = 0): J = {conventional:.4g} m s")
+    ax[0].plot([], [], " ", label=f"CO (no tip feedback): J = {conventional:.4g} {unit}".rstrip())
     ax[0].xaxis.set_major_locator(MaxNLocator(integer=True))
     ax[0].set_xlabel("generation")
-    ax[0].set_ylabel("best J (m s)")
+    ax[0].set_ylabel(f"best J ({unit})" if unit else "best J")
     ax[0].legend(fontsize="small")
-    return _png(fig)
+    return png(fig)
 
 
 def _slider_figure(run: Section4, signal: str, unit: str, label: str, caption: str) -> bytes:
     truth = getattr(run.truth, signal)
-    fig, ax = _figure(2, caption)
+    fig, ax = figure(2, caption)
     ax[0].plot(run.truth.time, truth, **_STYLE["truth"])
     for name, est in run.estimates.items():
+        if np.isnan(getattr(est, signal)).all():
+            continue
         ax[0].plot(run.truth.time, getattr(est, signal), **_STYLE[name])
         ax[1].plot(run.truth.time, truth - getattr(est, signal), **_STYLE[name])
     ax[0].set_ylabel(f"{label} ({unit})")
@@ -209,12 +256,12 @@ def _slider_figure(run: Section4, signal: str, unit: str, label: str, caption: s
     ax[1].set_xlabel("t (s)")
     ax[0].legend(fontsize="small")
     ax[1].legend(fontsize="small")
-    return _png(fig)
+    return png(fig)
 
 
 def _vibration_figure(run: Section4, errors: bool, caption: str) -> bytes:
     points = run.config.observer.points
-    fig, ax = _figure(len(points), caption)
+    fig, ax = figure(len(points), caption)
     t = run.truth.time
     for i, x in enumerate(points):
         truth = run.truth.deflection[:, i] * 1e3
@@ -226,7 +273,7 @@ def _vibration_figure(run: Section4, errors: bool, caption: str) -> bytes:
         ax[i].set_ylabel(f"{'error of ' if errors else ''}w({x:g} m) (mm)")
         ax[i].legend(fontsize="small", loc="upper right")
     ax[-1].set_xlabel("t (s)")
-    return _png(fig)
+    return png(fig)
 
 
 _FIGURE_MAKERS = {
@@ -239,26 +286,6 @@ _FIGURE_MAKERS = {
 }
 
 
-def _figure(rows: int, title: str) -> tuple[Any, list[Any]]:
-    """A titled matplotlib Figure on the Agg canvas with ``rows`` stacked axes sharing x."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 2.2 + 2.0 * rows), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    fig.suptitle(title)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    return fig, list(axes)
-
-
-def _png(fig: Any) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", metadata={"Software": None})
-    return buffer.getvalue()
-
-
 def _hz(values: np.ndarray) -> str:
     return ", ".join(f"{v:.4g}" for v in values)
 
@@ -268,5 +295,7 @@ def _vector(values: np.ndarray) -> str:
 
 
 def _ke_source(cfg: Config) -> str:
+    if cfg.observer.kalman is not None:
+        return "the steady-state discrete Kalman filter of observer.noise and observer.kalman"
     return "the Riccati equation, eq. 16–17" if cfg.observer.riccati is not None else \
         "the config"

@@ -1,4 +1,5 @@
-"""Many discrete observers run side by side on the same inputs (the MPGA tuner's populations).
+"""Many discrete observers run side by side on the same inputs (the MPGA tuner's populations),
+on one scenario or on a whole scenario set.
 
 :func:`simulate_batch` computes the same predictor recursion as the float64 reference
 :meth:`tflm_codegen.design.discretize.DiscreteObserver.simulate` with a blocked algorithm
@@ -26,19 +27,19 @@ def simulate_batch(Phi: np.ndarray, Gamma_u: np.ndarray, Gamma_y: np.ndarray,
     Phi : ndarray (P, nx, nx)
     Gamma_u : ndarray (P, nx)
     Gamma_y : ndarray (P, nx, 2)
-    u : ndarray (N,)
-        Force in N held over [k, k+1).
-    y : ndarray (N, 2)
+    u : ndarray (N,) or (S, N)
+        Force in N held over [k, k+1); a 2-D array stacks S scenarios of equal length.
+    y : ndarray (N, 2) or (S, N, 2)
         Measurements [Z, ω(L)] in m at sample k.
-    x0 : ndarray (nx,)
-        x̂[0] of every observer.
+    x0 : ndarray (nx,) or (S, nx)
+        x̂[0] of every observer (per scenario when stacked).
     rows : ndarray (r, nx), optional
         Output rows (e.g. the tip-deflection row); when given only the outputs
         rows @ x̂[k] are returned, which is cheaper than the whole state.
 
     Returns
     -------
-    ndarray (P, N+1, nx), or (P, N+1, r) with ``rows``
+    ndarray (P, N+1, nx) or (P, S, N+1, nx); (..., r) instead of nx with ``rows``
         x̂[0..N] (or its outputs); entry k+1 follows the step that consumed sample k.
 
     Notes
@@ -49,16 +50,20 @@ def simulate_batch(Phi: np.ndarray, Gamma_u: np.ndarray, Gamma_y: np.ndarray,
 
     .. math:: c\,\hat x[jb+i] = c\,\Phi^i \hat x[jb] + \sum_{m<i} c\,\Phi^{i-1-m}\Gamma\, v[jb+m].
 
-    The sums of every block and every observer are one matrix product of the blocked
+    The sums of every block, observer and scenario are one matrix product of the blocked
     inputs (shared by all observers) with a block-Toeplitz matrix of the Markov
     parameters c Φ^k Γ; only the ~N/b block starts are a Python loop. The powers of Φ
     are formed in extended precision (``numpy.longdouble``) and rounded once, because
     their rounding errors are applied again in every block and would otherwise add up
     coherently along the slow modes.
     """
+    stacked = np.ndim(u) == 2
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    y = np.asarray(y, dtype=float).reshape(*u.shape, np.shape(Gamma_y)[-1])
+    x0 = np.broadcast_to(np.asarray(x0, dtype=float), (u.shape[0], np.shape(Phi)[-1]))
     Phi = np.asarray(Phi, dtype=float)
     n_obs, nx = Phi.shape[0], Phi.shape[-1]
-    steps = u.shape[0]
+    n_sc, steps = u.shape
     out_rows = np.eye(nx) if rows is None else np.atleast_2d(np.asarray(rows, dtype=float))
     n_out = out_rows.shape[0]
     gamma = np.concatenate((np.asarray(Gamma_u, dtype=float)[:, :, None],
@@ -66,15 +71,17 @@ def simulate_batch(Phi: np.ndarray, Gamma_u: np.ndarray, Gamma_y: np.ndarray,
     n_in = gamma.shape[2]
     b = min(_BLOCK, steps + 1)
     blocks = steps // b + 1
-    inputs = np.zeros((blocks * b, n_in))
-    inputs[:steps, 0] = u
-    inputs[:steps, 1:] = y
+    inputs = np.zeros((n_sc, blocks * b, n_in))
+    inputs[:, :steps, 0] = u
+    inputs[:, :steps, 1:] = y
     phi_b, forced, free_rows = _block_operators(Phi, gamma, out_rows, b)
-    sums = (inputs.reshape(blocks, b * n_in) @ forced).reshape(blocks, n_obs, b * n_out + nx)
-    starts = _block_starts(phi_b, sums[:, :, b * n_out:], np.asarray(x0, dtype=float))
-    outputs = np.matmul(starts.transpose(1, 0, 2), free_rows)
-    outputs += sums[:, :, :b * n_out].transpose(1, 0, 2)
-    return outputs.reshape(n_obs, blocks * b, n_out)[:, :steps + 1]
+    sums = (inputs.reshape(n_sc * blocks, b * n_in) @ forced).reshape(
+        n_sc, blocks, n_obs, b * n_out + nx).transpose(1, 2, 0, 3)   # (blocks, P, S, .)
+    starts = _block_starts(phi_b, sums[..., b * n_out:], x0)
+    outputs = np.matmul(starts, free_rows[None]) + sums[..., :b * n_out]
+    outputs = outputs.transpose(1, 2, 0, 3).reshape(n_obs, n_sc, blocks * b, n_out)
+    outputs = outputs[:, :, :steps + 1]
+    return outputs if stacked else outputs[:, 0]
 
 
 def _block_operators(Phi: np.ndarray, gamma: np.ndarray, out_rows: np.ndarray,
@@ -110,20 +117,20 @@ def _block_operators(Phi: np.ndarray, gamma: np.ndarray, out_rows: np.ndarray,
 
 
 def _block_starts(phi_b: np.ndarray, block_sums: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """x̂ at every block start (blocks, P, nx): x̂_{j+1} = Φ^b x̂_j + s_j, x̂_0 = x0.
+    """x̂ at every block start (blocks, P, S, nx): x̂_{j+1} = Φ^b x̂_j + s_j, x̂_0 = x0 (S, nx).
 
-    Written as nx multiply-adds on contiguous (P, nx) arrays, the fastest numpy form of
-    P small matrix-vector products.
+    Written as nx multiply-adds on contiguous (P, S, nx) arrays, the fastest numpy form of
+    P S small matrix-vector products.
     """
-    blocks, n_obs, nx = block_sums.shape
-    columns = [np.ascontiguousarray(phi_b[:, :, n]) for n in range(nx)]
+    blocks, n_obs, n_sc, nx = block_sums.shape
+    columns = [np.ascontiguousarray(phi_b[:, None, :, n]) for n in range(nx)]
     sums = np.ascontiguousarray(block_sums)
-    starts = np.empty((blocks, n_obs, nx))
+    starts = np.empty((blocks, n_obs, n_sc, nx))
     starts[0] = x0
     for j in range(blocks - 1):
         x = starts[j]
-        acc = sums[j] + columns[0] * x[:, :1]
+        acc = sums[j] + columns[0] * x[..., :1]
         for n in range(1, nx):
-            acc += columns[n] * x[:, n:n + 1]
+            acc += columns[n] * x[..., n:n + 1]
         starts[j + 1] = acc
     return starts

@@ -1,9 +1,11 @@
-"""The simulation of paper section 4: truth plant under position control, CO vs ILO.
+"""The closed-loop scenario: truth plant under position control, observers on its data.
 
 Sampling convention: sample k is taken at t_k = k T. The controller and the observers
 read the sample-k measurements; the force computed at k is held over [t_k, t_k+1). An
 observer's estimate compared with the truth at t_k is x̂[k], i.e. the predictor state
 before it consumes sample k (what ``<name>_estimate`` returns before ``<name>_step``).
+The observer starts at x̂[0] = [first measured Z, 0, ...] or at 0
+(``scenario.observer_start``).
 
 The truth plant (FE model) is simulated once; observers only read its force and
 measurements, so any number of them can be run on the same trajectory.
@@ -26,8 +28,10 @@ __all__ = [
     "Trajectory",
     "error_metrics",
     "estimate",
+    "initial_estimate",
     "reference_motion",
     "simulate_truth",
+    "trapezoid",
 ]
 
 
@@ -95,14 +99,41 @@ class Estimates:
     deflection: np.ndarray
 
 
+def trapezoid(t: np.ndarray, distance: float, velocity: float, acceleration: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position (m, from 0), velocity (m/s) and acceleration (m/s²) of a trapezoid move.
+
+    Accelerate at ``acceleration`` to ``velocity``, cruise, decelerate, rest at
+    ``distance`` (signed); a triangle when the distance does not allow the velocity.
+    """
+    sign, d = np.sign(distance), abs(distance)
+    ramp = min(velocity / acceleration, np.sqrt(d / acceleration))
+    peak = acceleration * ramp
+    cruise = d / peak - ramp
+    t1, t2, t3 = ramp, ramp + cruise, 2.0 * ramp + cruise
+    a = np.select([t < t1, t < t2, t < t3], [acceleration, 0.0, -acceleration], 0.0)
+    before = np.clip(t, 0.0, t1)
+    during = np.clip(t - t1, 0.0, cruise)
+    braking = np.clip(t - t2, 0.0, ramp)
+    position = (0.5 * acceleration * before**2 + peak * during
+                + peak * braking - 0.5 * acceleration * braking**2)
+    v = acceleration * before - acceleration * braking
+    return sign * position, sign * v, sign * a
+
+
 def reference_motion(config: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                                                               np.ndarray]:
     """Reference position (m), velocity (m/s) and acceleration (m/s^2) of the move.
 
-    Uniform acceleration a for t < t_a, then constant velocity a t_a; it starts at the
-    plant's initial slider position ``initial_offset``.
+    ``scenario.move``: the :func:`trapezoid`; otherwise the paper's profile, uniform
+    acceleration a for t < t_a, then constant velocity a t_a. Both start at the plant's
+    initial slider position ``initial_offset``.
     """
     sc = config.scenario
+    if sc.move is not None:
+        position, velocity, acceleration = trapezoid(t, sc.move.distance, sc.move.velocity,
+                                                     sc.move.acceleration)
+        return sc.initial_offset + position, velocity, acceleration
     a, ta, z0 = sc.acceleration, sc.acceleration_time, sc.initial_offset
     accelerating = t < ta
     tc = np.minimum(t, ta)
@@ -129,7 +160,9 @@ class ClosedLoop:
     """The FE truth plant under the scenario's PD position controller, sample by sample.
 
     The controller sees the measured slider position and its backward difference; it adds
-    rigid-body and viscous-friction feed-forward of the reference. :meth:`sample` reads
+    rigid-body and viscous-friction feed-forward of the reference, computed from the
+    config's (nominal) plant even when ``plant`` is another arm (a scenario set's
+    off-nominal plant: the controller does not know it). :meth:`sample` reads
     sample k (truth, measurements and the force computed from them); :meth:`advance` holds
     that force over [t_k, t_k+1). The hardware-in-the-loop plant node and
     :func:`simulate_truth` both run this loop.
@@ -190,19 +223,33 @@ def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
     return truth
 
 
-def estimate(design: ObserverDesign, trajectory: Trajectory,
-             points: tuple[float, ...]) -> Estimates:
-    """Run the float64 discrete observer on a trajectory; x̂[0] = 0 (the observer start)."""
-    xs = design.discrete.simulate(trajectory.force, trajectory.measurements,
-                                  np.zeros(design.model.state_dim))[:-1]
+def initial_estimate(state_dim: int, first_measurement: np.ndarray, start: str) -> np.ndarray:
+    """x̂[0]: [measured Z, 0, ...] for ``start = "measured"``, zeros for ``"zero"``."""
+    x0 = np.zeros(state_dim)
+    if start == "measured":
+        x0[0] = first_measurement[0]
+    return x0
+
+
+def estimate(design: ObserverDesign, trajectory: Trajectory, points: tuple[float, ...],
+             start: str) -> Estimates:
+    """Run the float64 discrete observer on a trajectory from :func:`initial_estimate`."""
+    x0 = initial_estimate(design.model.state_dim, trajectory.measurements[0], start)
+    xs = design.discrete.simulate(trajectory.force, trajectory.measurements, x0)[:-1]
     model = design.model
     return Estimates(slider_position=xs[:, 0], slider_velocity=xs @ model.velocity_row,
                      tip_deflection=xs @ model.tip_row,
                      deflection=xs @ model.deflection_rows(points).T)
 
 
-def error_metrics(error: np.ndarray, sample_time: float) -> dict[str, float]:
-    """RMS, max |e| and ∫|e| dt (rectangle rule over the samples) of an error signal."""
+def error_metrics(error: np.ndarray, sample_time: float,
+                  truth: np.ndarray | None = None) -> dict[str, float]:
+    """RMS, max |e| and ∫|e| dt (rectangle rule over the samples) of an error signal, and
+    with ``truth`` the normalized RMS ``nrms`` = RMS(e) / RMS(truth)."""
     magnitude = np.abs(error)
-    return {"rms": float(np.sqrt(np.mean(error**2))), "max": float(magnitude.max()),
-            "iae": float(magnitude.sum() * sample_time)}
+    rms = float(np.sqrt(np.mean(error**2)))
+    metrics = {"rms": rms, "max": float(magnitude.max()),
+               "iae": float(magnitude.sum() * sample_time)}
+    if truth is not None:
+        metrics["nrms"] = rms / float(np.sqrt(np.mean(truth**2)))
+    return metrics

@@ -1,23 +1,21 @@
-r"""MPGA tuning of the tip-feedback gain K_p (paper section 3, Fig. 3, eq. 23).
+r"""MPGA tuning of the observer gains (paper section 3, Fig. 3, eq. 23), over a scenario set.
 
-K_e is fixed (explicit in the config, or from the Riccati equation eq. 16–17); the MPGA of
-:mod:`tflm_codegen.tuning.mpga` searches K_p in the box ``tuning.bounds`` to minimize
+Two searches (``tuning.search``):
 
-.. math:: J(K_p) = \int_0^{t_f} |\tilde\omega(L, t)|\,dt \quad\text{(eq. 23, objective ``tip``)}
-          \qquad\text{or}\qquad
-          J(K_p) = \int_0^{t_f} \sum_l |\tilde w(x_l, t)|\,dt \quad\text{(``points``)},
+* ``K_p`` (the paper's route): K_e is fixed (explicit, or from the Riccati equation eq.
+  16–17) and the MPGA of :mod:`tflm_codegen.tuning.mpga` searches K_p in the box
+  ``tuning.bounds`` (1/s per m);
+* ``kalman``: the MPGA searches the process-noise weights of ``observer.kalman`` in log10
+  within ``tuning.bounds``; each candidate is the steady-state Kalman filter of those
+  weights, so every candidate is stable.
 
-in m s, where the errors are truth − estimate against the FE truth plant running the
-scenario of section 4 (measurement noise as configured). The integral is the rectangle
-rule over the samples t_k = k T < t_f, exactly as ``iae`` of the design report: with
-t_f = ``scenario.duration`` the ``tip`` objective of the configured K_p equals the
-report's ``metrics.ILO.tip_deflection.iae``.
+The fitness (:mod:`tflm_codegen.tuning.fitness`) is eq. 23 on the config's scenario, or an
+aggregate over the scenario set ``tuning.scenarios`` (simulated once, on the executor).
+With one scenario, objective ``tip`` and t_f = ``scenario.duration``, J of the configured
+K_p equals the design report's ``metrics.ILO.tip_deflection.iae``.
 
-Evaluation (:class:`Fitness`): the truth plant is simulated once; every generation's
-candidates are discretized in one batched ZOH, candidates whose discrete observer has
-spectral radius >= 1 − ``observer.STABILITY_MARGIN`` get J = inf without being simulated,
-and the feasible ones are simulated together by :func:`tflm_codegen.sim.batch.simulate_batch`
-(outputs only).
+An optimum on (or within 1 % of the box width of) a bound is reported: the bound, not the
+fitness, may then decide the result (:meth:`TuningResult.on_bounds`).
 """
 
 from __future__ import annotations
@@ -29,98 +27,21 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from tflm_codegen.config.document import Config
+from tflm_codegen.config.observer import KalmanConfig
 from tflm_codegen.config.tuning import MPGASettings
-from tflm_codegen.design.discretize import observer_matrices, spectral_radius
-from tflm_codegen.design.observer import (
-    STABILITY_MARGIN,
-    ObserverDesign,
-    design_observer,
-    measurement_matrix,
-)
-from tflm_codegen.sim.batch import simulate_batch
-from tflm_codegen.sim.scenario import Trajectory, simulate_truth
+from tflm_codegen.sim.executor import Executor
+from tflm_codegen.sim.scenario import simulate_truth
+from tflm_codegen.sim.scenario_set import expand, simulate_cases, stack
+from tflm_codegen.tuning.fitness import Fitness
 from tflm_codegen.tuning.mpga import minimize
 
-__all__ = ["Fitness", "TuningResult", "mpga_settings", "single_threaded_blas", "spread", "tune"]
+__all__ = ["BOUND_MARGIN", "Fitness", "TuningResult", "mpga_settings", "prepare_fitness",
+           "single_threaded_blas", "spread", "tune"]
 
 Progress = Callable[[int, float], None]
 
-
-class Fitness:
-    """J(K_p) of eq. 23 (or its ``points`` variant) for whole populations of K_p.
-
-    Parameters
-    ----------
-    config : Config
-        Plant, observer (sample time, points, K_e or Riccati weights), scenario and
-        ``tuning.objective`` / ``tuning.final_time``.
-    truth : Trajectory, optional
-        The scenario run of the truth plant; simulated here when omitted.
-    design : ObserverDesign, optional
-        Source of the model and K_e; ``design_observer(config)`` when omitted.
-
-    Attributes
-    ----------
-    K_e : ndarray (nx,)
-        The fixed slider-position gain.
-    samples : int
-        Samples t_k = k T in [0, t_f) that enter the integral.
-    """
-
-    def __init__(self, config: Config, truth: Trajectory | None = None,
-                 design: ObserverDesign | None = None) -> None:
-        design = design or design_observer(config)
-        truth = truth or simulate_truth(config)
-        model = design.model
-        self.K_e = design.K_e.copy()
-        self._A, self._B = model.A, model.B
-        self._C = measurement_matrix(model)
-        self._T = config.observer.sample_time
-        self.samples = min(round(config.tuning.final_time / self._T), truth.time.size)
-        n = self.samples
-        if config.tuning.objective == "tip":
-            self._rows = model.tip_row[None, :]
-            self._target = truth.tip_deflection[:n, None]
-        else:
-            self._rows = model.deflection_rows(config.observer.points)
-            self._target = truth.deflection[:n]
-        self._u = truth.force[:n]
-        self._y = truth.measurements[:n]
-
-    def feasible(self, K_p: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """Which candidates are stable, and the discrete matrices of those that are.
-
-        Parameters
-        ----------
-        K_p : ndarray (k, nx)
-            Candidate tip gains, 1/s per m.
-
-        Returns
-        -------
-        mask : ndarray (k,) of bool
-            Spectral radius of Φ finite and < 1 − STABILITY_MARGIN.
-        matrices : tuple
-            Φ (f, nx, nx), Γ_u (f, nx), Γ_y (f, nx, 2) of the f feasible candidates.
-        """
-        gain = np.empty((K_p.shape[0], self.K_e.size, 2))
-        gain[:, :, 0] = self.K_e
-        gain[:, :, 1] = K_p
-        Phi, Gamma_u, Gamma_y = observer_matrices(self._A, self._B, gain, self._C, self._T)
-        mask = np.isfinite(Phi).all(axis=(1, 2))
-        mask[mask] = spectral_radius(Phi[mask]) < 1.0 - STABILITY_MARGIN
-        return mask, (Phi[mask], Gamma_u[mask], Gamma_y[mask])
-
-    def __call__(self, K_p: np.ndarray) -> np.ndarray:
-        """J in m s of each candidate (k, nx) -> (k,); inf for infeasible candidates."""
-        K_p = np.atleast_2d(np.asarray(K_p, dtype=float))
-        values = np.full(K_p.shape[0], np.inf)
-        mask, (Phi, Gamma_u, Gamma_y) = self.feasible(K_p)
-        if mask.any():
-            outputs = simulate_batch(Phi, Gamma_u, Gamma_y, self._u, self._y,
-                                     np.zeros(self.K_e.size), rows=self._rows)
-            errors = self._target[None] - outputs[:, :self.samples]
-            values[mask] = np.abs(errors).sum(axis=(1, 2)) * self._T
-        return values
+BOUND_MARGIN = 0.01
+"""An optimum element closer to a bound than this share of the box width is on the bound."""
 
 
 @dataclass(frozen=True)
@@ -129,17 +50,26 @@ class TuningResult:
 
     Attributes
     ----------
-    K_p : ndarray (nx,)
-        Best tip gain found (always feasible).
-    K_e : ndarray (nx,)
-        The fixed slider-position gain it was tuned with.
+    search : str
+        ``K_p`` or ``kalman``.
+    point : ndarray (d,)
+        Best candidate as searched: K_p (1/s per m) or log10 of the Kalman weights.
+    lower, upper : ndarray (d,)
+        The box it was searched in (same units as ``point``).
+    K_p : ndarray (nx,) or None
+        Best tip gain (``search: K_p``).
+    K_e : ndarray (nx,) or None
+        The fixed slider-position gain it was tuned with (``search: K_p``).
+    kalman : KalmanConfig or None
+        Best process-noise weights (``search: kalman``).
     J : float
-        Its fitness in m s.
+        Its fitness (m s, or dimensionless for ``aggregate: relative``).
     J_conventional : float
-        Fitness of K_p = 0 (the conventional observer, CO) in m s; inf if CO is unstable.
+        Fitness of the conventional observer (no tip feedback); inf if it is unstable.
     seed : int
-    objective : str
-        ``tip`` or ``points``.
+    objective, aggregate : str
+    scenarios : int
+        Scenarios the fitness was computed on.
     final_time : float
         t_f in s.
     generations : int
@@ -152,23 +82,48 @@ class TuningResult:
         ``stall`` or ``max_generations``.
     """
 
-    K_p: np.ndarray
-    K_e: np.ndarray
+    search: str
+    point: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    K_p: np.ndarray | None
+    K_e: np.ndarray | None
+    kalman: KalmanConfig | None
     J: float
     J_conventional: float
     seed: int
     objective: str
+    aggregate: str
+    scenarios: int
     final_time: float
     generations: int
     history: np.ndarray
     evaluations: int
     stopped_by: str
 
+    def bound_distances(self) -> np.ndarray:
+        """(d, 2): distance of each element to its lower and upper bound, as a share of the
+        box width (0 on the bound; NaN for a fixed element)."""
+        width = self.upper - self.lower
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.column_stack(((self.point - self.lower) / width,
+                                    (self.upper - self.point) / width))
+
+    def on_bounds(self) -> list[tuple[int, str]]:
+        """(element, ``lower``/``upper``) of every element within :data:`BOUND_MARGIN`."""
+        found = []
+        for i, (low, high) in enumerate(self.bound_distances()):
+            if low < BOUND_MARGIN:
+                found.append((i, "lower"))
+            elif high < BOUND_MARGIN:
+                found.append((i, "upper"))
+        return found
+
 
 def single_threaded_blas() -> threadpool_limits:
     """Context limiting BLAS to one thread while populations are evaluated.
 
-    The evaluator's matrices are tiny (nx <= 14); a multi-threaded OpenBLAS only hands
+    The evaluator's matrices are tiny (nx <= 15); a multi-threaded OpenBLAS only hands
     them between threads, and on a loaded 2-core machine those hand-offs stall: the full
     default run measured 7.8 s median (30 s worst) with threads, 0.85 s without.
     """
@@ -181,9 +136,27 @@ def mpga_settings(config: Config, seed: int | None = None) -> MPGASettings:
     return settings if seed is None else replace(settings, seed=seed)
 
 
+def prepare_fitness(config: Config, executor: Executor | None = None) -> Fitness:
+    """Simulate the truth of the scenario set (or the config's scenario) and build J."""
+    spec = config.tuning.scenarios
+    with single_threaded_blas():
+        if spec is None:
+            runs = [simulate_truth(config)]
+        else:
+            runs = simulate_cases(config, expand(config, spec), executor)
+        return Fitness(config, stack(runs), executor=executor)
+
+
+def _box(config: Config) -> tuple[np.ndarray, np.ndarray]:
+    lower, upper = np.array(config.tuning.lower), np.array(config.tuning.upper)
+    if config.tuning.search == "kalman":
+        return np.log10(lower), np.log10(upper)
+    return lower, upper
+
+
 def tune(config: Config, seed: int | None = None, fitness: Fitness | None = None,
          progress: Progress | None = None) -> TuningResult:
-    """Run the MPGA on ``config`` and return the best K_p.
+    """Run the MPGA on ``config`` and return the best candidate.
 
     Parameters
     ----------
@@ -191,7 +164,7 @@ def tune(config: Config, seed: int | None = None, fitness: Fitness | None = None
     seed : int, optional
         Overrides ``tuning.seed``.
     fitness : Fitness, optional
-        Reuse an evaluator (and its truth run) across several seeds.
+        Reuse an evaluator (and its truth runs) across several seeds.
     progress : callable, optional
         ``progress(generation, best_J)`` after each generation (see :func:`mpga.minimize`).
 
@@ -200,16 +173,22 @@ def tune(config: Config, seed: int | None = None, fitness: Fitness | None = None
     tflm_codegen.tuning.mpga.InfeasibleError
         No candidate in the box gives a stable observer.
     """
-    fitness = fitness or Fitness(config)
+    fitness = fitness or prepare_fitness(config)
     settings = mpga_settings(config, seed)
+    lower, upper = _box(config)
     with single_threaded_blas():
-        result = minimize(fitness, config.tuning.lower, config.tuning.upper, settings, progress)
+        result = minimize(fitness, lower, upper, settings, progress)
+        conventional = fitness.conventional()
+    kalman = fitness.kalman(result.best) if fitness.search == "kalman" else None
+    t = config.tuning
     return TuningResult(
-        K_p=result.best, K_e=fitness.K_e.copy(), J=result.best_value,
-        J_conventional=float(fitness(np.zeros((1, fitness.K_e.size)))[0]),
-        seed=settings.seed, objective=config.tuning.objective,
-        final_time=config.tuning.final_time, generations=result.generations,
-        history=result.history, evaluations=result.evaluations, stopped_by=result.stopped_by,
+        search=fitness.search, point=result.best, lower=lower, upper=upper,
+        K_p=result.best if fitness.search == "K_p" else None,
+        K_e=fitness.K_e, kalman=kalman, J=result.best_value, J_conventional=conventional,
+        seed=settings.seed, objective=t.objective, aggregate=t.aggregate,
+        scenarios=1 if t.scenarios is None else t.scenarios.size, final_time=t.final_time,
+        generations=result.generations, history=result.history,
+        evaluations=result.evaluations, stopped_by=result.stopped_by,
     )
 
 
@@ -219,3 +198,4 @@ def spread(values: Sequence[float]) -> dict[str, float]:
     median = float(np.median(v))
     return {"min": float(v.min()), "median": median, "max": float(v.max()),
             "relative": float((v.max() - v.min()) / median) if median > 0 else 0.0}
+

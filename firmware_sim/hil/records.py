@@ -4,11 +4,13 @@ Given the :class:`tflm_codegen.firmware_sim.hil.plant_node.PlantLog` of a run:
 
 * the **ILO** estimates are the firmware's, decoded from its estimate frames (row k =
   x̂[k], see :mod:`tflm_codegen.firmware_sim.hil.plant_node`);
-* the **CO** estimates come from the Python float64 conventional observer (same K_e,
-  K_p = 0) run on the same measurements: the values the sensor/force frames carried
-  (decoded from the frames as sent, i.e. quantized like the firmware's inputs);
-* error metrics (truth − estimate, :func:`tflm_codegen.report.design_report.scenario_metrics`) over
-  the rows where the firmware's estimate is valid (both observers on the same rows);
+* the baselines (:func:`tflm_codegen.report.design_report.baseline_estimates`) come from
+  Python float64 on the same measurements, the values the sensor/force frames carried
+  (decoded from the frames as sent, i.e. quantized like the firmware's inputs): the
+  conventional observer **CO** (no tip feedback), also started at the measured position
+  (**CO_measured**), and the **static** mode-shape estimate;
+* error metrics (truth − estimate, :func:`tflm_codegen.report.design_report.scenario_metrics`)
+  over the rows where the firmware's estimate is valid (every estimator on the same rows);
 * ``hil.csv`` (one row per sample), ``summary.json`` and the figures of
   :func:`tflm_codegen.report.paper_section4.report_files` drawn from the HIL data
   (``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``: truth vs CO
@@ -25,12 +27,12 @@ from typing import Any
 import numpy as np
 
 from tflm_codegen.config.document import Config
-from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.plant_node import PlantLog
-from tflm_codegen.report.design_report import scenario_metrics
+from tflm_codegen.report.design_report import ESTIMATORS, baseline_estimates, scenario_metrics
 from tflm_codegen.report.paper_section4 import FIGURES, Section4, report_files
-from tflm_codegen.sim.scenario import Estimates, Trajectory, estimate
+from tflm_codegen.sim.scenario import Estimates, Trajectory
 
 __all__ = ["CSV_FILE", "SUMMARY_FILE", "HilRecords", "build_records", "summary_lines"]
 
@@ -47,11 +49,12 @@ class HilRecords:
     truth : Trajectory
         Truth and the measurements as sent (quantized).
     estimates : dict of str to Estimates
-        ``CO`` (Python float64) and ``ILO`` (firmware frames; NaN where invalid).
+        ``ILO`` (firmware frames; NaN where invalid) and the Python baselines ``CO``,
+        ``CO_measured``, ``static``.
     valid : ndarray of bool (N,)
         Rows with a complete, valid firmware estimate.
     metrics : dict
-        ``{"CO": ..., "ILO": ...}`` over the valid rows (scenario_metrics layout).
+        Per estimator, over the valid rows (scenario_metrics layout).
     summary : dict
         JSON-ready run summary (see :func:`build_records`).
     files : dict of str to bytes
@@ -89,26 +92,25 @@ def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: 
     HilRecords
     """
     truth = _truth(codec, log)
-    conventional = design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
-    co = estimate(conventional, truth, config.observer.points)
     rows = log.estimates[:-1]
-    ilo = Estimates(slider_position=rows[:, 0], slider_velocity=rows[:, 1],
-                    tip_deflection=rows[:, 2], deflection=rows[:, 3:])
+    estimates = {"ILO": Estimates(slider_position=rows[:, 0], slider_velocity=rows[:, 1],
+                                  tip_deflection=rows[:, 2], deflection=rows[:, 3:]),
+                 **baseline_estimates(config, design, truth)}
     valid = np.isfinite(rows).all(axis=1)
     if valid.any():
         metrics = {name: scenario_metrics(config, _rows(truth, valid), _rows(est, valid))
-                   for name, est in (("CO", co), ("ILO", ilo))}
+                   for name, est in estimates.items()}
     else:
         metrics = {}
     summary = _summary(log, run_info, metrics, int(valid.sum()))
     run = Section4(config=config, design=design, plant_frequencies_hz=plant_frequencies_hz,
-                   conventional_radius=conventional.spectral_radius, truth=truth,
-                   estimates={"CO": co, "ILO": ilo}, metrics=metrics)
-    files = {CSV_FILE: _csv(config, truth, co, ilo, log).encode(),
+                   conventional_radius=conventional_design(config, design).spectral_radius,
+                   truth=truth, estimates=estimates, metrics=metrics)
+    files = {CSV_FILE: _csv(config, truth, estimates, log).encode(),
              SUMMARY_FILE: (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
     files.update({name: png for name, png in report_files(run, "hil").items()
                   if name in FIGURES})
-    return HilRecords(truth, {"CO": co, "ILO": ilo}, valid, metrics, summary, files)
+    return HilRecords(truth, estimates, valid, metrics, summary, files)
 
 
 def _truth(codec: CanCodec, log: PlantLog) -> Trajectory:
@@ -148,13 +150,14 @@ def _summary(log: PlantLog, run_info: dict[str, Any], metrics: dict[str, Any],
             "metrics": metrics}
 
 
-def _csv(config: Config, truth: Trajectory, co: Estimates, ilo: Estimates,
+def _csv(config: Config, truth: Trajectory, estimates: dict[str, Estimates],
          log: PlantLog) -> str:
-    """One row per sample k: time, truth, measurements as sent, ILO, CO, timing."""
+    """One row per sample k: time, truth, measurements as sent, each estimator, timing
+    (an estimator's signal it does not give, e.g. the static estimate's Z, stays empty)."""
     points = [f"w({x:g})_m" for x in config.observer.points]
     signals = ["Z_m", "dZdt_mps", "wL_m", *points]
     header = ["k", "t_s", "force_N", *(f"truth_{s}" for s in signals), "meas_Z_m",
-              "meas_wL_m", *(f"ILO_{s}" for s in signals), *(f"CO_{s}" for s in signals),
+              "meas_wL_m", *(f"{name}_{s}" for name in ESTIMATORS for s in signals),
               "latency_s", "lateness_s"]
 
     def columns(source: Trajectory | Estimates) -> list[np.ndarray]:
@@ -162,7 +165,8 @@ def _csv(config: Config, truth: Trajectory, co: Estimates, ilo: Estimates,
                 *source.deflection.T]
 
     table = np.column_stack([np.arange(log.steps), truth.time, truth.force, *columns(truth),
-                             *truth.measurements.T, *columns(ilo), *columns(co),
+                             *truth.measurements.T,
+                             *(c for name in ESTIMATORS for c in columns(estimates[name])),
                              log.latency, log.lateness])
     buffer = io.StringIO()
     buffer.write(",".join(header) + "\n")
@@ -209,17 +213,18 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
         lines.append("errors:    no valid estimate from the firmware")
         return lines
     lines.append(f"errors (truth − estimate) over the {summary['valid_rows']} rows with a "
-                 "valid firmware estimate:")
-    lines.append(f"  {'':<16}{'CO rms':<13}{'ILO rms':<13}{'CO max':<13}{'ILO max':<13}"
-                 "CO/ILO rms")
-    co, ilo = metrics["CO"], metrics["ILO"]
-    rows = [(f"w({x:g} m)", c, i) for x, c, i in zip(points, co["points"], ilo["points"],
-                                                       strict=True)]
-    rows += [("w(L), tip", co["tip_deflection"], ilo["tip_deflection"]),
-             ("Z, slider", co["slider_position"], ilo["slider_position"]),
-             ("dZ/dt, slider", co["slider_velocity"], ilo["slider_velocity"])]
-    for name, c, i in rows:
-        ratio = f"{c['rms'] / i['rms']:.3g}" if i["rms"] > 0 else "—"
-        lines.append(f"  {name:<16}{c['rms']:<13.4e}{i['rms']:<13.4e}{c['max']:<13.4e}"
-                     f"{i['max']:<13.4e}{ratio}")
+                 "valid firmware estimate; rms and % = rms / rms(truth):")
+    labels = {"ILO": "ILO", "CO": "CO", "CO_measured": "CO meas.", "static": "static"}
+    lines.append(f"  {'':<16}" + "".join(f"{labels[n] + ' rms':<14}" for n in ESTIMATORS)
+                 + "".join(f"{labels[n] + ' %':<11}" for n in ESTIMATORS))
+    rows = [(f"w({x:g} m)", [metrics[n]["points"][i] for n in ESTIMATORS])
+            for i, x in enumerate(points)]
+    rows += [(label, [metrics[n][key] for n in ESTIMATORS])
+             for label, key in (("w(L), tip", "tip_deflection"), ("Z, slider", "slider_position"),
+                                ("dZ/dt, slider", "slider_velocity"))]
+    for name, cells in rows:
+        lines.append(f"  {name:<16}"
+                     + "".join(f"{c['rms']:<14.4e}" if c else f"{'—':<14}" for c in cells)
+                     + "".join(f"{100 * c['nrms']:<11.3g}" if c else f"{'—':<11}"
+                               for c in cells))
     return lines
