@@ -5,7 +5,10 @@ from __future__ import annotations
 import subprocess
 import sys
 import zipfile
+from email.parser import Parser
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = {"codegen": "tflm_codegen", "firmware_sim": "tflm_codegen/firmware_sim",
@@ -13,12 +16,24 @@ FOLDERS = {"codegen": "tflm_codegen", "firmware_sim": "tflm_codegen/firmware_sim
 """Checkout folder -> where the wheel puts it."""
 
 
-def test_wheel_contains_packages_and_all_templates(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory: pytest.TempPathFactory) -> zipfile.ZipFile:
+    """The wheel that ``pip install .`` builds from the checkout."""
+    folder = tmp_path_factory.mktemp("wheel")
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                    "-q", "-w", str(tmp_path), str(ROOT)], check=True, timeout=300,
+                    "-q", "-w", str(folder), str(ROOT)], check=True, timeout=300,
                    capture_output=True)
-    (wheel,) = tmp_path.glob("tflm_codegen-*.whl")
-    archive = zipfile.ZipFile(wheel)
+    (wheel,) = folder.glob("tflm_codegen-*.whl")
+    return zipfile.ZipFile(wheel)
+
+
+def _requirements(archive: zipfile.ZipFile) -> list[str]:
+    """``Requires-Dist`` lines of the wheel's METADATA."""
+    metadata = next(n for n in archive.namelist() if n.endswith(".dist-info/METADATA"))
+    return Parser().parsestr(archive.read(metadata).decode()).get_all("Requires-Dist") or []
+
+
+def test_wheel_contains_packages_and_all_templates(archive: zipfile.ZipFile) -> None:
     names = set(archive.namelist())
     assert {n.split("/")[0] for n in names if not n.startswith("tflm_codegen-")} == {
         "tflm_codegen"}
@@ -41,3 +56,17 @@ def test_wheel_contains_packages_and_all_templates(tmp_path: Path) -> None:
                             ("hil", "tflm_codegen.firmware_sim.commands.hil"),
                             ("replay", "tflm_codegen.firmware_sim.commands.replay")):
         assert f"{command} = {module}" in text
+
+
+def test_python_control_is_a_test_requirement_only(archive: zipfile.ZipFile) -> None:
+    """The tests compare against python-control; no command imports it (~1.6 s each)."""
+    control = [r for r in _requirements(archive) if r.split(";")[0].strip().startswith(
+        "control")]
+    assert control and all('extra == "test"' in r for r in control), control
+    probe = ("import sys, contextlib, io; from tflm_codegen.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()):\n"
+             f"    main(['check', {str(ROOT / 'examples' / 'paper_table1.yaml')!r}, '--json'])\n"
+             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'control'))")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120, check=True)
+    assert proc.stdout.strip() == "[]", proc.stdout

@@ -12,8 +12,9 @@ C = [C_1; C_tip] and the error x̃ = x - x̂ obeys dx̃/dt = (A - K_e C_1 - K_p 
   slider-position row C_1, K_e = (R^-1 C_1 P)^T (eq. 16): the Kalman-filter Riccati
   equation that python-control's ``lqe`` solves with G = I (the tests check they agree).
   It is solved with ``scipy.linalg.solve_continuous_are`` on the dual pair directly,
-  because importing python-control (it loads scipy.signal) alone takes ~1.3 s of the
-  3 s budget of ``tflm-codegen check``.
+  because importing python-control (it loads scipy.signal) takes ~2.1 s against ~0.5 s
+  for numpy and scipy.linalg, a large part of the 3 s budget of ``tflm-codegen check``;
+  python-control is a test requirement only.
 * The Lyapunov matrix P of eq. 18 is that Riccati solution; with an explicit K_e it is the
   solution of (A - K_e C_1) P + P (A - K_e C_1)^T + I = 0, which exists (P > 0) only when
   A - K_e C_1 is Hurwitz; otherwise there is no P and eq. 22 is not evaluated.
