@@ -5,8 +5,9 @@ scenario for the conventional (CO, K_p = 0) and the improved observer (ILO) agai
 FE truth plant and writes, atomically, into DIR (default ``build/<name>-report``):
 ``report.md`` (what was run, CO vs ILO error table) and ``fig5_slider_position.png``,
 ``fig6_slider_velocity.png``, ``fig7_vibration.png``, ``fig8_vibration_error.png``
-(the paper's Figs. 5–8). DIR is replaced as a whole; a folder holding anything else than
-a previous report is refused.
+(the paper's Figs. 5–8). A previous report in DIR is replaced; other files in DIR are
+left alone (:mod:`tflm_codegen.emit.output`), and one in the way of a report file is
+refused before the run.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 from pathlib import Path
 
 from tflm_codegen.config.document import load_config
-from tflm_codegen.emit.output import check_replaceable, write_folder
+from tflm_codegen.emit.output import check_output, write_folder
 from tflm_codegen.report.paper_section4 import FIGURES, report_files, run_section4
 
 __all__ = ["REPORT_FILES", "add_subparser", "default_folder"]
@@ -41,12 +42,8 @@ def default_folder(name: str) -> Path:
 def _run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     out = Path(args.out) if args.out is not None else default_folder(config.name)
-    _check_folder(out)
+    check_output(out, REPORT_FILES, "-o")
     files = report_files(run_section4(config), str(args.config))
-    write_folder(out, files)
+    write_folder(out, files, "-o")
     print(f"wrote {out} ({', '.join(files)})")
     return 0
-
-
-def _check_folder(out: Path) -> None:
-    check_replaceable(out, "-o", lambda p: p.name in REPORT_FILES, "a report", "report")

@@ -10,6 +10,10 @@ fixed, and keeps the best K_p of all runs. Writes, atomically:
   ``tflm-codegen`` accept it as it is.
 * ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
 
+Both are recorded in the folder's ``.tflm-codegen-manifest``: an existing file at either
+path is replaced only when a previous run wrote it and it is unchanged, else refused before
+the run (:mod:`tflm_codegen.emit.output`).
+
 A progress bar goes to stderr, the summary (with the spread of the best J across seeds)
 to stdout. Exit 0; 2 on bad input or when no stable K_p exists in the box (nothing
 written).
@@ -28,7 +32,7 @@ from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import ProgressLine, integer_option
 from tflm_codegen.config.document import Config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
-from tflm_codegen.emit.output import write_files
+from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.report.paper_section4 import convergence_png
 from tflm_codegen.tuning.tune import Fitness, TuningResult, spread, tune
@@ -94,22 +98,28 @@ def _run(args: argparse.Namespace) -> int:
     seed = integer_option("--seed", args.seed, (0, _MAX_SEED)) if args.seed is not None else None
     runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
     out = Path(args.out) if args.out is not None else default_output(config_path)
+    plot = _plot_path(out)
     _check_output(out, config_path)
+    check_output(out.parent, [out.name, plot.name], "-o")
     raw = load_yaml(config_path)
     config = parse_config(raw)
     results = run_tuning(config, seed, runs, sys.stderr)
     best = min(results, key=lambda r: r.J)
     comments = _comments(_command(args, seed, runs), config_path, config, results, best)
     text = tuned_yaml(raw, best.K_e, best.K_p, comments)
-    plot = out.with_name(f"{out.stem}.convergence.png")
     png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
                           f"MPGA convergence (paper Fig. 4): objective {best.objective}, "
                           f"t_f = {best.final_time:g} s")
-    write_files({out: text.encode(), plot: png})
+    write_files({out: text.encode(), plot: png}, "-o")
     print("\n".join(_summary(results, best)))
     print(f"wrote {out}")
     print(f"wrote {plot}")
     return 0
+
+
+def _plot_path(out: Path) -> Path:
+    """``<TUNED without .yaml>.convergence.png`` beside the tuned config."""
+    return out.with_name(f"{out.stem}.convergence.png")
 
 
 def _check_output(out: Path, config_path: Path) -> None:

@@ -148,13 +148,15 @@ def emit_files(config: Config, design: ObserverDesign,
 def generate(config_path: str | Path, out: Path | None = None) -> Path:
     """Validate, design, emit and write; returns the output folder.
 
-    Default ``out`` is ``build/<name>``; the folder is written atomically
+    Default ``out`` is ``build/<name>``; the files are written atomically, beside any
+    files of ``out`` that tflm-codegen did not write, and listed in its manifest
     (:func:`tflm_codegen.emit.output.write_folder`).
 
     Raises
     ------
     tflm_codegen.errors.TflmError
-        Invalid config, a refused design, or a folder that cannot be written.
+        Invalid config, a refused design, a file in the way of the output, or a folder
+        that cannot be written.
     """
     config = load_config(config_path)
     design = design_observer(config)

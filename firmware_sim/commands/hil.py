@@ -6,9 +6,10 @@ section 4 scenario) over a CAN lane and writes, atomically, into DIR (default
 name or python-can format), ``hil.csv`` (per sample: truth, measurements, ILO estimates
 from the firmware's frames, CO estimates of the Python float64 conventional observer on
 the same measurements), ``summary.json``, figures ``fig5..fig8*.png`` and ``firmware/``
-(the generated folder, for ``tflm-codegen replay``). DIR is replaced as a whole (with any
-``*-replay`` folder of ``tflm-codegen replay`` in it); a folder holding other files is
-refused.
+(the generated folder, for ``tflm-codegen replay``). A previous run's files in DIR are
+replaced; other files (e.g. a ``*-replay`` folder of ``tflm-codegen replay``) are left alone,
+and one in the way of an output file is refused before the run
+(:mod:`tflm_codegen.emit.output`).
 
 Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
 (the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
@@ -31,7 +32,7 @@ from typing import TextIO
 
 from tflm_codegen.commands.helpers import ProgressLine, choice_option, integer_option
 from tflm_codegen.config.document import load_config
-from tflm_codegen.emit.output import check_replaceable
+from tflm_codegen.emit.output import MANIFEST, check_output
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
@@ -111,7 +112,7 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
                       label=args.as_lane)
     finally:
         bar.close()
-    write_folder(out, run.files)
+    write_folder(out, run.files, "--out")
     print("\n".join(summary_lines(run.records.summary, run.config.observer.points)))
     print(f"wrote {out} ({args.log}, {', '.join(hil_entries())})")
     return 0
@@ -130,15 +131,12 @@ def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
 
 
 def _check_folder(out: Path, log_name: str) -> None:
-    known = {*hil_entries(), log_name}
-    check_replaceable(out, "--out", lambda p: p.name in known or _is_log(p.name)
-                      or (p.is_dir() and p.name.endswith("-replay")), "a HIL run", "HIL")
+    """Refuse before the run what the final write would refuse (the firmware's manifest
+    stands for the ``firmware/`` folder, whose files are known only after generating)."""
+    from tflm_codegen.firmware_sim.hil.run import FIRMWARE_FOLDER
 
-
-def _is_log(name: str) -> bool:
-    from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
-
-    return name.startswith("bus") and log_suffix_ok(name)
+    entries = [e for e in hil_entries() if e != FIRMWARE_FOLDER]
+    check_output(out, [log_name, *entries, f"{FIRMWARE_FOLDER}/{MANIFEST}"], "--out")
 
 
 class _SampleProgress:

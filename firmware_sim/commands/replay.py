@@ -45,7 +45,7 @@ def default_folder(logfile: Path) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from tflm_codegen.emit.output import check_replaceable, write_folder
+    from tflm_codegen.emit.output import check_output, write_folder
     from tflm_codegen.firmware_sim.hil.replay_log import REPLAY_FILES, replay_log
 
     choice_option("--mode", args.mode, _MODES)
@@ -55,9 +55,9 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("LOGFILE", f"{logfile} is not a file", "a recorded bus log is "
                           "allowed")
     out = Path(args.out) if args.out is not None else default_folder(logfile)
-    check_replaceable(out, "--out", lambda p: p.name in REPLAY_FILES, "a replay", "replay")
+    check_output(out, REPLAY_FILES, "--out")
     result = replay_log(folder, logfile, args.mode)
-    write_folder(out, result.files)
+    write_folder(out, result.files, "--out")
     verdicts = {v: result.replay.verdicts.count(v) for v in sorted(set(result.replay.verdicts))}
     sets = result.files["estimates.csv"].count(b"\n") - 1
     print(f"replayed {result.inputs} input frames ({args.mode} mode): "

@@ -12,6 +12,7 @@ import yaml
 from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.emit.output import MANIFEST
 from tflm_codegen.report.design_report import build_report
 from tflm_codegen.report.paper_section4 import FIGURES
 
@@ -127,11 +128,17 @@ def test_tune_is_reproducible(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     (["-o", "{folder}"], "error: -o: {folder} is a folder; a file path ending in .yaml"),
     (["-o", "{folder}/arm.yaml"], "error: -o: {folder}/arm.yaml is the input config; another"),
     (["-o", "{folder}/out.txt"], "error: -o: {folder}/out.txt does not end in .yaml"),
+    (["-o", "{folder}/mine.yaml"], "error: -o: {folder}/mine.yaml is a file that tflm-codegen "
+                                   "did not write"),
+    (["-o", "{folder}/mine.tuned.yaml"], "error: -o: {folder}/mine.tuned.convergence.png is a "
+                                         "file that tflm-codegen did not write"),
 ])
 def test_tune_bad_arguments_are_one_line_and_write_nothing(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
         expected: str) -> None:
     config = _write_config(tmp_path)
+    (tmp_path / "mine.yaml").write_text("a user's file\n")
+    (tmp_path / "mine.tuned.convergence.png").write_text("a user's figure\n")
     before = _listing(tmp_path)
     args = [a.replace("{folder}", str(tmp_path)) for a in args]
     status, stdout, stderr = _run(capsys, "tune", str(config), *args)
@@ -174,7 +181,7 @@ def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_report_writes_the_figures_and_the_table(report_folder: dict) -> None:
     assert report_folder["status"] == 0
     files = _listing(report_folder["out"])
-    assert sorted(files) == sorted(["report.md", *FIGURES])
+    assert sorted(files) == sorted([MANIFEST, "report.md", *FIGURES])
     for name in FIGURES:
         assert files[name].startswith(PNG_SIGNATURE)
         assert f"]({name})" in files["report.md"].decode()
@@ -207,14 +214,17 @@ def test_report_default_folder_and_rerun(tmp_path: Path, monkeypatch: pytest.Mon
     assert _run(capsys, "report", config.name)[0] == 0
     first = _listing(tmp_path / "build" / "tflm-report")
     assert "report.md" in first
+    (tmp_path / "build" / "tflm-report" / "notes.txt").write_text("mine")
     status, stdout, _ = _run(capsys, "report", config.name)
     assert status == 0 and "build/tflm-report" in stdout
-    assert _listing(tmp_path / "build" / "tflm-report") == first
+    assert _listing(tmp_path / "build" / "tflm-report") == {**first, "notes.txt": b"mine"}
 
 
 @pytest.mark.parametrize(("setup", "expected"), [
-    ("foreign", "error: -o: {out} holds files that are not part of a report (notes.txt); "
-                "a new folder or a previous report folder is allowed"),
+    ("foreign", "error: -o: {out}/report.md is a file that tflm-codegen did not write (or "
+                "changed since; not in {out}/.tflm-codegen-manifest with its hash); a folder "
+                "where the output's paths are free or hold tflm-codegen's unchanged files is "
+                "allowed"),
     ("file", "error: -o: {out} is a file; a folder path is allowed"),
     ("unstable", "error: observer design refused: unstable"),
     ("invalid", "error: plant.length: -1 is out of range; a number > 0 is allowed"),
@@ -226,7 +236,7 @@ def test_report_bad_input_is_one_line_and_writes_nothing(
     out = tmp_path / "rep"
     if setup == "foreign":
         out.mkdir()
-        (out / "notes.txt").write_text("keep me")
+        (out / "report.md").write_text("my own report")
     elif setup == "file":
         out.write_text("not a folder")
     elif setup == "unstable":

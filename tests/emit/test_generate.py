@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -37,13 +38,18 @@ def _close(a: object, b: object) -> bool:
     return a == b
 
 
+def _without_report(manifest: bytes) -> list[bytes]:
+    return [line for line in manifest.splitlines() if not line.endswith(b"  report.json")]
+
+
 def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
     """The C in the repository is exactly what the generator produces.
 
     Every file is compared byte for byte except report.json, whose scenario metrics are
     float64 sums over the FE simulation: their last digits follow the BLAS build of the
-    machine, so its numbers are compared to 1e-9 relative (its keys and strings exactly).
-    Same-machine byte identity of report.json is test_two_runs_give_identical_bytes.
+    machine, so its numbers are compared to 1e-9 relative (its keys and strings exactly),
+    and so is the manifest except report.json's hash. Same-machine byte identity of
+    report.json is test_two_runs_give_identical_bytes.
     """
     out = generate(EXAMPLE, tmp_path / "tflm")
     produced, golden = _tree(out), _tree(GOLDEN)
@@ -51,6 +57,8 @@ def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
     for name in produced:
         if name == "report.json":
             assert _close(json.loads(produced[name]), json.loads(golden[name])), GOLDEN_NOTE
+        elif name == output.MANIFEST:
+            assert _without_report(produced[name]) == _without_report(golden[name]), GOLDEN_NOTE
         else:
             assert produced[name] == golden[name], f"{name} differs; {GOLDEN_NOTE}"
 
@@ -102,19 +110,31 @@ def test_refused_design_writes_nothing_and_keeps_the_old_folder(tmp_path: Path) 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep", "unstable.yaml"]
 
 
-def test_failure_while_writing_leaves_the_folder_as_it_was(tmp_path: Path,
-                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("failing_rename", [1, 5, 40])
+def test_failure_while_writing_leaves_the_folder_as_it_was(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failing_rename: int) -> None:
+    """A rename that fails half-way (disk full) is rolled back: every file as it was."""
     out = generate(EXAMPLE, tmp_path / "keep")
+    (out / "notes.txt").write_text("mine")
+    (out / "tflm_port.h").unlink()
     before = _tree(out)
+    other = tmp_path / "other.yaml"
+    other.write_text(EXAMPLE.read_text().replace("points: [0.4, 0.5]", "points: [0.3]"))
+    rename, calls = os.rename, []
 
-    def broken_swap(staging: Path, target: Path) -> None:
-        raise OSError(28, "No space left on device")
+    def broken_rename(source: str | Path, target: str | Path) -> None:
+        calls.append(source)
+        if len(calls) == failing_rename:
+            raise OSError(28, "No space left on device")
+        rename(source, target)
 
-    monkeypatch.setattr(output, "_swap", broken_swap)
+    monkeypatch.setattr(output.os, "rename", broken_rename)
     with pytest.raises(TflmError, match="cannot be written"):
-        generate(EXAMPLE, out)
+        generate(other, out)
+    monkeypatch.undo()
     assert _tree(out) == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep", "other.yaml"]
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [output.MANIFEST]
 
 
 def test_cli_default_command_and_errors(tmp_path: Path) -> None:

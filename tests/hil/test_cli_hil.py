@@ -17,6 +17,7 @@ import can
 import pytest
 
 from tflm_codegen.cli import main
+from tflm_codegen.emit.output import MANIFEST
 from tflm_codegen.firmware_sim.hil import run as hil_run
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -44,10 +45,11 @@ def hil_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_hil_writes_the_folder_and_prints_the_summary(hil_folder) -> None:
     out, stdout = hil_folder
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["bus.log", "hil.csv", "summary.json", "fig5_slider_position.png",
+        [MANIFEST, "bus.log", "hil.csv", "summary.json", "fig5_slider_position.png",
          "fig6_slider_velocity.png", "fig7_vibration.png", "fig8_vibration_error.png",
          "firmware"])
     assert (out / "firmware" / "report.json").is_file()
+    assert (out / "firmware" / MANIFEST).is_file()
     lines = stdout.splitlines()
     assert lines[0].startswith("hil run: tflm  lane inproc")
     assert "400 in" in lines[1] and "steps/s" in lines[1]
@@ -109,11 +111,30 @@ def test_missing_config_and_foreign_folder(capsys, tmp_path: Path) -> None:
     line = _error(capsys, ["hil", str(tmp_path / "none.yaml"), "--lane", "inproc"])
     assert "none.yaml" in line
     foreign = tmp_path / "mine"
-    foreign.mkdir()
+    (foreign / "firmware").mkdir(parents=True)
     (foreign / "notes.txt").write_text("keep me")
+    (foreign / "firmware" / MANIFEST).write_text("not a manifest\n")
     line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--out", str(foreign)])
-    assert "holds files that are not part of a HIL run (notes.txt)" in line
-    assert [p.name for p in foreign.iterdir()] == ["notes.txt"]
+    assert line.startswith(f"error: --out: {foreign / 'firmware' / MANIFEST} is a file that "
+                           "tflm-codegen did not write"), line
+    (foreign / "firmware" / MANIFEST).unlink()
+    (foreign / "hil.csv").write_text("my table")
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--out", str(foreign)])
+    assert line.startswith(f"error: --out: {foreign / 'hil.csv'} is a file that "), line
+    assert sorted(p.name for p in foreign.iterdir()) == ["firmware", "hil.csv", "notes.txt"]
+
+
+def test_a_hil_run_keeps_the_files_beside_it(tmp_path: Path) -> None:
+    out = tmp_path / "hil"
+    (out / "bus-replay").mkdir(parents=True)
+    (out / "bus-replay" / "estimates.csv").write_text("a replay's output")
+    (out / "notes.txt").write_text("keep me")
+    for _ in range(2):
+        assert main(["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "20",
+                     "--out", str(out)]) == 0
+    assert (out / "notes.txt").read_text() == "keep me"
+    assert (out / "bus-replay" / "estimates.csv").read_text() == "a replay's output"
+    assert (out / "summary.json").is_file()
 
 
 def test_a_missing_channel_is_a_lane_error(capsys, tmp_path: Path) -> None:

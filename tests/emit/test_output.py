@@ -1,0 +1,151 @@
+"""The generator owns only the files it wrote (the ``.tflm-codegen-manifest`` of a folder).
+
+Generating into a firmware project keeps the project's files, twice over; regeneration
+replaces and removes exactly its own unchanged files; a file in the way is refused with
+one ``error:`` line and nothing written.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tflm_codegen.cli import main
+from tflm_codegen.emit import output
+from tflm_codegen.emit.output import MANIFEST, read_manifest, write_files, write_folder
+from tflm_codegen.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _refused(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), captured.err
+    return lines[0]
+
+
+def _project(folder: Path) -> dict[str, bytes]:
+    """A firmware project's own files."""
+    (folder / "src").mkdir(parents=True)
+    (folder / "src" / "main.c").write_text("int main(void) { return 0; }\n")
+    (folder / "notes.txt").write_text("my notes\n")
+    return _tree(folder)
+
+
+def test_a_firmware_project_folder_survives_generating_into_it_twice(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "fw"
+    mine = _project(out)
+    assert main([str(EXAMPLE), "-o", str(out)]) == 0
+    first = _tree(out)
+    assert main([str(EXAMPLE), "-o", str(out)]) == 0
+    assert _tree(out) == first
+    assert {k: first[k] for k in mine} == mine
+    generated = set(first) - set(mine) - {MANIFEST}
+    assert "tflm.h" in generated and "ports/host/tflm_replay.c" in generated
+    assert set(read_manifest(out)) == generated
+    check = subprocess.run(["sha256sum", "--quiet", "-c", MANIFEST], cwd=out,
+                           capture_output=True, text=True, check=False)
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_regeneration_removes_its_stale_files_only(tmp_path: Path) -> None:
+    out = tmp_path / "fw"
+    mine = _project(out)
+    assert main([str(EXAMPLE), "-o", str(out)]) == 0
+    renamed = tmp_path / "axis2.yaml"
+    renamed.write_text(EXAMPLE.read_text().replace("name: tflm", "name: axis2"))
+    assert main([str(renamed), "-o", str(out)]) == 0
+    names = set(_tree(out))
+    assert "axis2.h" in names and "ports/host/axis2_replay.c" in names
+    assert not [n for n in names if "tflm" in n.replace(MANIFEST, "")]
+    assert set(mine) <= names
+
+
+def test_a_changed_generated_file_is_kept_and_refuses_its_regeneration(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "fw"
+    assert main([str(EXAMPLE), "-o", str(out)]) == 0
+    (out / "tflm_port.h").write_text("/* my port */\n")
+    before = _tree(out)
+    line = _refused(capsys, [str(EXAMPLE), "-o", str(out)])
+    assert line.startswith(f"error: -o: {out / 'tflm_port.h'} is a file that tflm-codegen did "
+                           "not write (or changed since;"), line
+    assert line.endswith("(move that one away, or choose another folder)")
+    assert _tree(out) == before
+    (out / "tflm_port.h").unlink()
+    assert main([str(EXAMPLE), "-o", str(out)]) == 0
+    assert "tflm_port.h" in read_manifest(out)
+
+
+def test_a_changed_stale_file_is_left_to_the_user(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    write_folder(out, {"a.txt": b"a", "sub/b.txt": b"b", "sub/c.txt": b"c"})
+    (out / "sub" / "b.txt").write_text("edited")
+    write_folder(out, {"a.txt": b"A"})
+    assert _tree(out) == {"a.txt": b"A", "sub/b.txt": b"edited", MANIFEST: _tree(out)[MANIFEST]}
+    assert set(read_manifest(out)) == {"a.txt"}
+    write_folder(out, {"a.txt": b"A", "d/e.txt": b"e"})
+    write_folder(out, {"a.txt": b"A"})
+    assert not (out / "d").exists(), "a folder emptied of stale files is removed"
+
+
+@pytest.mark.parametrize("taken", ["CMakeLists.txt", "ports", "tflm.h/x"])
+def test_a_foreign_file_in_the_way_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                              taken: str) -> None:
+    out = tmp_path / "fw"
+    path = out / taken
+    path.parent.mkdir(parents=True)
+    path.write_text("the project's own\n")
+    before = _tree(out)
+    line = _refused(capsys, [str(EXAMPLE), "-o", str(out)])
+    assert f"{out / taken.split('/')[0]} is a f" in line
+    assert "that tflm-codegen did not write" in line
+    assert _tree(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["fw"]
+
+
+def test_an_unreadable_manifest_is_refused(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "fw"
+    out.mkdir()
+    (out / MANIFEST).write_text(f"{'0' * 64}  ../../etc/passwd\n")
+    line = _refused(capsys, [str(EXAMPLE), "-o", str(out)])
+    assert line == (f"error: -o: {out / MANIFEST} line 1 is not '<SHA-256>  <relative path>'; "
+                    f"a manifest as tflm-codegen writes it, or none (delete {out / MANIFEST}) "
+                    "is allowed")
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST]
+
+
+def test_single_files_join_the_folder_manifest(tmp_path: Path) -> None:
+    write_files({tmp_path / "a.tuned.yaml": b"1", tmp_path / "a.png": b"p"})
+    (tmp_path / "gains.yaml").write_text("mine")
+    write_files({tmp_path / "b.tuned.yaml": b"2"})
+    write_files({tmp_path / "a.tuned.yaml": b"1b"})
+    assert set(read_manifest(tmp_path)) == {"a.tuned.yaml", "a.png", "b.tuned.yaml"}
+    assert (tmp_path / "a.tuned.yaml").read_bytes() == b"1b"
+    with pytest.raises(ConfigError, match=r"gains\.yaml is a file that tflm-codegen did not write"):
+        write_files({tmp_path / "gains.yaml": b"x"})
+    write_files({tmp_path / "gains.yaml": b"x"}, record=False)
+    assert (tmp_path / "gains.yaml").read_bytes() == b"x"
+    assert "gains.yaml" not in read_manifest(tmp_path)
+
+
+def test_a_new_folder_appears_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def full(*_: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(output.os, "rename", full)
+    with pytest.raises(Exception, match="cannot be written"):
+        write_folder(tmp_path / "new", {"a.txt": b"a"})
+    assert list(tmp_path.iterdir()) == []
