@@ -14,7 +14,9 @@ and one in the way of an output file is refused before the run
 Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
 (the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
 there), ``inproc`` (the application as a library in this process on python-can's virtual
-bus; for quick checks only). Default: vcan if the kernel has the channel, else uml.
+bus; for quick checks only). Default: vcan if the kernel has the channel, else uml; a
+line on stderr says so before UML starts, and what its first-time set-up fetches and where.
+When ``--lane vcan`` cannot open the channel, the error says how to create a native one.
 Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
 allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
 timer; deadline misses, latency and jitter are reported).
@@ -94,10 +96,24 @@ def _run(args: argparse.Namespace) -> int:
                           f"1..{samples} (scenario.duration / observer.sample_time) is allowed")
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     _check_folder(out, args.log)
-    lane = lane or choose_lane(args.channel)
-    if lane == "uml":
+    chosen = lane or choose_lane(args.channel)
+    if chosen == "uml":
+        print(_uml_notice(args.channel, by_default=lane is None), file=sys.stderr)
         return _run_in_uml(args, mode, out)
-    return _run_here(args, lane, mode, steps, out)
+    return _run_here(args, chosen, mode, steps, out)
+
+
+def _uml_notice(channel: str, by_default: bool) -> str:
+    """The one line saying why the run goes into User-Mode Linux and what that sets up."""
+    from tflm_codegen.firmware_sim.hil.uml import default_cache_dir, setup_notice
+
+    why = f"this kernel has no {channel}, so " if by_default else ""
+    setup = setup_notice()
+    what = (f"; first time: the project {setup}" if setup is not None
+            else f" (set up in {default_cache_dir()})")
+    return (f"hil: {why}the run goes inside User-Mode Linux with kernel SocketCAN{what}; "
+            "--lane vcan (a native vcan interface) or --lane inproc (no kernel CAN) choose "
+            "another lane")
 
 
 def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
@@ -119,10 +135,13 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
 
 
 def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
+    """This command with ``--lane vcan`` inside UML (absolute paths: nothing hangs on the
+    working folder)."""
     from tflm_codegen.firmware_sim.hil.run import run_in_uml_lane
 
-    argv = ["hil", str(args.config), "--lane", "vcan", "--mode", mode, "--channel",
-            args.channel, "--out", str(out), "--log", args.log, "--as-lane", "uml"]
+    argv = ["hil", str(Path(args.config).absolute()), "--lane", "vcan", "--mode", mode,
+            "--channel", args.channel, "--out", str(out.absolute()), "--log", args.log,
+            "--as-lane", "uml"]
     if args.steps is not None:
         argv += ["--steps", str(args.steps)]
     if args.debug:

@@ -230,7 +230,10 @@ def lane_bus(lane: str, channel: str) -> can.BusABC:
         return can.Bus(interface="socketcan", channel=channel, fd=True)
     except (OSError, can.CanError) as exc:
         raise LaneError(f"--channel: {channel} cannot be opened ({exc}); an existing, up "
-                        "vcan interface is allowed (or --lane uml / inproc)") from None
+                        f"vcan interface is allowed (native vcan, as root: modprobe vcan; ip "
+                        f"link add dev {channel} type vcan; ip link set up {channel}), or "
+                        "--lane uml (kernel SocketCAN inside User-Mode Linux) or --lane inproc"
+                        ) from None
 
 
 @contextlib.contextmanager

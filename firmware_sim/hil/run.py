@@ -17,6 +17,7 @@ the command there with ``--lane vcan`` (files land on the shared root file syste
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -35,7 +36,7 @@ from tflm_codegen.firmware_sim.hil.plant_node import PlantNode, Progress
 from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
 
 __all__ = ["FIRMWARE_FOLDER", "LOG_SUFFIXES", "MODES", "TRANSPORTS", "HilRun",
-           "log_suffix_ok", "run_hil", "run_in_uml_lane"]
+           "log_suffix_ok", "run_hil", "run_in_uml_lane", "uml_lane_command"]
 
 MODES = {"lockstep": "event", "realtime": "periodic"}
 """Run mode -> firmware scheduling mode."""
@@ -136,12 +137,30 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     return HilRun(config, records, files)
 
 
-def run_in_uml_lane(argv: Sequence[str], timeout: float = 900.0) -> int:
-    """Run ``python -m tflm_codegen.cli ARGV`` inside User-Mode Linux; returns its exit status.
+def uml_lane_command(argv: Sequence[str]) -> list[str]:
+    """``python -P -m tflm_codegen.cli ARGV`` with this process's own interpreter.
 
-    ``argv`` is the ``hil`` command line with ``--lane vcan``; output is streamed. Paths
-    are the same inside (the guest's root is the host's), so the files it writes land where
-    the caller asked.
+    ``sys.executable`` as it is, not resolved: a virtual environment's ``bin/python`` is a
+    link to the base interpreter, and only started through the link does it find its
+    ``pyvenv.cfg`` and so its site-packages. ``-P`` keeps the working folder off
+    ``sys.path``, so a folder that happens to hold a ``tflm_codegen`` cannot shadow the
+    installed package. User and system installs need nothing more: the guest has the same
+    root file system, ``HOME`` and environment.
+    """
+    if not sys.executable:
+        raise LaneError("--lane uml: this Python does not know its own interpreter "
+                        "(sys.executable is empty); a python started from a file is required")
+    return [sys.executable, "-P", "-m", "tflm_codegen.cli", *argv]
+
+
+def run_in_uml_lane(argv: Sequence[str], timeout: float = 900.0) -> int:
+    """Run ``tflm-codegen ARGV`` inside User-Mode Linux; returns its exit status.
+
+    ``argv`` is the ``hil`` command line with ``--lane vcan`` (absolute paths); output is
+    streamed. The guest's root is the host's, so the files it writes land where the caller
+    asked, and the command runs with this process's interpreter and environment
+    (:func:`uml_lane_command`; ``VIRTUAL_ENV`` is set to ``sys.prefix`` in a virtual
+    environment, as its ``activate`` script would).
 
     Raises
     ------
@@ -150,9 +169,11 @@ def run_in_uml_lane(argv: Sequence[str], timeout: float = 900.0) -> int:
     """
     from tflm_codegen.firmware_sim.hil.uml import UmlError, run_in_uml
 
-    python = str(Path(sys.executable).resolve())
+    env = dict(os.environ)
+    if sys.prefix != sys.base_prefix:
+        env["VIRTUAL_ENV"] = sys.prefix
     try:
-        result = run_in_uml([python, "-m", "tflm_codegen.cli", *argv], timeout=timeout, stream=True)
+        result = run_in_uml(uml_lane_command(argv), env=env, timeout=timeout, stream=True)
     except UmlError as exc:
         first = str(exc).splitlines()[0]
         raise LaneError(f"--lane uml: {first}") from None

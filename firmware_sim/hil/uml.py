@@ -66,6 +66,7 @@ __all__ = [
     "kernel_has_vcan",
     "main",
     "run_in_uml",
+    "setup_notice",
     "uml_command",
 ]
 
@@ -201,6 +202,21 @@ def default_cache_dir() -> Path:
         return Path(os.environ[CACHE_ENV]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "tflm-codegen" / "uml"
+
+
+def setup_notice(cache_dir: StrPath | None = None) -> str | None:
+    """What :func:`ensure_uml` would fetch and where, or None when the cache is complete.
+
+    E.g. ``fetches Debian's user-mode-linux package (apt-get download; apt-get update
+    first, as root, if apt has no list of it) and unpacks it into
+    /root/.cache/tflm-codegen/uml (about 120 MB; $TFLM_UML_DIR moves it)``.
+    """
+    cache = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    if (cache.absolute() / "root" / _MARKER).is_file():
+        return None
+    return (f"fetches Debian's {PACKAGE} package (apt-get download; apt-get update first, as "
+            f"root, if apt has no list of it) and unpacks it into {cache.absolute()} (about "
+            f"120 MB; ${CACHE_ENV} moves it)")
 
 
 def ensure_uml(cache_dir: StrPath | None = None) -> UmlInstall:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
+import sys
 from pathlib import Path
 
 import can
@@ -142,7 +143,10 @@ def test_a_missing_channel_is_a_lane_error(capsys, tmp_path: Path) -> None:
     line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "vcan", "--channel", "nosuchcan7",
                            "--out", str(out)])
     assert line.startswith("error: --channel: nosuchcan7 cannot be opened (")
-    assert line.endswith("an existing, up vcan interface is allowed (or --lane uml / inproc)")
+    assert line.endswith("an existing, up vcan interface is allowed (native vcan, as root: "
+                         "modprobe vcan; ip link add dev nosuchcan7 type vcan; ip link set up "
+                         "nosuchcan7), or --lane uml (kernel SocketCAN inside User-Mode Linux) "
+                         "or --lane inproc")
     assert not out.exists()
 
 
@@ -191,3 +195,44 @@ def test_uml_lane_reruns_the_command_inside_uml(monkeypatch, tmp_path: Path) -> 
                       "--channel", "vcan0", "--out", str(out), "--log", "bus.log",
                       "--as-lane", "uml", "--steps", "10"]]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("lane", "set_up"), [(None, False), (None, True), ("uml", False)])
+def test_the_uml_lane_says_what_it_does_first(capsys, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch,
+                                              lane: str | None, set_up: bool) -> None:
+    """One stderr line before UML starts: why, what the first set-up fetches and where,
+    how to choose another lane; the inner command gets absolute paths (any folder)."""
+    from tflm_codegen.firmware_sim.hil import uml
+
+    calls: list[list[str]] = []
+    monkeypatch.setattr(hil_run, "run_in_uml_lane", lambda argv: calls.append(argv) or 7)
+    monkeypatch.setattr(uml, "choose_lane", lambda channel: "uml")
+    monkeypatch.setenv(uml.CACHE_ENV, str(tmp_path / "cache"))
+    if set_up:
+        (tmp_path / "cache" / "root").mkdir(parents=True)
+        (tmp_path / "cache" / "root" / ".tflm-uml-complete").write_text("x.deb\n")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cfg.yaml").write_text(EXAMPLE.read_text())
+    argv = ["hil", "cfg.yaml", "--steps", "5", *(["--lane", lane] if lane else [])]
+    assert main(argv) == 7
+    (line,) = capsys.readouterr().err.splitlines()
+    why = "this kernel has no vcan0, so " if lane is None else ""
+    assert line.startswith(f"hil: {why}the run goes inside User-Mode Linux with kernel "
+                           "SocketCAN"), line
+    if set_up:
+        assert f"(set up in {tmp_path / 'cache'})" in line
+    else:
+        assert ("first time: the project fetches Debian's user-mode-linux package (apt-get "
+                "download;") in line and f"unpacks it into {tmp_path / 'cache'}" in line
+    assert line.endswith("; --lane vcan (a native vcan interface) or --lane inproc (no kernel "
+                         "CAN) choose another lane")
+    (inner,) = calls
+    assert inner[:4] == ["hil", str(tmp_path / "cfg.yaml"), "--lane", "vcan"]
+    assert inner[inner.index("--out") + 1] == str(tmp_path / "build" / "tflm-hil")
+
+
+def test_the_guest_runs_this_interpreter_unresolved() -> None:
+    """A venv's bin/python (a link) finds the venv's packages; its resolved target does not."""
+    command = hil_run.uml_lane_command(["hil", "x.yaml"])
+    assert command == [sys.executable, "-P", "-m", "tflm_codegen.cli", "hil", "x.yaml"]

@@ -11,6 +11,7 @@ into the cache by ``ensure_uml``).
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -132,3 +133,25 @@ def test_lane_choice_inside_uml_and_here(install: uml.UmlInstall) -> None:
         assert not uml.kernel_has_vcan()
         assert uml.choose_lane() == "uml"
     assert not uml.kernel_has_vcan("tflm-no-such-if")
+
+
+@needs_uml
+def test_hil_uml_lane_from_the_installed_command_in_another_folder(
+        install: uml.UmlInstall, tmp_path: Path) -> None:
+    """``tflm-codegen hil --lane uml`` as a user runs it: the environment's console script,
+    started from a folder that is not the checkout, with the config given by path."""
+    command = Path(sys.executable).parent / "tflm-codegen"
+    assert command.is_file(), f"no console script beside {sys.executable}"
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    proc = subprocess.run([str(command), "hil", str(ROOT / "examples" / "paper_table1.yaml"),
+                           "--lane", "uml", "--steps", "300", "-o", "hil"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=600, check=False)
+    report = f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert proc.returncode == 0, report
+    notice = proc.stderr.splitlines()[0]
+    assert notice.startswith("hil: the run goes inside User-Mode Linux"), report
+    assert "--lane inproc (no kernel CAN) choose another lane" in notice
+    summary = json.loads((tmp_path / "hil" / "summary.json").read_text())
+    assert summary["lane"] == "uml" and summary["steps"] == 300, summary
+    assert (tmp_path / "hil" / "firmware" / "tflm.h").is_file()
+    assert (tmp_path / "hil" / "bus.log").stat().st_size > 0
