@@ -1,4 +1,4 @@
-"""A non-editable build ships one import package, every module and every template file."""
+"""A non-editable build ships one import package, every module, template and example config."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = {"codegen": "tflm_codegen", "firmware_sim": "tflm_codegen/firmware_sim",
-           "templates": "tflm_codegen/templates"}
+           "templates": "tflm_codegen/templates", "examples": "tflm_codegen/examples"}
 """Checkout folder -> where the wheel puts it."""
 
 
@@ -43,6 +43,9 @@ def test_wheel_contains_packages_and_all_templates(archive: zipfile.ZipFile) -> 
     assert templates, "templates/ is empty"
     missing = [t for t in templates if f"tflm_codegen/templates/{t}" not in names]
     assert not missing
+    examples = sorted(p.name for p in (ROOT / "examples").glob("*.yaml"))
+    assert "paper_table1.yaml" in examples
+    assert not [e for e in examples if f"tflm_codegen/examples/{e}" not in names]
     modules = [f"{FOLDERS[folder]}/{p.relative_to(ROOT / folder).as_posix()}"
                for folder in ("codegen", "firmware_sim") for p in (ROOT / folder).rglob("*.py")]
     assert "tflm_codegen/cli.py" in modules

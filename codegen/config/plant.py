@@ -8,16 +8,33 @@ from typing import Any
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["FORMULATIONS", "MAX_MODES", "ModelConfig", "PlantConfig", "parse_model",
-           "parse_plant"]
+__all__ = ["FORMULATIONS", "MAX_MODES", "PHYSICAL_KEYS", "ModelConfig", "PlantConfig",
+           "parse_model", "parse_plant"]
 
 MAX_MODES = 6
 FORMULATIONS = ("consistent", "paper")
 
+PHYSICAL_KEYS: dict[str, str] = {
+    "length": "the beam length L_b in m (> 0)",
+    "density": "the beam density rho_b in kg/m^3 (> 0)",
+    "area": "the beam cross-section A_b in m^2 (> 0)",
+    "youngs_modulus": "the beam's Young's modulus E_b in Pa (> 0)",
+    "second_moment": "the beam's area moment I_b in m^4 (> 0)",
+    "slider_mass": "the slider mass m_b in kg (> 0)",
+    "payload_mass": "the payload mass m_t in kg (>= 0)",
+    "guide_friction": "the viscous guide friction v_c in N s/m (>= 0)",
+    "structural_damping": "the structural damping mu_s in N s/m^2 (>= 0)",
+}
+"""The arm's physical parameters: required in ``plant:`` (no defaults: a forgotten key must
+not give the observer of another arm), with what each one is."""
+
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Physical parameters of the arm (paper Table 1 and eq. 3–5).
+    """Physical parameters of the arm (paper Table 1 and eq. 3–5), all SI.
+
+    Every physical parameter is required; only ``coulomb_friction`` (truth plant only, 0:
+    the paper's viscous guide) and the truth plant's mesh ``fe_elements`` have defaults.
 
     Attributes
     ----------
@@ -44,15 +61,15 @@ class PlantConfig:
         Number of Hermite beam elements of the truth plant.
     """
 
-    length: float = 0.635
-    density: float = 7850.0
-    area: float = 2.83e-5
-    youngs_modulus: float = 197e9
-    second_moment: float = 6.3617e-11
-    slider_mass: float = 0.5
-    payload_mass: float = 0.2
-    guide_friction: float = 2.0
-    structural_damping: float = 0.01
+    length: float
+    density: float
+    area: float
+    youngs_modulus: float
+    second_moment: float
+    slider_mass: float
+    payload_mass: float
+    guide_friction: float
+    structural_damping: float
     coulomb_friction: float = 0.0
     fe_elements: int = 20
 
@@ -81,13 +98,27 @@ class ModelConfig:
 
 
 def parse_plant(sec: Section) -> PlantConfig:
-    d = PlantConfig()
+    """Validate ``plant:``; every key of :data:`PHYSICAL_KEYS` is required.
+
+    Raises
+    ------
+    ConfigError
+        E.g. ``plant.payload_mass: is missing; the payload mass m_t in kg (>= 0) is
+        required (no defaults for the arm; tflm-codegen init writes a complete config)``.
+    """
+    missing = [key for key in PHYSICAL_KEYS if not sec.has(key)]
+    if missing:
+        also = (f"; {', '.join(sec.path(k) for k in missing[1:])} missing too"
+                if missing[1:] else "")
+        raise ConfigError(sec.path(missing[0]), "is missing",
+                          f"{PHYSICAL_KEYS[missing[0]]} is required (no defaults for the arm"
+                          f"{also}; tflm-codegen init writes a complete config)")
     positive = ("length", "density", "area", "youngs_modulus", "second_moment", "slider_mass")
-    nonneg = ("payload_mass", "guide_friction", "structural_damping", "coulomb_friction")
-    values: dict[str, Any] = {k: sec.number(k, getattr(d, k), minimum=0.0, strict=True)
-                              for k in positive}
-    values.update({k: sec.number(k, getattr(d, k), minimum=0.0) for k in nonneg})
-    values["fe_elements"] = sec.integer("fe_elements", d.fe_elements, 2, 200)
+    values: dict[str, Any] = {k: sec.number(k, None, minimum=0.0, strict=k in positive)
+                              for k in PHYSICAL_KEYS}
+    values["coulomb_friction"] = sec.number("coulomb_friction", PlantConfig.coulomb_friction,
+                                            minimum=0.0)
+    values["fe_elements"] = sec.integer("fe_elements", PlantConfig.fe_elements, 2, 200)
     return PlantConfig(**values)
 
 

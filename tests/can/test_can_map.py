@@ -10,6 +10,7 @@ from pathlib import Path
 import cantools
 import pytest
 
+from helpers.table1 import PLANT
 from tflm_codegen.can.dbc import dbc_text, load_dbc
 from tflm_codegen.can.layout import FD_LENGTHS, frame_layout
 from tflm_codegen.config.document import load_config, parse_config
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 
 MINIMAL = {
+    "plant": dict(PLANT),
     "observer": {"sample_time": 0.001, "points": [0.4, 0.5],
                  "riccati": {"Q": [1.0, 1.0, 1.0, 1.0], "R": 1e-6}},
 }

@@ -8,7 +8,7 @@ import pytest
 
 from tflm_codegen import cli
 
-ORDER = ["generate", "check", "tune", "report", "hil", "replay"]
+ORDER = ["init", "generate", "check", "tune", "report", "hil", "replay"]
 
 
 def test_every_subcommand_is_registered_in_help_order() -> None:

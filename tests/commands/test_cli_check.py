@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers.table1 import PLANT_YAML
+
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 CONSOLE_SCRIPT = Path(sys.executable).parent / "tflm-codegen"
 
@@ -52,7 +54,8 @@ def test_text_report_lists_every_section() -> None:
 
 def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
     cfg = tmp_path / "unstable.yaml"
-    cfg.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+    cfg.write_text(PLANT_YAML
+                   + "observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
     result = run("check", str(cfg), "--json")
     assert result.returncode == 2
     assert json.loads(result.stdout)["usable"] is False
@@ -63,10 +66,16 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("text", "expected"), [
-    ("plant: {length: -1}\nobserver: {sample_time: 0.001, points: [0.4], K_e: [1,2,3,4]}\n",
+    (PLANT_YAML.replace("length: 0.635", "length: -1")
+     + "observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3,4]}\n",
      "error: plant.length: -1 is out of range; a number > 0 is allowed"),
-    ("observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3]}\n",
+    (PLANT_YAML + "observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3]}\n",
      "error: observer.K_e: has 3 values; a list of 4 numbers"),
+    ("observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3,4]}\n",
+     "error: plant.length: is missing; the beam length L_b in m (> 0) is required (no defaults "
+     "for the arm; plant.density, plant.area, plant.youngs_modulus, plant.second_moment, "
+     "plant.slider_mass, plant.payload_mass, plant.guide_friction, plant.structural_damping "
+     "missing too; tflm-codegen init writes a complete config)"),
     ("plant: [\n", "YAML syntax error at line 2, column 1"),
 ])
 def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,

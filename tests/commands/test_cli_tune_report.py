@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from helpers.table1 import PLANT_YAML
 from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
@@ -240,7 +241,8 @@ def test_report_bad_input_is_one_line_and_writes_nothing(
     elif setup == "file":
         out.write_text("not a folder")
     elif setup == "unstable":
-        config.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+        config.write_text(PLANT_YAML
+                          + "observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
     else:
         config.write_text(config.read_text().replace("length: 0.635", "length: -1"))
     before = _listing(tmp_path)

@@ -7,12 +7,14 @@ from pathlib import Path
 
 import pytest
 
+from helpers.table1 import PLANT, PLANT_YAML
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.errors import ConfigError
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 
 MINIMAL = {
+    "plant": dict(PLANT),
     "observer": {"sample_time": 0.001, "points": [0.4, 0.5],
                  "riccati": {"Q": [1.0, 1.0, 1.0, 1.0], "R": 1e-6}},
 }
@@ -48,10 +50,29 @@ def test_defaults_fill_a_minimal_config() -> None:
     assert cfg.scenario.duration == 2.5 and cfg.scenario.initial_offset == 0.3
 
 
+@pytest.mark.parametrize("missing", ["payload_mass", "structural_damping", "length"])
+def test_every_physical_parameter_is_required(missing: str) -> None:
+    raw = _with("plant.fe_elements", 8)
+    del raw["plant"][missing]
+    with pytest.raises(ConfigError) as info:
+        parse_config(raw)
+    assert str(info.value).startswith(f"plant.{missing}: is missing; the ")
+    assert str(info.value).endswith(" is required (no defaults for the arm; tflm-codegen init "
+                                    "writes a complete config)")
+
+
+def test_only_numerical_settings_and_the_truth_plants_coulomb_friction_default() -> None:
+    plant = parse_config(MINIMAL).plant
+    assert (plant.fe_elements, plant.coulomb_friction) == (20, 0.0)
+    with pytest.raises(ConfigError, match=r"^plant\.length: is missing; .* plant\.density, "
+                       r"plant\.area, .*plant\.structural_damping missing too; "):
+        parse_config({k: v for k, v in MINIMAL.items() if k != "plant"})
+
+
 def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
     path = tmp_path / "g.yaml"
-    path.write_text("plant: {youngs_modulus: 197e9}\nobserver: {sample_time: 1e-3, points: [0.4],"
-                    " K_e: [1, 2, 3, 4]}\n")
+    path.write_text(PLANT_YAML.replace("197000000000.0", "197e9")
+                    + "observer: {sample_time: 1e-3, points: [0.4], K_e: [1, 2, 3, 4]}\n")
     cfg = load_config(path)
     assert cfg.plant.youngs_modulus == 197e9 and cfg.observer.sample_time == 1e-3
 
@@ -198,10 +219,10 @@ def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
 def test_config_hash_ignores_formatting_but_not_values(tmp_path: Path) -> None:
     a = tmp_path / "a.yaml"
     b = tmp_path / "b.yaml"
-    a.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 4]}\n")
-    b.write_text("# comment\nobserver:\n  sample_time: 1.0e-3\n  points: [0.4]\n"
+    a.write_text(PLANT_YAML + "observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 4]}\n")
+    b.write_text(PLANT_YAML + "# comment\nobserver:\n  sample_time: 1.0e-3\n  points: [0.4]\n"
                  "  K_e: [1.0, 2, 3, 4]\n")
     assert load_config(a).config_hash == load_config(b).config_hash
     c = tmp_path / "c.yaml"
-    c.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 5]}\n")
+    c.write_text(PLANT_YAML + "observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 5]}\n")
     assert load_config(c).config_hash != load_config(a).config_hash

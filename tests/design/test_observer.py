@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
+from helpers.table1 import PLANT
 from tflm_codegen.config.document import parse_config
 from tflm_codegen.design.discretize import zoh
 from tflm_codegen.design.observer import (
@@ -30,7 +31,7 @@ def _config(modes: int = 1, **observer: object):
     if "K_e" in observer:
         del obs["riccati"]
     obs.setdefault("K_p", [0.0] * nx)
-    return parse_config({"model": {"modes": modes}, "observer": obs})
+    return parse_config({"plant": dict(PLANT), "model": {"modes": modes}, "observer": obs})
 
 
 @pytest.mark.parametrize("modes", [1, 3])

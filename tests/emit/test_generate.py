@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers.table1 import PLANT_YAML
 from tflm_codegen.emit import output
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.errors import DesignError, TflmError
@@ -100,7 +101,8 @@ def test_refused_design_writes_nothing_and_keeps_the_old_folder(tmp_path: Path) 
     out = generate(EXAMPLE, tmp_path / "keep")
     before = _tree(out)
     bad = tmp_path / "unstable.yaml"
-    bad.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
+    bad.write_text(PLANT_YAML
+                   + "observer: {sample_time: 0.001, points: [0.4], K_e: [0, 0, 0, 0]}\n")
     with pytest.raises(DesignError, match="unstable"):
         generate(bad, out)
     assert _tree(out) == before

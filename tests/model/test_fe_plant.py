@@ -10,12 +10,13 @@ import pytest
 import scipy.linalg
 from scipy.optimize import brentq
 
+from helpers.table1 import plant_config
 from tflm_codegen.config.plant import PlantConfig
 from tflm_codegen.model.fe_plant import V_EPS, FEPlant
 
 DT = 1e-3
 CANTILEVER_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382])
-PLANT = PlantConfig()
+PLANT = plant_config()
 UNDAMPED = dataclasses.replace(PLANT, guide_friction=0.0, structural_damping=0.0)
 
 

@@ -7,10 +7,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from helpers.table1 import plant_config
+from tflm_codegen.config.plant import ModelConfig
 from tflm_codegen.model.modal import beta_roots, build_model
 
-PLANT = PlantConfig()
+PLANT = plant_config()
 # Textbook clamped-free roots of 1 + cos(x) cosh(x) = 0 (e.g. Blevins, Table 8-1).
 TEXTBOOK_ROOTS = [1.87510407, 4.69409113, 7.85475744, 10.99554073, 14.13716839, 17.27875953]
 

@@ -7,11 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from helpers.table1 import plant_config
+from tflm_codegen.config.plant import ModelConfig
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.model.modal import build_model
 
-PLANT = PlantConfig()
+PLANT = plant_config()
 
 
 def test_bare_cantilever_first_frequency_from_model_and_plant() -> None:
