@@ -7,6 +7,8 @@ identifiers and data IDs.
 
 from __future__ import annotations
 
+import math
+
 from tflm_codegen.can.layout import FrameLayout, frame_layout
 from tflm_codegen.can.settings import (
     DEFAULT_FRAMES,
@@ -23,11 +25,14 @@ from tflm_codegen.can.settings import (
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["CAN_KEYS", "parse_can"]
+__all__ = ["CAN_KEYS", "TIMEOUT_SAMPLES", "default_cycles_ms", "parse_can"]
 
 CAN_KEYS = {"fd", "timeout_ms", "max_counter_delta", "status_cycle_ms", "frames", "signals",
             "fault"}
 """Keys of the ``can:`` section."""
+
+TIMEOUT_SAMPLES = 10
+"""Default ``can.timeout_ms``: this many samples (an input missing for 10 samples is stale)."""
 
 _FRAME_KEYS = ("sensor", "force", "command", "estimate", "status")
 _SIGNAL_KEYS = ("slider_position", "tip_deflection", "force", "slider_velocity", "deflection")
@@ -58,7 +63,8 @@ def parse_can(sec: Section, points: tuple[float, ...], sample_time: float) -> Ca
     """
     d = CanConfig()
     fd = _boolean(sec, "fd", d.fd)
-    timeout_ms = sec.integer("timeout_ms", d.timeout_ms, 1, 60_000)
+    default_timeout, default_status = default_cycles_ms(sample_time)
+    timeout_ms = sec.integer("timeout_ms", default_timeout, 1, 60_000)
     if timeout_ms < sample_time * 1000.0:
         raise ConfigError(sec.path("timeout_ms"), f"{timeout_ms} ms is shorter than one sample",
                           f"at least observer.sample_time = {sample_time * 1000.0:g} ms "
@@ -67,7 +73,7 @@ def parse_can(sec: Section, points: tuple[float, ...], sample_time: float) -> Ca
         fd=fd,
         timeout_ms=timeout_ms,
         max_counter_delta=sec.integer("max_counter_delta", d.max_counter_delta, 1, 14),
-        status_cycle_ms=sec.integer("status_cycle_ms", d.status_cycle_ms, 1, 10_000),
+        status_cycle_ms=sec.integer("status_cycle_ms", default_status, 1, 10_000),
         frames=_parse_frames(sec.section("frames", set(_FRAME_KEYS))),
         signals=_parse_signals(sec.section("signals", set(_SIGNAL_KEYS))),
         fault=_parse_fault(sec.section("fault", set(FaultConfig.__dataclass_fields__))),
@@ -75,6 +81,20 @@ def parse_can(sec: Section, points: tuple[float, ...], sample_time: float) -> Ca
     layout = frame_layout(config, points, sample_time, prefix=sec.path(""))
     _check_unique(layout, sec.path(""))
     return config
+
+
+def default_cycles_ms(sample_time: float) -> tuple[int, int]:
+    """Defaults of ``can.timeout_ms`` and ``can.status_cycle_ms`` for ``sample_time`` (s).
+
+    They follow the sample time, so a slow observer needs no ``can:`` section: the timeout
+    is :data:`TIMEOUT_SAMPLES` samples, the status period 10 ms but at least one sample
+    (the application sends it from its per-sample calls), both rounded up to whole ms. At
+    T = 1 ms both are 10 ms (:class:`~tflm_codegen.can.settings.CanConfig`'s defaults).
+    """
+    sample_ms = sample_time * 1000.0
+    timeout = max(1, math.ceil(TIMEOUT_SAMPLES * sample_ms - 1e-9))
+    status = max(CanConfig.status_cycle_ms, math.ceil(sample_ms - 1e-9))
+    return timeout, status
 
 
 def _boolean(sec: Section, key: str, default: bool) -> bool:

@@ -39,9 +39,11 @@ from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel, build_model
 
 __all__ = [
+    "RICCATI_TOLERANCE",
     "STABILITY_MARGIN",
     "Observability",
     "ObserverDesign",
+    "check_sampling",
     "design_observer",
     "measurement_matrix",
     "observability",
@@ -50,6 +52,9 @@ __all__ = [
 
 STABILITY_MARGIN = 1e-9
 """A discrete design is refused when its spectral radius is >= 1 - STABILITY_MARGIN."""
+
+RICCATI_TOLERANCE = 1e-6
+"""Largest accepted relative residual of eq. 17 (accurate solutions stay below 1e-8)."""
 
 _PBH_TOLERANCE = 1e-9
 
@@ -114,18 +119,38 @@ def measurement_matrix(model: ModalModel) -> np.ndarray:
 def riccati_gain(model: ModalModel, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
     """K_e and P from eq. 16–17: A P + P A^T - P C_1^T R^-1 C_1 P + Q = 0.
 
+    The solver's answer is checked, not trusted: for weights many decades apart (e.g.
+    ``R: 1e-300`` against Q of order 1) it returns a P that neither solves eq. 17 nor
+    stabilizes A - K_e C_1, without an error of its own.
+
     Raises
     ------
     DesignError
-        The Riccati equation has no stabilizing solution ((A, C_1) not detectable).
+        No stabilizing solution ((A, C_1) not detectable), or none the solver can compute
+        accurately (relative residual above :data:`RICCATI_TOLERANCE`, not finite, or
+        A - K_e C_1 not Hurwitz).
     """
     C1 = model.slider_row[None, :]
+    allowed = ("weights whose ratio keeps eq. 17 well conditioned are allowed (max(Q)/R = "
+               f"{np.abs(Q).max() / R:.3g} here; up to about 1e12 solves for the paper's arm)")
     try:
         P = solve_continuous_are(model.A.T, C1.T, Q, np.array([[R]]))
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise DesignError(f"observer.riccati: eq. 17 has no stabilizing solution ({exc})") \
-            from None
-    return (C1 @ P)[0] / R, P
+        raise DesignError(f"observer.riccati: eq. 17 has no stabilizing solution ({exc}); "
+                          f"{allowed}") from None
+    K_e = (C1 @ P)[0] / R
+    with np.errstate(all="ignore"):
+        terms = (model.A @ P, P @ model.A.T, np.outer(P @ C1[0], K_e), Q)
+        residual = np.linalg.norm(terms[0] + terms[1] - terms[2] + Q)
+        relative = residual / sum(np.linalg.norm(t) for t in terms)
+        finite = bool(np.isfinite(relative) and np.isfinite(K_e).all())
+        worst = np.linalg.eigvals(model.A - np.outer(K_e, C1[0])).real.max() if finite else 0.0
+    if not finite or relative > RICCATI_TOLERANCE or worst >= 0.0:
+        found = (f"relative residual {relative:.3g}, A - K_e C_1 has an eigenvalue with real "
+                 f"part {worst:+.3g} 1/s" if finite else "its solution is not finite")
+        raise DesignError(f"observer.riccati: eq. 17 has no accurate stabilizing solution for "
+                          f"R = {R:g} ({found}); {allowed}")
+    return K_e, P
 
 
 @dataclass(frozen=True)
@@ -200,10 +225,13 @@ def design_observer(config: Config, model: ModalModel | None = None,
 
     Never raises for an unstable or unobservable result: the returned design says so in
     :meth:`ObserverDesign.refusal`, so the report can still be printed. Raises
-    :class:`DesignError` only when no K_e exists (Riccati without solution).
+    :class:`DesignError` when no K_e exists (Riccati without accurate solution), when a
+    modelled mode lies at or above the Nyquist frequency (:func:`check_sampling`), and
+    when the gains overflow the discretization.
     """
     model = model or build_model(config.plant, config.model)
     obs_cfg = config.observer
+    check_sampling(model, obs_cfg.sample_time)
     C = measurement_matrix(model)
     if obs_cfg.riccati is not None:
         K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
@@ -214,14 +242,43 @@ def design_observer(config: Config, model: ModalModel | None = None,
         P_source = "lyapunov" if P is not None else "none"
     K_p = np.array(obs_cfg.K_p if K_p is None else K_p, dtype=float)
     gain = np.column_stack((K_e, K_p))
+    discrete = discretize_observer(model.A, model.B, gain, C, obs_cfg.sample_time)
+    if not all(np.isfinite(m).all() for m in (discrete.Phi, discrete.Gamma_u, discrete.Gamma_y)):
+        raise DesignError(f"observer: the discrete observer of these gains is not finite "
+                          f"(exp((A - K C) T) overflows float64; largest gain "
+                          f"{np.abs(gain).max():.3g}); gains whose error eigenvalues s keep "
+                          "|s| * observer.sample_time far below 700 are allowed")
     error_eig = np.linalg.eigvals(model.A - gain @ C)
     return ObserverDesign(
         model=model, K_e=K_e, K_p=K_p, P=P, P_source=P_source,
         observability=observability(model.A, C),
         error_eigenvalues=error_eig[np.lexsort((error_eig.imag, error_eig.real))],
         lyapunov_min_eig=None if P is None else _eq22_min_eig(K_p, model.tip_row, P),
-        discrete=discretize_observer(model.A, model.B, gain, C, obs_cfg.sample_time),
+        discrete=discrete,
     )
+
+
+def check_sampling(model: ModalModel, sample_time: float) -> None:
+    """Refuse a model whose mode lies at or above the Nyquist frequency 1/(2T).
+
+    The discrete observer sees such a mode only at the samples, where it aliases to a lower
+    frequency: the estimate of its deflection between the samples (and of its velocity) is
+    not the beam's.
+
+    Raises
+    ------
+    DesignError
+        Naming the mode, its frequency, the Nyquist frequency and the sample time needed.
+    """
+    nyquist = 0.5 / sample_time
+    for number, frequency in enumerate(model.frequencies_hz(), 1):
+        if frequency >= nyquist:
+            raise DesignError(
+                f"observer design refused: mode {number} of the model ({frequency:.6g} Hz) "
+                f"lies above the Nyquist frequency {nyquist:.6g} Hz of observer.sample_time = "
+                f"{sample_time:g} s, so the discrete observer would alias it; "
+                f"observer.sample_time < 1/(2 f) = {0.5 / frequency:.3g} s (or fewer "
+                "model.modes) is required")
 
 
 def _lyapunov_matrix(A_ke: np.ndarray) -> np.ndarray | None:

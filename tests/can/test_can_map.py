@@ -172,6 +172,19 @@ def test_timeout_shorter_than_a_sample_is_refused() -> None:
         parse_config(raw)
 
 
+@pytest.mark.parametrize(("sample_time", "timeout_ms", "status_cycle_ms"), [
+    (0.001, 10, 10), (0.1, 1000, 100), (0.02, 200, 20), (0.00025, 3, 10), (0.0001, 1, 10)])
+def test_can_defaults_follow_the_sample_time(sample_time: float, timeout_ms: int,
+                                             status_cycle_ms: int) -> None:
+    """Without a can: section any valid sample time is accepted: timeout 10 samples, status
+    every 10 ms but at least every sample (whole ms, rounded up)."""
+    raw = copy.deepcopy(MINIMAL)
+    raw["observer"]["sample_time"] = sample_time
+    raw["scenario"] = {"duration": 1.0}
+    can = parse_config(raw).can
+    assert (can.timeout_ms, can.status_cycle_ms) == (timeout_ms, status_cycle_ms)
+
+
 def test_bad_can_map_on_the_command_line_writes_nothing(tmp_path: Path) -> None:
     config = tmp_path / "bad.yaml"
     config.write_text(EXAMPLE.read_text() + "can:\n  frames:\n    status: {id: 0x200}\n")

@@ -77,6 +77,11 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
      "plant.slider_mass, plant.payload_mass, plant.guide_friction, plant.structural_damping "
      "missing too; tflm-codegen init writes a complete config)"),
     ("plant: [\n", "YAML syntax error at line 2, column 1"),
+    (EXAMPLE.read_text().replace("R: 1.0e-6 ", "R: 1e-300 "),
+     "error: observer.riccati: eq. 17 has no accurate stabilizing solution for R = 1e-300"),
+    (EXAMPLE.read_text().replace("youngs_modulus: 197e9", "youngs_modulus: 1e16"),
+     "error: observer design refused: mode 1 of the model (1110.17 Hz) lies above the "
+     "Nyquist frequency 500 Hz"),
 ])
 def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
                                                       expected: str) -> None:
@@ -90,6 +95,15 @@ def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
     assert len(lines) == 1 and expected in lines[0] and lines[0].startswith("error: ")
     assert "Traceback" not in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_a_slow_sample_time_needs_no_can_section(tmp_path: Path) -> None:
+    """T = 0.1 s: the CAN timeout defaults to 10 samples, not to 10 ms (refused before)."""
+    cfg = tmp_path / "slow.yaml"
+    cfg.write_text(EXAMPLE.read_text().replace("sample_time: 0.001", "sample_time: 0.1"))
+    result = run("check", str(cfg), "--json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["usable"] is True
 
 
 def test_console_script_is_installed() -> None:

@@ -20,6 +20,7 @@ from tflm_codegen.design.observer import (
     observability,
 )
 from tflm_codegen.errors import DesignError
+from tflm_codegen.model.modal import build_model
 from tflm_codegen.sim.batch import simulate_batch
 
 
@@ -166,5 +167,40 @@ def test_unobservable_pair_is_detected_and_refused() -> None:
 @pytest.mark.parametrize("modes", [1, 3, 6])
 def test_tflm_is_observable_from_slider_position_alone(modes: int) -> None:
     """Section 3: 'the TFLM system is completely observable' (from Z, as eq. 16 needs)."""
-    model = design_observer(_config(modes)).model
+    config = _config(modes)
+    model = build_model(config.plant, config.model)  # 6 modes reach past 500 Hz: no design
     assert observability(model.A, model.slider_row[None, :]).observable
+
+
+@pytest.mark.parametrize("R", [1e-300, 1e-16])
+def test_riccati_weights_beyond_float64_are_a_design_error(R: float) -> None:
+    """The solver's answer is checked: at R = 1e-16 it silently returns a P that neither
+    solves eq. 17 nor stabilizes; at 1e-300 the gains overflowed later (a traceback)."""
+    config = _config(1, riccati={"Q": [1e-2, 1e-6, 1.0, 1e-6], "R": R})
+    with pytest.raises(DesignError) as info:
+        design_observer(config)
+    text = str(info.value)
+    assert text.startswith(f"observer.riccati: eq. 17 has no accurate stabilizing solution for "
+                           f"R = {R:g} ("), text
+    assert "; weights whose ratio keeps eq. 17 well conditioned are allowed" in text
+
+
+def test_gains_that_overflow_the_discretization_are_a_design_error() -> None:
+    with pytest.raises(DesignError, match=r"^observer: the discrete observer of these gains is "
+                       r"not finite .*largest gain 1e\+300\); "):
+        design_observer(_config(1, K_e=[1e300] * 4))
+
+
+def test_a_mode_above_the_nyquist_frequency_is_refused() -> None:
+    """Table 1 with E = 1e16 Pa: the one modelled mode is at 1,110 Hz, sampled at 1 kHz."""
+    config = _config(1)
+    stiff = replace(config, plant=replace(config.plant, youngs_modulus=1e16))
+    with pytest.raises(DesignError) as info:
+        design_observer(stiff)
+    assert str(info.value) == (
+        "observer design refused: mode 1 of the model (1110.17 Hz) lies above the Nyquist "
+        "frequency 500 Hz of observer.sample_time = 0.001 s, so the discrete observer would "
+        "alias it; observer.sample_time < 1/(2 f) = 0.00045 s (or fewer model.modes) is "
+        "required")
+    fast = replace(stiff, observer=replace(stiff.observer, sample_time=0.0004))
+    assert design_observer(fast).refusal() is None
