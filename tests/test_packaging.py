@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import zipfile
@@ -73,3 +74,20 @@ def test_python_control_is_a_test_requirement_only(archive: zipfile.ZipFile) -> 
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=120, check=True)
     assert proc.stdout.strip() == "[]", proc.stdout
+
+
+def test_the_generator_ranges_are_the_checked_ones(archive: zipfile.ZipFile) -> None:
+    """pyproject's bounds of casadi and cantools equal emit.versions.SUPPORTED (the check at
+    the start of generating), and constraints.txt pins releases inside them."""
+    from tflm_codegen.emit.versions import SUPPORTED, _release
+
+    stated = {}
+    for requirement in _requirements(archive):
+        name = re.match(r"[A-Za-z0-9_.-]+", requirement).group(0)
+        stated[name] = set(requirement.removeprefix(name).replace(" ", "").split(","))
+    for distribution, (low, high) in SUPPORTED.items():
+        assert stated[distribution] == {f">={low}", f"<{high}"}, stated[distribution]
+    pins = dict(line.split("==") for line in (ROOT / "constraints.txt").read_text().splitlines()
+                if "==" in line and not line.startswith("#"))
+    for distribution, (low, high) in SUPPORTED.items():
+        assert _release(low) <= _release(pins[distribution]) < _release(high), pins

@@ -26,6 +26,7 @@ from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import emit_observer
 from tflm_codegen.emit.output import write_folder
 from tflm_codegen.emit.resources import template_dir
+from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.report.design_report import build_report
 
 __all__ = ["TEMPLATES", "emit_files", "generate", "output_map", "render_context",
@@ -155,9 +156,12 @@ def generate(config_path: str | Path, out: Path | None = None) -> Path:
     Raises
     ------
     tflm_codegen.errors.TflmError
-        Invalid config, a refused design, a file in the way of the output, or a folder
+        An untested CasADi or cantools release
+        (:func:`~tflm_codegen.emit.versions.check_generator_versions`), invalid config, a
+        refused design, a file in the way of the output, or a folder
         that cannot be written.
     """
+    check_generator_versions()
     config = load_config(config_path)
     design = design_observer(config)
     design.require_usable()

@@ -35,6 +35,7 @@ from typing import TextIO
 from tflm_codegen.commands.helpers import ProgressLine, choice_option, integer_option
 from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.output import MANIFEST, check_output
+from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
@@ -82,6 +83,7 @@ def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
     from tflm_codegen.firmware_sim.hil.uml import choose_lane
 
+    check_generator_versions()
     mode = choice_option("--mode", args.mode, _MODES)
     lane = choice_option("--lane", args.lane, _LANES) if args.lane is not None else None
     steps = integer_option("--steps", args.steps) if args.steps is not None else None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -43,6 +44,31 @@ def _without_report(manifest: bytes) -> list[bytes]:
     return [line for line in manifest.splitlines() if not line.endswith(b"  report.json")]
 
 
+_GENERATORS = {"casadi": rb"CasADi (\d+\.\d+\.\d+)", "cantools": rb"cantools version (\S+) from"}
+"""How the generated files name the generator releases that wrote them."""
+
+
+def _releases_of(files: dict[str, bytes]) -> dict[str, bytes]:
+    """distribution -> the release named in ``files`` (tflm_casadi.h, tflm_can.h)."""
+    text = files["tflm_casadi.h"] + files["tflm_can.h"]
+    return {name: re.search(pattern, text).group(1) for name, pattern in _GENERATORS.items()}
+
+
+def _as_golden_releases(produced: dict[str, bytes], golden: dict[str, bytes]) -> bool:
+    """Rewrite the release names of ``produced`` to the golden's; whether any differed.
+
+    CI also runs this test against the newest CasADi and cantools (.ci/run): their output
+    must equal the golden files but for the release they name.
+    """
+    ours, theirs = _releases_of(produced), _releases_of(golden)
+    for name, text in produced.items():
+        for distribution, pattern in _GENERATORS.items():
+            old, new = ours[distribution], theirs[distribution]
+            text = re.sub(pattern, lambda m, o=old, n=new: m.group(0).replace(o, n), text)
+        produced[name] = text
+    return ours != theirs
+
+
 def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
     """The C in the repository is exactly what the generator produces.
 
@@ -50,14 +76,19 @@ def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
     float64 sums over the FE simulation: their last digits follow the BLAS build of the
     machine, so its numbers are compared to 1e-9 relative (its keys and strings exactly),
     and so is the manifest except report.json's hash. Same-machine byte identity of
-    report.json is test_two_runs_give_identical_bytes.
+    report.json is test_two_runs_give_identical_bytes. With other CasADi or cantools
+    releases than the golden files name, the files are compared with the release names
+    rewritten, and the manifest by its paths.
     """
     out = generate(EXAMPLE, tmp_path / "tflm")
     produced, golden = _tree(out), _tree(GOLDEN)
     assert sorted(produced) == sorted(golden), GOLDEN_NOTE
+    other_releases = _as_golden_releases(produced, golden)
     for name in produced:
         if name == "report.json":
             assert _close(json.loads(produced[name]), json.loads(golden[name])), GOLDEN_NOTE
+        elif name == output.MANIFEST and other_releases:
+            assert set(output.read_manifest(out)) == set(golden) - {name}
         elif name == output.MANIFEST:
             assert _without_report(produced[name]) == _without_report(golden[name]), GOLDEN_NOTE
         else:
