@@ -101,8 +101,9 @@ def _owned(folder: Path, manifest: Mapping[str, str]) -> dict[str, str]:
     owned = {}
     for relative, digest in manifest.items():
         path = folder / relative
-        if path.is_file() and not path.is_symlink() and _digest(path.read_bytes()) == digest:
-            owned[relative] = digest
+        with contextlib.suppress(OSError):  # unreadable: not provably unchanged, left alone
+            if not path.is_symlink() and path.is_file() and _digest(path.read_bytes()) == digest:
+                owned[relative] = digest
     return owned
 
 

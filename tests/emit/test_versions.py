@@ -19,9 +19,8 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 def test_an_untested_release_is_refused_before_generating(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
         distribution: str, release: str, command: list[str]) -> None:
-    installed = versions.version
-    monkeypatch.setattr(versions, "version",
-                        lambda name: release if name == distribution else installed(name))
+    monkeypatch.setattr(versions, "version", lambda name: release if name == distribution
+                        else versions.SUPPORTED[name][0])  # the other one: a tested release
     monkeypatch.delenv(versions.OVERRIDE_ENV, raising=False)
     out = tmp_path / "out"
     assert main([*command, str(EXAMPLE), "-o", str(out)]) == 2
