@@ -133,7 +133,9 @@ class CanConfig:
     fd : bool
         CAN FD frames (up to 64 bytes) instead of classic CAN (8 bytes).
     timeout_ms : int
-        An input sample older than this is stale: the application stops stepping.
+        An input sample older than this is stale: the application stops stepping. The
+        defaults of this and ``status_cycle_ms`` are for T = 1 ms; ``gains.yaml``'s follow
+        its sample time (:func:`tflm_codegen.config.can.default_cycles_ms`).
     max_counter_delta : int
         Largest accepted alive-counter step (1..14).
     status_cycle_ms : int

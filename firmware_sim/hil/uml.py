@@ -629,6 +629,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     # SIGTERM (e.g. from `timeout` or a CI runner) must unwind like Ctrl-C, so that
     # run_in_uml's cleanup kills the guest's process group instead of orphaning it.
     signal.signal(signal.SIGTERM, _exit_on_signal)
+    setup = setup_notice(args.cache_dir)
+    if setup is not None:
+        print(f"uml: first time: the project {setup}", file=sys.stderr)
     try:
         install = ensure_uml(args.cache_dir)
         result = run_in_uml(command, timeout=args.timeout, install=install, stream=True,
