@@ -1,7 +1,9 @@
 """Cost of one observer step: generated C against a plain dense C baseline, side by side.
 
-For 1, 2 and 3 assumed modes (configs derived from ``examples/paper_table1.yaml``) the
-benchmark generates the firmware folder and writes a hand-written dense C implementation
+For 1, 2 and 3 assumed modes (configs derived from ``examples/paper_section4.yaml``) and
+for the shipped design (``examples/paper_table1.yaml``: 2 loaded modes, a force
+disturbance state, Kalman gains, nx = 7) the benchmark generates the firmware folder and
+writes a hand-written dense C implementation
 of the same innovation-form predictor step,
 
     x[k+1] = F x[k] + G_u u[k] + G_y (y[k] - C x[k]),
@@ -52,7 +54,9 @@ from tflm_codegen.firmware_sim.build.float_error import state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+BASE = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's design, from which the 1, 2 and 3 mode variants are derived."""
+SHIPPED = ROOT / "examples" / "paper_table1.yaml"
 MODES = (1, 2, 3)
 QEMU_STEPS = 1000
 """Records replayed on qemu (the step is branch-free, so every call costs the same)."""
@@ -61,7 +65,8 @@ REPEATS = 7
 DENSE = "dense"
 """C prefix of the hand-written baseline."""
 
-MAX_INSTRUCTIONS = {1: 100, 3: 350}
+SHIPPED_LABEL = "shipped"
+MAX_INSTRUCTIONS = {"1": 100, "3": 350, SHIPPED_LABEL: 350}
 MAX_TEXT_1_MODE = 1024
 MAX_STACK_1_MODE = 64
 
@@ -238,7 +243,8 @@ int main(int argc, char **argv)
 class Variant:
     """One configuration: its generated folder, design and scenario records."""
 
-    modes: int
+    label: str
+    """``1``, ``2``, ``3`` (modes of the derived paper design) or ``shipped``."""
     config: Config
     design: ObserverDesign
     out: Path
@@ -269,12 +275,12 @@ class Cost:
 
 
 def derive_config(modes: int, folder: Path) -> Path:
-    """Write the example with ``modes`` assumed modes; returns the YAML path.
+    """Write the paper's example with ``modes`` assumed modes; returns the YAML path.
 
     Q keeps the example's Z and dZ/dt weights and puts 1e-6 on every modal coordinate and
     rate; K_p keeps the example's values on Z, q_1, dZ/dt, dq_1/dt and is 0 elsewhere.
     """
-    raw = yaml.safe_load(EXAMPLE.read_text())
+    raw = yaml.safe_load(BASE.read_text())
     base = raw["model"]["modes"]
     q, k_p = raw["observer"]["riccati"]["Q"], raw["observer"]["K_p"]
     extra = [0.0] * (modes - 1)
@@ -283,24 +289,25 @@ def derive_config(modes: int, folder: Path) -> Path:
     raw["observer"]["K_p"] = [k_p[0], k_p[1], *extra, k_p[base + 1], k_p[base + 2], *extra]
     path = folder / f"modes{modes}.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    derived, example = load_config(path), load_config(EXAMPLE)
+    derived, example = load_config(path), load_config(BASE)
     if derived.plant != example.plant or derived.scenario != example.scenario:
-        raise RuntimeError(f"{path}: plant or scenario differ from {EXAMPLE} after the rewrite")
+        raise RuntimeError(f"{path}: plant or scenario differ from {BASE} after the rewrite")
     return path
 
 
-def prepare(modes: int, root: Path) -> Variant:
-    """Derive, design (must be usable) and generate one configuration."""
-    work = root / f"modes{modes}"
+def prepare(label: str, root: Path) -> Variant:
+    """Derive (``1``..``3``) or take (``shipped``), design (must be usable) and generate one
+    configuration."""
+    work = root / f"variant_{label}"
     work.mkdir(parents=True)
-    path = derive_config(modes, work)
+    path = SHIPPED if label == SHIPPED_LABEL else derive_config(int(label), work)
     config = load_config(path)
     design = design_observer(config)
     design.require_usable()
     out = generate(path, work / "out")
     truth = simulate_truth(config)
     records = np.column_stack((truth.force, truth.measurements)).astype(np.float32)
-    return Variant(modes, config, design, out, work, records)
+    return Variant(label, config, design, out, work, records)
 
 
 def _c_array(values: np.ndarray) -> str:
@@ -466,7 +473,7 @@ def agreement(variant: Variant, generated: Cost, baseline: Cost) -> tuple[bool, 
     identical = float(np.mean(generated.states.view(np.uint32) == baseline.states.view(np.uint32)))
     worst = float(np.max(diff / np.maximum(bound, np.finfo(float).tiny)))
     ok = bool(np.all(diff <= bound)) and generated.states.shape == baseline.states.shape
-    return ok, (f"{variant.modes} mode(s): generated vs dense on qemu: {identical:.1%} of "
+    return ok, (f"{variant.label}: generated vs dense on qemu: {identical:.1%} of "
                 f"states bit-identical, worst |diff| / float32 bound = {worst:.3g}")
 
 
@@ -475,9 +482,9 @@ def _ratio(a: float, b: float) -> str:
     return f"{a / b:.2f}"
 
 
-def table(rows: Sequence[tuple[int, Cost, Cost]]) -> str:
+def table(rows: Sequence[tuple[str, Cost, Cost]]) -> str:
     """Markdown table of the measurements; ratios are generated / dense."""
-    head = ("| modes | generated instr/step | dense instr/step | ratio | host ns generated "
+    head = ("| design | generated instr/step | dense instr/step | ratio | host ns generated "
             "| host ns dense | ratio | text B generated | text B dense | ratio "
             "| text B generated init+step | stack B generated | stack B dense |")
     lines = [head, "|" + "---:|" * head.count(" | ") + "---:|"]
@@ -492,7 +499,7 @@ def table(rows: Sequence[tuple[int, Cost, Cost]]) -> str:
     return "\n".join(lines)
 
 
-def verdicts(rows: Sequence[tuple[int, Cost, Cost]]) -> list[tuple[bool, str]]:
+def verdicts(rows: Sequence[tuple[str, Cost, Cost]]) -> list[tuple[bool, str]]:
     """(passed, description) of every target.
 
     Gated: the absolute targets of the issue, and "never worse than the dense baseline"
@@ -504,14 +511,14 @@ def verdicts(rows: Sequence[tuple[int, Cost, Cost]]) -> list[tuple[bool, str]]:
         limit = MAX_INSTRUCTIONS.get(modes)
         if limit is not None:
             checks.append((gen.instructions <= limit,
-                           f"{modes} mode(s): {gen.instructions} <= {limit} instructions/step"))
+                           f"{modes}: {gen.instructions} <= {limit} instructions/step"))
         checks.append((gen.instructions <= dense.instructions,
-                       f"{modes} mode(s): generated {gen.instructions} <= dense "
+                       f"{modes}: generated {gen.instructions} <= dense "
                        f"{dense.instructions} instructions/step"))
         checks.append((gen.host_median <= dense.host_median,
-                       f"{modes} mode(s): generated {gen.host_median:.2f} <= dense "
+                       f"{modes}: generated {gen.host_median:.2f} <= dense "
                        f"{dense.host_median:.2f} host ns/step (medians)"))
-        if modes == 1:
+        if modes == "1":
             checks.append((gen.text <= MAX_TEXT_1_MODE,
                            f"1 mode: observer text {gen.text} B <= {MAX_TEXT_1_MODE} B"))
             checks.append((gen.stack <= MAX_STACK_1_MODE,
@@ -529,7 +536,7 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def run(root: Path) -> int:
     """Measure every configuration under ``root``; print the report; 0 when all pass."""
     rows, checks = [], []
-    for modes in MODES:
+    for modes in [*map(str, MODES), SHIPPED_LABEL]:
         variant = prepare(modes, root)
         generated, baseline = measure(variant)
         checks.append(agreement(variant, generated, baseline))
@@ -539,7 +546,7 @@ def run(root: Path) -> int:
     print(table(rows))
     print()
     for modes, gen, dense in rows:
-        print(f"host ns samples, {modes} mode(s): generated "
+        print(f"host ns samples, {modes}: generated "
               f"{' '.join(f'{v:.2f}' for v in gen.host_ns)}; dense "
               f"{' '.join(f'{v:.2f}' for v in dense.host_ns)}")
     print()

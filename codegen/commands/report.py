@@ -8,8 +8,10 @@ plant, sweeps payload, stiffness, tip noise and move acceleration over the envel
 Dask workers, as ``tune``), and writes, atomically, into DIR (default
 ``build/<name>-report``): ``report.md`` (what was run, error table, robustness table),
 ``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``,
-``fig8_vibration_error.png`` (the paper's Figs. 5–8) and ``robustness.png``. DIR is
-replaced as a whole; a folder holding anything else than a previous report is refused.
+``fig8_vibration_error.png`` (the paper's Figs. 5–8) and ``robustness.png``. A previous
+report in DIR is replaced; other files in DIR are left alone
+(:mod:`tflm_codegen.emit.output`), and one in the way of a report file is refused before
+the run.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 
 from tflm_codegen.commands.helpers import add_executor_options, executor_option
 from tflm_codegen.config.document import load_config
-from tflm_codegen.emit.output import check_replaceable, write_folder
+from tflm_codegen.emit.output import check_output, write_folder
 from tflm_codegen.report.paper_section4 import (
     FIGURES,
     ROBUSTNESS_FIGURE,
@@ -51,17 +53,13 @@ def default_folder(name: str) -> Path:
 def _run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     out = Path(args.out) if args.out is not None else default_folder(config.name)
-    _check_folder(out)
+    check_output(out, REPORT_FILES, "-o")
     executor = executor_option(args)
     try:
         run = run_section4(config, executor)
     finally:
         executor.close()
     files = report_files(run, str(args.config))
-    write_folder(out, files)
+    write_folder(out, files, "-o")
     print(f"wrote {out} ({', '.join(files)})")
     return 0
-
-
-def _check_folder(out: Path) -> None:
-    check_replaceable(out, "-o", lambda p: p.name in REPORT_FILES, "a report", "report")

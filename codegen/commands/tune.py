@@ -16,6 +16,10 @@ Writes, atomically:
   ``tflm-codegen check`` and ``tflm-codegen`` accept it as it is.
 * ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
 
+Both are recorded in the folder's ``.tflm-codegen-manifest``: an existing file at either
+path is replaced only when a previous run wrote it and it is unchanged, else refused before
+the run (:mod:`tflm_codegen.emit.output`).
+
 A progress bar goes to stderr, the summary (with the spread of the best J across seeds,
 the distance of the optimum to each bound and a warning when it lies on one) to stdout.
 Exit 0; 2 on bad input or when no stable candidate exists in the box (nothing written).
@@ -39,7 +43,7 @@ from tflm_codegen.commands.helpers import (
 )
 from tflm_codegen.config.document import Config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
-from tflm_codegen.emit.output import write_files
+from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.report.paper_section4 import convergence_png
 from tflm_codegen.sim.executor import Executor
@@ -108,7 +112,9 @@ def _run(args: argparse.Namespace) -> int:
     seed = integer_option("--seed", args.seed, (0, _MAX_SEED)) if args.seed is not None else None
     runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
     out = Path(args.out) if args.out is not None else default_output(config_path)
+    plot = _plot_path(out)
     _check_output(out, config_path)
+    check_output(out.parent, [out.name, plot.name], "-o")
     raw = load_yaml(config_path)
     config = parse_config(raw)
     executor = executor_option(args)
@@ -119,16 +125,20 @@ def _run(args: argparse.Namespace) -> int:
     best = min(results, key=lambda r: r.J)
     comments = _comments(_command(args, seed, runs), config_path, config, results, best)
     text = tuned_yaml(raw, best, comments)
-    plot = out.with_name(f"{out.stem}.convergence.png")
     png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
                           f"MPGA convergence (paper Fig. 4): objective {best.objective}, "
                           f"aggregate {best.aggregate}, {best.scenarios} scenario(s), "
                           f"t_f = {best.final_time:g} s", _unit(best).strip())
-    write_files({out: text.encode(), plot: png})
+    write_files({out: text.encode(), plot: png}, "-o")
     print("\n".join(_summary(results, best)))
     print(f"wrote {out}")
     print(f"wrote {plot}")
     return 0
+
+
+def _plot_path(out: Path) -> Path:
+    """``<TUNED without .yaml>.convergence.png`` beside the tuned config."""
+    return out.with_name(f"{out.stem}.convergence.png")
 
 
 def _check_output(out: Path, config_path: Path) -> None:

@@ -6,14 +6,17 @@ section 4 scenario) over a CAN lane and writes, atomically, into DIR (default
 name or python-can format), ``hil.csv`` (per sample: truth, measurements, ILO estimates
 from the firmware's frames, CO estimates of the Python float64 conventional observer on
 the same measurements), ``summary.json``, figures ``fig5..fig8*.png`` and ``firmware/``
-(the generated folder, for ``tflm-codegen replay``). DIR is replaced as a whole (with any
-``*-replay`` folder of ``tflm-codegen replay`` in it); a folder holding other files is
-refused.
+(the generated folder, for ``tflm-codegen replay``). A previous run's files in DIR are
+replaced; other files (e.g. a ``*-replay`` folder of ``tflm-codegen replay``) are left alone,
+and one in the way of an output file is refused before the run
+(:mod:`tflm_codegen.emit.output`).
 
 Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
 (the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
 there), ``inproc`` (the application as a library in this process on python-can's virtual
-bus; for quick checks only). Default: vcan if the kernel has the channel, else uml.
+bus; for quick checks only). Default: vcan if the kernel has the channel, else uml; a
+line on stderr says so before UML starts, and what its first-time set-up fetches and where.
+When ``--lane vcan`` cannot open the channel, the error says how to create a native one.
 Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
 allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
 timer; deadline misses, latency and jitter are reported).
@@ -31,7 +34,8 @@ from typing import TextIO
 
 from tflm_codegen.commands.helpers import ProgressLine, choice_option, integer_option
 from tflm_codegen.config.document import load_config
-from tflm_codegen.emit.output import check_replaceable
+from tflm_codegen.emit.output import MANIFEST, check_output
+from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
@@ -79,6 +83,7 @@ def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
     from tflm_codegen.firmware_sim.hil.uml import choose_lane
 
+    check_generator_versions()
     mode = choice_option("--mode", args.mode, _MODES)
     lane = choice_option("--lane", args.lane, _LANES) if args.lane is not None else None
     steps = integer_option("--steps", args.steps) if args.steps is not None else None
@@ -93,10 +98,24 @@ def _run(args: argparse.Namespace) -> int:
                           f"1..{samples} (scenario.duration / observer.sample_time) is allowed")
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     _check_folder(out, args.log)
-    lane = lane or choose_lane(args.channel)
-    if lane == "uml":
+    chosen = lane or choose_lane(args.channel)
+    if chosen == "uml":
+        print(_uml_notice(args.channel, by_default=lane is None), file=sys.stderr)
         return _run_in_uml(args, mode, out)
-    return _run_here(args, lane, mode, steps, out)
+    return _run_here(args, chosen, mode, steps, out)
+
+
+def _uml_notice(channel: str, by_default: bool) -> str:
+    """The one line saying why the run goes into User-Mode Linux and what that sets up."""
+    from tflm_codegen.firmware_sim.hil.uml import default_cache_dir, setup_notice
+
+    why = f"this kernel has no {channel}, so " if by_default else ""
+    setup = setup_notice()
+    what = (f"; first time: the project {setup}" if setup is not None
+            else f" (set up in {default_cache_dir()})")
+    return (f"hil: {why}the run goes inside User-Mode Linux with kernel SocketCAN{what}; "
+            "--lane vcan (a native vcan interface) or --lane inproc (no kernel CAN) choose "
+            "another lane")
 
 
 def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
@@ -111,17 +130,20 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
                       label=args.as_lane)
     finally:
         bar.close()
-    write_folder(out, run.files)
+    write_folder(out, run.files, "--out")
     print("\n".join(summary_lines(run.records.summary, run.config.observer.points)))
     print(f"wrote {out} ({args.log}, {', '.join(hil_entries())})")
     return 0
 
 
 def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
+    """This command with ``--lane vcan`` inside UML (absolute paths: nothing hangs on the
+    working folder)."""
     from tflm_codegen.firmware_sim.hil.run import run_in_uml_lane
 
-    argv = ["hil", str(args.config), "--lane", "vcan", "--mode", mode, "--channel",
-            args.channel, "--out", str(out), "--log", args.log, "--as-lane", "uml"]
+    argv = ["hil", str(Path(args.config).absolute()), "--lane", "vcan", "--mode", mode,
+            "--channel", args.channel, "--out", str(out.absolute()), "--log", args.log,
+            "--as-lane", "uml"]
     if args.steps is not None:
         argv += ["--steps", str(args.steps)]
     if args.debug:
@@ -130,15 +152,12 @@ def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
 
 
 def _check_folder(out: Path, log_name: str) -> None:
-    known = {*hil_entries(), log_name}
-    check_replaceable(out, "--out", lambda p: p.name in known or _is_log(p.name)
-                      or (p.is_dir() and p.name.endswith("-replay")), "a HIL run", "HIL")
+    """Refuse before the run what the final write would refuse (the firmware's manifest
+    stands for the ``firmware/`` folder, whose files are known only after generating)."""
+    from tflm_codegen.firmware_sim.hil.run import FIRMWARE_FOLDER
 
-
-def _is_log(name: str) -> bool:
-    from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
-
-    return name.startswith("bus") and log_suffix_ok(name)
+    entries = [e for e in hil_entries() if e != FIRMWARE_FOLDER]
+    check_output(out, [log_name, *entries, f"{FIRMWARE_FOLDER}/{MANIFEST}"], "--out")
 
 
 class _SampleProgress:

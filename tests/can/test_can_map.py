@@ -10,6 +10,7 @@ from pathlib import Path
 import cantools
 import pytest
 
+from helpers.table1 import PLANT
 from tflm_codegen.can.dbc import dbc_text, load_dbc
 from tflm_codegen.can.layout import FD_LENGTHS, frame_layout
 from tflm_codegen.config.document import load_config, parse_config
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 
 MINIMAL = {
+    "plant": dict(PLANT),
     "observer": {"sample_time": 0.001, "points": [0.4, 0.5],
                  "riccati": {"Q": [1.0, 1.0, 1.0, 1.0], "R": 1e-6}},
 }
@@ -168,6 +170,19 @@ def test_timeout_shorter_than_a_sample_is_refused() -> None:
     raw["observer"]["sample_time"] = 0.005
     with pytest.raises(ConfigError, match=r"^can\.timeout_ms: 4 ms is shorter than one sample"):
         parse_config(raw)
+
+
+@pytest.mark.parametrize(("sample_time", "timeout_ms", "status_cycle_ms"), [
+    (0.001, 10, 10), (0.1, 1000, 100), (0.02, 200, 20), (0.00025, 3, 10), (0.0001, 1, 10)])
+def test_can_defaults_follow_the_sample_time(sample_time: float, timeout_ms: int,
+                                             status_cycle_ms: int) -> None:
+    """Without a can: section any valid sample time is accepted: timeout 10 samples, status
+    every 10 ms but at least every sample (whole ms, rounded up)."""
+    raw = copy.deepcopy(MINIMAL)
+    raw["observer"]["sample_time"] = sample_time
+    raw["scenario"] = {"duration": 1.0}
+    can = parse_config(raw).can
+    assert (can.timeout_ms, can.status_cycle_ms) == (timeout_ms, status_cycle_ms)
 
 
 def test_bad_can_map_on_the_command_line_writes_nothing(tmp_path: Path) -> None:

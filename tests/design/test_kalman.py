@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
+from helpers.table1 import with_plant
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.design.kalman import discrete_process_noise, process_noise_density
 from tflm_codegen.design.observer import UNDAMPED_RATIO, conventional_design, design_observer
@@ -21,12 +22,12 @@ EXAMPLE = Path(__file__).parents[2] / "examples" / "paper_table1.yaml"
 def _config(**kalman: object) -> object:
     weights = {"force": 2e-3, "modes": [0.3, 0.01], "force_drift": 0.5}
     weights.update(kalman)
-    return parse_config({
+    return parse_config(with_plant({
         "model": {"modes": 2, "force_disturbance": "force_drift" in weights},
         "observer": {"sample_time": 0.001, "points": [0.4, 0.5],
                      "noise": {"slider_position": 1e-6, "tip_deflection": 1e-4},
                      "kalman": weights},
-    })
+    }))
 
 
 def test_gain_is_python_controls_dlqe_of_the_zoh_model() -> None:
@@ -117,6 +118,6 @@ def test_shipped_example_error_modes_are_damped_and_reported() -> None:
      "observer.kalman: riccati and kalman given"),
 ])
 def test_kalman_config_errors(observer: dict, message: str) -> None:
-    raw = {"observer": {"sample_time": 0.001, "points": [0.4], **observer}}
+    raw = with_plant({"observer": {"sample_time": 0.001, "points": [0.4], **observer}})
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
         parse_config(raw)

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from helpers.table1 import plant_config
 from tflm_codegen.config.plant import ModelConfig, PlantConfig
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.model.modal import build_model
 from tflm_codegen.model.mode_shapes import clamped_roots, mode_shapes
 
-PLANT = PlantConfig()
+PLANT = plant_config()
 POINTS = [0.2, 0.4, 0.5]
 
 
