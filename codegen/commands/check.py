@@ -35,11 +35,11 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(report, indent=2, sort_keys=True))
     else:
         print(format_report(report))
-    for frequency, zeta in ((m["frequency_hz"], m["damping_ratio"])
-                            for m in report["undamped_error_modes"]):
-        print(f"warning: error mode at {frequency:.4g} Hz has damping ratio {zeta:.3g} "
-              "(< 0.02): its estimate rings", file=sys.stderr)
-    if not report["usable"]:
+    if report["usable"]:
+        for mode in report["undamped_error_modes"]:
+            print(f"warning: error mode at {mode['frequency_hz']:.4g} Hz has damping ratio "
+                  f"{mode['damping_ratio']:.3g} (< 0.02): its estimate rings", file=sys.stderr)
+    else:
         raise DesignError(f"observer design refused: {report['verdict']}")
     return 0
 

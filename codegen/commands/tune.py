@@ -5,9 +5,10 @@ Runs the MPGA of the config's ``tuning:`` section R times (seeds S..S+R-1; S def
 ``tuning.seed``, R to 1) against the FE truth plant, on the config's scenario or on the
 scenario set ``tuning.scenarios``, and keeps the best result of all runs: K_p with K_e
 fixed (``search: K_p``, the paper's route) or the Kalman process-noise weights
-(``search: kalman``). The scenario set is simulated and the populations are scored on
-Dask workers: a local cluster of W single-threaded processes (default: one per CPU;
-``--workers 1`` runs everything in this process) or the cluster at ``--scheduler``.
+(``search: kalman``). A scenario set is simulated and the populations are scored on Dask
+workers: a local cluster of W single-threaded processes (default: one per CPU;
+``--workers 1`` runs everything in this process) or the cluster at ``--scheduler``; a
+single scenario runs in this process.
 Writes, atomically:
 
 * ``TUNED.yaml`` (default ``<CONFIG without .yaml>.tuned.yaml`` beside CONFIG): the input
@@ -46,7 +47,7 @@ from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.report.paper_section4 import convergence_png
-from tflm_codegen.sim.executor import Executor
+from tflm_codegen.sim.executor import Executor, InProcess
 from tflm_codegen.tuning.tune import BOUND_MARGIN, TuningResult, prepare_fitness, spread, tune
 from tflm_codegen.tuning.tuned_config import tuned_yaml
 
@@ -117,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
     check_output(out.parent, [out.name, plot.name], "-o")
     raw = load_yaml(config_path)
     config = parse_config(raw)
-    executor = executor_option(args)
+    executor = executor_option(args) if config.tuning.scenarios is not None else InProcess()
     try:
         results = run_tuning(config, seed, runs, sys.stderr, executor)
     finally:

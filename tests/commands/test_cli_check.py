@@ -11,7 +11,11 @@ import pytest
 
 from helpers.table1 import PLANT_YAML
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+EXAMPLE = EXAMPLES / "paper_table1.yaml"
+"""The shipped, recommended design (Kalman route, 2 loaded modes, force disturbance)."""
+PAPER = EXAMPLES / "paper_section4.yaml"
+"""The paper's section 4 (Riccati K_e, tuned K_p, cantilever basis)."""
 CONSOLE_SCRIPT = Path(sys.executable).parent / "tflm-codegen"
 
 
@@ -30,26 +34,57 @@ def report() -> dict:
 def test_json_report_has_the_documented_keys(report: dict) -> None:
     for key in ("model_frequencies_hz", "plant_frequencies_hz", "observable", "spectral_radius",
                 "lyapunov_min_eig", "stable", "metrics", "K_e", "K_p", "error_eigenvalues",
+                "error_modes", "undamped_error_modes", "route", "gain_units",
                 "observability", "verdict", "config_hash"):
         assert key in report
     assert report["observable"] is True and report["stable"] is True
     assert report["verdict"] == "usable"
+    assert report["route"] == "kalman"
+    assert report["model"]["basis"] == "loaded" and report["model"]["force_disturbance"]
     assert len(report["plant_frequencies_hz"]) == 3
-    assert len(report["model_frequencies_hz"]) == 1
+    assert len(report["model_frequencies_hz"]) == 2
     assert 0 < report["spectral_radius"] < 1
-    assert report["model_frequencies_hz"][0] > report["plant_frequencies_hz"][0]
-    co, ilo = report["metrics"]["CO"], report["metrics"]["ILO"]
+    assert report["model_frequencies_hz"] == pytest.approx(report["plant_frequencies_hz"][:2],
+                                                           rel=2e-4)
+    assert len(report["error_modes"]) == 7
+    assert min(m["damping_ratio"] for m in report["error_modes"]) >= 0.02
+    assert report["undamped_error_modes"] == []
+    metrics = report["metrics"]
+    assert sorted(metrics) == ["CO", "CO_measured", "ILO", "static"]
+    ilo = metrics["ILO"]
     assert [p["x"] for p in ilo["points"]] == [0.4, 0.5]
-    assert ilo["points"][0]["rms"] < co["points"][0]["rms"]
+    for i in range(2):
+        for baseline in ("CO", "CO_measured", "static"):
+            assert ilo["points"][i]["nrms"] < metrics[baseline]["points"][i]["nrms"]
+    assert metrics["static"]["slider_position"] is None
 
 
 def test_text_report_lists_every_section() -> None:
-    result = run("check", str(EXAMPLE))
-    assert result.returncode == 0
-    for label in ("model freq (Hz)", "plant freq (Hz)", "observable:", "K_e:", "K_p:",
-                  "error eigenvalues", "spectral radius:", "eq. 22 min eig:", "verdict:",
-                  "w(0.4 m)", "w(0.5 m)"):
-        assert label in result.stdout
+    for config, lyapunov in ((EXAMPLE, "Lyapunov:"), (PAPER, "eq. 22 min eig:")):
+        result = run("check", str(config))
+        assert result.returncode == 0
+        for label in ("model freq (Hz)", "plant freq (Hz)", "observable:", "design route:",
+                      "K_e:", "K_p:", "error modes:", "damping ratio", "spectral radius:",
+                      lyapunov, "verdict:", "w(0.4 m)", "w(0.5 m)", "ILO rms", "CO rms",
+                      "CO meas. rms", "static rms"):
+            assert label in result.stdout
+
+
+def test_nearly_undamped_error_modes_are_reported_and_warned(tmp_path: Path) -> None:
+    """The paper's design with K_p = 0 (its CO): the first mode's error decays barely faster
+    than the beam's own vibration (ζ < 0.02), which check prints and warns about."""
+    cfg = tmp_path / "co.yaml"
+    cfg.write_text(PAPER.read_text().replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
+                                             "K_p: [0.0, 0.0, 0.0, 0.0]"))
+    result = run("check", str(cfg))
+    assert result.returncode == 0, result.stderr
+    assert "(nearly undamped)" in result.stdout
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 2   # the complex pair of the first mode
+    assert "Hz has damping ratio 0.01" in warnings[0] and "(< 0.02)" in warnings[0]
+    report = json.loads(run("check", str(cfg), "--json").stdout)
+    assert len(report["undamped_error_modes"]) == 2
+    assert all(m["damping_ratio"] < 0.02 for m in report["undamped_error_modes"])
 
 
 def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
@@ -77,11 +112,14 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
      "plant.slider_mass, plant.payload_mass, plant.guide_friction, plant.structural_damping "
      "missing too; tflm-codegen init writes a complete config)"),
     ("plant: [\n", "YAML syntax error at line 2, column 1"),
-    (EXAMPLE.read_text().replace("R: 1.0e-6 ", "R: 1e-300 "),
+    (PAPER.read_text().replace("R: 1.0e-6 ", "R: 1e-300 "),
      "error: observer.riccati: eq. 17 has no accurate stabilizing solution for R = 1e-300"),
-    (EXAMPLE.read_text().replace("youngs_modulus: 197e9", "youngs_modulus: 1e16"),
+    (PAPER.read_text().replace("youngs_modulus: 197e9", "youngs_modulus: 1e16"),
      "error: observer design refused: mode 1 of the model (1110.17 Hz) lies above the "
      "Nyquist frequency 500 Hz"),
+    (EXAMPLE.read_text().replace("sample_time: 0.001 ", "sample_time: 0.02 "),
+     "error: observer design refused: mode 2 of the model (49.0538 Hz) lies above the "
+     "Nyquist frequency 25 Hz"),
 ])
 def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
                                                       expected: str) -> None:
@@ -100,7 +138,7 @@ def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
 def test_a_slow_sample_time_needs_no_can_section(tmp_path: Path) -> None:
     """T = 0.1 s: the CAN timeout defaults to 10 samples, not to 10 ms (refused before)."""
     cfg = tmp_path / "slow.yaml"
-    cfg.write_text(EXAMPLE.read_text().replace("sample_time: 0.001", "sample_time: 0.1"))
+    cfg.write_text(PAPER.read_text().replace("sample_time: 0.001", "sample_time: 0.1"))
     result = run("check", str(cfg), "--json")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["usable"] is True

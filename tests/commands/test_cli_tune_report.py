@@ -14,10 +14,12 @@ from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import MANIFEST
-from tflm_codegen.report.design_report import build_report
-from tflm_codegen.report.paper_section4 import FIGURES
+from tflm_codegen.report.design_report import ESTIMATORS, build_report
+from tflm_codegen.report.paper_section4 import FIGURES, ROBUSTNESS_FIGURE
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_section4.yaml"
+"""The paper's route (K_p tuned with K_e fixed) on one scenario; the Kalman search over a
+scenario set is in ``test_cli_robust_tune.py``."""
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SMALL = {"populations": 3, "individuals": 10, "stall_generations": 3, "max_generations": 12}
 
@@ -61,7 +63,7 @@ def test_tune_writes_a_gains_file_and_the_convergence_plot(tuned: dict) -> None:
     assert text.startswith("# Tuned gains written by tflm-codegen")
     joined = "\n".join(header)
     for fact in ("--seed 3", "objective tip", "seed 3,", "generations (stopped by",
-                 "J = ", "K_p = 0: J = "):
+                 "J = ", "(conventional observer: J = ", "distance to the bounds"):
         assert fact in joined
     png = out.with_name("arm.tuned.convergence.png").read_bytes()
     assert png.startswith(PNG_SIGNATURE)
@@ -182,30 +184,56 @@ def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_report_writes_the_figures_and_the_table(report_folder: dict) -> None:
     assert report_folder["status"] == 0
     files = _listing(report_folder["out"])
-    assert sorted(files) == sorted([MANIFEST, "report.md", *FIGURES])
-    for name in FIGURES:
+    assert sorted(files) == sorted([MANIFEST, "report.md", *FIGURES, ROBUSTNESS_FIGURE])
+    for name in (*FIGURES, ROBUSTNESS_FIGURE):
         assert files[name].startswith(PNG_SIGNATURE)
         assert f"]({name})" in files["report.md"].decode()
 
 
-def test_report_table_equals_the_design_report(report_folder: dict) -> None:
-    text = (report_folder["out"] / "report.md").read_text()
-    metrics = build_report(load_config(report_folder["config"]))["metrics"]
-    co, ilo = metrics["CO"], metrics["ILO"]
-    expected = {f"w({c['x']:g} m)": (c, i) for c, i in zip(co["points"], ilo["points"],
-                                                            strict=True)}
-    expected["w(L), tip"] = (co["tip_deflection"], ilo["tip_deflection"])
-    expected["Z, slider"] = (co["slider_position"], ilo["slider_position"])
+def _table_rows(text: str, first: str) -> dict[str, list[str]]:
+    """Cells of the Markdown rows whose first cell starts with ``first``."""
     rows = {}
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if cells[0] in expected:
-            rows[cells[0]] = [float(v) for v in cells[2:8]]
-    assert sorted(rows) == sorted(expected)
-    for name, (c, i) in expected.items():
-        wanted = [c["rms"], i["rms"], c["max"], i["max"], c["iae"], i["iae"]]
-        assert rows[name] == [float(f"{v:.4e}") for v in wanted], name
+        if line.startswith("|") and cells[0].startswith(first):
+            rows[cells[0]] = cells
+    return rows
+
+
+def test_report_table_equals_the_design_report(report_folder: dict) -> None:
+    """rms and % of ILO, CO, CO at the measured start and static, as ``check`` computes them."""
+    text = (report_folder["out"] / "report.md").read_text()
+    metrics = build_report(load_config(report_folder["config"]))["metrics"]
+    rows = _table_rows(text, "w(")
+    names = list(ESTIMATORS)
+    for i, x in enumerate((0.4, 0.5)):
+        cells = rows[f"w({x:g} m)"]
+        wanted = [metrics[n]["points"][i] for n in names]
+        assert [float(c) for c in cells[2:6]] == [float(f"{m['rms']:.4e}") for m in wanted]
+        assert [float(c) for c in cells[6:10]] == [float(f"{100 * m['nrms']:.3g}")
+                                                  for m in wanted]
+    slider = _table_rows(text, "Z, slider")["Z, slider"]
+    assert slider[5] == "—" and slider[9] == "—"          # no static slider estimate
     assert load_config(report_folder["config"]).config_hash in text
+
+
+def test_report_robustness_sweeps_meet_the_design_report_at_the_nominal_arm(
+        report_folder: dict) -> None:
+    """Four sweeps of five levels; at E x1 the arm is the nominal one, so the row's errors
+    are the design report's (mean over the points)."""
+    text = (report_folder["out"] / "report.md").read_text()
+    assert "## Robustness" in text and f"]({ROBUSTNESS_FIGURE})" in text
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "(" in line
+            and line.split("|")[1].strip().split(" (")[0] in (
+                "payload mass", "Young's modulus", "tip-sensor noise", "move acceleration")]
+    assert len(rows) == 20
+    nominal = next(r for r in rows if r.startswith("| Young's modulus") and
+                   r.split("|")[2].strip() == "1")
+    cells = [c.strip() for c in nominal.strip("|").split("|")]
+    metrics = build_report(load_config(report_folder["config"]))["metrics"]
+    for column, name in ((2, "ILO"), (3, "CO"), (4, "static")):
+        mean = sum(p["nrms"] for p in metrics[name]["points"]) / 2
+        assert float(cells[column]) == pytest.approx(100 * mean, rel=5e-3)
 
 
 def test_report_default_folder_and_rerun(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

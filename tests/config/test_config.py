@@ -12,6 +12,7 @@ from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.errors import ConfigError
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+PAPER = EXAMPLE.with_name("paper_section4.yaml")
 
 MINIMAL = {
     "plant": dict(PLANT),
@@ -38,8 +39,13 @@ def test_example_loads_with_table1_values() -> None:
     assert cfg.plant.youngs_modulus == 197e9
     assert (cfg.plant.slider_mass, cfg.plant.payload_mass) == (0.5, 0.2)
     assert cfg.observer.points == (0.4, 0.5)
-    assert cfg.observer.riccati is not None
-    assert any(cfg.observer.K_p)
+    assert cfg.observer.kalman is not None and cfg.observer.route == "kalman"
+    assert cfg.model.basis == "loaded" and cfg.model.force_disturbance
+    assert cfg.state_dim == 7
+    paper = load_config(PAPER)
+    assert paper.plant == cfg.plant
+    assert paper.observer.riccati is not None and any(paper.observer.K_p)
+    assert paper.model.basis == "cantilever" and paper.scenario.observer_start == "zero"
 
 
 def test_defaults_fill_a_minimal_config() -> None:
@@ -103,9 +109,48 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
     (_with("observer.K_p", [1, 2, 3]),
      "observer.K_p: has 3 values; a list of 4 numbers (2*modes+2"),
     (_with("observer.K_p", [1, 2, "x", 4]), "observer.K_p[2]: is a string; a number is allowed"),
-    (_with("observer.K_e", [1, 2, 3, 4]), "observer.K_e: both K_e and riccati given; exactly one"),
+    (_with("observer.K_e", [1, 2, 3, 4]),
+     "observer.riccati: K_e and riccati given; exactly one of K_e (4 values), riccati {Q, R} "
+     "and kalman {force, modes, force_drift} is allowed"),
     (_with("observer.riccati", None) | {"observer": {"sample_time": 0.001, "points": [0.4]}},
-     "observer.K_e: neither K_e nor riccati given; exactly one of K_e"),
+     "observer.K_e: none of K_e, riccati and kalman given; exactly one of K_e"),
+    (_with("model.basis", "free"),
+     "model.basis: 'free' is not a mode basis; loaded or cantilever is allowed"),
+    (_with("model.formulation", "paper"),
+     "model.formulation: paper (eq. 11 as printed) is written for the cantilever shapes, not "
+     "the loaded basis"),
+    (_with("model.force_disturbance", 1),
+     "model.force_disturbance: is a int; true or false is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": 0.5}),
+     "scenario.move.acceleration: is missing"),
+    (_with("scenario.move", {"distance": 0, "velocity": 0.5, "acceleration": 2}),
+     "scenario.move.distance: is 0; a non-zero distance in m is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": -1, "acceleration": 2}),
+     "scenario.move.velocity: -1 is out of range; a number > 0 is allowed"),
+    (_with("scenario", {"move": {"distance": 0.5, "velocity": 1, "acceleration": 2},
+                        "acceleration": 1.0}),
+     "scenario.acceleration: is given with move"),
+    (_with("scenario.observer_start", "guess"),
+     "scenario.observer_start: 'guess' is not an observer start; measured or zero is allowed"),
+    (_with("scenario.metrics_start", 2.5),
+     "scenario.metrics_start: 2.5 s is not before the end; 0 <= metrics_start < duration"),
+    (_with("tuning.search", "kalman"),
+     "tuning.search: kalman does not fit the observer's design route"),
+    (_with("tuning.aggregate", "relative"),
+     "tuning.aggregate: relative needs objective: points"),
+    (_with("tuning.aggregate", "median"),
+     "tuning.aggregate: 'median' is not an aggregate; mean or worst or relative is allowed"),
+    (_with("tuning.scenarios", {"payload_mass": []}),
+     "tuning.scenarios.payload_mass: is empty"),
+    (_with("tuning.scenarios", {"payload_mass": [-0.1]}),
+     "tuning.scenarios.payload_mass[0]: -0.1 is out of range"),
+    (_with("tuning.scenarios", {"youngs_modulus_scale": [0.0]}),
+     "tuning.scenarios.youngs_modulus_scale[0]: 0 is out of range; a number > 0"),
+    (_with("tuning.scenarios", {"moves": [{"distance": 0.5}]}),
+     "tuning.scenarios.moves[0].velocity: is missing"),
+    (_with("tuning.scenarios", {"moves": []}),
+     "tuning.scenarios.moves: is not a non-empty list"),
+    (_with("tuning.scenarios", {"wind": [1]}), "tuning.scenarios.wind: unknown key"),
     (_with("observer.riccati", {"Q": [1, 1, 0, 1], "R": 1}),
      "observer.riccati.Q: is not positive definite (smallest eigenvalue 0); a positive definite"),
     (_with("observer.riccati", {"Q": [[1, 2, 0, 0], [2, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
@@ -125,7 +170,8 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
      "scenario.duration: 0.0001 s is shorter than one sample"),
     (_with("tuning", [1]), "tuning: is a list; a mapping of keys is allowed"),
     (_with("tuning.colour", 1),
-     "tuning.colour: unknown key; keys allowed here: bounds, crossover_range, final_time, "),
+     "tuning.colour: unknown key; keys allowed here: aggregate, bounds, crossover_range, "
+     "error_limit, final_time, "),
     (_with("tuning.populations", 0),
      "tuning.populations: 0 is out of range; an integer 1..100 is allowed"),
     (_with("tuning.individuals", 1.5),
@@ -140,8 +186,8 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
     (_with("tuning.mutation_range", [0.0, "x"]),
      "tuning.mutation_range[1]: is a string; a number is allowed"),
     (_with("tuning.bounds", [1, 2, 3]),
-     "tuning.bounds: has 3 values; a list [low, high] for every K_p element or a mapping "
-     "{lower, upper} of 4 values each is allowed"),
+     "tuning.bounds: has 3 values; a list [low, high] for every searched element or a "
+     "mapping {lower, upper} of 4 values each is allowed"),
     (_with("tuning.bounds", "wide"), "tuning.bounds: is a string; a list [low, high]"),
     (_with("tuning.bounds", [10, -10]),
      "tuning.bounds: lower 10 is above upper -10; lower <= upper is allowed"),
@@ -226,3 +272,37 @@ def test_config_hash_ignores_formatting_but_not_values(tmp_path: Path) -> None:
     c = tmp_path / "c.yaml"
     c.write_text(PLANT_YAML + "observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 5]}\n")
     assert load_config(c).config_hash != load_config(a).config_hash
+
+
+def test_example_tunes_the_kalman_weights_over_its_scenario_set() -> None:
+    cfg = load_config(EXAMPLE)
+    tuning = cfg.tuning
+    assert (tuning.search, tuning.aggregate, tuning.objective) == ("kalman", "relative", "points")
+    assert tuning.scenarios.size == len(tuning.scenarios.payload_mass) * 2 * 2 * 2 * 3 >= 24
+    assert [m.acceleration for m in tuning.scenarios.moves] == [2.0, 30.0, 100.0]
+    assert len(tuning.lower) == len(cfg.observer.kalman.weights) == 4
+    assert all(low > 0 for low in tuning.lower)
+
+
+def test_scenario_set_levels_default_to_the_nominal_arm() -> None:
+    cfg = parse_config(_with("tuning.scenarios", {"tip_noise": [0.0, 1e-4]}))
+    spec = cfg.tuning.scenarios
+    assert spec.payload_mass == (0.2,) and spec.youngs_modulus_scale == (1.0,)
+    assert spec.coulomb_friction == (0.0,) and spec.structural_damping == (0.01,)
+    assert spec.moves is None and spec.fe_elements == 20 and spec.size == 2
+    assert cfg.tuning.aggregate == "mean"   # objective tip: no static estimate to compare
+
+
+def test_kalman_bounds_default_to_three_decades_around_each_weight() -> None:
+    raw = copy.deepcopy(MINIMAL)
+    raw["model"] = {"modes": 1}
+    raw["observer"] = {"sample_time": 0.001, "points": [0.4],
+                       "noise": {"slider_position": 1e-6, "tip_deflection": 1e-4},
+                       "kalman": {"force": 0.5, "modes": [2.0]}}
+    tuning = parse_config(raw).tuning
+    assert tuning.search == "kalman"
+    assert tuning.lower == pytest.approx((0.5e-3, 2e-3)) and tuning.upper == pytest.approx(
+        (500.0, 2000.0))
+    raw["tuning"] = {"bounds": [0.0, 1.0]}
+    with pytest.raises(ConfigError, match="lower bound 0 of weight 0 is not positive"):
+        parse_config(raw)

@@ -192,9 +192,11 @@ def test_gains_that_overflow_the_discretization_are_a_design_error() -> None:
 
 
 def test_a_mode_above_the_nyquist_frequency_is_refused() -> None:
-    """Table 1 with E = 1e16 Pa: the one modelled mode is at 1,110 Hz, sampled at 1 kHz."""
+    """Table 1 with E = 1e16 Pa: the one modelled (cantilever-basis) mode is at 1,110 Hz,
+    sampled at 1 kHz."""
     config = _config(1)
-    stiff = replace(config, plant=replace(config.plant, youngs_modulus=1e16))
+    stiff = replace(config, plant=replace(config.plant, youngs_modulus=1e16),
+                    model=replace(config.model, basis="cantilever"))
     with pytest.raises(DesignError) as info:
         design_observer(stiff)
     assert str(info.value) == (

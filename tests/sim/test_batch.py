@@ -12,7 +12,8 @@ from tflm_codegen.design.discretize import spectral_radius
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.sim.batch import simulate_batch
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_section4.yaml"
+"""The paper's observer: spectral radius 0.997, the slowest test of the blocked algorithm."""
 
 
 def _stable_observers(count: int, nx: int, seed: int) -> tuple[np.ndarray, ...]:
@@ -66,3 +67,20 @@ def test_simulate_batch_matches_the_l0_reference_on_the_scenario() -> None:
     ref = d.simulate(u, y, np.zeros(4))
     xs = simulate_batch(d.Phi[None], d.Gamma_u[None], d.Gamma_y[None], u, y, np.zeros(4))[0]
     assert np.all(np.abs(xs - ref).max(axis=0) <= 1e-12 * np.abs(ref).max(axis=0))
+
+
+def test_stacked_scenarios_equal_one_scenario_at_a_time() -> None:
+    """S input sequences with their own x0: the same as S separate runs."""
+    Phi, Gu, Gy = _stable_observers(4, 5, seed=11)
+    rng = np.random.default_rng(12)
+    u, y, x0 = (rng.standard_normal((3, 301)), rng.standard_normal((3, 301, 2)),
+                rng.standard_normal((3, 5)))
+    rows = rng.standard_normal((2, 5))
+    stacked = simulate_batch(Phi, Gu, Gy, u, y, x0, rows=rows)
+    assert stacked.shape == (4, 3, 302, 2)
+    for s in range(3):
+        single = simulate_batch(Phi, Gu, Gy, u[s], y[s], x0[s], rows=rows)
+        assert np.abs(stacked[:, s] - single).max() <= 1e-13 * np.abs(single).max()
+        for p in range(4):
+            ref = _stepwise(Phi[p], Gu[p], Gy[p], u[s], y[s], x0[s]) @ rows.T
+            assert np.abs(stacked[p, s] - ref).max() <= 1e-12 * np.abs(ref).max()

@@ -1,4 +1,4 @@
-"""Section 4 scenario: truth plant under position control, CO vs ILO."""
+"""The closed-loop scenario: the paper's section 4 (CO vs ILO) and the trapezoid move."""
 
 from __future__ import annotations
 
@@ -11,14 +11,22 @@ import pytest
 from tflm_codegen.config.document import load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.report.design_report import scenario_metrics
-from tflm_codegen.sim.scenario import error_metrics, estimate, reference_motion, simulate_truth
+from tflm_codegen.sim.scenario import (
+    error_metrics,
+    estimate,
+    initial_estimate,
+    reference_motion,
+    simulate_truth,
+    trapezoid,
+)
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+PAPER = EXAMPLES / "paper_section4.yaml"
 
 
 @pytest.fixture(scope="module")
 def config():
-    return load_config(EXAMPLE)
+    return load_config(PAPER)
 
 
 @pytest.fixture(scope="module")
@@ -62,14 +70,14 @@ def test_improved_observer_beats_the_conventional_one(config, truth) -> None:
     ilo = design_observer(config)
     co = design_observer(config, ilo.model, K_p=np.zeros(4))
     points = config.observer.points
-    m_ilo = scenario_metrics(config, truth, estimate(ilo, truth, points))
-    m_co = scenario_metrics(config, truth, estimate(co, truth, points))
+    m_ilo = scenario_metrics(config, truth, estimate(ilo, truth, points, "zero"))
+    m_co = scenario_metrics(config, truth, estimate(co, truth, points, "zero"))
     assert m_ilo["tip_deflection"]["iae"] < 0.1 * m_co["tip_deflection"]["iae"]
     for c, i in zip(m_co["points"], m_ilo["points"], strict=True):
         assert i["rms"] < 0.1 * c["rms"] and i["max"] < 0.1 * c["max"]
     # both remove the 0.3 m initial disturbance: slider error small after 0.5 s
     for design in (co, ilo):
-        est = estimate(design, truth, points)
+        est = estimate(design, truth, points, "zero")
         assert np.abs(truth.slider_position - est.slider_position)[500:].max() < 1e-3
 
 
@@ -77,3 +85,33 @@ def test_error_metrics_definitions() -> None:
     e = np.array([1.0, -2.0, 2.0, -1.0])
     m = error_metrics(e, 0.5)
     assert m == {"rms": pytest.approx(np.sqrt(2.5)), "max": 2.0, "iae": 3.0}
+    truth = np.array([2.0, 2.0, -2.0, 2.0])
+    assert error_metrics(e, 0.5, truth)["nrms"] == pytest.approx(np.sqrt(2.5) / 2.0)
+
+
+def test_trapezoid_move_integrates_to_the_distance_and_rests() -> None:
+    """Numerically integrated acceleration and velocity reproduce velocity and position."""
+    t = np.linspace(0.0, 2.0, 200001)
+    for distance, velocity, acceleration in ((0.5, 0.5, 2.0), (-0.4, 1.0, 100.0),
+                                             (0.1, 1.0, 2.0)):          # the last: a triangle
+        z, v, a = trapezoid(t, distance, velocity, acceleration)
+        dt = t[1] - t[0]
+        assert np.cumsum(a)[:-1] * dt == pytest.approx(v[1:], abs=acceleration * 2 * dt)
+        assert np.cumsum(v)[:-1] * dt == pytest.approx(z[1:], abs=1e-4)
+        assert z[-1] == pytest.approx(distance) and v[-1] == 0.0 and a[-1] == 0.0
+        assert np.abs(v).max() <= velocity + 1e-12 and np.abs(a).max() == acceleration
+        assert np.all(np.sign(z[1:]) == np.sign(distance))
+    _, v, _ = trapezoid(t, 0.1, 1.0, 2.0)
+    assert np.abs(v).max() == pytest.approx(np.sqrt(0.1 * 2.0), rel=1e-4)   # never reaches 1
+
+
+def test_shipped_scenario_is_a_trapezoid_from_rest_observed_from_the_measured_start() -> None:
+    config = load_config(EXAMPLES / "paper_table1.yaml")
+    truth = simulate_truth(config)
+    z_ref, _, _ = reference_motion(config, truth.time)
+    assert z_ref[-1] == pytest.approx(config.scenario.move.distance)
+    assert np.abs(truth.slider_position - z_ref).max() < 5e-3
+    assert np.abs(truth.slider_velocity[-200:]).max() < 5e-3        # at rest again
+    x0 = initial_estimate(7, truth.measurements[0], "measured")
+    assert x0[0] == truth.measurements[0, 0] and not x0[1:].any()
+    assert not initial_estimate(7, truth.measurements[0], "zero").any()

@@ -1,4 +1,6 @@
-"""MPGA tuning of K_p: batched fitness, feasibility, reproducibility, the shipped example."""
+"""MPGA tuning, the paper's route (K_p with K_e fixed, eq. 23): batched fitness,
+feasibility, reproducibility, the paper's example. The Kalman search over scenario sets:
+``test_robust_tuning.py``."""
 
 from __future__ import annotations
 
@@ -13,11 +15,13 @@ from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.report.design_report import build_report
 from tflm_codegen.sim.scenario import error_metrics, estimate, simulate_truth
-from tflm_codegen.tuning import tune as tuning
+from tflm_codegen.sim.scenario_set import stack
+from tflm_codegen.tuning import fitness as fitness_module
 from tflm_codegen.tuning.mpga import InfeasibleError
-from tflm_codegen.tuning.tune import Fitness, spread, tune
+from tflm_codegen.tuning.tune import Fitness, prepare_fitness, spread, tune
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_section4.yaml"
+"""The paper's design: Riccati K_e, K_p tuned in [-2000, 2000] (eq. 23, one scenario)."""
 SMALL = {"populations": 4, "individuals": 12, "stall_generations": 4, "max_generations": 30}
 UNSTABLE = [0.0, -5e4, 0.0, 0.0]
 
@@ -40,7 +44,7 @@ def _reference_J(config, truth, K_p: np.ndarray) -> float:
     design = design_observer(config, K_p=K_p)
     if design.refusal() is not None:
         return float("inf")
-    est = estimate(design, truth, config.observer.points)
+    est = estimate(design, truth, config.observer.points, config.scenario.observer_start)
     T = config.observer.sample_time
     n = round(config.tuning.final_time / T)
     if config.tuning.objective == "tip":
@@ -57,7 +61,7 @@ def test_batched_fitness_equals_the_per_candidate_reference(objective: str,
     config = _example(keys, duration=1.0)
     truth = simulate_truth(config)
     K_p = _candidates()
-    values = Fitness(config, truth=truth)(K_p)
+    values = Fitness(config, stack([truth]))(K_p)
     reference = np.array([_reference_J(config, truth, k) for k in K_p])
     assert np.array_equal(np.isinf(values), np.isinf(reference))
     assert np.isinf(values).sum() >= 2 and np.isfinite(values).sum() >= 3
@@ -68,7 +72,7 @@ def test_batched_fitness_equals_the_per_candidate_reference(objective: str,
 def test_fitness_of_the_configured_K_p_is_the_reports_ilo_tip_iae() -> None:
     config = load_config(EXAMPLE)
     report = build_report(config)
-    J = Fitness(config)(np.array([config.observer.K_p, np.zeros(4)]))
+    J = prepare_fitness(config)(np.array([config.observer.K_p, np.zeros(4)]))
     assert J[0] == pytest.approx(report["metrics"]["ILO"]["tip_deflection"]["iae"], rel=1e-12)
     assert J[1] == pytest.approx(report["metrics"]["CO"]["tip_deflection"]["iae"], rel=1e-12)
 
@@ -77,19 +81,20 @@ def test_infeasible_candidates_get_inf_and_are_never_simulated(
         monkeypatch: pytest.MonkeyPatch) -> None:
     config = _example(duration=0.3)
     simulated: list[int] = []
-    real = tuning.simulate_batch
+    real = fitness_module.simulate_batch
 
     def recording(Phi, *args, **kwargs):
         simulated.append(Phi.shape[0])
         return real(Phi, *args, **kwargs)
 
-    monkeypatch.setattr(tuning, "simulate_batch", recording)
+    monkeypatch.setattr(fitness_module, "simulate_batch", recording)
     K_p = _candidates()
-    values = Fitness(config)(K_p)
+    fitness = prepare_fitness(config)
+    values = fitness(K_p)
     stable = np.array([design_observer(config, K_p=k).refusal() is None for k in K_p])
     assert np.array_equal(np.isfinite(values), stable)
     assert simulated == [int(stable.sum())]
-    Fitness(config)(np.array([UNSTABLE, UNSTABLE]))
+    fitness(np.array([UNSTABLE, UNSTABLE]))
     assert simulated == [int(stable.sum())]
 
 
@@ -112,7 +117,7 @@ def test_a_box_without_stable_K_p_raises() -> None:
 
 def test_tune_is_reproducible_for_a_seed() -> None:
     config = _example(SMALL, duration=0.5)
-    fitness = Fitness(config)
+    fitness = prepare_fitness(config)
     first, again = tune(config, seed=7, fitness=fitness), tune(config, seed=7, fitness=fitness)
     assert np.array_equal(first.K_p, again.K_p) and first.J == again.J
     assert np.array_equal(first.history, again.history)
@@ -122,7 +127,7 @@ def test_tune_is_reproducible_for_a_seed() -> None:
     assert not np.array_equal(other.history, first.history)
 
 
-def test_tuned_ilo_beats_co_on_the_shipped_example() -> None:
+def test_tuned_ilo_beats_co_on_the_papers_example() -> None:
     config = _example(SMALL)
     result = tune(config, seed=0)
     assert result.J < result.J_conventional / 5.0
@@ -134,10 +139,10 @@ def test_tuned_ilo_beats_co_on_the_shipped_example() -> None:
         assert ilo["rms"] < co["rms"] and ilo["iae"] < co["iae"] and ilo["max"] < co["max"]
 
 
-def test_the_shipped_K_p_is_as_good_as_a_fresh_tune_and_a_local_minimum() -> None:
-    """examples/paper_table1.yaml: no run of its tune command, and no neighbour, does better."""
+def test_the_papers_K_p_is_as_good_as_a_fresh_tune_and_a_local_minimum() -> None:
+    """examples/paper_section4.yaml: no run of its tune command, and no neighbour, does better."""
     config = load_config(EXAMPLE)
-    fitness = Fitness(config)
+    fitness = prepare_fitness(config)
     shipped = np.array(config.observer.K_p)
     J_shipped = fitness(shipped)[0]
     assert J_shipped <= tune(config, seed=0, fitness=fitness).J * (1.0 + 1e-12)
