@@ -1,0 +1,65 @@
+"""`tflm-codegen tune` on a scenario set with the Kalman search, as a user runs it."""
+
+from __future__ import annotations
+
+import copy
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tflm_codegen.cli import main
+from tflm_codegen.config.document import load_config
+from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.design.observer import design_observer
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
+SMALL = {"populations": 3, "individuals": 8, "stall_generations": 3, "max_generations": 6,
+         "scenarios": {"payload_mass": [0.1, 0.4], "tip_noise": [0.0, 1e-4],
+                       "moves": [{"distance": 0.5, "velocity": 1.0, "acceleration": 60.0}],
+                       "fe_elements": 8}}
+
+
+def _config(folder: Path, **tuning: object) -> Path:
+    raw = copy.deepcopy(load_yaml(EXAMPLE))
+    raw["scenario"]["duration"] = 1.0
+    raw["tuning"].update(copy.deepcopy(SMALL) | tuning)
+    path = folder / "arm.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_tune_writes_the_kalman_weights(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                        workers: str) -> None:
+    config = _config(tmp_path)
+    out = tmp_path / "arm.tuned.yaml"
+    assert main(["tune", str(config), "-o", str(out), "--workers", workers]) == 0
+    stdout = capsys.readouterr().out
+    tuned = load_config(out)
+    assert tuned.observer.kalman != load_config(config).observer.kalman
+    assert design_observer(tuned).refusal() is None
+    assert "4 scenario(s)" in stdout and "distance to the bounds (log10 decades" in stdout
+    header = "\n".join(line for line in out.read_text().splitlines() if line.startswith("#"))
+    assert "the Kalman weights minimize J = geometric mean x worst" in header
+    assert "over 4 scenario(s)" in header
+    J = float(re.search(r"#   J = (\S+)   \(conventional", header).group(1))
+    assert 0 < J < float(re.search(r"conventional observer: J = (\S+)\)", header).group(1))
+
+
+def test_tune_warns_when_the_optimum_lies_on_a_bound(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    config = _config(tmp_path, bounds={"lower": [1e-5, 1e-6, 1e-4, 1e-2],
+                                       "upper": [1e-1, 1e-4, 1e1, 1e2]})
+    assert main(["tune", str(config), "-o", str(tmp_path / "t.yaml"), "--workers", "1"]) == 0
+    stdout = capsys.readouterr().out
+    assert "warning: the optimum lies on (within 1% of) a bound in element" in stdout
+    assert re.search(r"a bound in element \d \((lower|upper)\)", stdout)
+
+
+def test_a_bad_worker_count_is_one_line(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["tune", str(_config(tmp_path)), "--workers", "0"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "error: --workers: 0 is out of range; an integer 1..256 is allowed")
