@@ -18,13 +18,25 @@
  *      frame after init or a timeout is accepted whatever its counter.
  *   5. every signal within its DBC [min, max]  (${NAME}_APP_RX_OUT_OF_RANGE)
  *
+ * Two contexts (see ${name}_port.h):
+ *   ${name}_app_rx       interrupt (or task): validates one frame and stores the accepted
+ *                        sample or command in the mailbox (app->mailbox); O(1), never
+ *                        steps, packs or sends.
+ *   ${name}_app_process  task: takes the mailbox, supervises the input timeout, steps the
+ *                        observer, sends the estimate and status frames, applies commands.
+ *   ${NAME}_PORT_LOCK/UNLOCK cover only the mailbox hand-over (rx's store, process's take).
+ *
  * Scheduling (mode):
- *   EVENT     steps once per complete fresh sample set (a new valid sensor and force
- *             sample since the last step), inside ${name}_app_rx.
- *   PERIODIC  ${name}_app_tick, called every ${NAME}_APP_SAMPLE_PERIOD_US, steps with the
- *             latest valid sample.
- *   In both, a sample older than ${NAME}_APP_TIMEOUT_US is dropped (checked in rx and
- *   tick): no step until a new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT).
+ *   EVENT     process steps once per complete fresh sample set (a new valid sensor and
+ *             force sample since the last step): call it after every rx (lockstep).
+ *   PERIODIC  process steps with the latest valid sample at the first call at or after
+ *             each deadline of its own sample grid (period ${NAME}_APP_SAMPLE_PERIOD_US,
+ *             the first deadline one period after the first process call in this mode;
+ *             a grid more than 10 periods behind restarts from now): call it once when
+ *             the port's timer starts and then at least once per period.
+ *   In both, a sample older than ${NAME}_APP_TIMEOUT_US is dropped (checked in every
+ *   process call; rx resynchronizes the alive counters by the same rule): no step until a
+ *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT).
  *
  * State:  INIT      after init or reset, until the first step
  *         RUNNING   the last step succeeded
@@ -36,7 +48,7 @@
  *                   no estimate frame (outputs never carry NaN or Inf).
  * After every step the estimate frames carry the estimate read after the step (xhat[k+1]),
  * each value clamped into its DBC range. The status frame is sent every
- * ${NAME}_APP_STATUS_PERIOD_US (checked in rx and tick), its Page cycling 0..${status_pages}-1.
+ * ${NAME}_APP_STATUS_PERIOD_US (checked in process), its Page cycling 0..${status_pages}-1.
  *
  * Everything lives in the caller's ${name}_app_t: no heap, no static mutable state.
  */
@@ -57,12 +69,14 @@ extern "C" {
 #define ${NAME}_APP_TIMEOUT_US ${timeout_us}u          /* GenMsgTimeoutTime of the inputs */
 #define ${NAME}_APP_MAX_COUNTER_DELTA ${max_counter_delta}u       /* E2EMaxDeltaCounter */
 #define ${NAME}_APP_STATUS_PERIOD_US ${status_period_us}u   /* GenMsgCycleTime of Status */
-#define ${NAME}_APP_SAMPLE_PERIOD_US ${sample_period_us}u   /* observer sample time: tick period */
+#define ${NAME}_APP_SAMPLE_PERIOD_US ${sample_period_us}u   /* observer sample time: periodic grid */
 #define ${NAME}_APP_INNOVATION_SLIDER_M ${innovation_slider}  /* FAULT bound of |Z - Zhat|, m */
 #define ${NAME}_APP_INNOVATION_TIP_M ${innovation_tip}     /* FAULT bound of |w(L) - what(L)|, m */
 #define ${NAME}_APP_FAULT_SAMPLES ${fault_samples}u         /* consecutive samples beyond a bound */
-#define ${NAME}_APP_NRX ${nrx}                       /* received frames */
-#define ${NAME}_APP_NTX ${ntx}                       /* sent frames: estimates, status */
+#define ${NAME}_APP_NRX ${nrx}u                      /* received frames */
+#define ${NAME}_APP_NTX ${ntx}u                      /* sent frames: estimates, status */
+#define ${NAME}_APP_NX ((uint8_t)${NAME}_NX)           /* observer states */
+#define ${NAME}_APP_NPOINTS ((uint8_t)${NAME}_NPOINTS) /* estimated points */
 #define ${NAME}_APP_STATUS_PAGES ${status_pages}u     /* values of the status Page multiplexer */
 
 /* State, as the Status frame's State signal. */
@@ -106,10 +120,40 @@ typedef struct {
     bool synced;          /* last_counter is valid (false: accept any counter) */
 } ${name}_app_e2e_t;
 
-/* The application. Read any member; change them only through the functions below. */
+/* One input stream's latest accepted sample, as rx stored it. */
+typedef struct {
+    uint32_t time_us; /* reception time */
+    bool pending;     /* stored by rx, not taken by process yet */
+    bool fresh;       /* counts for the EVENT-mode step (a mode change clears it) */
+    bool held;        /* rx's view: not timed out or reset (alive counter resync rule) */
+} ${name}_app_slot_t;
+
+/* What rx stored for process since the last take. */
+typedef struct {
+    ${name}_app_slot_t sensor_slot;   /* slider_pos, tip_deflection */
+    ${name}_app_slot_t force_slot;    /* force */
+    float slider_pos;                 /* m */
+    float tip_deflection;             /* m */
+    float force;                      /* N */
+    bool invalid_input;               /* an input frame was rejected */
+    bool command_reset;               /* a Command with Reset = 1 was accepted ... */
+    float command_position;           /* ... its ResetPosition (the latest), m */
+    uint8_t command_mode;             /* Mode of the latest Command: 0 keep, else the mode */
+} ${name}_app_inbox_t;
+
+/* Mailbox from ${name}_app_rx (writer) to ${name}_app_process (taker). Touch it only
+ * inside ${NAME}_PORT_LOCK/UNLOCK; the application does so itself. */
+typedef struct {
+    ${name}_app_e2e_t e2e[${NAME}_APP_NRX];        /* per received frame */
+    uint32_t rx_count[${NAME}_APP_RX_NRESULTS];    /* frames per ${name}_app_rx_t (saturating) */
+    ${name}_app_inbox_t inbox;
+} ${name}_app_mailbox_t;
+
+/* The application. Read any member of the task side (after process, in the task);
+ * change them only through the functions below. */
 typedef struct {
     ${name}_state_t observer;          /* observer state xhat */
-    void *port;                        /* passed to ${name}_port_send */
+    void *port;                        /* passed to ${name}_port_send and the lock */
     ${name}_app_mode_t mode;
     ${name}_app_state_t state;
     ${name}_app_cause_t cause;
@@ -122,41 +166,51 @@ typedef struct {
     bool force_valid;                  /* force held (not timed out) */
     bool sensor_fresh;                 /* new sensor sample since the last step */
     bool force_fresh;                  /* new force sample since the last step */
+    bool grid_started;                 /* PERIODIC: next_step_us is set */
+    uint32_t next_step_us;             /* PERIODIC: next deadline of the sample grid */
     uint16_t innovation_samples;       /* consecutive samples beyond an innovation bound */
-    ${name}_app_e2e_t rx_e2e[${NAME}_APP_NRX];     /* per received frame */
     uint8_t tx_counter[${NAME}_APP_NTX];           /* alive counter of the next sent frame */
-    uint32_t rx_count[${NAME}_APP_RX_NRESULTS];    /* frames per ${name}_app_rx_t (saturating) */
+    uint32_t rx_count[${NAME}_APP_RX_NRESULTS];    /* mailbox.rx_count as of the last take */
     uint32_t timeouts;                 /* times the input went stale (saturating) */
     uint32_t tx_failed;                /* frames ${name}_port_send dropped (saturating) */
     uint32_t steps;                    /* observer steps since init (saturating) */
     uint8_t status_page;               /* Page of the next status frame */
     bool status_sent;                  /* a status frame was sent since init */
     uint32_t status_time_us;           /* when the last status frame was sent */
+    ${name}_app_mailbox_t mailbox;     /* rx -> process, under the lock */
 } ${name}_app_t;
 
-/* Start: observer at slider_pos0 (m), beam at rest; state INIT; every counter zero.
- * `port` is handed to ${name}_port_send unchanged. */
+/* Context: task, before rx can run. Start: observer at slider_pos0 (m), beam at rest;
+ * state INIT; every counter zero. `port` is handed to ${name}_port_send and the lock
+ * macros unchanged. */
 void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_pos0,
                       void *port);
 
-/* Process one received frame at time now_us; in EVENT mode it may step the observer and
- * send the estimate frames; it sends the status frame when due. Returns the verdict. */
+/* Context: interrupt or task (one context at a time). O(1): validate one frame received
+ * at now_us (identifier, length and FD flag, CRC, alive counter, range) and store the
+ * accepted sample or command in the mailbox. Never steps, packs or sends. Returns the
+ * verdict. */
 ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame,
                                 uint32_t now_us);
 
-/* Time passes: supervise the input timeout, in PERIODIC mode step with the latest valid
- * sample and send the estimate frames, send the status frame when due. */
-void ${name}_app_tick(${name}_app_t *app, uint32_t now_us);
+/* Context: task. Take the mailbox, supervise the input timeout, apply commands, step the
+ * observer (EVENT: on a complete fresh sample set; PERIODIC: on its sample grid), send
+ * the estimate frames after a step and the status frame when due. Call it after rx (or
+ * when the RX interrupt signals the task) and at least every ${NAME}_APP_SAMPLE_PERIOD_US
+ * (PERIODIC) or ${NAME}_APP_STATUS_PERIOD_US (EVENT). */
+void ${name}_app_process(${name}_app_t *app, uint32_t now_us);
 
-/* What a Command frame with Reset = 1 does: observer re-initialized at slider_pos (m),
- * state INIT, fault cleared, held samples dropped; counters are kept. */
+/* Context: task. What a Command frame with Reset = 1 does: observer re-initialized at
+ * slider_pos (m), state INIT, fault cleared, held and pending samples dropped; counters
+ * are kept. */
 void ${name}_app_reset(${name}_app_t *app, float slider_pos);
 
-/* What a Command frame with Mode = EVENT or PERIODIC does (held samples are no longer
- * fresh, so the new mode starts with the next sample). */
+/* Context: task. What a Command frame with Mode = EVENT or PERIODIC does (held and
+ * pending samples are no longer fresh, so the new mode starts with the next sample; the
+ * PERIODIC grid restarts at the next process call). */
 void ${name}_app_set_mode(${name}_app_t *app, ${name}_app_mode_t mode);
 
-/* The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR
+/* Any context (pure). The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR
  * 0xFF) over data_id (low byte first) and data[1..len-1]; it belongs in data[0]. */
 uint8_t ${name}_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len);
 

@@ -5,21 +5,29 @@
  * The portable core (${name}_app.c, ${name}_can.c, ${name}.c, ${name}_casadi.c) includes
  * this header and nothing platform-specific: it never reads a clock, touches hardware or
  * allocates. A port - the glue between a CAN driver and the application - supplies the
- * hooks below and drives the application:
+ * hooks below and drives the application from two contexts:
  *
- *   ${name}_port_send()                REQUIRED  hand one frame to the CAN driver
- *   ${NAME}_PORT_LOCK / _UNLOCK        optional  critical section around the application
- *
- *   ${name}_app_init()                 once, before anything else
- *   ${name}_app_rx()                   for every received frame (task or interrupt)
- *   ${name}_app_tick()                 every ${NAME}_APP_SAMPLE_PERIOD_US in periodic mode;
- *                                      at any rate (for supervision and status) in event mode
+ *   hook / call                        context    what
+ *   ${name}_port_send()                task       REQUIRED: hand one frame to the CAN driver
+ *   ${NAME}_PORT_LOCK / _UNLOCK        both       optional: the mailbox hand-over
+ *   ${name}_app_init()                 task       once, before the RX interrupt is enabled
+ *   ${name}_app_rx()                   interrupt  for every received frame (O(1): validate,
+ *                                      (or task)  store in the mailbox; never steps or sends)
+ *   ${name}_app_process()              task       after rx (or when the RX interrupt
+ *                                                 signalled the task) and at least every
+ *                                                 ${NAME}_APP_SAMPLE_PERIOD_US (periodic
+ *                                                 mode) or ${NAME}_APP_STATUS_PERIOD_US
+ *                                                 (event mode): steps, sends, status
+ *   ${name}_app_reset(), _set_mode()   task       what the Command frame does
  *
  * Time is passed in by the caller as a free-running microsecond count (uint32_t, wraps
- * after 71.6 min; only differences are used), the same clock for every call.
+ * after 71.6 min; only differences are used), the same clock for every call. In periodic
+ * mode that clock is the observer's sample clock: process steps on its own grid of
+ * ${NAME}_APP_SAMPLE_PERIOD_US in it.
  *
- * Ports shipped in ports/: socketcan (Linux PF_CAN raw socket) and baremetal (emulated
- * Cortex-M4, semihosting). A new port needs only this header and ${name}_app.h.
+ * Ports shipped in ports/: template (a blank MCU port to fill in), socketcan (Linux PF_CAN
+ * raw socket), host and baremetal (replays on the PC and the emulated Cortex-M4) and fuzz
+ * (libFuzzer). A new port needs only this header and ${name}_app.h.
  */
 #ifndef ${NAME}_PORT_H
 #define ${NAME}_PORT_H
@@ -52,15 +60,20 @@ typedef struct {
  * or a driver handle; may be NULL). The frame is only valid during the call: copy it.
  * Return true when the frame was accepted by the driver, false when it was dropped (the
  * application counts it in TxFailed and does not advance that frame's alive counter).
- * Called from within ${name}_app_rx and ${name}_app_tick, inside the lock below: it must
- * not call back into the application and must not take the same (non-recursive) lock. */
+ * Called only from within ${name}_app_process (task context), outside the lock below: it
+ * must not call back into the application. */
 bool ${name}_port_send(void *port, const ${name}_frame_t *frame);
 
-/* Optional hooks: critical section around every ${name}_app_rx and ${name}_app_tick body,
- * needed when they run in different contexts (e.g. rx from the CAN interrupt, tick from a
- * timer task). Define both on the compiler command line, e.g.
- *   -D'${NAME}_PORT_LOCK(port)=irq_lock()' -D'${NAME}_PORT_UNLOCK(port)=irq_unlock()'
- * Default: nothing (single context). */
+/* Optional hooks: the critical section of the mailbox hand-over, needed when rx and
+ * process run in different contexts (rx from the CAN interrupt, process from a task). The
+ * application takes it for a few dozen instructions: in rx around the alive-counter check
+ * and the store, in process around the take (and in reset/set_mode). Both must accept the
+ * `port` pointer given to ${name}_app_init and nest inside an interrupt handler (save and
+ * restore the interrupt mask rather than enabling interrupts). Define both on the
+ * compiler command line, e.g. with the functions of ports/template/${name}_port_template.c:
+ *   -D'${NAME}_PORT_LOCK(port)=${name}_port_lock(port)'
+ *   -D'${NAME}_PORT_UNLOCK(port)=${name}_port_unlock(port)'
+ * Default: nothing (rx and process in one context). */
 #ifndef ${NAME}_PORT_LOCK
 #define ${NAME}_PORT_LOCK(port) ((void)(port))
 #endif

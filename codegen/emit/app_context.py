@@ -61,30 +61,24 @@ def _frames(db: Database, name: str) -> dict[str, _Frame]:
     return {m.name: _Frame(m, camel_to_snake_case(m.name), name.upper()) for m in db.messages}
 
 
-def _take_function(frame: _Frame, name: str, NAME: str) -> str:
-    """``<name>_app_take_<frame>``: unpack, range-check, then store the received signals."""
+def _decode_function(frame: _Frame, name: str) -> str:
+    """``<name>_app_decode_<frame>``: unpack, decode and range-check the received signals."""
     db = f"{name}_can_{frame.c_name}"
     signals = [s for s in frame.message.signals if s.name in _RX_FIELDS]
-    checks = "\n        || ".join(
-        f"!{db}_{camel_to_snake_case(s.name)}_is_in_range(m.{camel_to_snake_case(s.name)})"
+    checks = "\n           && ".join(
+        f"{db}_{camel_to_snake_case(s.name)}_is_in_range(m.{camel_to_snake_case(s.name)})"
         for s in signals)
-    stores = "".join(f"    app->{_RX_FIELDS[s.name]} = {db}_{camel_to_snake_case(s.name)}"
+    stores = "".join(f"    in->{_RX_FIELDS[s.name]} = {db}_{camel_to_snake_case(s.name)}"
                      f"_decode(m.{camel_to_snake_case(s.name)});\n" for s in signals)
     names = {s.name for s in signals}
-    stamps = ""
-    if "SliderPosition" in names:
-        stamps += ("    app->sensor_time_us = now_us;\n    app->sensor_valid = true;\n"
-                   "    app->sensor_fresh = true;\n")
-    if "Force" in names:
-        stamps += ("    app->force_time_us = now_us;\n    app->force_valid = true;\n"
-                   "    app->force_fresh = true;\n")
+    flags = (f"    in->has_sensor = {'true' if 'SliderPosition' in names else 'false'};\n"
+             f"    in->has_force = {'true' if 'Force' in names else 'false'};\n")
     return (f"/* {frame.message.name}: {', '.join(s.name for s in signals)}. */\n"
-            f"static {name}_app_rx_t {name}_app_take_{frame.c_name}({name}_app_t *app,\n"
-            f"    const {name}_frame_t *frame, uint32_t now_us)\n{{\n"
+            f"static bool {name}_app_decode_{frame.c_name}(const {name}_frame_t *frame,\n"
+            f"    {name}_app_input_t *in)\n{{\n"
             f"    struct {db}_t m;\n"
             f"    (void){db}_unpack(&m, frame->data, frame->len);\n"
-            f"    if ({checks}) {{\n        return {NAME}_APP_RX_OUT_OF_RANGE;\n    }}\n"
-            f"{stores}{stamps}    return {NAME}_APP_RX_ACCEPTED;\n}}\n")
+            f"{stores}{flags}    return {checks};\n}}\n")
 
 
 def _tx_expression(signal_name: str) -> str:
@@ -146,9 +140,10 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
     rx_table = ",\n    ".join(
         f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u, "
         f"{kinds[f.message.name]}}}" for f in rx)
-    take_cases = "".join(
-        f"    case {kinds[f.message.name]}:\n"
-        f"        return {name}_app_take_{f.c_name}(app, frame, now_us);\n"
+    decode_cases = "".join(
+        f"        case {kinds[f.message.name]}:\n"
+        f"            in_range = {name}_app_decode_{f.c_name}(frame, in);\n"
+        f"            break;\n"
         for f in rx if f.message.name != "Command")
     fd = any(m.is_fd for m in db.messages)
     sensor = frames["Sensor"].message
@@ -167,9 +162,9 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "rx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}" for f in rx),
         "tx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}"
                                    for f in [*estimates, status]),
-        "take_functions": "\n".join(_take_function(f, name, NAME) for f in rx
-                                    if f.message.name != "Command"),
-        "take_cases": take_cases,
+        "decode_functions": "\n".join(_decode_function(f, name) for f in rx
+                                      if f.message.name != "Command"),
+        "decode_cases": decode_cases,
         "send_functions": "\n".join(_send_function(f, i, name, NAME)
                                     for i, f in enumerate(estimates)),
         "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e);\n" for f in estimates),

@@ -2,7 +2,9 @@
 
 * :class:`CanApp` loads ``<name>_app.c`` with the observer and the cantools codecs as a host
   shared library (:func:`build_app_library`, optionally with sanitizers) and a capture
-  port that records every frame the application sends; tests call ``rx``/``tick`` and
+  port that records every frame the application sends; tests call ``rx`` (a received
+  frame: ``<name>_app_rx`` then ``<name>_app_process``, as a port does), ``receive``
+  (``<name>_app_rx`` alone: the interrupt) and ``process`` (the task, e.g. its timer) and
   read the observer state and the counters back.
 * The replay programs of the generated folder (``ports/host/<name>_can_replay.c`` and the
   bare-metal ``ports/baremetal/<name>_can_replay_bm.c``, built and run as
@@ -60,7 +62,10 @@ SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
 """Compile and link flags of the sanitizer build of :func:`build_app_library`."""
 
 EVENT_RECORD = struct.Struct("<IBBBBI64s")
-"""One replay event: time_us, kind (0 frame, 1 tick), flags, len, reserved, id, data[64]."""
+"""One replay event: time_us, kind (0 frame, 1 tick), flags, len, reserved, id, data[64].
+
+A frame goes to ``<name>_app_rx`` and then ``<name>_app_process``; a tick to
+``<name>_app_process`` alone."""
 
 FLAG_EXTENDED, FLAG_FD = 0x01, 0x02
 
@@ -113,7 +118,7 @@ void harness_counters(const {name}_app_t *app, uint32_t *out)
 {{
     int i;
     for (i = 0; i < {NAME}_APP_RX_NRESULTS; ++i) {{
-        out[i] = app->rx_count[i];
+        out[i] = app->mailbox.rx_count[i];
     }}
     out[7] = app->timeouts;
     out[8] = app->tx_failed;
@@ -222,8 +227,8 @@ class CanApp:
         self._rx = getattr(lib, f"{self.name}_app_rx")
         self._rx.argtypes = [ctypes.c_void_p, ctypes.POINTER(Frame), ctypes.c_uint32]
         self._rx.restype = ctypes.c_int
-        self._tick = getattr(lib, f"{self.name}_app_tick")
-        self._tick.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
+        self._process = getattr(lib, f"{self.name}_app_process")
+        self._process.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
         self._reset = getattr(lib, f"{self.name}_app_reset")
         self._reset.argtypes = [ctypes.c_void_p, ctypes.c_float]
 
@@ -233,7 +238,13 @@ class CanApp:
         self._init(self._app, MODES[mode], slider_pos0, ctypes.byref(self._capture))
 
     def rx(self, msg: can.Message, now_us: int) -> str:
-        """``<name>_app_rx``; returns the verdict name (:data:`VERDICTS`)."""
+        """A received frame as a port handles it: :meth:`receive`, then :meth:`process`."""
+        verdict = self.receive(msg, now_us)
+        self.process(now_us)
+        return verdict
+
+    def receive(self, msg: can.Message, now_us: int) -> str:
+        """``<name>_app_rx`` alone (the RX interrupt); returns the verdict (:data:`VERDICTS`)."""
         frame = self._Frame()
         frame.id = msg.arbitration_id
         frame.flags = (FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_FD if msg.is_fd
@@ -243,9 +254,9 @@ class CanApp:
             frame.data[i] = byte
         return VERDICTS[self._rx(self._app, ctypes.byref(frame), now_us & 0xFFFF_FFFF)]
 
-    def tick(self, now_us: int) -> None:
-        """``<name>_app_tick``."""
-        self._tick(self._app, now_us & 0xFFFF_FFFF)
+    def process(self, now_us: int) -> None:
+        """``<name>_app_process`` (the task: a timer tick, or after :meth:`receive`)."""
+        self._process(self._app, now_us & 0xFFFF_FFFF)
 
     def reset(self, slider_pos: float) -> None:
         """``<name>_app_reset``."""
@@ -297,7 +308,8 @@ def _state_dim(out: Path) -> int:
 
 @dataclass(frozen=True)
 class Event:
-    """One replay event: a received frame (``msg``) or a tick (``msg`` None) at ``time_us``."""
+    """One replay event at ``time_us``: a received frame (``msg``: rx, then process) or a tick
+    (``msg`` None: process alone)."""
 
     time_us: int
     msg: can.Message | None = None

@@ -4,22 +4,24 @@ The same C as the firmware (``<name>_app.c`` with the observer and the cantools 
 built as a host shared library and driven through ctypes
 (:class:`tflm_codegen.firmware_sim.build.can_app.CanApp`). :class:`AppPort` is the port: a
 python-can :class:`can.Listener` on its own ``virtual`` bus that hands every received frame to
-``<name>_app_rx`` and puts every frame the application sends (its ``port_send``, captured by the
-library's port and drained after each call) on that bus. :class:`InprocFirmware` has the
-start/stop/kill interface of :class:`tflm_codegen.firmware_sim.build.firmware.FirmwareProcess`, so a
-harness does not care which it drives.
+``<name>_app_rx`` and then ``<name>_app_process`` and puts every frame the application sends
+(its ``port_send``, captured by the library's port and drained after each call) on that bus.
+:class:`InprocFirmware` has the start/stop/kill interface of
+:class:`tflm_codegen.firmware_sim.build.firmware.FirmwareProcess`, so a harness does not care
+which it drives.
 
 Clock (the ``now_us`` the application gets):
 
 * ``event`` mode (lockstep): the timestamp of the received frame, never going backwards.
   The plant node stamps its frames with the sample time t_k, so an inproc lockstep run is
   deterministic (timeouts and the 10 ms status frame follow the simulated time, not the
-  host's load). The application's own status/timeout supervision runs inside ``rx``. No
+  host's load). The application's own status/timeout supervision runs in the
+  ``process`` call after each frame. No
   thread: :meth:`InprocFirmware.pump` handles the waiting frames, called by the lane after
   every frame the plant side sends.
 * ``periodic`` mode (realtime): the wall clock (``time.time``, the clock of the frame
   timestamps in the bus log); a ticker thread calls
-  ``<name>_app_tick`` every sample time on absolute deadlines, like the SocketCAN port.
+  ``<name>_app_process`` every sample time on absolute deadlines, like the SocketCAN port.
 
 For fast tests and tuning only; it never replaces the vcan lane (kernel SocketCAN, the port
 built by the Makefile fragment, a separate process).
@@ -80,10 +82,10 @@ class AppPort(can.Listener):
             self._transmit(now)
 
     def tick(self) -> None:
-        """``<name>_app_tick`` at the current time."""
+        """``<name>_app_process`` at the current time (the port's timer)."""
         with self.lock:
             now = self.now()
-            self.app.tick(round(now * 1e6))
+            self.app.process(round(now * 1e6))
             self._transmit(now)
 
     def _transmit(self, now: float) -> None:
@@ -198,6 +200,7 @@ class InprocFirmware:
     def _tick_loop(self) -> None:
         port, period = self._port, self.sample_time
         assert port is not None
+        port.tick()                     # starts the application's sample grid with the timer
         deadline = time.monotonic() + period
         while not self._stop.is_set():
             delay = deadline - time.monotonic()

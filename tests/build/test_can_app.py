@@ -304,14 +304,14 @@ def test_timeout_stops_stepping_holds_nothing_and_resumes(built: Built) -> None:
     app, plant = built.app, Plant(built)
     app.init("periodic", 0.0)
     for msg in plant.frames(2.0, 0.01, 1e-4):
-        assert app.rx(msg, 0) == "ACCEPTED"
-    for k in range(1, 11):                       # held sample: ticks at 1..10 ms step
-        app.tick(k * PERIOD_US)
+        assert app.rx(msg, 0) == "ACCEPTED"     # process at 0 starts the grid: steps from 1 ms
+    for k in range(1, 11):                       # held sample: timer calls at 1..10 ms step
+        app.process(k * PERIOD_US)
     assert app.counters()["steps"] == 10 and app.counters()["state"] == "RUNNING"
     held = app.xhat()
     app.sent()
     for k in range(11, 30):                      # older than 10 ms: no step
-        app.tick(k * PERIOD_US)
+        app.process(k * PERIOD_US)
     counters = app.counters()
     assert counters["steps"] == 10 and counters["timeouts"] == 1
     assert counters["state"] == "DEGRADED" and counters["cause"] == 1       # TIMEOUT
@@ -322,18 +322,18 @@ def test_timeout_stops_stepping_holds_nothing_and_resumes(built: Built) -> None:
     # the stream resumes with whatever counter it has (resynchronized after the timeout)
     for _ in range(7):
         plant.frames(0, 0, 0)
-    for msg in plant.frames(2.0, 0.01, 1e-4):
-        assert app.rx(msg, 30 * PERIOD_US) == "ACCEPTED"
-    app.tick(31 * PERIOD_US)
+    for msg in plant.frames(2.0, 0.01, 1e-4):    # the RX interrupt alone; the timer steps
+        assert app.receive(msg, 30 * PERIOD_US + 200) == "ACCEPTED"
+    app.process(31 * PERIOD_US)
     assert app.counters()["steps"] == 11 and app.counters()["state"] == "RUNNING"
 
 
-def test_event_mode_timeout_is_detected_in_rx_and_tick(built: Built) -> None:
+def test_event_mode_timeout_is_detected_in_process(built: Built) -> None:
     _prime(built)
     app = built.app
-    app.tick(4000 + 10_000)                  # exactly timeout_ms: still valid
+    app.process(4000 + 10_000)               # exactly timeout_ms: still valid
     assert app.counters()["timeouts"] == 0
-    app.tick(4000 + 10_001)
+    app.process(4000 + 10_001)
     assert app.counters()["timeouts"] == 1 and app.counters()["state"] == "DEGRADED"
 
 
@@ -341,11 +341,12 @@ def test_periodic_mode_steps_with_the_latest_valid_sample(built: Built) -> None:
     app, plant = built.app, Plant(built)
     records = _records(built.config, 0.2)
     app.init("periodic", 0.0)
+    app.process(0)                           # the port's timer starts: grid deadlines 1, 2, .. ms
     for k, record in enumerate(records):
         for msg in plant.frames(*record):
             assert app.rx(msg, k * PERIOD_US + 300) == "ACCEPTED"
-        assert app.counters()["steps"] == k                    # rx alone never steps
-        app.tick((k + 1) * PERIOD_US)
+        assert app.counters()["steps"] == k      # rx, and process before the deadline: no step
+        app.process((k + 1) * PERIOD_US)
     quantized = np.array([plant.quantized(*r) for r in records], dtype=np.float32)
     path = replay.write_input(built.work / "periodic.bin", 0.0, quantized)
     reference = replay.parse_output(programs.run_host(built.observer_replay, [path]),
@@ -385,7 +386,7 @@ def test_non_finite_state_is_a_fault_and_never_reaches_the_bus(built: Built) -> 
     frames = [built.codec.decode(m) for m in _step_one(built, plant, (0.0, 0.0, 0.0), 10_000)]
     assert app.counters()["state"] == "FAULT" and app.counters()["cause"] == 4   # NON_FINITE
     assert all(f.name == "Status" for f in frames)
-    app.tick(20_000)
+    app.process(20_000)
     status = [built.codec.decode(m) for m in app.sent()]
     assert [(f.name, f.signals["State"], f.signals["Cause"]) for f in status] == [
         ("Status", 3, 4)]
@@ -401,8 +402,8 @@ def test_command_switches_the_scheduling_mode(built: Built) -> None:
     assert app.counters()["mode"] == 2
     steps = app.counters()["steps"]
     _step_one(built, plant, (2.0, 0.005, 1e-4), 5100)
-    assert app.counters()["steps"] == steps                      # rx no longer steps
-    app.tick(6000)
+    assert app.counters()["steps"] == steps           # the grid started at 5000: no step yet
+    app.process(6000)
     assert app.counters()["steps"] == steps + 1
     out_of_range = built.codec.encode("Command", {"Reset": 0, "Mode": 3, "ResetPosition": 0},
                                       plant.sender.next("Command"), strict=False)
