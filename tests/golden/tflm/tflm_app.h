@@ -18,13 +18,25 @@
  *      frame after init or a timeout is accepted whatever its counter.
  *   5. every signal within its DBC [min, max]  (TFLM_APP_RX_OUT_OF_RANGE)
  *
+ * Two contexts (see tflm_port.h):
+ *   tflm_app_rx       interrupt (or task): validates one frame and stores the accepted
+ *                        sample or command in the mailbox (app->mailbox); O(1), never
+ *                        steps, packs or sends.
+ *   tflm_app_process  task: takes the mailbox, supervises the input timeout, steps the
+ *                        observer, sends the estimate and status frames, applies commands.
+ *   TFLM_PORT_LOCK/UNLOCK cover only the mailbox hand-over (rx's store, process's take).
+ *
  * Scheduling (mode):
- *   EVENT     steps once per complete fresh sample set (a new valid sensor and force
- *             sample since the last step), inside tflm_app_rx.
- *   PERIODIC  tflm_app_tick, called every TFLM_APP_SAMPLE_PERIOD_US, steps with the
- *             latest valid sample.
- *   In both, a sample older than TFLM_APP_TIMEOUT_US is dropped (checked in rx and
- *   tick): no step until a new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT).
+ *   EVENT     process steps once per complete fresh sample set (a new valid sensor and
+ *             force sample since the last step): call it after every rx (lockstep).
+ *   PERIODIC  process steps with the latest valid sample at the first call at or after
+ *             each deadline of its own sample grid (period TFLM_APP_SAMPLE_PERIOD_US,
+ *             the first deadline one period after the first process call in this mode;
+ *             a grid more than 10 periods behind restarts from now): call it once when
+ *             the port's timer starts and then at least once per period.
+ *   In both, a sample older than TFLM_APP_TIMEOUT_US is dropped (checked in every
+ *   process call; rx resynchronizes the alive counters by the same rule): no step until a
+ *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT).
  *
  * State:  INIT      after init or reset, until the first step
  *         RUNNING   the last step succeeded
@@ -36,7 +48,7 @@
  *                   no estimate frame (outputs never carry NaN or Inf).
  * After every step the estimate frames carry the estimate read after the step (xhat[k+1]),
  * each value clamped into its DBC range. The status frame is sent every
- * TFLM_APP_STATUS_PERIOD_US (checked in rx and tick), its Page cycling 0..5-1.
+ * TFLM_APP_STATUS_PERIOD_US (checked in process), its Page cycling 0..5-1.
  *
  * Everything lives in the caller's tflm_app_t: no heap, no static mutable state.
  */
@@ -57,12 +69,14 @@ extern "C" {
 #define TFLM_APP_TIMEOUT_US 10000u          /* GenMsgTimeoutTime of the inputs */
 #define TFLM_APP_MAX_COUNTER_DELTA 2u       /* E2EMaxDeltaCounter */
 #define TFLM_APP_STATUS_PERIOD_US 10000u   /* GenMsgCycleTime of Status */
-#define TFLM_APP_SAMPLE_PERIOD_US 1000u   /* observer sample time: tick period */
+#define TFLM_APP_SAMPLE_PERIOD_US 1000u   /* observer sample time: periodic grid */
 #define TFLM_APP_INNOVATION_SLIDER_M 0.5f  /* FAULT bound of |Z - Zhat|, m */
 #define TFLM_APP_INNOVATION_TIP_M 0.05f     /* FAULT bound of |w(L) - what(L)|, m */
 #define TFLM_APP_FAULT_SAMPLES 100u         /* consecutive samples beyond a bound */
-#define TFLM_APP_NRX 2                       /* received frames */
-#define TFLM_APP_NTX 3                       /* sent frames: estimates, status */
+#define TFLM_APP_NRX 2u                      /* received frames */
+#define TFLM_APP_NTX 3u                      /* sent frames: estimates, status */
+#define TFLM_APP_NX ((uint8_t)TFLM_NX)           /* observer states */
+#define TFLM_APP_NPOINTS ((uint8_t)TFLM_NPOINTS) /* estimated points */
 #define TFLM_APP_STATUS_PAGES 5u     /* values of the status Page multiplexer */
 
 /* State, as the Status frame's State signal. */
@@ -106,10 +120,40 @@ typedef struct {
     bool synced;          /* last_counter is valid (false: accept any counter) */
 } tflm_app_e2e_t;
 
-/* The application. Read any member; change them only through the functions below. */
+/* One input stream's latest accepted sample, as rx stored it. */
+typedef struct {
+    uint32_t time_us; /* reception time */
+    bool pending;     /* stored by rx, not taken by process yet */
+    bool fresh;       /* counts for the EVENT-mode step (a mode change clears it) */
+    bool held;        /* rx's view: not timed out or reset (alive counter resync rule) */
+} tflm_app_slot_t;
+
+/* What rx stored for process since the last take. */
+typedef struct {
+    tflm_app_slot_t sensor_slot;   /* slider_pos, tip_deflection */
+    tflm_app_slot_t force_slot;    /* force */
+    float slider_pos;                 /* m */
+    float tip_deflection;             /* m */
+    float force;                      /* N */
+    bool invalid_input;               /* an input frame was rejected */
+    bool command_reset;               /* a Command with Reset = 1 was accepted ... */
+    float command_position;           /* ... its ResetPosition (the latest), m */
+    uint8_t command_mode;             /* Mode of the latest Command: 0 keep, else the mode */
+} tflm_app_inbox_t;
+
+/* Mailbox from tflm_app_rx (writer) to tflm_app_process (taker). Touch it only
+ * inside TFLM_PORT_LOCK/UNLOCK; the application does so itself. */
+typedef struct {
+    tflm_app_e2e_t e2e[TFLM_APP_NRX];        /* per received frame */
+    uint32_t rx_count[TFLM_APP_RX_NRESULTS];    /* frames per tflm_app_rx_t (saturating) */
+    tflm_app_inbox_t inbox;
+} tflm_app_mailbox_t;
+
+/* The application. Read any member of the task side (after process, in the task);
+ * change them only through the functions below. */
 typedef struct {
     tflm_state_t observer;          /* observer state xhat */
-    void *port;                        /* passed to tflm_port_send */
+    void *port;                        /* passed to tflm_port_send and the lock */
     tflm_app_mode_t mode;
     tflm_app_state_t state;
     tflm_app_cause_t cause;
@@ -122,41 +166,51 @@ typedef struct {
     bool force_valid;                  /* force held (not timed out) */
     bool sensor_fresh;                 /* new sensor sample since the last step */
     bool force_fresh;                  /* new force sample since the last step */
+    bool grid_started;                 /* PERIODIC: next_step_us is set */
+    uint32_t next_step_us;             /* PERIODIC: next deadline of the sample grid */
     uint16_t innovation_samples;       /* consecutive samples beyond an innovation bound */
-    tflm_app_e2e_t rx_e2e[TFLM_APP_NRX];     /* per received frame */
     uint8_t tx_counter[TFLM_APP_NTX];           /* alive counter of the next sent frame */
-    uint32_t rx_count[TFLM_APP_RX_NRESULTS];    /* frames per tflm_app_rx_t (saturating) */
+    uint32_t rx_count[TFLM_APP_RX_NRESULTS];    /* mailbox.rx_count as of the last take */
     uint32_t timeouts;                 /* times the input went stale (saturating) */
     uint32_t tx_failed;                /* frames tflm_port_send dropped (saturating) */
     uint32_t steps;                    /* observer steps since init (saturating) */
     uint8_t status_page;               /* Page of the next status frame */
     bool status_sent;                  /* a status frame was sent since init */
     uint32_t status_time_us;           /* when the last status frame was sent */
+    tflm_app_mailbox_t mailbox;     /* rx -> process, under the lock */
 } tflm_app_t;
 
-/* Start: observer at slider_pos0 (m), beam at rest; state INIT; every counter zero.
- * `port` is handed to tflm_port_send unchanged. */
+/* Context: task, before rx can run. Start: observer at slider_pos0 (m), beam at rest;
+ * state INIT; every counter zero. `port` is handed to tflm_port_send and the lock
+ * macros unchanged. */
 void tflm_app_init(tflm_app_t *app, tflm_app_mode_t mode, float slider_pos0,
                       void *port);
 
-/* Process one received frame at time now_us; in EVENT mode it may step the observer and
- * send the estimate frames; it sends the status frame when due. Returns the verdict. */
+/* Context: interrupt or task (one context at a time). O(1): validate one frame received
+ * at now_us (identifier, length and FD flag, CRC, alive counter, range) and store the
+ * accepted sample or command in the mailbox. Never steps, packs or sends. Returns the
+ * verdict. */
 tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
                                 uint32_t now_us);
 
-/* Time passes: supervise the input timeout, in PERIODIC mode step with the latest valid
- * sample and send the estimate frames, send the status frame when due. */
-void tflm_app_tick(tflm_app_t *app, uint32_t now_us);
+/* Context: task. Take the mailbox, supervise the input timeout, apply commands, step the
+ * observer (EVENT: on a complete fresh sample set; PERIODIC: on its sample grid), send
+ * the estimate frames after a step and the status frame when due. Call it after rx (or
+ * when the RX interrupt signals the task) and at least every TFLM_APP_SAMPLE_PERIOD_US
+ * (PERIODIC) or TFLM_APP_STATUS_PERIOD_US (EVENT). */
+void tflm_app_process(tflm_app_t *app, uint32_t now_us);
 
-/* What a Command frame with Reset = 1 does: observer re-initialized at slider_pos (m),
- * state INIT, fault cleared, held samples dropped; counters are kept. */
+/* Context: task. What a Command frame with Reset = 1 does: observer re-initialized at
+ * slider_pos (m), state INIT, fault cleared, held and pending samples dropped; counters
+ * are kept. */
 void tflm_app_reset(tflm_app_t *app, float slider_pos);
 
-/* What a Command frame with Mode = EVENT or PERIODIC does (held samples are no longer
- * fresh, so the new mode starts with the next sample). */
+/* Context: task. What a Command frame with Mode = EVENT or PERIODIC does (held and
+ * pending samples are no longer fresh, so the new mode starts with the next sample; the
+ * PERIODIC grid restarts at the next process call). */
 void tflm_app_set_mode(tflm_app_t *app, tflm_app_mode_t mode);
 
-/* The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR
+/* Any context (pure). The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR
  * 0xFF) over data_id (low byte first) and data[1..len-1]; it belongs in data[0]. */
 uint8_t tflm_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len);
 

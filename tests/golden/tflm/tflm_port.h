@@ -5,21 +5,29 @@
  * The portable core (tflm_app.c, tflm_can.c, tflm.c, tflm_casadi.c) includes
  * this header and nothing platform-specific: it never reads a clock, touches hardware or
  * allocates. A port - the glue between a CAN driver and the application - supplies the
- * hooks below and drives the application:
+ * hooks below and drives the application from two contexts:
  *
- *   tflm_port_send()                REQUIRED  hand one frame to the CAN driver
- *   TFLM_PORT_LOCK / _UNLOCK        optional  critical section around the application
- *
- *   tflm_app_init()                 once, before anything else
- *   tflm_app_rx()                   for every received frame (task or interrupt)
- *   tflm_app_tick()                 every TFLM_APP_SAMPLE_PERIOD_US in periodic mode;
- *                                      at any rate (for supervision and status) in event mode
+ *   hook / call                        context    what
+ *   tflm_port_send()                task       REQUIRED: hand one frame to the CAN driver
+ *   TFLM_PORT_LOCK / _UNLOCK        both       optional: the mailbox hand-over
+ *   tflm_app_init()                 task       once, before the RX interrupt is enabled
+ *   tflm_app_rx()                   interrupt  for every received frame (O(1): validate,
+ *                                      (or task)  store in the mailbox; never steps or sends)
+ *   tflm_app_process()              task       after rx (or when the RX interrupt
+ *                                                 signalled the task) and at least every
+ *                                                 TFLM_APP_SAMPLE_PERIOD_US (periodic
+ *                                                 mode) or TFLM_APP_STATUS_PERIOD_US
+ *                                                 (event mode): steps, sends, status
+ *   tflm_app_reset(), _set_mode()   task       what the Command frame does
  *
  * Time is passed in by the caller as a free-running microsecond count (uint32_t, wraps
- * after 71.6 min; only differences are used), the same clock for every call.
+ * after 71.6 min; only differences are used), the same clock for every call. In periodic
+ * mode that clock is the observer's sample clock: process steps on its own grid of
+ * TFLM_APP_SAMPLE_PERIOD_US in it.
  *
- * Ports shipped in ports/: socketcan (Linux PF_CAN raw socket) and baremetal (emulated
- * Cortex-M4, semihosting). A new port needs only this header and tflm_app.h.
+ * Ports shipped in ports/: template (a blank MCU port to fill in), socketcan (Linux PF_CAN
+ * raw socket), host and baremetal (replays on the PC and the emulated Cortex-M4) and fuzz
+ * (libFuzzer). A new port needs only this header and tflm_app.h.
  */
 #ifndef TFLM_PORT_H
 #define TFLM_PORT_H
@@ -52,15 +60,20 @@ typedef struct {
  * or a driver handle; may be NULL). The frame is only valid during the call: copy it.
  * Return true when the frame was accepted by the driver, false when it was dropped (the
  * application counts it in TxFailed and does not advance that frame's alive counter).
- * Called from within tflm_app_rx and tflm_app_tick, inside the lock below: it must
- * not call back into the application and must not take the same (non-recursive) lock. */
+ * Called only from within tflm_app_process (task context), outside the lock below: it
+ * must not call back into the application. */
 bool tflm_port_send(void *port, const tflm_frame_t *frame);
 
-/* Optional hooks: critical section around every tflm_app_rx and tflm_app_tick body,
- * needed when they run in different contexts (e.g. rx from the CAN interrupt, tick from a
- * timer task). Define both on the compiler command line, e.g.
- *   -D'TFLM_PORT_LOCK(port)=irq_lock()' -D'TFLM_PORT_UNLOCK(port)=irq_unlock()'
- * Default: nothing (single context). */
+/* Optional hooks: the critical section of the mailbox hand-over, needed when rx and
+ * process run in different contexts (rx from the CAN interrupt, process from a task). The
+ * application takes it for a few dozen instructions: in rx around the alive-counter check
+ * and the store, in process around the take (and in reset/set_mode). Both must accept the
+ * `port` pointer given to tflm_app_init and nest inside an interrupt handler (save and
+ * restore the interrupt mask rather than enabling interrupts). Define both on the
+ * compiler command line, e.g. with the functions of ports/template/tflm_port_template.c:
+ *   -D'TFLM_PORT_LOCK(port)=tflm_port_lock(port)'
+ *   -D'TFLM_PORT_UNLOCK(port)=tflm_port_unlock(port)'
+ * Default: nothing (rx and process in one context). */
 #ifndef TFLM_PORT_LOCK
 #define TFLM_PORT_LOCK(port) ((void)(port))
 #endif

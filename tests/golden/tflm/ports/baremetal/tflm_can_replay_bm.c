@@ -111,7 +111,7 @@ int main(void)
             bm_puts("tick ");
             bm_put_u32(port.now_us);
             bm_puts("\n");
-            tflm_app_tick(&app, port.now_us);
+            tflm_app_process(&app, port.now_us);
             continue;
         }
         frame.flags = record[5];
@@ -128,6 +128,7 @@ int main(void)
         bm_puts(" ");
         bm_put_u32((uint32_t)verdict);
         bm_puts("\n");
+        tflm_app_process(&app, port.now_us);
     }
     (void)bm_file_close(handle);
     bm_puts("end ");

@@ -8,12 +8,14 @@
  *   ./tflm_rx_fuzzer -runs=200000 -seed=1 CORPUS_DIR
  *
  * The input is a script: byte 0 picks the mode (bit 0: periodic), then 8-byte event headers
- *   kind (bits 0-1: 0/1 frame, 2 tick, 3 frame with the CRC fixed), frame index (mod
+ *   kind (bits 0-1: 0/1 frame, 2 process alone, 3 frame with the CRC fixed; bit 2: no
+ *   process after the frame, so the mailbox fills up), frame index (mod
  *   NRX + 1; the last one takes a raw identifier), len, flags, time step in us (uint16 LE),
  *   raw identifier bits (uint16 LE)
  * each frame followed by its len payload bytes (at most TFLM_FRAME_MAX_LEN). Invariants
  * checked after every event (a violation traps, which libFuzzer reports as a crash):
- *   - a rejected frame leaves the observer state unchanged, bit for bit;
+ *   - rx never changes the observer state; a rejected frame followed by process leaves
+ *     it unchanged, bit for bit (event mode, nothing else pending);
  *   - the state is finite unless the application is in FAULT;
  *   - every frame sent has a length <= TFLM_FRAME_MAX_LEN and a correct CRC.
  */
@@ -46,7 +48,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 bool tflm_port_send(void *port, const tflm_frame_t *frame)
 {
-    int i;
+    unsigned i;
     bool known = false;
     (void)port;
     if (frame->len > TFLM_FRAME_MAX_LEN) {
@@ -84,6 +86,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     tflm_app_t app;
     tflm_frame_t frame;
     tflm_state_t before;
+    tflm_app_rx_t verdict;
+    bool settled = true; /* process ran after the last frame: the mailbox is empty */
     uint32_t now_us = 0u;
     size_t pos = 1u;
     if (size < 1u) {
@@ -98,7 +102,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         pos += 8u;
         now_us += (uint32_t)h[4] | ((uint32_t)h[5] << 8);
         if (kind == 2u) {
-            tflm_app_tick(&app, now_us);
+            tflm_app_process(&app, now_us);
+            settled = true;
         } else {
             uint8_t len = h[2];
             size_t copy = len < TFLM_FRAME_MAX_LEN ? len : TFLM_FRAME_MAX_LEN;
@@ -121,9 +126,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 frame.flags = (uint8_t)(h[3] & 3u);
             }
             before = app.observer;
-            if (tflm_app_rx(&app, &frame, now_us) != TFLM_APP_RX_ACCEPTED
-                && memcmp(&before, &app.observer, sizeof before) != 0) {
+            verdict = tflm_app_rx(&app, &frame, now_us);
+            if (memcmp(&before, &app.observer, sizeof before) != 0) {
                 __builtin_trap();
+            }
+            if ((h[0] & 4u) == 0u) {
+                tflm_app_process(&app, now_us);
+                if (verdict != TFLM_APP_RX_ACCEPTED && app.mode == TFLM_APP_EVENT
+                    && settled && memcmp(&before, &app.observer, sizeof before) != 0) {
+                    __builtin_trap();
+                }
+                settled = true;
+            } else {
+                settled = false;
             }
         }
         if (app.state != TFLM_APP_FAULT && !state_finite(&app)) {

@@ -7,6 +7,8 @@
  *   uint32 time_us, uint8 kind (0: received frame, 1: tick), uint8 flags
  *   (bit 0 extended identifier, bit 1 CAN FD), uint8 len, uint8 reserved,
  *   uint32 id, uint8 data[64]
+ * A received frame goes to tflm_app_rx, then tflm_app_process at the same time (as
+ * a port does after its RX interrupt); a tick only to tflm_app_process (its timer).
  * The application starts with the slider at 0 m. The program prints one line per event
  * and per frame the application sends, then a final line:
  *   rx <time_us> <id hex> <verdict 0..6>
@@ -81,7 +83,7 @@ int main(int argc, char **argv)
         port.now_us = read_u32(&record[0]);
         if (record[4] == 1u) {
             printf("tick %lu\n", (unsigned long)port.now_us);
-            tflm_app_tick(&app, port.now_us);
+            tflm_app_process(&app, port.now_us);
             continue;
         }
         frame.flags = record[5];
@@ -91,6 +93,7 @@ int main(int argc, char **argv)
         verdict = tflm_app_rx(&app, &frame, port.now_us);
         printf("rx %lu %lx %d\n", (unsigned long)port.now_us, (unsigned long)frame.id,
                (int)verdict);
+        tflm_app_process(&app, port.now_us);
     }
     fclose(input);
     printf("end %d %lu", (int)app.state, (unsigned long)app.steps);

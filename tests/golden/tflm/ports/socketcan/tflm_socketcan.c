@@ -5,12 +5,14 @@
  *
  * Opens a PF_CAN raw socket on IFACE (e.g. vcan0; classic CAN), starts the application with
  * the slider at 0 m and runs it until SIGTERM or SIGINT, then exits with status 0:
- *   - every received frame goes to tflm_app_rx with the CLOCK_MONOTONIC time;
- *   - periodic mode (default event): tflm_app_tick every TFLM_APP_SAMPLE_PERIOD_US,
- *     on absolute deadlines (no drift; after an overrun of more than 10 periods the
- *     schedule restarts from now);
- *   - event mode: tflm_app_tick every TFLM_APP_STATUS_PERIOD_US, for the timeout
- *     supervision and the status frame; the observer steps on the sensor frames.
+ *   - every received frame goes to tflm_app_rx with the CLOCK_MONOTONIC time, then
+ *     tflm_app_process runs (one thread: rx and process share the context, no lock);
+ *   - a timer calls tflm_app_process every TFLM_APP_SAMPLE_PERIOD_US in periodic
+ *     mode (default event), every TFLM_APP_STATUS_PERIOD_US in event mode (timeout
+ *     supervision and the status frame), on absolute deadlines (no drift; after an overrun
+ *     of more than 10 periods the schedule restarts from now). In periodic mode the
+ *     application steps on its own sample grid, at the first process call at or after
+ *     each deadline; in event mode on every complete fresh sample set.
  * Frames the application sends are written to the same socket (the kernel's loopback
  * lets other sockets on the host see them). It prints "ready IFACE MODE" on standard
  * output once the socket is bound, and one-line errors ("error: ...") on standard error
@@ -166,7 +168,9 @@ int main(int argc, char **argv)
     (void)fflush(stdout);
     period_us = mode == TFLM_APP_PERIODIC ? TFLM_APP_SAMPLE_PERIOD_US
                                              : TFLM_APP_STATUS_PERIOD_US;
-    next_tick_us = monotonic_us() + period_us;
+    now_us = monotonic_us();
+    tflm_app_process(&app, now_us); /* starts the sample grid in phase with the timer */
+    next_tick_us = now_us + period_us;
     while (!stop_requested) {
         fd_set readable;
         struct timeval wait;
@@ -186,12 +190,13 @@ int main(int argc, char **argv)
         now_us = monotonic_us();
         if (ready > 0 && read_frame(port.socket, &frame)) {
             (void)tflm_app_rx(&app, &frame, now_us);
+            tflm_app_process(&app, now_us);
         }
         if ((int32_t)(now_us - next_tick_us) >= 0) {
             if (now_us - next_tick_us > 10u * period_us) {
                 next_tick_us = now_us;
             }
-            tflm_app_tick(&app, now_us);
+            tflm_app_process(&app, now_us);
             next_tick_us += period_us;
         }
     }
