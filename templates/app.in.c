@@ -26,6 +26,14 @@ typedef struct {
     ${name}_app_kind_t kind;
 } ${name}_app_rx_spec_t;
 
+/* What the DBC says about a sent frame (its index also picks its alive counter). */
+typedef struct {
+    uint32_t id;
+    uint8_t flags;
+    uint8_t len;
+    uint16_t data_id;
+} ${name}_app_tx_spec_t;
+
 /* The signals of one received frame, decoded (rx side, before the store). */
 typedef struct {
     float slider_pos;     /* m (sensor frame) */
@@ -42,19 +50,18 @@ static const ${name}_app_rx_spec_t ${name}_app_rx_specs[${NAME}_APP_NRX] = {
     ${rx_table}
 };
 
-/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
-static const uint8_t ${name}_app_crc8_table[256] = {
-    ${crc_table}
-};
-
 uint8_t ${name}_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len)
 {
+    /* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
+    static const uint8_t table[256] = {
+        ${crc_table}
+    };
     uint8_t crc = 0xFFu;
     uint8_t i;
-    crc = ${name}_app_crc8_table[crc ^ (uint8_t)(data_id & 0xFFu)];
-    crc = ${name}_app_crc8_table[crc ^ (uint8_t)(data_id >> 8u)];
+    crc = table[crc ^ (uint8_t)(data_id & 0xFFu)];
+    crc = table[crc ^ (uint8_t)(data_id >> 8u)];
     for (i = 1u; i < len; ++i) {
-        crc = ${name}_app_crc8_table[crc ^ data[i]];
+        crc = table[crc ^ data[i]];
     }
     return (uint8_t)(crc ^ 0xFFu);
 }
@@ -81,19 +88,6 @@ static bool ${name}_app_finite(float value)
 static float ${name}_app_abs(float value)
 {
     return (value < 0.0f) ? -value : value;
-}
-
-static float ${name}_app_clamp(float value, float lo, float hi)
-{
-    float clamped = value;
-    if (value < lo) {
-        clamped = lo;
-    } else if (value > hi) {
-        clamped = hi;
-    } else {
-        /* within [lo, hi] */
-    }
-    return clamped;
 }
 
 static void ${name}_app_degrade(${name}_app_t *app, ${name}_app_cause_t cause)
@@ -198,8 +192,8 @@ static void ${name}_app_resync(${name}_app_mailbox_t *mb, uint32_t now_us)
 {
     bool sensor_stale = ${name}_app_stale(&mb->inbox.sensor_slot, now_us);
     bool force_stale = ${name}_app_stale(&mb->inbox.force_slot, now_us);
-    uint8_t i;
     if (sensor_stale || force_stale) {
+        uint8_t i;
         for (i = 0u; i < ${NAME}_APP_NRX; ++i) {
             if (${name}_app_rx_specs[i].kind != ${NAME}_APP_KIND_COMMAND) {
                 mb->e2e[i].synced = false;
@@ -262,7 +256,6 @@ ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame
     ${name}_app_mailbox_t *mb = &app->mailbox;
     ${name}_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f};
     ${name}_app_rx_t result = ${NAME}_APP_RX_UNKNOWN_ID;
-    ${name}_app_rx_t counter;
     uint8_t index = 0u;
     const ${name}_app_rx_spec_t *spec = ${name}_app_find(frame, &index);
     if (spec != NULL) {
@@ -272,7 +265,7 @@ ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame
     ${name}_app_resync(mb, now_us);
     if ((spec != NULL) && (result != ${NAME}_APP_RX_BAD_DLC)
         && (result != ${NAME}_APP_RX_BAD_CRC)) {
-        counter = ${name}_app_counter(&mb->e2e[index], frame->data[1]);
+        ${name}_app_rx_t counter = ${name}_app_counter(&mb->e2e[index], frame->data[1]);
         if (counter != ${NAME}_APP_RX_ACCEPTED) {
             result = counter;
         } else if (result != ${NAME}_APP_RX_ACCEPTED) {
@@ -294,14 +287,17 @@ ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame
 
 /* --------------------------------------------------------------- task side (process) */
 
-/* Complete a packed frame (identifier, CRC) and hand it to the port. */
-static void ${name}_app_transmit(${name}_app_t *app, uint8_t index, ${name}_frame_t *frame,
-                                 uint32_t id, uint8_t flags, uint8_t len, uint16_t data_id)
+/* Complete packed frame `index` of the tx specs (identifier, CRC) and hand it to the port. */
+static void ${name}_app_transmit(${name}_app_t *app, uint8_t index, ${name}_frame_t *frame)
 {
-    frame->id = id;
-    frame->flags = flags;
-    frame->len = len;
-    frame->data[0] = ${name}_app_e2e_crc(data_id, frame->data, len);
+    static const ${name}_app_tx_spec_t specs[${NAME}_APP_NTX] = {
+        ${tx_table}
+    };
+    const ${name}_app_tx_spec_t *spec = &specs[index];
+    frame->id = spec->id;
+    frame->flags = spec->flags;
+    frame->len = spec->len;
+    frame->data[0] = ${name}_app_e2e_crc(spec->data_id, frame->data, spec->len);
     if (${name}_port_send(app->port, frame)) {
         app->tx_counter[index] = (uint8_t)((uint8_t)(app->tx_counter[index] + 1u) & 0x0Fu);
     } else {
@@ -318,11 +314,11 @@ static void ${name}_app_send_status(${name}_app_t *app, uint32_t now_us)
 {
     struct ${name}_can_status_t m;
     ${name}_frame_t frame;
-    m.crc = 0u;
-    m.counter = app->tx_counter[${status_index}];
+    m.status_crc = 0u;
+    m.status_counter = app->tx_counter[${status_index}];
     m.state = (uint8_t)app->state;
     m.page = app->status_page;
-    m.mode = (uint8_t)app->mode;
+    m.status_mode = (uint8_t)app->mode;
     m.cause = (uint8_t)app->cause;
     m.config_hash = ${NAME}_APP_CONFIG_HASH32;
     m.rejected_dlc = ${name}_app_u16(app->rx_count[${NAME}_APP_RX_BAD_DLC]);
@@ -334,8 +330,7 @@ static void ${name}_app_send_status(${name}_app_t *app, uint32_t now_us)
     m.timeouts = ${name}_app_u16(app->timeouts);
     m.tx_failed = ${name}_app_u16(app->tx_failed);
     (void)${name}_can_status_pack(frame.data, &m, sizeof frame.data);
-    ${name}_app_transmit(app, ${status_index}u, &frame, ${status_id}, ${status_flags},
-                         ${status_len}, ${status_data_id});
+    ${name}_app_transmit(app, ${status_index}u, &frame);
     app->status_page = (uint8_t)((uint8_t)(app->status_page + 1u) % ${NAME}_APP_STATUS_PAGES);
     app->status_sent = true;
     app->status_time_us = now_us;

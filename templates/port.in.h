@@ -70,10 +70,17 @@ bool ${name}_port_send(void *port, const ${name}_frame_t *frame);
  * and the store, in process around the take (and in reset/set_mode). Both must accept the
  * `port` pointer given to ${name}_app_init and nest inside an interrupt handler (save and
  * restore the interrupt mask rather than enabling interrupts). Define both on the
- * compiler command line, e.g. with the functions of ports/template/${name}_port_template.c:
- *   -D'${NAME}_PORT_LOCK(port)=${name}_port_lock(port)'
- *   -D'${NAME}_PORT_UNLOCK(port)=${name}_port_unlock(port)'
+ * compiler command line, or -D${NAME}_PORT_LOCK_FUNCTIONS for the two functions below
+ * (ports/template/${name}_port_template.c implements them with the Cortex-M PRIMASK).
  * Default: nothing (rx and process in one context). */
+#ifdef ${NAME}_PORT_LOCK_FUNCTIONS
+/* The lock as two functions of the port (ports/template, the ThreadSanitizer test port):
+ * compile every file with -D${NAME}_PORT_LOCK_FUNCTIONS and define both in the port. */
+void ${name}_port_lock(void *port);
+void ${name}_port_unlock(void *port);
+#define ${NAME}_PORT_LOCK(port) ${name}_port_lock(port)
+#define ${NAME}_PORT_UNLOCK(port) ${name}_port_unlock(port)
+#endif
 #ifndef ${NAME}_PORT_LOCK
 #define ${NAME}_PORT_LOCK(port) ((void)(port))
 #endif

@@ -14,14 +14,22 @@ offset 0; every frame is E2E protected, see :mod:`tflm_codegen.can.e2e`):
 
 * ``Sensor`` (Plant -> Observer): ``SliderPosition`` Z and ``TipDeflection`` w(L) in m,
   and ``Force`` F in N when the force shares the frame (the default);
-* ``Force`` (Controller -> Observer), only when ``can.frames.force.id`` differs;
+* ``ForceCommand`` (Controller -> Observer): ``Force``, only when ``can.frames.force.id``
+  differs from the sensor's;
 * ``Command`` (Controller -> Observer): ``Reset`` (re-initialize at ``ResetPosition``, m)
   and ``Mode`` (keep, event, periodic);
 * ``Estimate1`` .. ``EstimateN`` (Observer -> Controller), consecutive identifiers:
-  ``SliderPosition``, ``SliderVelocity``, ``TipDeflection``, ``Deflection1..`` (one per
-  ``observer.points``), packed in that order, a new frame when the next signal does not fit;
-* ``Status`` (Observer -> Controller): ``State``, ``Mode``, ``Cause`` in every frame and,
-  multiplexed by ``Page``, the config hash and the reject, timeout and TX-failure counters.
+  ``EstSliderPosition``, ``EstSliderVelocity``, ``EstTipDeflection``, ``EstDeflection1..``
+  (one per ``observer.points``), packed in that order, a new frame when the next signal
+  does not fit;
+* ``Status`` (Observer -> Controller): ``State``, ``StatusMode``, ``Cause`` in every frame
+  and, multiplexed by ``Page``, the config hash and the reject, timeout and TX-failure
+  counters.
+
+Every signal name is unique across the DBC (AUTOSAR tools address signals by name alone,
+e.g. canmatrix's ARXML export): the E2E header of frame ``F`` is ``FCRC`` and ``FCounter``
+(:func:`crc_signal`, :func:`counter_signal`), the estimates carry the prefix ``Est``
+(:data:`ESTIMATE_PREFIX`) and the status frame's mode is ``StatusMode``.
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ __all__ = [
     "CLASSIC_PAYLOAD",
     "COMMAND_MODE_CHOICES",
     "E2E_BITS",
+    "ESTIMATE_PREFIX",
     "FD_LENGTHS",
     "MODE_CHOICES",
     "NODE_CONTROLLER",
@@ -49,11 +58,16 @@ __all__ = [
     "STATUS_PAGES",
     "FrameLayout",
     "SignalLayout",
+    "counter_signal",
+    "crc_signal",
     "frame_layout",
 ]
 
 CLASSIC_PAYLOAD = 8
 """Bytes of a classic CAN frame."""
+
+ESTIMATE_PREFIX = "Est"
+"""Prefix of the estimate signals (``EstSliderPosition`` .. ``EstDeflection<k>``)."""
 
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 """Payload lengths a CAN FD frame can have (DLC 0..15)."""
@@ -191,10 +205,21 @@ def _counter(name: str, start: int, length: int, comment: str, mux: str = "") ->
                         minimum=0, maximum=(1 << length) - 1, unit="", comment=comment, mux=mux)
 
 
-def _e2e_signals() -> list[SignalLayout]:
-    return [_counter("CRC", 0, 8, "E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and "
-                     "bytes 1..len-1"),
-            _counter("Counter", 8, 4, "E2E alive counter, +1 (mod 16) per frame sent")]
+def crc_signal(frame: str) -> str:
+    """Name of the E2E CRC signal of ``frame`` (bits 0..7), e.g. ``SensorCRC``."""
+    return f"{frame}CRC"
+
+
+def counter_signal(frame: str) -> str:
+    """Name of the E2E alive counter signal of ``frame`` (bits 8..11), e.g. ``SensorCounter``."""
+    return f"{frame}Counter"
+
+
+def _e2e_signals(frame: str) -> list[SignalLayout]:
+    return [_counter(crc_signal(frame), 0, 8, "E2E CRC-8 SAE J1850 over E2EDataID (low byte "
+                     "first) and bytes 1..len-1"),
+            _counter(counter_signal(frame), 8, 4, "E2E alive counter, +1 (mod 16) per frame "
+                     "sent")]
 
 
 def _packed(signals: list[tuple[str, SignalRange, str, str]], start: int) -> list[SignalLayout]:
@@ -283,19 +308,19 @@ def frame_layout(can: CanConfig, points: tuple[float, ...], sample_time: float,
     reset_position = _physical("ResetPosition", 16, sig["slider_position"], "m",
                                "slider position the observer is re-initialized at (Reset = 1)")
     command = frame("command", "Command", frames["command"], [
-        *_e2e_signals(),
+        *_e2e_signals("Command"),
         _enum("Reset", 12, 1, RESET_CHOICES, "1: re-initialize the observer at ResetPosition"),
         _enum("Mode", 13, 2, COMMAND_MODE_CHOICES, "scheduling mode to switch to (0 keeps it)"),
         reset_position], None, False, NODE_CONTROLLER, observer,
         "commands to the observer, sent on event")
-    sensor = frame("sensor", "Sensor", frames["sensor"], [*_e2e_signals(), *_packed(
+    sensor = frame("sensor", "Sensor", frames["sensor"], [*_e2e_signals("Sensor"), *_packed(
         inputs, E2E_BITS)], cycle, True, NODE_PLANT, observer,
         "measurements of sample k" + (" and the force held over [k, k+1)"
                                       if can.force_shared else ""))
     layout = [command, sensor]
     if not can.force_shared:
-        layout.append(frame("force", "Force", frames["force"], [
-            *_e2e_signals(), *_packed([force_signal], E2E_BITS)], cycle, True,
+        layout.append(frame("force", "ForceCommand", frames["force"], [
+            *_e2e_signals("ForceCommand"), *_packed([force_signal], E2E_BITS)], cycle, True,
             NODE_CONTROLLER, observer, "force held over [k, k+1)"))
     layout += _estimate_frames(can, points, cycle, frame)
     layout.append(frame("status", "Status", frames["status"], _status_signals(),
@@ -309,11 +334,14 @@ def frame_layout(can: CanConfig, points: tuple[float, ...], sample_time: float,
 def _estimate_frames(can: CanConfig, points: tuple[float, ...], cycle: int,
                      frame: Any) -> list[FrameLayout]:
     sig = can.signals
-    outputs = [("SliderPosition", sig["slider_position"], "m", "estimated slider position"),
-               ("SliderVelocity", sig["slider_velocity"], "m/s", "estimated slider velocity"),
-               ("TipDeflection", sig["tip_deflection"], "m",
+    est = ESTIMATE_PREFIX
+    outputs = [(f"{est}SliderPosition", sig["slider_position"], "m",
+                "estimated slider position"),
+               (f"{est}SliderVelocity", sig["slider_velocity"], "m/s",
+                "estimated slider velocity"),
+               (f"{est}TipDeflection", sig["tip_deflection"], "m",
                 "estimated tip deflection w(L), relative to the slider")]
-    outputs += [(f"Deflection{i + 1}", sig["deflection"], "m",
+    outputs += [(f"{est}Deflection{i + 1}", sig["deflection"], "m",
                  f"estimated deflection w(x) at x = {x:g} m from the clamp")
                 for i, x in enumerate(points)]
     groups: list[list[tuple[str, SignalRange, str, str]]] = [[]]
@@ -325,21 +353,22 @@ def _estimate_frames(can: CanConfig, points: tuple[float, ...], cycle: int,
         groups[-1].append(output)
         used += output[1].bits
     cfg = can.frames["estimate"]
-    return [frame("estimate", f"Estimate{k + 1}", cfg, [*_e2e_signals(), *_packed(
-                  group, E2E_BITS)], cycle, False, NODE_OBSERVER, (NODE_CONTROLLER,),
+    return [frame("estimate", f"Estimate{k + 1}", cfg,
+                  [*_e2e_signals(f"Estimate{k + 1}"), *_packed(group, E2E_BITS)], cycle, False,
+                  NODE_OBSERVER, (NODE_CONTROLLER,),
                   f"estimate part {k + 1} of {len(groups)}, read after the step of sample k "
                   "(x[k+1])", frame_id=cfg.id + k, data_id=cfg.data_id + k)
             for k, group in enumerate(groups)]
 
 
 def _status_signals() -> list[SignalLayout]:
-    signals = [*_e2e_signals(),
+    signals = [*_e2e_signals("Status"),
                _enum("State", 12, 4, STATE_CHOICES, "INIT: no step yet; RUNNING; DEGRADED: "
                      "stale or invalid input; FAULT: innovation bound or non-finite value "
                      "(latched until Command Reset)"),
                _enum("Page", 16, 4, PAGE_CHOICES, "multiplexer: which counters follow",
                      mux="M"),
-               _enum("Mode", 20, 2, MODE_CHOICES, "scheduling mode"),
+               _enum("StatusMode", 20, 2, MODE_CHOICES, "scheduling mode"),
                _enum("Cause", 24, 8, CAUSE_CHOICES, "reason of the last DEGRADED or FAULT")]
     for page, fields in enumerate(STATUS_PAGES):
         start = 32

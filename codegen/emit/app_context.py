@@ -16,21 +16,36 @@ from cantools.database.can.c_source import camel_to_snake_case
 
 from tflm_codegen.can.dbc import dbc_text, load_dbc
 from tflm_codegen.can.e2e import crc8_table
-from tflm_codegen.can.layout import CAUSE_CHOICES, STATUS_PAGES, frame_layout
+from tflm_codegen.can.layout import (
+    CAUSE_CHOICES,
+    ESTIMATE_PREFIX,
+    STATUS_PAGES,
+    counter_signal,
+    crc_signal,
+    frame_layout,
+)
 from tflm_codegen.config.document import Config
 from tflm_codegen.emit.c_literals import format_float32
-from tflm_codegen.emit.can_codecs import CantoolsOutputError, codec_sources
+from tflm_codegen.emit.can_codecs import (
+    CantoolsOutputError,
+    codec_sources,
+    used_codec_identifiers,
+)
 
-__all__ = ["app_context", "can_files"]
+__all__ = ["app_context", "can_files", "codec_files"]
 
 
 _RX_FIELDS = {"SliderPosition": "slider_pos", "TipDeflection": "tip_deflection",
               "Force": "force"}
 """Received signal -> ``<name>_app_t`` member that holds its latest valid value."""
 
-_TX_FIELDS = {"SliderPosition": "e->slider_pos", "SliderVelocity": "e->slider_vel",
-              "TipDeflection": "e->tip_deflection"}
-"""Estimate signal -> ``<name>_estimate_t`` expression (``Deflection<k>``: deflection[k-1])."""
+_TX_FIELDS = {f"{ESTIMATE_PREFIX}SliderPosition": "e->slider_pos",
+              f"{ESTIMATE_PREFIX}SliderVelocity": "e->slider_vel",
+              f"{ESTIMATE_PREFIX}TipDeflection": "e->tip_deflection"}
+"""Estimate signal -> ``<name>_estimate_t`` expression (``EstDeflection<k>``:
+deflection[k-1])."""
+
+_DEFLECTION = f"{ESTIMATE_PREFIX}Deflection"
 
 
 @dataclass(frozen=True)
@@ -54,10 +69,11 @@ class _Frame:
 
 def _frames(db: Database, name: str) -> dict[str, _Frame]:
     for message in db.messages:
-        crc, counter = message.get_signal_by_name("CRC"), message.get_signal_by_name("Counter")
+        crc = message.get_signal_by_name(crc_signal(message.name))
+        counter = message.get_signal_by_name(counter_signal(message.name))
         if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
-            raise CantoolsOutputError(f"{message.name}: CRC must be bits 0..7 and Counter "
-                                      "bits 8..11 (tflm_codegen.can.e2e)")
+                raise CantoolsOutputError(f"{message.name}: its CRC must be bits 0..7 and its "
+                                      "counter bits 8..11 (tflm_codegen.can.e2e)")
     return {m.name: _Frame(m, camel_to_snake_case(m.name), name.upper()) for m in db.messages}
 
 
@@ -82,37 +98,33 @@ def _decode_function(frame: _Frame, name: str) -> str:
 
 
 def _tx_expression(signal_name: str) -> str:
-    if signal_name.startswith("Deflection"):
-        return f"e->deflection[{int(signal_name[len('Deflection'):]) - 1}]"
+    if signal_name.startswith(_DEFLECTION):
+        return f"e->deflection[{int(signal_name[len(_DEFLECTION):]) - 1}]"
     return _TX_FIELDS[signal_name]
 
 
-def _send_function(frame: _Frame, index: int, name: str, NAME: str) -> str:
-    """``<name>_app_send_<frame>``: clamp each estimate into its DBC range, encode, send."""
+def _send_function(frame: _Frame, index: int, name: str) -> str:
+    """``<name>_app_send_<frame>``: encode each estimate (saturating into its DBC range), send."""
     db = f"{name}_can_{frame.c_name}"
-    lines = []
-    for s in frame.message.signals:
-        if s.name in ("CRC", "Counter"):
-            continue
-        member = camel_to_snake_case(s.name)
-        lo, hi = format_float32(s.minimum), format_float32(s.maximum)
-        lines.append(f"    m.{member} = {db}_{member}_encode(\n"
-                     f"        {name}_app_clamp({_tx_expression(s.name)}, {lo}, {hi}));\n")
     m = frame.message
+    crc, counter = crc_signal(m.name), counter_signal(m.name)
+    lines = [f"    m.{camel_to_snake_case(s.name)} = {db}_{camel_to_snake_case(s.name)}_encode("
+             f"{_tx_expression(s.name)});\n"
+             for s in m.signals if s.name not in (crc, counter)]
     return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app,\n"
             f"    const {name}_estimate_t *e)\n{{\n"
             f"    struct {db}_t m;\n    {name}_frame_t frame;\n"
-            f"    m.crc = 0u;\n    m.counter = app->tx_counter[{index}];\n"
+            f"    m.{camel_to_snake_case(crc)} = 0u;\n"
+            f"    m.{camel_to_snake_case(counter)} = app->tx_counter[{index}];\n"
             + "".join(lines) +
             f"    (void){db}_pack(frame.data, &m, sizeof frame.data);\n"
-            f"    {name}_app_transmit(app, {index}u, &frame, 0x{m.frame_id:X}u, {frame.flags}, "
-            f"{m.length}u, 0x{frame.data_id:04X}u);\n}}\n")
+            f"    {name}_app_transmit(app, {index}u, &frame);\n}}\n")
 
 
 def _crc_table() -> str:
     values = [f"0x{v:02X}u" for v in crc8_table()]
     rows = [", ".join(values[i:i + 8]) for i in range(0, 256, 8)]
-    return ",\n    ".join(rows)
+    return ",\n        ".join(rows)
 
 
 def app_context(db: Database, config: Config) -> dict[str, str]:
@@ -132,11 +144,14 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
     """
     name, NAME = config.name, config.name.upper()
     frames = _frames(db, name)
-    rx = [frames[n] for n in ("Command", "Sensor", "Force") if n in frames]
+    rx = [frames[n] for n in ("Command", "Sensor", "ForceCommand") if n in frames]
     estimates = [f for n, f in frames.items() if n.startswith("Estimate")]
     status = frames["Status"]
     kinds = {"Command": f"{NAME}_APP_KIND_COMMAND", "Sensor": f"{NAME}_APP_KIND_SENSOR",
-             "Force": f"{NAME}_APP_KIND_FORCE"}
+             "ForceCommand": f"{NAME}_APP_KIND_FORCE"}
+    tx_table = ",\n        ".join(
+        f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u}}"
+        f"  /* {f.message.name} */" for f in [*estimates, status])
     rx_table = ",\n    ".join(
         f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u, "
         f"{kinds[f.message.name]}}}" for f in rx)
@@ -157,6 +172,7 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "ntx": str(len(estimates) + 1),
         "status_index": str(len(estimates)),
         "rx_table": rx_table,
+        "tx_table": tx_table,
         "tx_id_list": ", ".join(f"0x{f.message.frame_id:X}u" for f in [*estimates, status]),
         "tx_data_id_list": ", ".join(f"0x{f.data_id:04X}u" for f in [*estimates, status]),
         "rx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}" for f in rx),
@@ -165,13 +181,9 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "decode_functions": "\n".join(_decode_function(f, name) for f in rx
                                       if f.message.name != "Command"),
         "decode_cases": decode_cases,
-        "send_functions": "\n".join(_send_function(f, i, name, NAME)
+        "send_functions": "\n".join(_send_function(f, i, name)
                                     for i, f in enumerate(estimates)),
         "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e);\n" for f in estimates),
-        "status_id": f"0x{status.message.frame_id:X}u",
-        "status_flags": status.flags,
-        "status_len": f"{status.message.length}u",
-        "status_data_id": f"0x{status.data_id:04X}u",
         "status_pages": str(len(STATUS_PAGES)),
         "crc_table": _crc_table(),
         "config_hash32": f"0x{config.config_hash[:8].upper()}u",
@@ -182,14 +194,14 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "innovation_slider": format_float32(can.fault.innovation_slider_position),
         "innovation_tip": format_float32(can.fault.innovation_tip_deflection),
         "fault_samples": str(can.fault.samples),
-        "force_shared": "yes" if "Force" not in frames else "no",
+        "fd_note": ", CAN FD data phase and bit-rate switch" if fd else "",
         "cause_list": ", ".join(f"{k} {v}" for k, v in CAUSE_CHOICES.items()),
     }
     return dict(sorted(context.items()))
 
 
-def can_files(config: Config) -> tuple[dict[str, bytes], dict[str, str]]:
-    """The CAN part of the output folder and the template context of the application.
+def can_files(config: Config) -> tuple[Database, dict[str, bytes], dict[str, str]]:
+    """The CAN map of the output folder and the template context of the application.
 
     Parameters
     ----------
@@ -198,16 +210,21 @@ def can_files(config: Config) -> tuple[dict[str, bytes], dict[str, str]]:
 
     Returns
     -------
+    db : Database
+        ``<name>.dbc`` as parsed back (the codecs, :func:`codec_files`, read it).
     files : dict of str to bytes
-        ``<name>.dbc``, ``<name>_can.h``, ``<name>_can.c``.
+        ``<name>.dbc``.
     context : dict of str to str
         :func:`app_context` of the DBC as parsed back.
     """
-    name = config.name
     layout = frame_layout(config.can, config.observer.points, config.observer.sample_time)
-    text = dbc_text(layout, name, config.can.max_counter_delta)
+    text = dbc_text(layout, config.name, config.can.max_counter_delta)
     db = load_dbc(text)
-    header, source = codec_sources(db, name)
-    files = {f"{name}.dbc": text.encode(), f"{name}_can.h": header.encode(),
-             f"{name}_can.c": source.encode()}
-    return files, app_context(db, config)
+    return db, {f"{config.name}.dbc": text.encode()}, app_context(db, config)
+
+
+def codec_files(db: Database, name: str, app_source: str) -> dict[str, bytes]:
+    """``<name>_can.h`` and ``<name>_can.c``: the cantools codecs ``app_source`` calls."""
+    used = used_codec_identifiers(f"{name}_can", [app_source])
+    header, source = codec_sources(db, name, used)
+    return {f"{name}_can.h": header.encode(), f"{name}_can.c": source.encode()}

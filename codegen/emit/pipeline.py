@@ -21,7 +21,7 @@ import numpy as np
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import ObserverDesign, design_observer
-from tflm_codegen.emit.app_context import can_files
+from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import emit_observer
 from tflm_codegen.emit.output import write_folder
@@ -126,7 +126,7 @@ def emit_files(config: Config, design: ObserverDesign,
     step = emit_observer(config.name, without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
                          disc.C,
                          output_map(design, config.observer.points))
-    can, can_context = can_files(config)
+    db, can, can_context = can_files(config)
     context = {**render_context(config, design), **can_context}
     root = template_dir()
     files: dict[str, bytes] = {
@@ -138,6 +138,7 @@ def emit_files(config: Config, design: ObserverDesign,
     for template, target in TEMPLATES:
         text = Template((root / template).read_text(encoding="utf-8")).substitute(context)
         files[target.format(name=config.name)] = text.encode()
+    files.update(codec_files(db, config.name, files[f"{config.name}_app.c"].decode()))
     for folder in _VERBATIM_DIRS:
         for path in sorted((root / folder).iterdir()):
             if path.is_file() and ".in." not in path.name:

@@ -28,6 +28,7 @@ from cantools.database.can import Database, Message
 
 from tflm_codegen.can.dbc import load_dbc
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc, next_counter
+from tflm_codegen.can.layout import counter_signal, crc_signal
 
 __all__ = ["CanCodec", "DecodedFrame", "E2EError", "E2EReceiver", "E2ESender"]
 
@@ -100,7 +101,8 @@ class CanCodec:
         name : str
             DBC message name.
         values : mapping
-            Physical value of every signal but ``CRC`` and ``Counter`` (SI units; for the
+            Physical value of every signal but the E2E header (``<name>CRC``,
+            ``<name>Counter``; SI units; for the
             status frame ``Page`` and that page's signals).
         counter : int
             Alive counter (0..15).
@@ -119,8 +121,8 @@ class CanCodec:
             A value outside its DBC range, or a missing signal.
         """
         message = self.message(name)
-        payload = bytearray(message.encode({**values, "CRC": 0, "Counter": counter},
-                                           scaling=True, strict=strict))
+        header = {crc_signal(name): 0, counter_signal(name): counter}
+        payload = bytearray(message.encode({**values, **header}, scaling=True, strict=strict))
         payload[0] = frame_crc(self.data_id(name), payload)
         return can.Message(arbitration_id=message.frame_id,
                            is_extended_id=message.is_extended_frame, is_fd=message.is_fd,
@@ -148,8 +150,8 @@ class CanCodec:
         if data[0] != expected:
             raise E2EError(f"{message.name}: CRC 0x{data[0]:02X}, expected 0x{expected:02X}")
         signals = dict(message.decode(data, decode_choices=False, scaling=True))
-        counter = int(signals.pop("Counter"))
-        signals.pop("CRC")
+        counter = int(signals.pop(counter_signal(message.name)))
+        signals.pop(crc_signal(message.name))
         return DecodedFrame(message.name, counter, signals)
 
 

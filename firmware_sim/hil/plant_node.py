@@ -55,6 +55,7 @@ import can
 import numpy as np
 from cantools.database import EncodeError
 
+from tflm_codegen.can.layout import ESTIMATE_PREFIX
 from tflm_codegen.config.document import Config
 from tflm_codegen.firmware_sim.hil.can_codec import (
     CanCodec,
@@ -71,8 +72,9 @@ __all__ = ["ESTIMATE_SIGNALS", "PlantLog", "PlantNode", "Progress", "estimate_si
 Progress = Callable[[int, int], None]
 """``progress(done, total)`` in samples."""
 
-ESTIMATE_SIGNALS = ("SliderPosition", "SliderVelocity", "TipDeflection")
-"""Leading estimate signals (m, m/s, m); ``Deflection1..n`` (m) follow."""
+ESTIMATE_SIGNALS = tuple(f"{ESTIMATE_PREFIX}{s}" for s in ("SliderPosition", "SliderVelocity",
+                                                          "TipDeflection"))
+"""Leading estimate signals (m, m/s, m); ``EstDeflection1..n`` (m) follow."""
 
 _PROGRESS_CALLS = 200
 
@@ -81,8 +83,8 @@ def estimate_signals(codec: CanCodec) -> tuple[str, ...]:
     """Estimate signal names in column order: Ẑ, dẐ/dt, ω̂(L), ω̂(x_1..x_n)."""
     names = {s.name for m in codec.db.messages if m.name.startswith("Estimate")
              for s in m.signals}
-    points = sorted((n for n in names if n.startswith("Deflection")),
-                    key=lambda n: int(n[len("Deflection"):]))
+    point = f"{ESTIMATE_PREFIX}Deflection"
+    points = sorted((n for n in names if n.startswith(point)), key=lambda n: int(n[len(point):]))
     return (*ESTIMATE_SIGNALS, *points)
 
 
@@ -211,7 +213,7 @@ class PlantNode(can.Listener):
         self._observer_ids = {(m.frame_id, m.is_extended_frame): m.name for m in observer}
         self._estimate_frames = frozenset(m.name for m in observer
                                           if m.name.startswith("Estimate"))
-        self._separate_force = any(m.name == "Force" for m in codec.db.messages)
+        self._separate_force = any(m.name == "ForceCommand" for m in codec.db.messages)
         self._sensor_id = codec.message("Sensor").frame_id
         self._sensor_stamp = np.nan
         self._inbox: list[can.Message] | None = None
@@ -240,7 +242,7 @@ class PlantNode(can.Listener):
         sensor = {"SliderPosition": z, "TipDeflection": w}
         wanted = [("Sensor", sensor)]
         if self._separate_force:
-            wanted.insert(0, ("Force", {"Force": sample.force}))
+            wanted.insert(0, ("ForceCommand", {"Force": sample.force}))
         else:
             sensor["Force"] = sample.force
         frames = []

@@ -52,7 +52,7 @@ class Built:
 
     @property
     def separate_force(self) -> bool:
-        return any(m.name == "Force" for m in self.codec.db.messages)
+        return any(m.name == "ForceCommand" for m in self.codec.db.messages)
 
 
 @pytest.fixture(scope="module", params=["classic_shared", "fd_separate_force"])
@@ -85,7 +85,8 @@ class Plant:
     def frames(self, force: float, z: float, w: float) -> list[can.Message]:
         sensor = {"SliderPosition": z, "TipDeflection": w}
         if self.separate:
-            return [self.codec.encode("Force", {"Force": force}, self.sender.next("Force")),
+            return [self.codec.encode("ForceCommand", {"Force": force},
+                                      self.sender.next("ForceCommand")),
                     self.codec.encode("Sensor", sensor, self.sender.next("Sensor"))]
         return [self.codec.encode("Sensor", {**sensor, "Force": force},
                                   self.sender.next("Sensor"))]
@@ -118,8 +119,8 @@ def _estimates(frames: list, codec: CanCodec) -> dict[str, float]:
 
 def _expected(built: Built, row: np.ndarray) -> dict[str, float]:
     """Estimate signals the observer computed, clamped into their DBC ranges."""
-    names = ["SliderPosition", "SliderVelocity", "TipDeflection",
-             *(f"Deflection{i + 1}" for i in range(len(row) - 3))]
+    names = ["EstSliderPosition", "EstSliderVelocity", "EstTipDeflection",
+             *(f"EstDeflection{i + 1}" for i in range(len(row) - 3))]
     expected = {}
     for name, value in zip(names, row, strict=True):
         signal = next(m.get_signal_by_name(name) for m in built.codec.db.messages
@@ -193,7 +194,7 @@ def test_status_reports_config_hash_and_counters(built: Built) -> None:
     assert [(k, s["RejectedUnknownId"]) for k, s in pages[3]] == [(30, 30)]
     assert all(s["RejectedDlc"] == s["RejectedCrc"] == 0 for _, s in pages[1])
     assert all(s["Timeouts"] == s["TxFailed"] == 0 for _, s in pages[4])
-    assert all(s["State"] == 1 and s["Mode"] == 1 and s["Cause"] == 0    # k = 0: maybe INIT
+    assert all(s["State"] == 1 and s["StatusMode"] == 1 and s["Cause"] == 0    # k = 0: maybe INIT
                for page in pages.values() for k, s in page if k > 0)
 
 

@@ -2,7 +2,7 @@
 ``<name>_app_rx`` while the "task" thread calls ``<name>_app_process``.
 
 The test port (tests/data/can/tsan_port.c) guards the mailbox hand-over with a pthread mutex
-through ``TFLM_PORT_LOCK/UNLOCK``; built with ``-fsanitize=thread`` it must run without a
+through ``TFLM_PORT_LOCK/UNLOCK`` (``-DTFLM_PORT_LOCK_FUNCTIONS``: tflm_port_lock/unlock); built with ``-fsanitize=thread`` it must run without a
 report and account for every frame, in both scheduling modes. The same port built without
 the lock macros must be reported as a data race, so the test can see one.
 """
@@ -28,8 +28,7 @@ PORT = ROOT / "tests" / "data" / "can"
 ROUNDS = 20
 SAMPLES = 208                       # a multiple of 16: the alive counter goes on across rounds
 TSAN = ("-fsanitize=thread", "-g", "-O1", "-pthread")
-LOCK = ("-DTFLM_PORT_LOCK(port)=tsan_port_lock(port)",
-        "-DTFLM_PORT_UNLOCK(port)=tsan_port_unlock(port)")
+LOCK = ("-DTFLM_PORT_LOCK_FUNCTIONS",)
 
 
 @pytest.fixture(scope="module")
@@ -45,9 +44,9 @@ def folder(tmp_path_factory) -> tuple[Path, Path]:
 
 
 def _build(out: Path, build_dir: Path, locked: bool) -> Path:
-    flags = (*TSAN, "-include", str(PORT / "tsan_port.h"), *(LOCK if locked else ()))
+    flags = (*TSAN, *(LOCK if locked else ()))
     return toolchain.host_build_executable([*app_sources(out), PORT / "tsan_port.c"],
-                                           build_dir / "tsan_port", include_dirs=[out, PORT],
+                                           build_dir / "tsan_port", include_dirs=[out],
                                            extra_flags=flags, libs=TSAN)
 
 

@@ -11,7 +11,7 @@ import cantools
 import pytest
 
 from tflm_codegen.can.dbc import dbc_text, load_dbc
-from tflm_codegen.can.layout import FD_LENGTHS, frame_layout
+from tflm_codegen.can.layout import FD_LENGTHS, counter_signal, crc_signal, frame_layout
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.errors import ConfigError
@@ -54,7 +54,8 @@ def test_cantools_loads_the_generated_dbc_file(dbc_file: Path) -> None:
         assert message.length <= 8 and not message.is_fd and not message.is_extended_frame
         attributes = message.dbc.attributes
         assert 0 <= attributes["E2EDataID"].value <= 0xFFFF
-        crc, counter = message.get_signal_by_name("CRC"), message.get_signal_by_name("Counter")
+        crc = message.get_signal_by_name(crc_signal(message.name))
+        counter = message.get_signal_by_name(counter_signal(message.name))
         assert (crc.start, crc.length, counter.start, counter.length) == (0, 8, 8, 4)
         assert message.senders and all(s.receivers for s in message.signals)
     sensor = db.get_message_by_name("Sensor")
@@ -71,7 +72,8 @@ def test_default_signals_cover_the_machine(dbc_file: Path) -> None:
     """Slider ±1 m at <= 2 µm, deflections ±60 mm at <= 2 µm, force ±300 N at <= 0.02 N."""
     db = cantools.database.load_file(dbc_file)
     wanted = {"SliderPosition": (1.0, 2e-6), "TipDeflection": (0.06, 2e-6),
-              "Force": (300.0, 0.02), "Deflection1": (0.06, 2e-6), "Deflection2": (0.06, 2e-6)}
+              "Force": (300.0, 0.02), "EstSliderPosition": (1.0, 2e-6),
+              "EstDeflection1": (0.06, 2e-6), "EstDeflection2": (0.06, 2e-6)}
     seen = set()
     for message in db.messages:
         for signal in message.signals:
@@ -94,7 +96,7 @@ def test_default_signals_cover_the_machine(dbc_file: Path) -> None:
 
 def test_force_moves_to_its_own_frame_and_fd_packs_estimates_in_one() -> None:
     db = _database(_with_can({"frames": {"force": {"id": 0x101, "data_id": 0x222}}}))
-    force = db.get_message_by_name("Force")
+    force = db.get_message_by_name("ForceCommand")
     assert force.frame_id == 0x101 and force.senders == ["Controller"]
     assert force.dbc.attributes["E2EDataID"].value == 0x222
     assert "Force" not in [s.name for s in db.get_message_by_name("Sensor").signals]
@@ -118,7 +120,7 @@ def test_finer_resolution_that_does_not_fit_shared_frame_needs_own_force_frame()
     with pytest.raises(ConfigError, match=r"^can\.frames\.force\.id: the force does not fit"):
         parse_config(_with_can(fine))
     db = _database(_with_can({**fine, "frames": {"force": {"id": 0x101}}}))
-    assert db.get_message_by_name("Force").get_signal_by_name("Force").scale == 0.001
+    assert db.get_message_by_name("ForceCommand").get_signal_by_name("Force").scale == 0.001
 
 
 @pytest.mark.parametrize(("can", "message"), [

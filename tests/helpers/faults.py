@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import can
 
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc
+from tflm_codegen.can.layout import counter_signal, crc_signal
 from tflm_codegen.firmware_sim.build.can_app import VERDICTS
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 
@@ -233,8 +234,8 @@ class OutOfRange(Fault):
         signals = dict(message.decode(bytes(msg.data), decode_choices=False, scaling=True))
         name, value = self.values[ctx.k % len(self.values)]
         signals[name] = value
-        counter = int(signals.pop("Counter"))
-        signals.pop("CRC")
+        counter = int(signals.pop(counter_signal(ctx.name)))
+        signals.pop(crc_signal(ctx.name))
         encoded = ctx.codec.encode(ctx.name, signals, counter, strict=False)
         return [_like(msg, bytes(encoded.data))]
 

@@ -343,7 +343,7 @@ def test_every_status_frame_lies_within_what_was_sent(run: FaultRun) -> None:
         for name, value in signals.items():
             if name in seen.high:
                 assert seen.low[name] <= value <= seen.high[name], (name, seen)
-        assert signals["Mode"] == 1 and signals["State"] != FAULT
+        assert signals["StatusMode"] == 1 and signals["State"] != FAULT
         if signals["Page"] == 0:
             assert signals["ConfigHash"] == int(report["config_hash"][:8], 16)
     quiet = [s for s in statuses if 0 <= s.answered and s.low == s.high
@@ -359,8 +359,9 @@ def _errors(run: FaultRun) -> dict[str, np.ndarray]:
     est = log.estimates[1:-1]
     col = {n: i for i, n in enumerate(names)}
     return {
-        "SliderPosition": np.abs(est[:, col["SliderPosition"]] - log.truth.slider_position[1:]),
-        "TipDeflection": np.abs(est[:, col["TipDeflection"]] - log.truth.tip_deflection[1:]),
+        "SliderPosition": np.abs(est[:, col["EstSliderPosition"]]
+                                 - log.truth.slider_position[1:]),
+        "TipDeflection": np.abs(est[:, col["EstTipDeflection"]] - log.truth.tip_deflection[1:]),
         "Deflection": np.abs(est[:, [col[n] for n in names[3:]]]
                              - log.truth.deflection[1:]).max(axis=1),
     }

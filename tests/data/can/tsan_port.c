@@ -8,10 +8,10 @@
  * order, ROUNDS times over (the times move on by the span of the file each round), and
  * publishes the time of the frame it handled last; the "task" thread meanwhile calls
  * tflm_app_process with that time, as fast as it can, and once more after the
- * interrupt thread has finished. The lock hooks are a pthread mutex in the port, wired
- * in on the command line (-D'TFLM_PORT_LOCK(port)=tsan_port_lock(port)' and UNLOCK);
- * built without those the application's default (nothing) is left, which
- * ThreadSanitizer must report as a data race.
+ * interrupt thread has finished. The lock hooks are a pthread mutex in the port,
+ * tflm_port_lock/unlock, taken when every file is compiled with -DTFLM_PORT_LOCK_FUNCTIONS
+ * (tflm_port.h); built without it the application's default (nothing) is left, which
+ * ThreadSanitizer must report as a data race. For a folder with `name: tflm`.
  *
  * Prints "frames N accepted A counted C steps S sent T state X".
  */
@@ -24,7 +24,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "tsan_port.h"
 #include "tflm_app.h"
 
 #define RECORD_SIZE 76u
@@ -48,15 +47,17 @@ typedef struct {
     int done;              /* __atomic: the interrupt thread has finished */
 } tsan_run_t;
 
-void tsan_port_lock(void *port)
+#ifdef TFLM_PORT_LOCK_FUNCTIONS
+void tflm_port_lock(void *port)
 {
     (void)pthread_mutex_lock(&((tsan_port_t *)port)->mutex);
 }
 
-void tsan_port_unlock(void *port)
+void tflm_port_unlock(void *port)
 {
     (void)pthread_mutex_unlock(&((tsan_port_t *)port)->mutex);
 }
+#endif
 
 bool tflm_port_send(void *port, const tflm_frame_t *frame)
 {
