@@ -24,6 +24,7 @@ from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import emit_observer
+from tflm_codegen.emit.misra import misra_md
 from tflm_codegen.emit.output import write_folder
 from tflm_codegen.emit.resources import template_dir
 from tflm_codegen.report.design_report import build_report
@@ -134,6 +135,7 @@ def emit_files(config: Config, design: ObserverDesign,
         step.header_name: step.header.encode(),
         f"{config.name}_casadi.c": step.source.encode(),
         "report.json": (json.dumps(report, indent=2, sort_keys=True) + "\n").encode(),
+        "MISRA.md": misra_md(config.name).encode(),
     }
     for template, target in TEMPLATES:
         text = Template((root / template).read_text(encoding="utf-8")).substitute(context)

@@ -114,6 +114,8 @@ DEBIAN_PACKAGES: dict[str, str] = {
     "arm-none-eabi-nm": "binutils-arm-none-eabi",
     "arm-none-eabi-objdump": "binutils-arm-none-eabi",
     "qemu-system-arm": "qemu-system-arm",
+    "cppcheck": "cppcheck",
+    "clang-tidy": "clang-tidy",
 }
 """Debian package providing each external tool (named in :class:`ToolNotFoundError`)."""
 

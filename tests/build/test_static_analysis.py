@@ -1,0 +1,91 @@
+"""MISRA C:2012 evidence in CI: cppcheck's MISRA addon and clang-tidy on the generated core
+of every example config (classic CAN, CAN FD with a separate force frame, three modes),
+failing on any finding without a record in OUT/MISRA.md (tflm_codegen.emit.misra), and
+Rule 5.1 on the Cortex-M4 objects.
+
+Re-measure the counts with ``pytest -s tests/build/test_static_analysis.py``; the commands
+are :data:`tflm_codegen.firmware_sim.build.static_analysis.CPPCHECK_COMMAND` and
+``CLANG_TIDY_COMMAND`` run in the generated folder on its four core sources.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tflm_codegen.emit.misra import CPPCHECK_RULES
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.programs import app_sources
+from tflm_codegen.firmware_sim.build.static_analysis import (
+    clang_tidy,
+    cppcheck_misra,
+    identifier_clashes,
+    undocumented,
+)
+
+pytestmark = pytest.mark.toolchain
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+VARIANTS = {
+    "classic": "",
+    "fd": "can:\n  fd: true\n  frames:\n    force: {id: 0x101}\n"
+          "    status: {id: 0x18FF0300, extended: true}\n",
+}
+
+
+def _three_modes(text: str) -> str:
+    text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
+                                                         "points: [0.1, 0.3, 0.5, 0.635]")
+    text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
+                        "Q: [1.0e-2, 1.0e-6, 1.0e-6, 1.0e-6, 1.0, 1.0e-6, 1.0e-6, 1.0e-6]")
+    return text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
+                        "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
+
+
+@pytest.fixture(scope="module", params=[*VARIANTS, "three_modes"])
+def out(request, tmp_path_factory) -> Path:
+    work = tmp_path_factory.mktemp(request.param)
+    text = EXAMPLE.read_text()
+    text = _three_modes(text) if request.param == "three_modes" else text + VARIANTS[
+        request.param]
+    config = work / "config.yaml"
+    config.write_text(text)
+    return generate(config, work / "tflm")
+
+
+def test_cppcheck_misra_addon_finds_nothing_undocumented(out: Path) -> None:
+    findings = cppcheck_misra(out)
+    left = undocumented(findings, out)
+    print(f"cppcheck: {len(findings)} findings, {len(findings) - len(left)} documented")
+    assert left == [], "\n".join(map(str, left))
+
+
+def test_clang_tidy_finds_nothing_undocumented(out: Path) -> None:
+    findings = clang_tidy(out)
+    left = undocumented(findings, out)
+    print(f"clang-tidy: {len(findings)} findings, {len(findings) - len(left)} documented")
+    assert left == [], "\n".join(map(str, left))
+
+
+def test_external_identifiers_are_distinct_in_31_characters(out: Path, tmp_path) -> None:
+    objects = toolchain.arm_compile_objects(app_sources(out), tmp_path, [out])
+    external = set().union(*(toolchain.defined_symbols(o) for o in objects))
+    assert len(external) > 10
+    assert identifier_clashes(external) == []
+
+
+def test_misra_md_claims_only_rules_the_installed_addon_checks() -> None:
+    cppcheck = Path(toolchain.require_tool("cppcheck")).resolve()
+    candidates = [*cppcheck.parent.glob("../lib/*/cppcheck/addons/misra.py"),
+                  *cppcheck.parent.glob("../share/cppcheck/addons/misra.py")]
+    assert candidates, f"no misra.py next to {cppcheck}"
+    text = candidates[0].read_text()
+    checked = {f"Rule {m.group(1)}.{m.group(2)}"
+               for m in re.finditer(r"def misra_(\d+)_(\d+)\(", text)}
+    assert CPPCHECK_RULES <= checked, sorted(CPPCHECK_RULES - checked)
+    assert shutil.which("clang-tidy")
