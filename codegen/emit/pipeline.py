@@ -46,6 +46,7 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
     ("ports/baremetal/can_replay.in.c", "ports/baremetal/{name}_can_replay_bm.c"),
     ("ports/socketcan/socketcan.in.c", "ports/socketcan/{name}_socketcan.c"),
     ("ports/fuzz/rx_fuzzer.in.c", "ports/fuzz/{name}_rx_fuzzer.c"),
+    ("ports/template/port_template.in.c", "ports/template/{name}_port_template.c"),
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
 

@@ -18,6 +18,7 @@ from tflm_codegen.firmware_sim.build import toolchain
 from tflm_codegen.firmware_sim.build.can_app import Event, ReplayLog, parse_replay, write_events
 from tflm_codegen.firmware_sim.build.programs import (
     CAN_REPLAY,
+    app_sources,
     build_arm,
     build_host,
     run_arm,
@@ -105,6 +106,24 @@ def test_l2_app_and_codecs_follow_the_embedded_rules(out: Path, arm_image) -> No
     stacks = toolchain.stack_usage(su)
     assert max(stacks[f] for f in ("tflm_app_rx", "tflm_app_process", "tflm_app_init")) < 256
     assert toolchain.forbidden_double_symbols(arm_image.elf) == set()
+
+
+def test_template_port_builds_for_the_cortex_m4f_with_the_core(out: Path, tmp_path) -> None:
+    """ports/template: the blank MCU port compiles warning-free (strict flags, host and
+    Cortex-M4F) with the lock functions wired in, and needs nothing but the core."""
+    sources = [*app_sources(out), out / "ports" / "template" / "tflm_port_template.c"]
+    flags = ("-DTFLM_PORT_LOCK_FUNCTIONS",)
+    toolchain.host_compile_objects(sources, tmp_path / "host", [out], flags)
+    objects = toolchain.arm_compile_objects(sources, tmp_path / "arm", [out], flags)
+    defined = set().union(*(toolchain.defined_symbols(o) for o in objects))
+    port = objects[-1]
+    assert toolchain.undefined_symbols(port) <= defined
+    assert {"tflm_port_send", "tflm_port_lock", "tflm_port_unlock", "tflm_port_on_can_rx",
+            "tflm_port_poll"} <= toolchain.defined_symbols(port)
+    size = toolchain.arm_size(port)
+    assert size["data"] == 0 and size["bss"] == 0
+    text = (out / "ports" / "template" / "tflm_port_template.c").read_text()
+    assert text.count("TODO") >= 4 and "interrupt" in text
 
 
 def test_generated_can_sources_include_only_allowed_headers(out: Path) -> None:
