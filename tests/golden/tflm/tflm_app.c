@@ -26,6 +26,14 @@ typedef struct {
     tflm_app_kind_t kind;
 } tflm_app_rx_spec_t;
 
+/* What the DBC says about a sent frame (its index also picks its alive counter). */
+typedef struct {
+    uint32_t id;
+    uint8_t flags;
+    uint8_t len;
+    uint16_t data_id;
+} tflm_app_tx_spec_t;
+
 /* The signals of one received frame, decoded (rx side, before the store). */
 typedef struct {
     float slider_pos;     /* m (sensor frame) */
@@ -43,50 +51,49 @@ static const tflm_app_rx_spec_t tflm_app_rx_specs[TFLM_APP_NRX] = {
     {0x100u, 0u, 8u, 0x0101u, TFLM_APP_KIND_SENSOR}
 };
 
-/* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
-static const uint8_t tflm_app_crc8_table[256] = {
-    0x00u, 0x1Du, 0x3Au, 0x27u, 0x74u, 0x69u, 0x4Eu, 0x53u,
-    0xE8u, 0xF5u, 0xD2u, 0xCFu, 0x9Cu, 0x81u, 0xA6u, 0xBBu,
-    0xCDu, 0xD0u, 0xF7u, 0xEAu, 0xB9u, 0xA4u, 0x83u, 0x9Eu,
-    0x25u, 0x38u, 0x1Fu, 0x02u, 0x51u, 0x4Cu, 0x6Bu, 0x76u,
-    0x87u, 0x9Au, 0xBDu, 0xA0u, 0xF3u, 0xEEu, 0xC9u, 0xD4u,
-    0x6Fu, 0x72u, 0x55u, 0x48u, 0x1Bu, 0x06u, 0x21u, 0x3Cu,
-    0x4Au, 0x57u, 0x70u, 0x6Du, 0x3Eu, 0x23u, 0x04u, 0x19u,
-    0xA2u, 0xBFu, 0x98u, 0x85u, 0xD6u, 0xCBu, 0xECu, 0xF1u,
-    0x13u, 0x0Eu, 0x29u, 0x34u, 0x67u, 0x7Au, 0x5Du, 0x40u,
-    0xFBu, 0xE6u, 0xC1u, 0xDCu, 0x8Fu, 0x92u, 0xB5u, 0xA8u,
-    0xDEu, 0xC3u, 0xE4u, 0xF9u, 0xAAu, 0xB7u, 0x90u, 0x8Du,
-    0x36u, 0x2Bu, 0x0Cu, 0x11u, 0x42u, 0x5Fu, 0x78u, 0x65u,
-    0x94u, 0x89u, 0xAEu, 0xB3u, 0xE0u, 0xFDu, 0xDAu, 0xC7u,
-    0x7Cu, 0x61u, 0x46u, 0x5Bu, 0x08u, 0x15u, 0x32u, 0x2Fu,
-    0x59u, 0x44u, 0x63u, 0x7Eu, 0x2Du, 0x30u, 0x17u, 0x0Au,
-    0xB1u, 0xACu, 0x8Bu, 0x96u, 0xC5u, 0xD8u, 0xFFu, 0xE2u,
-    0x26u, 0x3Bu, 0x1Cu, 0x01u, 0x52u, 0x4Fu, 0x68u, 0x75u,
-    0xCEu, 0xD3u, 0xF4u, 0xE9u, 0xBAu, 0xA7u, 0x80u, 0x9Du,
-    0xEBu, 0xF6u, 0xD1u, 0xCCu, 0x9Fu, 0x82u, 0xA5u, 0xB8u,
-    0x03u, 0x1Eu, 0x39u, 0x24u, 0x77u, 0x6Au, 0x4Du, 0x50u,
-    0xA1u, 0xBCu, 0x9Bu, 0x86u, 0xD5u, 0xC8u, 0xEFu, 0xF2u,
-    0x49u, 0x54u, 0x73u, 0x6Eu, 0x3Du, 0x20u, 0x07u, 0x1Au,
-    0x6Cu, 0x71u, 0x56u, 0x4Bu, 0x18u, 0x05u, 0x22u, 0x3Fu,
-    0x84u, 0x99u, 0xBEu, 0xA3u, 0xF0u, 0xEDu, 0xCAu, 0xD7u,
-    0x35u, 0x28u, 0x0Fu, 0x12u, 0x41u, 0x5Cu, 0x7Bu, 0x66u,
-    0xDDu, 0xC0u, 0xE7u, 0xFAu, 0xA9u, 0xB4u, 0x93u, 0x8Eu,
-    0xF8u, 0xE5u, 0xC2u, 0xDFu, 0x8Cu, 0x91u, 0xB6u, 0xABu,
-    0x10u, 0x0Du, 0x2Au, 0x37u, 0x64u, 0x79u, 0x5Eu, 0x43u,
-    0xB2u, 0xAFu, 0x88u, 0x95u, 0xC6u, 0xDBu, 0xFCu, 0xE1u,
-    0x5Au, 0x47u, 0x60u, 0x7Du, 0x2Eu, 0x33u, 0x14u, 0x09u,
-    0x7Fu, 0x62u, 0x45u, 0x58u, 0x0Bu, 0x16u, 0x31u, 0x2Cu,
-    0x97u, 0x8Au, 0xADu, 0xB0u, 0xE3u, 0xFEu, 0xD9u, 0xC4u
-};
-
 uint8_t tflm_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len)
 {
+    /* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
+    static const uint8_t table[256] = {
+        0x00u, 0x1Du, 0x3Au, 0x27u, 0x74u, 0x69u, 0x4Eu, 0x53u,
+        0xE8u, 0xF5u, 0xD2u, 0xCFu, 0x9Cu, 0x81u, 0xA6u, 0xBBu,
+        0xCDu, 0xD0u, 0xF7u, 0xEAu, 0xB9u, 0xA4u, 0x83u, 0x9Eu,
+        0x25u, 0x38u, 0x1Fu, 0x02u, 0x51u, 0x4Cu, 0x6Bu, 0x76u,
+        0x87u, 0x9Au, 0xBDu, 0xA0u, 0xF3u, 0xEEu, 0xC9u, 0xD4u,
+        0x6Fu, 0x72u, 0x55u, 0x48u, 0x1Bu, 0x06u, 0x21u, 0x3Cu,
+        0x4Au, 0x57u, 0x70u, 0x6Du, 0x3Eu, 0x23u, 0x04u, 0x19u,
+        0xA2u, 0xBFu, 0x98u, 0x85u, 0xD6u, 0xCBu, 0xECu, 0xF1u,
+        0x13u, 0x0Eu, 0x29u, 0x34u, 0x67u, 0x7Au, 0x5Du, 0x40u,
+        0xFBu, 0xE6u, 0xC1u, 0xDCu, 0x8Fu, 0x92u, 0xB5u, 0xA8u,
+        0xDEu, 0xC3u, 0xE4u, 0xF9u, 0xAAu, 0xB7u, 0x90u, 0x8Du,
+        0x36u, 0x2Bu, 0x0Cu, 0x11u, 0x42u, 0x5Fu, 0x78u, 0x65u,
+        0x94u, 0x89u, 0xAEu, 0xB3u, 0xE0u, 0xFDu, 0xDAu, 0xC7u,
+        0x7Cu, 0x61u, 0x46u, 0x5Bu, 0x08u, 0x15u, 0x32u, 0x2Fu,
+        0x59u, 0x44u, 0x63u, 0x7Eu, 0x2Du, 0x30u, 0x17u, 0x0Au,
+        0xB1u, 0xACu, 0x8Bu, 0x96u, 0xC5u, 0xD8u, 0xFFu, 0xE2u,
+        0x26u, 0x3Bu, 0x1Cu, 0x01u, 0x52u, 0x4Fu, 0x68u, 0x75u,
+        0xCEu, 0xD3u, 0xF4u, 0xE9u, 0xBAu, 0xA7u, 0x80u, 0x9Du,
+        0xEBu, 0xF6u, 0xD1u, 0xCCu, 0x9Fu, 0x82u, 0xA5u, 0xB8u,
+        0x03u, 0x1Eu, 0x39u, 0x24u, 0x77u, 0x6Au, 0x4Du, 0x50u,
+        0xA1u, 0xBCu, 0x9Bu, 0x86u, 0xD5u, 0xC8u, 0xEFu, 0xF2u,
+        0x49u, 0x54u, 0x73u, 0x6Eu, 0x3Du, 0x20u, 0x07u, 0x1Au,
+        0x6Cu, 0x71u, 0x56u, 0x4Bu, 0x18u, 0x05u, 0x22u, 0x3Fu,
+        0x84u, 0x99u, 0xBEu, 0xA3u, 0xF0u, 0xEDu, 0xCAu, 0xD7u,
+        0x35u, 0x28u, 0x0Fu, 0x12u, 0x41u, 0x5Cu, 0x7Bu, 0x66u,
+        0xDDu, 0xC0u, 0xE7u, 0xFAu, 0xA9u, 0xB4u, 0x93u, 0x8Eu,
+        0xF8u, 0xE5u, 0xC2u, 0xDFu, 0x8Cu, 0x91u, 0xB6u, 0xABu,
+        0x10u, 0x0Du, 0x2Au, 0x37u, 0x64u, 0x79u, 0x5Eu, 0x43u,
+        0xB2u, 0xAFu, 0x88u, 0x95u, 0xC6u, 0xDBu, 0xFCu, 0xE1u,
+        0x5Au, 0x47u, 0x60u, 0x7Du, 0x2Eu, 0x33u, 0x14u, 0x09u,
+        0x7Fu, 0x62u, 0x45u, 0x58u, 0x0Bu, 0x16u, 0x31u, 0x2Cu,
+        0x97u, 0x8Au, 0xADu, 0xB0u, 0xE3u, 0xFEu, 0xD9u, 0xC4u
+    };
     uint8_t crc = 0xFFu;
     uint8_t i;
-    crc = tflm_app_crc8_table[crc ^ (uint8_t)(data_id & 0xFFu)];
-    crc = tflm_app_crc8_table[crc ^ (uint8_t)(data_id >> 8u)];
+    crc = table[crc ^ (uint8_t)(data_id & 0xFFu)];
+    crc = table[crc ^ (uint8_t)(data_id >> 8u)];
     for (i = 1u; i < len; ++i) {
-        crc = tflm_app_crc8_table[crc ^ data[i]];
+        crc = table[crc ^ data[i]];
     }
     return (uint8_t)(crc ^ 0xFFu);
 }
@@ -113,19 +120,6 @@ static bool tflm_app_finite(float value)
 static float tflm_app_abs(float value)
 {
     return (value < 0.0f) ? -value : value;
-}
-
-static float tflm_app_clamp(float value, float lo, float hi)
-{
-    float clamped = value;
-    if (value < lo) {
-        clamped = lo;
-    } else if (value > hi) {
-        clamped = hi;
-    } else {
-        /* within [lo, hi] */
-    }
-    return clamped;
 }
 
 static void tflm_app_degrade(tflm_app_t *app, tflm_app_cause_t cause)
@@ -248,8 +242,8 @@ static void tflm_app_resync(tflm_app_mailbox_t *mb, uint32_t now_us)
 {
     bool sensor_stale = tflm_app_stale(&mb->inbox.sensor_slot, now_us);
     bool force_stale = tflm_app_stale(&mb->inbox.force_slot, now_us);
-    uint8_t i;
     if (sensor_stale || force_stale) {
+        uint8_t i;
         for (i = 0u; i < TFLM_APP_NRX; ++i) {
             if (tflm_app_rx_specs[i].kind != TFLM_APP_KIND_COMMAND) {
                 mb->e2e[i].synced = false;
@@ -312,7 +306,6 @@ tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
     tflm_app_mailbox_t *mb = &app->mailbox;
     tflm_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f};
     tflm_app_rx_t result = TFLM_APP_RX_UNKNOWN_ID;
-    tflm_app_rx_t counter;
     uint8_t index = 0u;
     const tflm_app_rx_spec_t *spec = tflm_app_find(frame, &index);
     if (spec != NULL) {
@@ -322,7 +315,7 @@ tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
     tflm_app_resync(mb, now_us);
     if ((spec != NULL) && (result != TFLM_APP_RX_BAD_DLC)
         && (result != TFLM_APP_RX_BAD_CRC)) {
-        counter = tflm_app_counter(&mb->e2e[index], frame->data[1]);
+        tflm_app_rx_t counter = tflm_app_counter(&mb->e2e[index], frame->data[1]);
         if (counter != TFLM_APP_RX_ACCEPTED) {
             result = counter;
         } else if (result != TFLM_APP_RX_ACCEPTED) {
@@ -344,14 +337,19 @@ tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
 
 /* --------------------------------------------------------------- task side (process) */
 
-/* Complete a packed frame (identifier, CRC) and hand it to the port. */
-static void tflm_app_transmit(tflm_app_t *app, uint8_t index, tflm_frame_t *frame,
-                                 uint32_t id, uint8_t flags, uint8_t len, uint16_t data_id)
+/* Complete packed frame `index` of the tx specs (identifier, CRC) and hand it to the port. */
+static void tflm_app_transmit(tflm_app_t *app, uint8_t index, tflm_frame_t *frame)
 {
-    frame->id = id;
-    frame->flags = flags;
-    frame->len = len;
-    frame->data[0] = tflm_app_e2e_crc(data_id, frame->data, len);
+    static const tflm_app_tx_spec_t specs[TFLM_APP_NTX] = {
+        {0x200u, 0u, 8u, 0x0110u}  /* Estimate1 */,
+        {0x201u, 0u, 6u, 0x0111u}  /* Estimate2 */,
+        {0x300u, 0u, 8u, 0x0120u}  /* Status */
+    };
+    const tflm_app_tx_spec_t *spec = &specs[index];
+    frame->id = spec->id;
+    frame->flags = spec->flags;
+    frame->len = spec->len;
+    frame->data[0] = tflm_app_e2e_crc(spec->data_id, frame->data, spec->len);
     if (tflm_port_send(app->port, frame)) {
         app->tx_counter[index] = (uint8_t)((uint8_t)(app->tx_counter[index] + 1u) & 0x0Fu);
     } else {
@@ -364,16 +362,13 @@ static void tflm_app_send_estimate1(tflm_app_t *app,
 {
     struct tflm_can_estimate1_t m;
     tflm_frame_t frame;
-    m.crc = 0u;
-    m.counter = app->tx_counter[0];
-    m.slider_position = tflm_can_estimate1_slider_position_encode(
-        tflm_app_clamp(e->slider_pos, -1.0f, 1.0f));
-    m.slider_velocity = tflm_can_estimate1_slider_velocity_encode(
-        tflm_app_clamp(e->slider_vel, -5.0f, 5.0f));
-    m.tip_deflection = tflm_can_estimate1_tip_deflection_encode(
-        tflm_app_clamp(e->tip_deflection, -0.06f, 0.06f));
+    m.estimate1_crc = 0u;
+    m.estimate1_counter = app->tx_counter[0];
+    m.est_slider_position = tflm_can_estimate1_est_slider_position_encode(e->slider_pos);
+    m.est_slider_velocity = tflm_can_estimate1_est_slider_velocity_encode(e->slider_vel);
+    m.est_tip_deflection = tflm_can_estimate1_est_tip_deflection_encode(e->tip_deflection);
     (void)tflm_can_estimate1_pack(frame.data, &m, sizeof frame.data);
-    tflm_app_transmit(app, 0u, &frame, 0x200u, 0u, 8u, 0x0110u);
+    tflm_app_transmit(app, 0u, &frame);
 }
 
 static void tflm_app_send_estimate2(tflm_app_t *app,
@@ -381,14 +376,12 @@ static void tflm_app_send_estimate2(tflm_app_t *app,
 {
     struct tflm_can_estimate2_t m;
     tflm_frame_t frame;
-    m.crc = 0u;
-    m.counter = app->tx_counter[1];
-    m.deflection1 = tflm_can_estimate2_deflection1_encode(
-        tflm_app_clamp(e->deflection[0], -0.06f, 0.06f));
-    m.deflection2 = tflm_can_estimate2_deflection2_encode(
-        tflm_app_clamp(e->deflection[1], -0.06f, 0.06f));
+    m.estimate2_crc = 0u;
+    m.estimate2_counter = app->tx_counter[1];
+    m.est_deflection1 = tflm_can_estimate2_est_deflection1_encode(e->deflection[0]);
+    m.est_deflection2 = tflm_can_estimate2_est_deflection2_encode(e->deflection[1]);
     (void)tflm_can_estimate2_pack(frame.data, &m, sizeof frame.data);
-    tflm_app_transmit(app, 1u, &frame, 0x201u, 0u, 6u, 0x0111u);
+    tflm_app_transmit(app, 1u, &frame);
 }
 
 static void tflm_app_send_estimates(tflm_app_t *app, const tflm_estimate_t *e)
@@ -401,11 +394,11 @@ static void tflm_app_send_status(tflm_app_t *app, uint32_t now_us)
 {
     struct tflm_can_status_t m;
     tflm_frame_t frame;
-    m.crc = 0u;
-    m.counter = app->tx_counter[2];
+    m.status_crc = 0u;
+    m.status_counter = app->tx_counter[2];
     m.state = (uint8_t)app->state;
     m.page = app->status_page;
-    m.mode = (uint8_t)app->mode;
+    m.status_mode = (uint8_t)app->mode;
     m.cause = (uint8_t)app->cause;
     m.config_hash = TFLM_APP_CONFIG_HASH32;
     m.rejected_dlc = tflm_app_u16(app->rx_count[TFLM_APP_RX_BAD_DLC]);
@@ -417,8 +410,7 @@ static void tflm_app_send_status(tflm_app_t *app, uint32_t now_us)
     m.timeouts = tflm_app_u16(app->timeouts);
     m.tx_failed = tflm_app_u16(app->tx_failed);
     (void)tflm_can_status_pack(frame.data, &m, sizeof frame.data);
-    tflm_app_transmit(app, 2u, &frame, 0x300u, 0u,
-                         8u, 0x0120u);
+    tflm_app_transmit(app, 2u, &frame);
     app->status_page = (uint8_t)((uint8_t)(app->status_page + 1u) % TFLM_APP_STATUS_PAGES);
     app->status_sent = true;
     app->status_time_us = now_us;

@@ -70,10 +70,17 @@ bool tflm_port_send(void *port, const tflm_frame_t *frame);
  * and the store, in process around the take (and in reset/set_mode). Both must accept the
  * `port` pointer given to tflm_app_init and nest inside an interrupt handler (save and
  * restore the interrupt mask rather than enabling interrupts). Define both on the
- * compiler command line, e.g. with the functions of ports/template/tflm_port_template.c:
- *   -D'TFLM_PORT_LOCK(port)=tflm_port_lock(port)'
- *   -D'TFLM_PORT_UNLOCK(port)=tflm_port_unlock(port)'
+ * compiler command line, or -DTFLM_PORT_LOCK_FUNCTIONS for the two functions below
+ * (ports/template/tflm_port_template.c implements them with the Cortex-M PRIMASK).
  * Default: nothing (rx and process in one context). */
+#ifdef TFLM_PORT_LOCK_FUNCTIONS
+/* The lock as two functions of the port (ports/template, the ThreadSanitizer test port):
+ * compile every file with -DTFLM_PORT_LOCK_FUNCTIONS and define both in the port. */
+void tflm_port_lock(void *port);
+void tflm_port_unlock(void *port);
+#define TFLM_PORT_LOCK(port) tflm_port_lock(port)
+#define TFLM_PORT_UNLOCK(port) tflm_port_unlock(port)
+#endif
 #ifndef TFLM_PORT_LOCK
 #define TFLM_PORT_LOCK(port) ((void)(port))
 #endif
