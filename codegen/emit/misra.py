@@ -68,7 +68,7 @@ def _parse_table() -> dict[str, str]:
 CATEGORIES: dict[str, str] = _parse_table()
 """Every directive and rule of MISRA C:2012 (Amendment 2) -> its category."""
 
-CPPCHECK_RULES: frozenset[str] = frozenset(f"Rule {r}" for r in """
+_CPPCHECK_TABLE = """
 1.4 2.2 2.3 2.4 2.5 2.7 3.1 3.2 4.1 4.2 5.1 5.2 5.4 5.5 5.6 5.7 5.8 5.9 6.1 6.2 7.1 7.2 7.3
 7.4 8.1 8.2 8.4 8.5 8.6 8.7 8.8 8.9 8.10 8.11 8.12 8.14 9.2 9.3 9.4 9.5 10.1 10.2 10.3 10.4
 10.5 10.6 10.7 10.8 11.1 11.2 11.3 11.4 11.5 11.6 11.7 11.8 11.9 12.1 12.2 12.3 12.4 13.1
@@ -76,7 +76,9 @@ CPPCHECK_RULES: frozenset[str] = frozenset(f"Rule {r}" for r in """
 16.5 16.6 16.7 17.1 17.2 17.3 17.6 17.7 17.8 18.4 18.5 18.7 18.8 19.2 20.1 20.2 20.3 20.4
 20.5 20.7 20.8 20.9 20.10 20.11 20.12 20.13 20.14 21.1 21.2 21.3 21.4 21.5 21.6 21.7 21.8
 21.9 21.10 21.11 21.12 21.14 21.15 21.16 21.19 21.20 21.21 22.5 22.7 22.8 22.9 22.10
-""".split())
+"""
+
+CPPCHECK_RULES: frozenset[str] = frozenset(f"Rule {r}" for r in _CPPCHECK_TABLE.split())
 """Rules the MISRA addon of cppcheck 2.10 checks (its ``misra_<rule>`` functions)."""
 
 CLANG_TIDY_CHECKS = ("bugprone-*", "cert-*", "clang-analyzer-*",

@@ -2,7 +2,8 @@
 ``<name>_app_rx`` while the "task" thread calls ``<name>_app_process``.
 
 The test port (tests/data/can/tsan_port.c) guards the mailbox hand-over with a pthread mutex
-through ``TFLM_PORT_LOCK/UNLOCK`` (``-DTFLM_PORT_LOCK_FUNCTIONS``: tflm_port_lock/unlock); built with ``-fsanitize=thread`` it must run without a
+through ``TFLM_PORT_LOCK/UNLOCK`` (``-DTFLM_PORT_LOCK_FUNCTIONS``: tflm_port_lock/unlock);
+built with ``-fsanitize=thread`` it must run without a
 report and account for every frame, in both scheduling modes. The same port built without
 the lock macros must be reported as a data race, so the test can see one.
 """
