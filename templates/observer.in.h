@@ -19,6 +19,12 @@
  *   eq. 22 min eig:     ${lyapunov_min_eig}
  *   points x_l (m):     ${points}
  *
+ * Bound for unlimited operation (MISRA C:2012 Dir 4.1; report.json "bound"): for every
+ * input sequence inside the DBC ranges (|force| <= ${bound_force} N, |Z| <= ${bound_z} m,
+ * |w(L)| <= ${bound_w} m) from xhat = [z0, 0, ...] with |z0| <= ${bound_z0} m, at every step
+ *   |xhat|      <= ${bound_state}
+ *   |estimate|  <= ${bound_estimate}  (slider_pos, slider_vel, tip, deflection[])
+ *
  * Units are SI (m, m/s, N) in float32. No heap, no libm, no static mutable state:
  * every function works on the caller's objects and is reentrant.
  */

@@ -20,6 +20,7 @@ import numpy as np
 
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.bound import design_bound, output_map
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
@@ -65,15 +66,12 @@ def without_roundoff(matrix: np.ndarray) -> np.ndarray:
     return np.where(np.abs(matrix) <= tolerance, 0.0, matrix)
 
 
-def output_map(design: ObserverDesign, points: tuple[float, ...]) -> np.ndarray:
-    """H (3 + n_points, nx): rows Ẑ, dẐ/dt, ω̂(L), ω̂(x_l) of the C estimate."""
-    model = design.model
-    return np.vstack((model.slider_row, model.velocity_row, model.tip_row,
-                      model.deflection_rows(points)))
-
-
 def _vector(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.9g}" for v in values) + "]"
+
+
+def _bound_vector(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
 
 
 def _complex_list(values: np.ndarray) -> str:
@@ -85,6 +83,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
     """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
     name = config.name
     eq22 = design.lyapunov_min_eig
+    bound = design_bound(config, design)
     context = {
         "name": name,
         "NAME": name.upper(),
@@ -112,6 +111,12 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "copy_deflections": "\n".join(f"    e->deflection[{i}] = out[{3 + i}];"
                                       for i in range(len(config.observer.points))),
         "npoints": str(len(config.observer.points)),
+        "bound_force": f"{bound.inputs[0]:g}",
+        "bound_z": f"{bound.inputs[1]:g}",
+        "bound_w": f"{bound.inputs[2]:g}",
+        "bound_z0": f"{bound.initial:g}",
+        "bound_state": _bound_vector(bound.state),
+        "bound_estimate": _bound_vector(bound.estimate),
     }
     return dict(sorted(context.items()))
 

@@ -27,6 +27,12 @@ Keys (units SI; frequencies in Hz, eigenvalues in 1/s as [real, imag]):
     ``{"CO": ..., "ILO": ...}`` each ``{slider_position, slider_velocity, tip_deflection:
     {rms, max, iae}, points: [{x, rms, max, iae}, ...]}`` over the section 4 scenario
     (``null`` for a refused design).
+``bound``
+    for unlimited operation (MISRA C:2012 Dir 4.1; tflm_codegen.design.bound): ``{method,
+    inputs: {force_N, slider_position_m, tip_deflection_m, initial_slider_position_m},
+    state: [...] (state order), estimate: {slider_position, slider_velocity,
+    tip_deflection, w(x m)...}, terms, contraction, tail}``; bounds on |x̂| and |estimate|
+    for every input sequence inside the DBC ranges (``null`` for a refused design).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ import numpy as np
 
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config
+from tflm_codegen.design.bound import design_bound, estimate_names
 from tflm_codegen.design.observer import STABILITY_MARGIN, ObserverDesign, design_observer
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.sim.scenario import Estimates, Trajectory, error_metrics, estimate, simulate_truth
@@ -107,6 +114,8 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         "usable": refusal is None,
         "verdict": refusal or "usable",
         "metrics": metrics,
+        "bound": None if refusal else design_bound(config, design).report(
+            estimate_names(config.observer.points)),
     }
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.firmware_sim.build import programs, replay, toolchain
@@ -93,6 +94,57 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     relative_error = out_error.max(axis=0) / signal_range
     print("L0->L1 max error / range:", relative_error, "bound / range:", relative_bound)
     assert np.all(relative_bound < 0.1)
+
+
+def _edge_inputs(built: Built, segment: int, seed: int) -> np.ndarray:
+    """Worst-case-like float32 records at the DBC range edges: one segment per state and per
+    estimate, each the sign of that row's impulse response (the input that attains its
+    bound at the segment's end), then a segment of random edge values."""
+    bound = design_bound(built.config, built.design)
+    disc = built.design.discrete
+    H = output_map(built.design, built.config.observer.points)
+    gamma = np.column_stack((disc.Gamma_u, disc.Gamma_y))
+    rows = np.vstack((np.eye(built.nx), H))
+    segments = []
+    for row in rows:
+        response = np.empty((segment, 3))
+        c = row
+        for m in range(segment):               # response[m] = c Φ^m Γ
+            response[m] = c @ gamma
+            c = c @ disc.Phi
+        segments.append(np.sign(response[::-1]) * bound.inputs)
+    rng = np.random.default_rng(seed)
+    segments.append(rng.choice([-1.0, 1.0], size=(segment, 3)) * bound.inputs)
+    return np.vstack(segments).astype(np.float32)
+
+
+def test_l1_long_runs_at_the_range_edges_stay_inside_the_unlimited_operation_bound(
+        built: Built, tmp_path: Path) -> None:
+    """Dir 4.1 evidence: >= 10,000 steps of inputs at the DBC range edges, each segment the
+    worst case of one state or estimate; the host C stays inside the a-priori bound of
+    tflm_codegen.design.bound plus its own float32 error bound, and (the example) the
+    worst cases come close to it: the bound is not vacuous."""
+    records = _edge_inputs(built, 1200, seed=7)
+    assert len(records) >= 10_000
+    bound = design_bound(built.config, built.design)
+    path = replay.write_input(tmp_path / "edges.bin", 0.0, records)
+    host = replay.parse_output(programs.run_host(built.host, [path]), built.nx)
+    disc = built.design.discrete
+    reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
+                              np.zeros(built.nx))[1:]
+    H = output_map(built.design, built.config.observer.points)
+    assert np.all(np.abs(reference) <= bound.state)
+    assert np.all(np.abs(reference @ H.T) <= bound.estimate)
+    error = state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, host.states, records,
+                              F_emitted=without_roundoff(disc.F))
+    assert np.all(np.abs(host.states.astype(float)) <= bound.state + error)
+    out_error = output_error_bound(H, error, host.states)
+    assert np.all(np.abs(host.estimates.astype(float)) <= bound.estimate + out_error)
+    reached = np.concatenate((np.abs(reference).max(axis=0) / bound.state,
+                              np.abs(reference @ H.T).max(axis=0) / bound.estimate))
+    print("largest |value| / bound, states then estimates:", np.round(reached, 3))
+    if built.config.model.modes == 1:   # 1200-step segments reach the example's bound; the
+        assert np.all(reached > 0.5)    # 3-mode design's slowest pole (rho 0.99994) is slower
 
 
 def test_l2_cortex_m4f_objects_follow_the_embedded_rules(built: Built) -> None:
