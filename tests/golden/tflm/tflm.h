@@ -19,6 +19,12 @@
  *   eq. 22 min eig:     -0.667113 (does not hold)
  *   points x_l (m):     [0.4, 0.5]
  *
+ * Bound for unlimited operation (MISRA C:2012 Dir 4.1; report.json "bound"): for every
+ * input sequence inside the DBC ranges (|force| <= 300 N, |Z| <= 1 m,
+ * |w(L)| <= 0.06 m) from xhat = [z0, 0, ...] with |z0| <= 1 m, at every step
+ *   |xhat|      <= [2.448, 0.03963, 125, 76.25]
+ *   |estimate|  <= [2.448, 125, 0.09947, 0.04966, 0.07046]  (slider_pos, slider_vel, tip, deflection[])
+ *
  * Units are SI (m, m/s, N) in float32. No heap, no libm, no static mutable state:
  * every function works on the caller's objects and is reentrant.
  */
