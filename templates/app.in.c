@@ -44,6 +44,9 @@ typedef struct {
     uint8_t reset;        /* Command: Reset */
     uint8_t mode;         /* Command: Mode (0 keep) */
     float reset_position; /* Command: ResetPosition, m */
+    uint8_t index;        /* its spec's index in the rx specs (and e2e) */
+    uint8_t counter;      /* byte 1: the alive counter in its low nibble */
+    ${name}_app_rx_t verdict; /* of the checks outside the lock */
 } ${name}_app_input_t;
 
 static const ${name}_app_rx_spec_t ${name}_app_rx_specs[${NAME}_APP_NRX] = {
@@ -250,31 +253,44 @@ static void ${name}_app_store_sample(${name}_app_inbox_t *box, const ${name}_app
     }
 }
 
-${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame,
-                                uint32_t now_us)
+/* The locked part of rx (steps 4 and the store): the alive counter against the stream's
+ * E2E state, then the accepted sample or command into the inbox. */
+static ${name}_app_rx_t ${name}_app_store(${name}_app_mailbox_t *mb,
+                                          const ${name}_app_rx_spec_t *spec,
+                                          const ${name}_app_input_t *in, uint32_t now_us)
 {
-    ${name}_app_mailbox_t *mb = &app->mailbox;
-    ${name}_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f};
-    ${name}_app_rx_t result = ${NAME}_APP_RX_UNKNOWN_ID;
-    uint8_t index = 0u;
-    const ${name}_app_rx_spec_t *spec = ${name}_app_find(frame, &index);
-    if (spec != NULL) {
-        result = ${name}_app_check(spec, frame, &in);
-    }
-    ${NAME}_PORT_LOCK(app->port);
-    ${name}_app_resync(mb, now_us);
-    if ((spec != NULL) && (result != ${NAME}_APP_RX_BAD_DLC)
-        && (result != ${NAME}_APP_RX_BAD_CRC)) {
-        ${name}_app_rx_t counter = ${name}_app_counter(&mb->e2e[index], frame->data[1]);
+    ${name}_app_rx_t result = in->verdict;
+    if ((result != ${NAME}_APP_RX_BAD_DLC) && (result != ${NAME}_APP_RX_BAD_CRC)) {
+        ${name}_app_rx_t counter = ${name}_app_counter(&mb->e2e[in->index], in->counter);
         if (counter != ${NAME}_APP_RX_ACCEPTED) {
             result = counter;
         } else if (result != ${NAME}_APP_RX_ACCEPTED) {
             /* out of range: rejected with the counter taken */
         } else if (spec->kind == ${NAME}_APP_KIND_COMMAND) {
-            ${name}_app_store_command(&mb->inbox, &in);
+            ${name}_app_store_command(&mb->inbox, in);
         } else {
-            ${name}_app_store_sample(&mb->inbox, &in, now_us);
+            ${name}_app_store_sample(&mb->inbox, in, now_us);
         }
+    }
+    return result;
+}
+
+${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame,
+                                uint32_t now_us)
+{
+    ${name}_app_mailbox_t *mb = &app->mailbox;
+    ${name}_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f, 0u, 0u,
+                              ${NAME}_APP_RX_UNKNOWN_ID};
+    ${name}_app_rx_t result = ${NAME}_APP_RX_UNKNOWN_ID;
+    const ${name}_app_rx_spec_t *spec = ${name}_app_find(frame, &in.index);
+    if (spec != NULL) {
+        in.counter = frame->data[1];
+        in.verdict = ${name}_app_check(spec, frame, &in);
+    }
+    ${NAME}_PORT_LOCK(app->port);
+    ${name}_app_resync(mb, now_us);
+    if (spec != NULL) {
+        result = ${name}_app_store(mb, spec, &in, now_us);
     }
     ${name}_app_count(&mb->rx_count[result]);
     if ((result != ${NAME}_APP_RX_ACCEPTED) && (spec != NULL)

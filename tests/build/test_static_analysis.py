@@ -1,7 +1,7 @@
 """MISRA C:2012 evidence in CI: cppcheck's MISRA addon and clang-tidy on the generated core
 of every example config (classic CAN, CAN FD with a separate force frame, three modes),
-failing on any finding without a record in OUT/MISRA.md (tflm_codegen.emit.misra), and
-Rule 5.1 on the Cortex-M4 objects.
+failing on any finding without a record in OUT/MISRA.md (tflm_codegen.emit.misra),
+Rule 5.1 on the Cortex-M4 objects, and the HIS complexity limit (lizard).
 
 Re-measure the counts with ``pytest -s tests/build/test_static_analysis.py``; the commands
 are :data:`tflm_codegen.firmware_sim.build.static_analysis.CPPCHECK_COMMAND` and
@@ -14,6 +14,7 @@ import re
 import shutil
 from pathlib import Path
 
+import lizard
 import pytest
 
 from tflm_codegen.emit.misra import CPPCHECK_RULES
@@ -77,6 +78,16 @@ def test_external_identifiers_are_distinct_in_31_characters(out: Path, tmp_path)
     external = set().union(*(toolchain.defined_symbols(o) for o in objects))
     assert len(external) > 10
     assert identifier_clashes(external) == []
+
+
+def test_every_core_function_stays_below_cyclomatic_complexity_10(out: Path) -> None:
+    """HIS metric: cyclomatic complexity (lizard) of every function of the core < 10."""
+    sources = [*app_sources(out), out / "tflm_can.h"]
+    functions = [f for path in sources for f in lizard.analyze_file(str(path)).function_list]
+    assert len(functions) > 30
+    worst = max(functions, key=lambda f: f.cyclomatic_complexity)
+    print(f"largest cyclomatic complexity: {worst.cyclomatic_complexity} ({worst.name})")
+    assert worst.cyclomatic_complexity < 10, worst.name
 
 
 def test_misra_md_claims_only_rules_the_installed_addon_checks() -> None:
