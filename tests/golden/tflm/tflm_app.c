@@ -44,6 +44,9 @@ typedef struct {
     uint8_t reset;        /* Command: Reset */
     uint8_t mode;         /* Command: Mode (0 keep) */
     float reset_position; /* Command: ResetPosition, m */
+    uint8_t index;        /* its spec's index in the rx specs (and e2e) */
+    uint8_t counter;      /* byte 1: the alive counter in its low nibble */
+    tflm_app_rx_t verdict; /* of the checks outside the lock */
 } tflm_app_input_t;
 
 static const tflm_app_rx_spec_t tflm_app_rx_specs[TFLM_APP_NRX] = {
@@ -300,31 +303,44 @@ static void tflm_app_store_sample(tflm_app_inbox_t *box, const tflm_app_input_t 
     }
 }
 
-tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
-                                uint32_t now_us)
+/* The locked part of rx (steps 4 and the store): the alive counter against the stream's
+ * E2E state, then the accepted sample or command into the inbox. */
+static tflm_app_rx_t tflm_app_store(tflm_app_mailbox_t *mb,
+                                          const tflm_app_rx_spec_t *spec,
+                                          const tflm_app_input_t *in, uint32_t now_us)
 {
-    tflm_app_mailbox_t *mb = &app->mailbox;
-    tflm_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f};
-    tflm_app_rx_t result = TFLM_APP_RX_UNKNOWN_ID;
-    uint8_t index = 0u;
-    const tflm_app_rx_spec_t *spec = tflm_app_find(frame, &index);
-    if (spec != NULL) {
-        result = tflm_app_check(spec, frame, &in);
-    }
-    TFLM_PORT_LOCK(app->port);
-    tflm_app_resync(mb, now_us);
-    if ((spec != NULL) && (result != TFLM_APP_RX_BAD_DLC)
-        && (result != TFLM_APP_RX_BAD_CRC)) {
-        tflm_app_rx_t counter = tflm_app_counter(&mb->e2e[index], frame->data[1]);
+    tflm_app_rx_t result = in->verdict;
+    if ((result != TFLM_APP_RX_BAD_DLC) && (result != TFLM_APP_RX_BAD_CRC)) {
+        tflm_app_rx_t counter = tflm_app_counter(&mb->e2e[in->index], in->counter);
         if (counter != TFLM_APP_RX_ACCEPTED) {
             result = counter;
         } else if (result != TFLM_APP_RX_ACCEPTED) {
             /* out of range: rejected with the counter taken */
         } else if (spec->kind == TFLM_APP_KIND_COMMAND) {
-            tflm_app_store_command(&mb->inbox, &in);
+            tflm_app_store_command(&mb->inbox, in);
         } else {
-            tflm_app_store_sample(&mb->inbox, &in, now_us);
+            tflm_app_store_sample(&mb->inbox, in, now_us);
         }
+    }
+    return result;
+}
+
+tflm_app_rx_t tflm_app_rx(tflm_app_t *app, const tflm_frame_t *frame,
+                                uint32_t now_us)
+{
+    tflm_app_mailbox_t *mb = &app->mailbox;
+    tflm_app_input_t in = {0.0f, 0.0f, 0.0f, false, false, 0u, 0u, 0.0f, 0u, 0u,
+                              TFLM_APP_RX_UNKNOWN_ID};
+    tflm_app_rx_t result = TFLM_APP_RX_UNKNOWN_ID;
+    const tflm_app_rx_spec_t *spec = tflm_app_find(frame, &in.index);
+    if (spec != NULL) {
+        in.counter = frame->data[1];
+        in.verdict = tflm_app_check(spec, frame, &in);
+    }
+    TFLM_PORT_LOCK(app->port);
+    tflm_app_resync(mb, now_us);
+    if (spec != NULL) {
+        result = tflm_app_store(mb, spec, &in, now_us);
     }
     tflm_app_count(&mb->rx_count[result]);
     if ((result != TFLM_APP_RX_ACCEPTED) && (spec != NULL)
