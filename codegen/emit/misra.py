@@ -86,17 +86,17 @@ CLANG_TIDY_CHECKS = ("bugprone-*", "cert-*", "clang-analyzer-*",
 """The clang-tidy checks CI runs on the core (every finding must be documented)."""
 
 EVIDENCE: dict[str, str] = {
-    "Dir 1.1": "implementation-defined behaviour listed below",
+    "Dir 1.1": "the implementation-defined behaviour relied upon is listed above",
     "Dir 2.1": "compiler: gcc and arm-none-eabi-gcc, -std=c99 -Wpedantic -Werror",
     "Dir 4.1": "run-time: RX validation, saturating encoders, FAULT on non-finite state; "
                "the a-priori bound on every state and estimate (report.json `bound`, L1 test)",
-    "Dir 4.10": "every header has an include guard (review of the templates)",
+    "Dir 4.10": "test: every header of the core opens with an include guard "
+                "(test_static_analysis)",
     "Dir 4.12": "no heap: no undefined symbol in the Cortex-M4 objects (L2 test)",
     "Rule 1.1": "compiler: -std=c99 -Wpedantic -Werror on gcc and arm-none-eabi-gcc",
     "Rule 5.1": "test: external identifiers of the Cortex-M4 objects distinct in 31 "
                 "characters (test_static_analysis)",
     "Rule 15.6": "clang-tidy readability-braces-around-statements",
-    "Rule 17.2": "test: per-function static stack (-fstack-usage, no dynamic frames)",
     "Rule 21.3": "test: no malloc, calloc, realloc or free in the objects (L2)",
     "Rule 21.6": "test: only <stdint.h>, <stddef.h>, <stdbool.h> included",
 }

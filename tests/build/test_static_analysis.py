@@ -80,6 +80,15 @@ def test_external_identifiers_are_distinct_in_31_characters(out: Path, tmp_path)
     assert identifier_clashes(external) == []
 
 
+def test_every_core_header_opens_with_an_include_guard(out: Path) -> None:
+    """Dir 4.10: ``#ifndef X`` / ``#define X`` before any declaration in every header."""
+    headers = sorted(out.glob("tflm*.h"))
+    assert len(headers) == 5                     # observer, casadi, codecs, app, port
+    for header in headers:
+        code = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.DOTALL).lstrip()
+        assert re.match(r"#ifndef (\w+)\n#define \1\n", code), header.name
+
+
 def test_every_core_function_stays_below_cyclomatic_complexity_10(out: Path) -> None:
     """HIS metric: cyclomatic complexity (lizard) of every function of the core < 10."""
     sources = [*app_sources(out), out / "tflm_can.h"]
