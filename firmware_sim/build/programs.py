@@ -1,0 +1,109 @@
+"""The port programs of a generated folder, built and run on the host or the emulated MCU.
+
+A generated folder ``OUT`` ships replay mains for the PC (``ports/host/<name>_<stem>.c``)
+and for the emulated Cortex-M4 (``ports/baremetal/<name>_<stem>_bm.c``, semihosting): the
+observer replay (:data:`OBSERVER_REPLAY`) and the CAN application replay
+(:data:`CAN_REPLAY`). :func:`build_host` and :func:`build_arm` compile one with its
+sources under the strict flags; :func:`run_host` and :func:`run_arm` run it and return what
+it printed, which :func:`tflm_codegen.firmware_sim.build.replay.parse_output` and
+:func:`tflm_codegen.firmware_sim.build.can_app.parse_replay` read.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+from tflm_codegen.firmware_sim.build import qemu, toolchain
+
+__all__ = [
+    "CAN_REPLAY",
+    "OBSERVER_REPLAY",
+    "PortProgram",
+    "app_sources",
+    "build_arm",
+    "build_host",
+    "core_sources",
+    "folder_name",
+    "run_arm",
+    "run_host",
+]
+
+
+def folder_name(out: Path) -> str:
+    """The observer name of a generated folder (from its ``report.json``)."""
+    return str(json.loads((Path(out) / "report.json").read_text())["name"])
+
+
+def core_sources(out: Path) -> list[Path]:
+    """The portable observer sources of a generated folder."""
+    name = folder_name(out)
+    return [Path(out) / f"{name}.c", Path(out) / f"{name}_casadi.c"]
+
+
+def app_sources(out: Path) -> list[Path]:
+    """The portable core of the CAN application: observer, codecs, application."""
+    name = folder_name(out)
+    return [*core_sources(out), Path(out) / f"{name}_can.c", Path(out) / f"{name}_app.c"]
+
+
+@dataclass(frozen=True)
+class PortProgram:
+    """One replay main of the ports, and the portable sources it is linked with.
+
+    Attributes
+    ----------
+    stem : str
+        ``ports/host/<name>_<stem>.c`` and ``ports/baremetal/<name>_<stem>_bm.c``.
+    sources : callable
+        ``sources(out)``: the core sources of the folder it needs.
+    """
+
+    stem: str
+    sources: Callable[[Path], list[Path]]
+
+
+OBSERVER_REPLAY = PortProgram("replay", core_sources)
+"""The observer alone: float32 input records in, states and estimates out."""
+
+CAN_REPLAY = PortProgram("can_replay", app_sources)
+"""The CAN application: an event file of frames and ticks in, verdicts and frames out."""
+
+
+def build_host(program: PortProgram, out: Path, build_dir: Path,
+               extra_flags: Sequence[str] = ()) -> Path:
+    """Compile the host main of ``program`` with the strict flags; returns the executable.
+
+    ``extra_flags`` go to the compile and the link (e.g. sanitizers).
+    """
+    name = folder_name(out)
+    return toolchain.host_build_executable(
+        [*program.sources(out), Path(out) / "ports" / "host" / f"{name}_{program.stem}.c"],
+        Path(build_dir) / f"{name}_{program.stem}", include_dirs=[out],
+        extra_flags=extra_flags, libs=extra_flags)
+
+
+def build_arm(program: PortProgram, out: Path, build_dir: Path) -> toolchain.ArmImage:
+    """Cross-compile the bare-metal main of ``program`` for the emulated Cortex-M4F."""
+    name = folder_name(out)
+    port = Path(out) / "ports" / "baremetal"
+    return toolchain.arm_build_semihosted(
+        [*program.sources(out), port / f"{name}_{program.stem}_bm.c"],
+        Path(build_dir) / f"{name}_{program.stem}_bm.elf", include_dirs=[out], port_dir=port)
+
+
+def run_host(executable: Path, args: Sequence[str | PathLike[str]],
+             timeout: float = 120.0) -> str:
+    """Run a host program; returns its stdout (a failure raises ``CalledProcessError``)."""
+    result = subprocess.run([str(executable), *map(str, args)], capture_output=True,
+                            text=True, timeout=timeout, check=True)
+    return result.stdout
+
+
+def run_arm(elf: Path, args: Sequence[str | PathLike[str]], timeout: float = 300.0) -> str:
+    """Run a bare-metal image under qemu (``-icount shift=0``: exact counts); its stdout."""
+    return qemu.run_semihosted(elf, args=list(args), timeout=timeout, check=True).stdout
