@@ -10,7 +10,8 @@
   (:func:`write_events`) and print the same lines (:func:`parse_replay`), so a host run and
   an emulated Cortex-M4 run compare byte for byte.
 
-Frames are python-can :class:`can.Message` objects (see :mod:`tflm_codegen.firmware_sim.hil.can_codec`).
+Frames are python-can :class:`can.Message` objects (see
+:mod:`tflm_codegen.firmware_sim.hil.can_codec`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import json
 import re
 import struct
 import subprocess
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,7 +71,8 @@ _HARNESS = """\
 
 #include "{name}_app.h"
 
-/* Capture port of tflm_codegen.firmware_sim.build.can_app: records the frames the application sends. */
+/* Capture port of tflm_codegen.firmware_sim.build.can_app: records the frames the application
+ * sends. */
 typedef struct {{
     uint32_t capacity;
     uint32_t count;

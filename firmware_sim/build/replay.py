@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 __all__ = ["ReplayOutput", "parse_output", "write_input"]
 
 
