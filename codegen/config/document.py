@@ -5,7 +5,8 @@ All physical values are SI (m, kg, N, s, Pa). Every validation failure raises
 what is allowed; nothing is partially accepted. Each section has its module
 (:mod:`~tflm_codegen.config.plant`, :mod:`~tflm_codegen.config.observer`,
 :mod:`~tflm_codegen.config.scenario`, :mod:`~tflm_codegen.config.tuning`,
-:mod:`~tflm_codegen.config.can`); this one holds the whole document.
+:mod:`~tflm_codegen.config.can`, :mod:`~tflm_codegen.config.pil`); this one holds the whole
+document.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 from tflm_codegen.can.settings import CanConfig
 from tflm_codegen.config.can import CAN_KEYS, parse_can
 from tflm_codegen.config.observer import ObserverConfig, parse_observer
+from tflm_codegen.config.pil import PIL_KEYS, PilConfig, parse_pil
 from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
 from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
 from tflm_codegen.config.section import Section
@@ -43,6 +45,7 @@ class Config:
     scenario: ScenarioConfig
     tuning: TuningConfig
     can: CanConfig = field(default_factory=CanConfig)
+    pil: PilConfig = field(default_factory=PilConfig)
 
     @property
     def state_dim(self) -> int:
@@ -58,10 +61,11 @@ class Config:
         """SHA-256 (hex) of the canonical JSON of the validated values.
 
         Formatting and comments of the YAML do not change it; any value does, except the
-        ``tuning`` settings: they say how K_p was searched, not what the observer is.
+        ``tuning`` settings (they say how K_p was searched, not what the observer is) and
+        the ``pil`` settings (what the processor-in-the-loop profile is judged against).
         """
         values = self.to_dict()
-        del values["tuning"]
+        del values["tuning"], values["pil"]
         canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
 
@@ -81,7 +85,7 @@ def load_config(path: str | Path) -> Config:
 def parse_config(raw: Any) -> Config:
     """Validate an already-parsed YAML document (a mapping) into a :class:`Config`."""
     top = Section(raw, "", {"name", "plant", "model", "observer", "scenario", "tuning",
-                               "can"})
+                               "can", "pil"})
     name = top.string("name", "tflm")
     if not _NAME_PATTERN.fullmatch(name):
         raise ConfigError("name", f"{name!r} is not a C identifier prefix",
@@ -102,4 +106,4 @@ def parse_config(raw: Any) -> Config:
                            scenario.duration, observer.sample_time)
     can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
-                  tuning=tuning, can=can)
+                  tuning=tuning, can=can, pil=parse_pil(top.section("pil", PIL_KEYS)))

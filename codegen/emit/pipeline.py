@@ -45,11 +45,12 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
     ("ports/baremetal/can_replay.in.c", "ports/baremetal/{name}_can_replay_bm.c"),
     ("ports/socketcan/socketcan.in.c", "ports/socketcan/{name}_socketcan.c"),
     ("ports/fuzz/rx_fuzzer.in.c", "ports/fuzz/{name}_rx_fuzzer.c"),
+    ("ports/pil/pil.in.c", "ports/pil/{name}_pil.c"),
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
 
-_VERBATIM_DIRS = ("ports/baremetal",)
-"""Folders whose non-template files are copied unchanged (the bare-metal runtime)."""
+_VERBATIM_DIRS = ("ports/baremetal", "ports/pil")
+"""Folders whose non-template files are copied unchanged (the bare-metal and PIL runtimes)."""
 
 
 def without_roundoff(matrix: np.ndarray) -> np.ndarray:

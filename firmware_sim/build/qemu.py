@@ -125,6 +125,8 @@ def qemu_command(
     elf: str | PathLike[str],
     args: Sequence[str | PathLike[str]] = (),
     icount: bool = True,
+    serial: str = "null",
+    extra: Sequence[str] = (),
 ) -> list[str]:
     """The qemu command line that runs a semihosted image.
 
@@ -138,6 +140,10 @@ def qemu_command(
     icount : bool
         Add ``-icount shift=0`` (deterministic timing, 1 ns per instruction; needed by the
         instruction counter).
+    serial : str
+        Where UART0 goes (``-serial``), e.g. ``chardev:s0`` for a chardev of ``extra``.
+    extra : sequence of str
+        More options before ``-kernel`` (``-chardev``, ``-qmp``).
 
     Returns
     -------
@@ -147,10 +153,10 @@ def qemu_command(
     semi = ["enable=on", "target=native", f"arg={_semihosting_arg(Path(elf).name)}"]
     semi += [f"arg={_semihosting_arg(a)}" for a in args]
     cmd = [QEMU, "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none"]
-    cmd += ["-serial", "null", "-semihosting-config", ",".join(semi)]
+    cmd += ["-serial", serial, "-semihosting-config", ",".join(semi)]
     if icount:
         cmd += ["-icount", "shift=0"]
-    return [*cmd, "-kernel", str(elf)]
+    return [*cmd, *extra, "-kernel", str(elf)]
 
 
 def run_semihosted(

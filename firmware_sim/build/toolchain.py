@@ -42,6 +42,7 @@ __all__ = [
     "ArmImage",
     "Include",
     "Instruction",
+    "Symbol",
     "ToolNotFoundError",
     "ToolchainError",
     "arm_build_semihosted",
@@ -61,6 +62,7 @@ __all__ = [
     "includes_of",
     "require_tool",
     "stack_usage",
+    "symbol_table",
     "undefined_symbols",
 ]
 
@@ -178,6 +180,21 @@ class Instruction(NamedTuple):
     address: int
     mnemonic: str
     operands: str
+
+
+class Symbol(NamedTuple):
+    """A defined symbol of an ELF.
+
+    Attributes
+    ----------
+    address : int
+        Its value: the address (bytes), or the value of an absolute symbol.
+    size : int
+        Its size in bytes (0 when the symbol has none, e.g. a linker-script symbol).
+    """
+
+    address: int
+    size: int
 
 
 class Include(NamedTuple):
@@ -693,6 +710,30 @@ def defined_symbols(obj: StrPath, include_local: bool = False) -> set[str]:
         for name, kind in _nm(obj, "--defined-only", *options)
         if include_local or kind.isupper() or kind in {"w", "v"}
     }
+
+
+def symbol_table(elf: StrPath) -> dict[str, Symbol]:
+    """Defined global symbols of an ELF with their addresses and sizes (``nm -P -S``).
+
+    Parameters
+    ----------
+    elf : path
+        Linked image (or object file).
+
+    Returns
+    -------
+    dict[str, Symbol]
+        Name -> address and size, for code, data and absolute (linker-script) symbols.
+    """
+    out = _run([ARM_NM, "-P", "-S", "-g", "--defined-only", str(elf)],
+               f"listing symbols of {elf}")
+    table = {}
+    for line in out.splitlines():
+        fields = line.split()
+        if len(fields) >= 3 and not line.endswith(":"):
+            size = int(fields[3], 16) if len(fields) > 3 else 0
+            table[fields[0]] = Symbol(int(fields[2], 16), size)
+    return table
 
 
 def forbidden_double_symbols(obj: StrPath) -> set[str]:

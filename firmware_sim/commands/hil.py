@@ -13,7 +13,11 @@ refused.
 Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
 (the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
 there), ``inproc`` (the application as a library in this process on python-can's virtual
-bus; for quick checks only). Default: vcan if the kernel has the channel, else uml.
+bus; for quick checks only), ``pil`` (processor in the loop: the Cortex-M4F image, built as
+for flashing, on qemu-system-arm -M mps2-an386 with exact instruction counting, CAN as
+python-can slcan over its UART; the summary adds the execution profile: instructions per
+receive, process and sample, stack high-water mark, CPU load at ``pil.cpu_hz``). Default:
+vcan if the kernel has the channel, else uml.
 Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
 allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
 timer; deadline misses, latency and jitter are reported).
@@ -36,7 +40,7 @@ from tflm_codegen.errors import ConfigError
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
-_LANES = ("vcan", "uml", "inproc")
+_LANES = ("vcan", "uml", "inproc", "pil")
 _MODES = ("lockstep", "realtime")
 
 
@@ -55,10 +59,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", help="gains.yaml")
     parser.add_argument("--lane", default=None,
-                        help="vcan, uml or inproc (default vcan if the kernel has --channel, "
-                             "else uml)")
+                        help="vcan, uml, inproc or pil (default vcan if the kernel has "
+                             "--channel, else uml)")
     parser.add_argument("--mode", default="lockstep", help="lockstep (default) or realtime")
-    parser.add_argument("--channel", default="vcan0", help="CAN interface (default vcan0)")
+    parser.add_argument("--channel", default="vcan0",
+                        help="CAN interface (default vcan0; pil: the channel name in the log)")
     parser.add_argument("--out", "-o", default=None,
                         help="output folder (default build/<name>-hil)")
     parser.add_argument("--steps", default=None,

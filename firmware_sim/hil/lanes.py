@@ -16,6 +16,9 @@ injectors) only ever sees a ``can.BusABC`` and an object with ``start``/``stop``
 * ``inproc``: the same C built as a shared library in this process on a python-can
   ``virtual`` channel (:mod:`tflm_codegen.firmware_sim.hil.inproc`); for fast tests and tuning,
   never a substitute for vcan.
+* ``pil``: processor in the loop, the Cortex-M4F image (built as for flashing) on the
+  emulated board, CAN as slcan lines over its UART0; the plant side is python-can's
+  ``slcan`` interface on the UART's socket (:mod:`tflm_codegen.firmware_sim.hil.pil`).
 
 The plant's bus is an :class:`EchoBus`: it hands back its own frames too, so one reader
 (the plant node's loop, or a :class:`can.Notifier`) sees the whole bus traffic and a
@@ -56,7 +59,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 __all__ = ["LANES", "EchoBus", "Firmware", "HilError", "LaneError", "SampleClock",
            "build_firmware", "lane_bus", "open_lane", "wall_clock"]
 
-LANES = ("vcan", "uml", "inproc")
+LANES = ("vcan", "uml", "inproc", "pil")
 """Lane names, as ``tflm-codegen hil --lane`` takes them."""
 
 _MODES = ("event", "periodic")
@@ -85,12 +88,13 @@ class Firmware(Protocol):
 
 
 def build_firmware(lane: str, out: Path, build_dir: Path) -> Path:
-    """Build what ``lane`` runs: the SocketCAN port (vcan) or the app library (inproc).
+    """Build what ``lane`` runs: the SocketCAN port (vcan), the app library (inproc) or the
+    Cortex-M4F image (pil).
 
     Parameters
     ----------
     lane : str
-        ``vcan`` or ``inproc``.
+        ``vcan``, ``inproc`` or ``pil``.
     out : Path
         Generated folder.
     build_dir : Path
@@ -99,7 +103,7 @@ def build_firmware(lane: str, out: Path, build_dir: Path) -> Path:
     Returns
     -------
     Path
-        The executable or the shared library.
+        The executable, the shared library or the ELF.
 
     Raises
     ------
@@ -112,6 +116,10 @@ def build_firmware(lane: str, out: Path, build_dir: Path) -> Path:
             from tflm_codegen.firmware_sim.build.can_app import build_app_library
 
             return build_app_library(Path(out), Path(build_dir))
+        if lane == "pil":
+            from tflm_codegen.firmware_sim.build.pil import build_pil
+
+            return build_pil(Path(out), Path(build_dir)).elf
         return build_socketcan_port(Path(out), Path(build_dir))
     except (FirmwareError, ToolchainError, subprocess.CalledProcessError) as exc:
         raise LaneError(f"building the {lane} firmware of {out} failed: "
@@ -242,13 +250,15 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
     Parameters
     ----------
     lane : str
-        ``vcan`` or ``inproc`` (``uml`` raises :class:`LaneError`: see the module doc).
+        ``vcan``, ``inproc`` or ``pil`` (``uml`` raises :class:`LaneError`: see the module
+        doc).
     out : Path
         Generated folder.
     build_dir : Path
         Build folder (used unless ``firmware_file`` is given).
     channel : str
-        CAN interface (vcan); for inproc the prefix of a fresh virtual channel name.
+        CAN interface (vcan); for inproc the prefix of a fresh virtual channel name; for
+        pil the channel name written into the bus log.
     mode : str
         Firmware scheduling: ``event`` (one step per sample, lockstep) or ``periodic``
         (own timer, realtime).
@@ -276,6 +286,10 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
     _check(lane)
     if mode not in _MODES:
         raise ValueError(f"mode: {mode!r}; event or periodic is allowed")
+    if lane == "pil":
+        with _open_pil(out, build_dir, channel, mode, firmware_file) as opened:
+            yield opened
+        return
     if lane == "inproc":
         virtual = f"{channel}-inproc-{os.getpid()}-{next(_inproc_channels)}"
         clock: Callable[[can.Message], float] = wall_clock
@@ -302,6 +316,33 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
                 firmware.stop()
         finally:
             bus.shutdown()
+
+
+@contextlib.contextmanager
+def _open_pil(out: Path, build_dir: Path, channel: str, mode: str,
+              firmware_file: Path | None) -> Iterator[tuple[can.BusABC, Firmware]]:
+    """The pil lane: boot the image, then open slcan on its UART; qemu quits last."""
+    from tflm_codegen.firmware_sim.hil.pil import PilBus, PilFirmware
+
+    firmware = PilFirmware(firmware_file or build_firmware("pil", out, build_dir), mode)
+    try:
+        firmware.start()
+        bus = EchoBus(PilBus(firmware), channel=channel)
+    except FirmwareError as exc:
+        firmware.close()
+        raise LaneError(f"the pil firmware did not start: {_first_line(exc)}") from None
+    except BaseException:
+        firmware.close()
+        raise
+    try:
+        yield bus, firmware
+    finally:
+        try:
+            if firmware.running:
+                firmware.stop()
+            bus.shutdown()
+        finally:
+            firmware.close()
 
 
 def _firmware(lane: str, built: Path, out: Path, channel: str, mode: str,

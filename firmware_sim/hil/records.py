@@ -32,7 +32,8 @@ from tflm_codegen.report.design_report import scenario_metrics
 from tflm_codegen.report.paper_section4 import FIGURES, Section4, report_files
 from tflm_codegen.sim.scenario import Estimates, Trajectory, estimate
 
-__all__ = ["CSV_FILE", "SUMMARY_FILE", "HilRecords", "build_records", "summary_lines"]
+__all__ = ["CSV_FILE", "SUMMARY_FILE", "HilRecords", "build_records", "profile_lines",
+           "summary_lines"]
 
 CSV_FILE = "hil.csv"
 SUMMARY_FILE = "summary.json"
@@ -177,6 +178,27 @@ def _number(value: float) -> str:
     return f"{int(value)}" if float(value).is_integer() and abs(value) < 1e9 else f"{value:.9g}"
 
 
+def profile_lines(profile: dict[str, Any]) -> list[str]:
+    """The execution profile of a pil run (``summary["profile"]``) as summary lines."""
+    def figures(kind: str) -> str:
+        values = profile[kind]
+        return (f"{kind} max {values['max']:,}, p99 {values['p99']:,}" if values
+                else f"{kind} none")
+
+    kinds = "; ".join(figures(kind) for kind in ("rx", "process", "sample"))
+    stack = profile["stack"]
+    lines = [f"profile:   {kinds} instructions (exact, -icount shift=0); stack high-water "
+             f"{stack['high_water_bytes']:,} of {stack['size_bytes']:,} bytes"]
+    load = profile["load"]
+    if load is not None:
+        lines.append(f"cpu load:  max {load['max']:.2%}, p99 {load['p99']:.2%} of T = "
+                     f"{profile['sample_time_s'] * 1e3:g} ms at {profile['cpu_hz'] / 1e6:g} "
+                     "MHz (1 cycle per instruction: a lower bound)")
+    if profile["warning"]:
+        lines.append(f"warning:   {profile['warning']}")
+    return lines
+
+
 def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[str]:
     """The summary table printed by ``tflm-codegen hil`` (see README)."""
     counts = summary["counts"]
@@ -204,6 +226,8 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
     else:
         lines.append("deadlines: none (lockstep)")
     lines.append(f"firmware:  {summary['firmware']}")
+    if summary.get("profile") is not None:
+        lines += profile_lines(summary["profile"])
     metrics = summary["metrics"]
     if not metrics:
         lines.append("errors:    no valid estimate from the firmware")

@@ -11,6 +11,10 @@ opens the lane (:func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`), runs the
 * ``hil.csv``, ``summary.json``, ``fig5..fig8*.png``;
 * ``firmware/``: the generated folder that ran (for ``tflm-codegen replay``).
 
+In the ``pil`` lane the summary also holds the image's execution profile (``profile``:
+instructions per rx, process and sample, stack high-water mark, CPU load at
+``pil.cpu_hz``; :meth:`tflm_codegen.firmware_sim.build.pil.PilProfile.summary`).
+
 The ``uml`` lane is this run inside User-Mode Linux: :func:`run_in_uml_lane` re-executes
 the command there with ``--lane vcan`` (files land on the shared root file system).
 """
@@ -42,7 +46,8 @@ MODES = {"lockstep": "event", "realtime": "periodic"}
 
 TRANSPORTS = {"vcan": "kernel SocketCAN, firmware process",
               "inproc": "python-can virtual, firmware library in-process",
-              "uml": "kernel SocketCAN inside User-Mode Linux"}
+              "uml": "kernel SocketCAN inside User-Mode Linux",
+              "pil": "python-can slcan over the UART of the Cortex-M4F image on qemu mps2-an386"}
 
 FIRMWARE_FOLDER = "firmware"
 
@@ -77,7 +82,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     config_path : path
         ``gains.yaml``.
     lane : str
-        ``vcan`` or ``inproc`` (``uml``: see :func:`run_in_uml_lane`).
+        ``vcan``, ``inproc`` or ``pil`` (``uml``: see :func:`run_in_uml_lane`).
     mode : str
         ``lockstep`` (firmware in event mode) or ``realtime`` (periodic mode, paced at T).
     channel : str
@@ -122,11 +127,15 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
             finally:
                 logger.stop()
             stopped = firmware.stop()
+            profile = getattr(firmware, "profile", None)
         run_info: dict[str, Any] = {
             "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
             "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
             "channel": channel, "log": log_name,
             "firmware": stopped.stderr.strip() or f"exit status {stopped.returncode}"}
+        if profile is not None:
+            run_info["profile"] = profile.summary(config.pil.cpu_hz, config.observer.sample_time,
+                                                  config.pil.load_warning)
         records = build_records(config, design, codec, log, run_info,
                                 node.loop.plant.natural_frequencies_hz(3))
         files = dict(records.files)

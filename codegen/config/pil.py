@@ -1,0 +1,42 @@
+"""The ``pil:`` section: the target the processor-in-the-loop profile is judged against.
+
+``tflm-codegen hil CONFIG --lane pil`` runs the Cortex-M4F image on the emulated board and
+counts its instructions exactly; these keys turn the counts into a CPU load of the real
+drive controller. They say nothing about the observer, so they are not part of the
+config hash (as ``tuning``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tflm_codegen.config.section import Section
+
+__all__ = ["PIL_KEYS", "PilConfig", "parse_pil"]
+
+PIL_KEYS = {"cpu_hz", "load_warning"}
+
+
+@dataclass(frozen=True)
+class PilConfig:
+    """Core clock and load limit of the processor-in-the-loop profile.
+
+    Attributes
+    ----------
+    cpu_hz : float
+        Core clock of the target, Hz (default 168 MHz, an STM32F4-class Cortex-M4F). The
+        load assumes one cycle per instruction: a lower bound.
+    load_warning : float
+        Share of the sample time (0..1] above which the run warns about the worst-case
+        load (default 0.5: half the sample time left for the rest of the drive firmware).
+    """
+
+    cpu_hz: float = 168e6
+    load_warning: float = 0.5
+
+
+def parse_pil(sec: Section) -> PilConfig:
+    d = PilConfig()
+    load = sec.number("load_warning", d.load_warning, minimum=0.0, strict=True, maximum=1.0)
+    return PilConfig(cpu_hz=sec.number("cpu_hz", d.cpu_hz, minimum=0.0, strict=True),
+                     load_warning=load)
