@@ -1,0 +1,207 @@
+"""A subset of the HIL fault suite on the pil lane: the Cortex-M4F image on the emulated board.
+
+One lockstep run (:data:`STEPS` samples of the section 4 scenario) against the PIL image
+(``tflm-codegen`` output built as for flashing, on ``qemu-system-arm -M mps2-an386
+-icount shift=0``, python-can slcan over its UART) with five fault windows injected by
+:class:`helpers.faults.FaultInjector` in the plant node's ``send`` hook, as
+``tests/vcan/test_hil_faults.py`` does on vcan: a dropped frame (every 2nd of a window), a
+corrupted CRC, a frozen alive counter, a sensor timeout (the sensor silent for 80 ms > the
+50 ms ``can.timeout_ms`` of this build) and a restart as a board reset (QMP ``stop``, the
+frames of the window not delivered, then ``system_reset``; the controller then sends
+``Command`` Reset at the measured Z). The tests read that one run:
+
+* the firmware steps on exactly the samples the RX model accepts (its estimate frames and
+  the plant's log agree; after the restart, at most the first answer differs: the plant's
+  own E2E check is not told about the restart);
+* each window adds the status counters written here by hand (checked on the model), and
+  every status frame of the quiet stretch after a window reports the model's counters
+  exactly; the outage is reported as DEGRADED with cause TIMEOUT, the restart starts
+  every counter from 0;
+* the observer is back within the bounds of the vcan fault suite 50 samples after each
+  window.
+
+A sample the firmware will not answer is held for one sample time (real time), so that the
+outage lasts 80 ms of the board's clock too (qemu's virtual clock follows the host's while
+the guest sleeps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from helpers import faults
+from helpers.faults import FaultInjector, FaultyBus
+from tflm_codegen.config.document import load_config
+from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, DecodedFrame
+from tflm_codegen.firmware_sim.hil.lanes import open_lane
+from tflm_codegen.firmware_sim.hil.plant_node import PlantLog, PlantNode, estimate_signals
+
+pytestmark = pytest.mark.toolchain
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+STEPS = 1450
+TIMEOUT_MS = 50
+ANSWER_TIMEOUT_S = 0.5
+RUNNING, DEGRADED = 1, 2
+TIMEOUT = 1
+QUIET_AFTER = 20
+"""Samples after a window's end from which status frames must report the window settled."""
+RECOVERY_SAMPLES = 50
+RECOVERY_BOUND = {"SliderPosition": 3e-3, "TipDeflection": 2e-4, "Deflection": 2e-4}
+"""|estimate − FE truth| after recovery, m (the bounds of tests/vcan/test_hil_faults.py)."""
+
+
+@dataclass(frozen=True)
+class Window:
+    """A fault window, the status counters it adds and the samples it leaves unanswered."""
+
+    name: str
+    fault: faults.Fault
+    increments: dict[str, int]
+    lost: int
+
+
+def _windows(kill, restart) -> tuple[Window, ...]:
+    return (
+        # every 2nd frame lost: the counter advances by 2 = E2EMaxDeltaCounter, accepted
+        Window("drop", faults.Drop(300, 320, every=2), {}, 10),
+        # 5 rejected frames leave the reference: the next counter is 6 ahead, a jump
+        Window("crc", faults.CorruptCrc(500, 505), {"RejectedCrc": 5, "RejectedJumped": 1}, 6),
+        Window("frozen_counter", faults.FreezeCounter(700, 705), {"RejectedRepeated": 5}, 5),
+        # silent for 80 ms > timeout_ms; the first frame afterwards resynchronizes
+        Window("outage", faults.Outage(900, 980), {"Timeouts": 1}, 80),
+        Window("restart", faults.Restart(1200, 1230, kill=kill, restart=restart), {}, 30),
+    )
+
+
+@dataclass
+class PilFaultRun:
+    """What the faulted run produced."""
+
+    codec: CanCodec
+    windows: tuple[Window, ...]
+    log: PlantLog
+    injector: FaultInjector
+    answered: list[bool]
+    status: list[tuple[int, DecodedFrame]]
+    restart_at: int
+
+    def window(self, name: str) -> Window:
+        return next(w for w in self.windows if w.name == name)
+
+
+class _Hook:
+    """The plant node's ``send``: through the fault injector; no wait for a lost answer."""
+
+    def __init__(self, bus: FaultyBus, sensor_id: int) -> None:
+        self.bus, self.sensor_id = bus, sensor_id
+        self.node: PlantNode | None = None
+        self.answered: list[bool] = []
+
+    def __call__(self, msg: can.Message) -> None:
+        self.bus.send(msg)
+        if msg.arbitration_id == self.sensor_id and self.node is not None:
+            answered = self.bus.injector.answered
+            self.answered.append(answered)
+            self.node.answer_timeout = ANSWER_TIMEOUT_S if answered else 0.0
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> PilFaultRun:
+    work = tmp_path_factory.mktemp("pil_faults")
+    path = work / "faults.yaml"
+    path.write_text(EXAMPLE.read_text() + f"can:\n  timeout_ms: {TIMEOUT_MS}\n")
+    config = load_config(path)
+    out = generate(path, work / "tflm")
+    codec = CanCodec.from_folder(out)
+    injector = FaultInjector(codec)
+    status: list[tuple[int, DecodedFrame]] = []
+    restart_at: list[int] = []
+    with open_lane("pil", out, work / "build") as (bus, firmware):
+        def restart() -> None:
+            restart_at.append(injector.k)
+            firmware.start()
+            z = float(node.loop.sample().measurements[0])
+            hook(codec.encode("Command", {"Reset": 1, "Mode": 0, "ResetPosition": z}, 0))
+
+        windows = _windows(firmware.kill, restart)
+        injector.faults = [w.fault for w in windows]
+        faulty = FaultyBus(bus, injector, pace_s=config.observer.sample_time)
+        hook = _Hook(faulty, codec.message("Sensor").frame_id)
+        node = PlantNode(config, codec, bus, answer_timeout=ANSWER_TIMEOUT_S)
+        node.status_listeners.append(lambda t, frame: status.append((injector.k, frame)))
+        hook.node, node.send = node, hook
+        try:
+            log = node.run_lockstep(STEPS)
+        finally:
+            faulty.shutdown()
+    return PilFaultRun(codec, windows, log, injector, hook.answered, status, restart_at[0])
+
+
+def test_firmware_steps_on_exactly_the_samples_the_rx_model_accepts(run: PilFaultRun) -> None:
+    assert run.answered.count(False) == sum(w.lost for w in run.windows)
+    assert len(run.answered) == STEPS
+    answered_rows = np.isfinite(run.log.estimates[1:]).all(axis=1)
+    restart = run.restart_at
+    assert np.array_equal(answered_rows[:restart], np.array(run.answered[:restart]))
+    mismatched = np.flatnonzero(answered_rows[restart:] != np.array(run.answered[restart:]))
+    assert mismatched.size <= 1
+    assert run.log.counts["rejected"] <= 3            # first frame of each kind after reset
+
+
+@pytest.mark.parametrize("name", ["drop", "crc", "frozen_counter", "outage", "restart"])
+def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
+    window = run.window(name)
+    fault = window.fault
+    before = run.injector.expected_after(fault.start - 1)
+    after = run.injector.expected_after(fault.stop)     # includes the first frame after it
+    if name == "restart":
+        assert all(v == 0 for v in after.values())
+    else:
+        increments = {k: after[k] - before[k] for k in after if after[k] != before[k]}
+        assert increments == window.increments, (increments, before, after)
+    following = min((w.fault.start for w in run.windows if w.fault.start > fault.start),
+                    default=STEPS)
+    quiet = [frame for k, frame in run.status if fault.stop + QUIET_AFTER <= k < following]
+    pages = {int(frame.signals["Page"]) for frame in quiet}
+    assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}"
+    for frame in quiet:
+        assert (frame.signals["State"], frame.signals["Cause"]) == (RUNNING, 0)
+        for signal, value in after.items():
+            if signal in frame.signals:
+                assert frame.signals[signal] == value, (signal, frame)
+    if name == "outage":
+        # status frames sent during the outage are read with the first answer after it:
+        # python-can's slcan reads one byte per recv(0), the node's call for an unanswered
+        # sample
+        during = {(frame.signals["State"], frame.signals["Cause"])
+                  for k, frame in run.status if fault.start < k <= fault.stop + 2}
+        assert (DEGRADED, TIMEOUT) in during
+
+
+@pytest.mark.parametrize("name", ["drop", "crc", "frozen_counter", "outage", "restart"])
+def test_observer_recovers_after_the_fault(run: PilFaultRun, name: str) -> None:
+    log, names = run.log, estimate_signals(run.codec)
+    est = log.estimates[1:-1]
+    col = {n: i for i, n in enumerate(names)}
+    errors = {
+        "SliderPosition": np.abs(est[:, col["SliderPosition"]] - log.truth.slider_position[1:]),
+        "TipDeflection": np.abs(est[:, col["TipDeflection"]] - log.truth.tip_deflection[1:]),
+        "Deflection": np.abs(est[:, [col[n] for n in names[3:]]]
+                             - log.truth.deflection[1:]).max(axis=1),
+    }
+    fault = run.window(name).fault
+    following = min((w.fault.start for w in run.windows if w.fault.start > fault.start),
+                    default=STEPS)
+    checked = slice(fault.stop + RECOVERY_SAMPLES, following - 1)
+    for signal, bound in RECOVERY_BOUND.items():
+        values = errors[signal][checked]
+        assert values.size >= 20 and np.isfinite(values).all()
+        assert values.max() <= bound, (signal, values.max())
