@@ -10,18 +10,22 @@
  * and the host opens can.Bus(interface="slcan", channel="socket://127.0.0.1:P").
  * MODE (the semihosting argument) is `event` (default) or `periodic`.
  *
- * Contexts:
- *   UART0 receive interrupt  bytes -> slcan line parser -> ${name}_app_rx (each call
- *                            measured: pil_profile.h); command lines are counted for
- *                            an answer;
+ * Contexts (${name}_port.h):
+ *   UART0 receive interrupt  bytes -> slcan line parser -> ${name}_app_rx (validates and
+ *                            stores into the mailbox; each call measured: pil_profile.h),
+ *                            then signals the main loop; command lines are counted for an
+ *                            answer;
  *   TIMER1 interrupt         the tick: every ${NAME}_APP_SAMPLE_PERIOD_US (periodic) or
  *                            ${NAME}_APP_STATUS_PERIOD_US (event: supervision, status);
- *   main loop                ${name}_app_tick on each tick, with interrupts masked
- *                            (measured), the command answers, then the queued slcan lines
- *                            to the UART; sleeps (WFI) when idle.
- * ${name}_port_send formats the frame's slcan line into the UART queue (all or nothing;
- * false when the queue is full); it runs inside ${name}_app_rx and ${name}_app_tick,
- * which never run at the same time (the tick runs masked). As on an slcan adapter,
+ *   main loop (task)         ${name}_app_process after each received frame and on each
+ *                            tick, measured with interrupts masked (the instruction
+ *                            counter has one slot, and so the count holds no interrupt;
+ *                            the mask also makes the mailbox hand-over atomic, so the
+ *                            ${NAME}_PORT_LOCK hooks are left empty); then the command
+ *                            answers and the queued slcan lines go to the UART; it sleeps
+ *                            (WFI) when idle.
+ * ${name}_port_send (inside ${name}_app_process) formats the frame's slcan line into the
+ * UART queue (all or nothing; false when the queue is full). As on an slcan adapter,
  * frames pass only while the host has the channel open (`O` up to `C`; closed after a
  * reset): before, a sent frame is dropped as on a bus nobody listens to (true is
  * returned) and a received one is ignored.
@@ -42,6 +46,7 @@ static ${name}_app_t pil_app;
 static pil_slcan_parser_t pil_parser;
 static pil_slcan_frame_t pil_line_frame;
 static volatile uint32_t pil_commands; /* command lines received (UART interrupt) */
+static volatile uint32_t pil_received; /* frames handed to ${name}_app_rx (UART interrupt) */
 static volatile bool pil_open;         /* the host opened the channel (O) */
 
 bool ${name}_port_send(void *port, const ${name}_frame_t *frame)
@@ -82,6 +87,7 @@ static void pil_receive(const pil_slcan_frame_t *in)
     (void)${name}_app_rx(&pil_app, &frame, now_us);
     count = bm_counter_read();
     pil_profile_add(PIL_PROFILE_RX, count, pil_app.steps, (uint32_t)pil_app.state);
+    ++pil_received;
 }
 
 void pil_on_byte(uint8_t byte)
@@ -111,14 +117,14 @@ void pil_on_byte(uint8_t byte)
     }
 }
 
-/* Main loop: one tick of the application, interrupts masked (measured). */
-static void pil_tick_app(void)
+/* Main loop: one ${name}_app_process call, interrupts masked (measured). */
+static void pil_process(void)
 {
     const uint32_t primask = pil_irq_save();
     const uint32_t now_us = pil_clock_us();
     uint32_t count;
     bm_counter_start();
-    ${name}_app_tick(&pil_app, now_us);
+    ${name}_app_process(&pil_app, now_us);
     count = bm_counter_read();
     pil_profile_add(PIL_PROFILE_PROCESS, count, pil_app.steps, (uint32_t)pil_app.state);
     pil_irq_restore(primask);
@@ -140,17 +146,21 @@ int main(void)
 {
     const ${name}_app_mode_t mode = pil_mode();
     uint32_t answered = 0u;
+    uint32_t processed = 0u;
     bm_counter_init();
     pil_profile_init();
     pil_slcan_init(&pil_parser);
     ${name}_app_init(&pil_app, mode, 0.0f, 0);
     pil_board_init(mode == ${NAME}_APP_PERIODIC ? ${NAME}_APP_SAMPLE_PERIOD_US
                                                 : ${NAME}_APP_STATUS_PERIOD_US);
+    pil_process(); /* starts the periodic grid */
     for (;;) {
         (void)pil_irq_save();
-        pil_sleep_unless(pil_tick_pending() || answered != pil_commands || pil_uart_pending());
-        if (pil_take_tick()) {
-            pil_tick_app();
+        pil_sleep_unless(pil_tick_pending() || processed != pil_received
+                         || answered != pil_commands || pil_uart_pending());
+        if (pil_take_tick() || processed != pil_received) {
+            processed = pil_received;
+            pil_process();
         }
         while (answered != pil_commands && pil_uart_write("\r", 1u)) {
             ++answered;
