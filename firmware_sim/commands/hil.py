@@ -62,8 +62,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="vcan, uml, inproc or pil (default vcan if the kernel has "
                              "--channel, else uml)")
     parser.add_argument("--mode", default="lockstep", help="lockstep (default) or realtime")
-    parser.add_argument("--channel", default="vcan0",
-                        help="CAN interface (default vcan0; pil: the channel name in the log)")
+    parser.add_argument("--channel", default=None,
+                        help="CAN interface (default vcan0); pil: the channel name written "
+                             "into the bus log (default uart0)")
     parser.add_argument("--out", "-o", default=None,
                         help="output folder (default build/<name>-hil)")
     parser.add_argument("--steps", default=None,
@@ -98,7 +99,12 @@ def _run(args: argparse.Namespace) -> int:
                           f"1..{samples} (scenario.duration / observer.sample_time) is allowed")
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     _check_folder(out, args.log)
-    lane = lane or choose_lane(args.channel)
+    if lane == "pil" and mode == "realtime":
+        raise ConfigError("--mode", "realtime is not a mode of the pil lane",
+                          "lockstep is allowed (under -icount the emulated board's clock "
+                          "follows the host's only while it sleeps)")
+    lane = lane or choose_lane(args.channel or "vcan0")
+    args.channel = args.channel or ("uart0" if lane == "pil" else "vcan0")
     if lane == "uml":
         return _run_in_uml(args, mode, out)
     return _run_here(args, lane, mode, steps, out)

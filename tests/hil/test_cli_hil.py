@@ -105,6 +105,15 @@ def test_bad_hil_arguments_are_one_line_errors(capsys, tmp_path: Path, extra: li
     assert not out.exists()
 
 
+def test_the_pil_lane_runs_lockstep_only(capsys, tmp_path: Path) -> None:
+    out = tmp_path / "hil"
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "pil", "--mode", "realtime",
+                           "--out", str(out)])
+    assert line.startswith("error: --mode: realtime is not a mode of the pil lane; lockstep "
+                           "is allowed"), line
+    assert not out.exists()
+
+
 def test_missing_config_and_foreign_folder(capsys, tmp_path: Path) -> None:
     line = _error(capsys, ["hil", str(tmp_path / "none.yaml"), "--lane", "inproc"])
     assert "none.yaml" in line
