@@ -13,8 +13,12 @@
  *   3. zero .bss;
  *   4. call main();
  *   5. leave through semihosting SYS_EXIT_EXTENDED with main's return value.
- * The vector table holds the 16 system exceptions only (no device IRQs are
- * used by the port; an image that enables one must extend the table).
+ * The vector table holds the 16 system exceptions and the 32 device
+ * interrupts of the AN386 (IRQ 0..31). The device handlers used by the PIL
+ * port (UART0RX_IRQHandler IRQ 0, UART0TX_IRQHandler IRQ 1,
+ * TIMER0_IRQHandler IRQ 8, TIMER1_IRQHandler IRQ 9) are weak aliases of
+ * bm_unhandled_irq: an image defines the ones it enables; every other
+ * entry is bm_default_handler. Both stop the image as a fault.
  * Faults print their name on the host's standard error and exit with
  * status BM_FAULT_EXIT_STATUS, so a crashed image never hangs the emulator.
  *
@@ -49,11 +53,16 @@ extern uint32_t _estack[]; /* initial main stack pointer (top of SRAM) */
 int main(void);
 void Reset_Handler(void) __attribute__((noreturn));
 void bm_default_handler(void) __attribute__((noreturn));
+void bm_unhandled_irq(void);
 void NMI_Handler(void) __attribute__((noreturn));
 void HardFault_Handler(void) __attribute__((noreturn));
 void MemManage_Handler(void) __attribute__((noreturn));
 void BusFault_Handler(void) __attribute__((noreturn));
 void UsageFault_Handler(void) __attribute__((noreturn));
+void UART0RX_IRQHandler(void) __attribute__((weak, alias("bm_unhandled_irq")));
+void UART0TX_IRQHandler(void) __attribute__((weak, alias("bm_unhandled_irq")));
+void TIMER0_IRQHandler(void) __attribute__((weak, alias("bm_unhandled_irq")));
+void TIMER1_IRQHandler(void) __attribute__((weak, alias("bm_unhandled_irq")));
 void *memcpy(void *dst, const void *src, size_t n);
 void *memmove(void *dst, const void *src, size_t n);
 void *memset(void *dst, int value, size_t n);
@@ -66,7 +75,10 @@ typedef union {
     bm_handler_t handler;
 } bm_vector_t;
 
-__attribute__((section(".vectors"), used)) const bm_vector_t bm_vector_table[16] = {
+/* System exceptions 0..15, then device interrupts IRQ 0..31 (AN386). */
+#define BM_VECTORS (16 + 32)
+
+__attribute__((section(".vectors"), used)) const bm_vector_t bm_vector_table[BM_VECTORS] = {
     {.stack = _estack},
     {.handler = Reset_Handler},
     {.handler = NMI_Handler},
@@ -83,6 +95,38 @@ __attribute__((section(".vectors"), used)) const bm_vector_t bm_vector_table[16]
     {.handler = 0},
     {.handler = bm_default_handler}, /* PendSV */
     {.handler = bm_default_handler}, /* SysTick */
+    {.handler = UART0RX_IRQHandler}, /* IRQ 0 */
+    {.handler = UART0TX_IRQHandler}, /* IRQ 1 */
+    {.handler = bm_default_handler}, /* IRQ 2 */
+    {.handler = bm_default_handler}, /* IRQ 3 */
+    {.handler = bm_default_handler}, /* IRQ 4 */
+    {.handler = bm_default_handler}, /* IRQ 5 */
+    {.handler = bm_default_handler}, /* IRQ 6 */
+    {.handler = bm_default_handler}, /* IRQ 7 */
+    {.handler = TIMER0_IRQHandler}, /* IRQ 8 */
+    {.handler = TIMER1_IRQHandler}, /* IRQ 9 */
+    {.handler = bm_default_handler}, /* IRQ 10 */
+    {.handler = bm_default_handler}, /* IRQ 11 */
+    {.handler = bm_default_handler}, /* IRQ 12 */
+    {.handler = bm_default_handler}, /* IRQ 13 */
+    {.handler = bm_default_handler}, /* IRQ 14 */
+    {.handler = bm_default_handler}, /* IRQ 15 */
+    {.handler = bm_default_handler}, /* IRQ 16 */
+    {.handler = bm_default_handler}, /* IRQ 17 */
+    {.handler = bm_default_handler}, /* IRQ 18 */
+    {.handler = bm_default_handler}, /* IRQ 19 */
+    {.handler = bm_default_handler}, /* IRQ 20 */
+    {.handler = bm_default_handler}, /* IRQ 21 */
+    {.handler = bm_default_handler}, /* IRQ 22 */
+    {.handler = bm_default_handler}, /* IRQ 23 */
+    {.handler = bm_default_handler}, /* IRQ 24 */
+    {.handler = bm_default_handler}, /* IRQ 25 */
+    {.handler = bm_default_handler}, /* IRQ 26 */
+    {.handler = bm_default_handler}, /* IRQ 27 */
+    {.handler = bm_default_handler}, /* IRQ 28 */
+    {.handler = bm_default_handler}, /* IRQ 29 */
+    {.handler = bm_default_handler}, /* IRQ 30 */
+    {.handler = bm_default_handler}, /* IRQ 31 */
 };
 
 static void bm_fault(const char *name) __attribute__((noreturn));
@@ -98,6 +142,11 @@ static void bm_fault(const char *name)
 void bm_default_handler(void)
 {
     bm_fault("unexpected exception");
+}
+
+void bm_unhandled_irq(void)
+{
+    bm_fault("unexpected interrupt");
 }
 
 void NMI_Handler(void)
