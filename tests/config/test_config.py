@@ -205,3 +205,15 @@ def test_config_hash_ignores_formatting_but_not_values(tmp_path: Path) -> None:
     c = tmp_path / "c.yaml"
     c.write_text("observer: {sample_time: 0.001, points: [0.4], K_e: [1, 2, 3, 5]}\n")
     assert load_config(c).config_hash != load_config(a).config_hash
+
+
+def test_pil_section_defaults_errors_and_hash() -> None:
+    cfg = parse_config(MINIMAL)
+    assert (cfg.pil.cpu_hz, cfg.pil.load_warning) == (168e6, 0.5)
+    custom = parse_config(_with("pil", {"cpu_hz": 80e6, "load_warning": 0.25}))
+    assert (custom.pil.cpu_hz, custom.pil.load_warning) == (80e6, 0.25)
+    assert custom.config_hash == cfg.config_hash          # the observer is the same
+    for key, value, message in (("cpu_hz", 0, "pil.cpu_hz"), ("load_warning", 1.5,
+                                "pil.load_warning"), ("clock", 1, "pil.clock")):
+        with pytest.raises(ConfigError, match=message):
+            parse_config(_with(f"pil.{key}", value))
