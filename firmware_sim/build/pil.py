@@ -153,14 +153,16 @@ class PilMachine:
             self._proc = subprocess.Popen([exe, *cmd[1:]], stdin=subprocess.DEVNULL,
                                           stdout=out, stderr=err, cwd=self._dir)
         deadline = time.monotonic() + _START_TIMEOUT_S
-        while not monitor.exists():
-            if self._proc.poll() is not None or time.monotonic() > deadline:
-                self.close()
-                raise qemu.QemuError("qemu did not start the PIL image", cmd,
-                                     stderr=self._stderr)
-            time.sleep(0.005)
         self._sock = socket.socket(socket.AF_UNIX)
-        self._sock.connect(str(monitor))
+        while True:                       # the monitor's socket exists before it listens
+            try:
+                self._sock.connect(str(monitor))
+                break
+            except (FileNotFoundError, ConnectionRefusedError):
+                if self._proc.poll() is not None or time.monotonic() > deadline:
+                    raise qemu.QemuError("qemu did not start the PIL image", cmd,
+                                         stderr=self.close()) from None
+                time.sleep(0.005)
         self._qmp = self._sock.makefile("rw")
         self._qmp.readline()                                    # the greeting
         self.command("qmp_capabilities")
