@@ -104,8 +104,6 @@ class PilMachine:
     ----------
     elf : Path
         From :func:`build_pil`.
-    mode : str
-        ``event`` or ``periodic``: the image's scheduling mode (its semihosting argument).
 
     Attributes
     ----------
@@ -113,11 +111,8 @@ class PilMachine:
         The TCP port of UART0 (chosen by the system when the machine starts).
     """
 
-    def __init__(self, elf: Path, mode: str = "event") -> None:
-        if mode not in ("event", "periodic"):
-            raise ValueError(f"mode: {mode!r} is not a mode; event or periodic is allowed")
+    def __init__(self, elf: Path) -> None:
         self.elf = Path(elf)
-        self.mode = mode
         self.port = 0
         self._proc: subprocess.Popen[bytes] | None = None
         self._dir: Path | None = None
@@ -145,7 +140,7 @@ class PilMachine:
         self._dir = Path(tempfile.mkdtemp(prefix="tflm-pil-"))
         monitor = self._dir / "qmp.sock"
         chardev = "socket,id=s0,host=127.0.0.1,port=0,server=on,wait=off,nodelay=on"
-        cmd = qemu.qemu_command(self.elf, [self.mode], serial="chardev:s0",
+        cmd = qemu.qemu_command(self.elf, serial="chardev:s0",
                                 extra=["-chardev", chardev,
                                        "-qmp", f"unix:{monitor},server=on,wait=off"])
         exe = toolchain.require_tool(qemu.QEMU)

@@ -261,7 +261,7 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
         pil the channel name written into the bus log.
     mode : str
         Firmware scheduling: ``event`` (one step per sample, lockstep) or ``periodic``
-        (own timer, realtime).
+        (own timer, realtime; not on the pil lane).
     firmware_file : Path, optional
         A ready :func:`build_firmware` result (skips the build).
     sample_time : float
@@ -287,7 +287,11 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
     if mode not in _MODES:
         raise ValueError(f"mode: {mode!r}; event or periodic is allowed")
     if lane == "pil":
-        with _open_pil(out, build_dir, channel, mode, firmware_file) as opened:
+        if mode != "event":
+            raise LaneError("the pil lane runs lockstep only (firmware in event mode): under "
+                            "-icount the emulated board's clock follows the host's only while "
+                            "it sleeps")
+        with _open_pil(out, build_dir, channel, firmware_file) as opened:
             yield opened
         return
     if lane == "inproc":
@@ -319,12 +323,12 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
 
 
 @contextlib.contextmanager
-def _open_pil(out: Path, build_dir: Path, channel: str, mode: str,
+def _open_pil(out: Path, build_dir: Path, channel: str,
               firmware_file: Path | None) -> Iterator[tuple[can.BusABC, Firmware]]:
     """The pil lane: boot the image, then open slcan on its UART; qemu quits last."""
     from tflm_codegen.firmware_sim.hil.pil import PilBus, PilFirmware
 
-    firmware = PilFirmware(firmware_file or build_firmware("pil", out, build_dir), mode)
+    firmware = PilFirmware(firmware_file or build_firmware("pil", out, build_dir))
     try:
         firmware.start()
         bus = EchoBus(PilBus(firmware), channel=channel)

@@ -41,14 +41,12 @@ class PilFirmware:
     Parameters
     ----------
     elf : Path
-        The PIL image.
-    mode : str
-        ``event`` or ``periodic``.
+        The PIL image (its application runs in event mode: lockstep).
     """
 
-    def __init__(self, elf: Path, mode: str = "event") -> None:
+    def __init__(self, elf: Path) -> None:
         self.elf = Path(elf)
-        self.machine = PilMachine(self.elf, mode)
+        self.machine = PilMachine(self.elf)
         self.profile: PilProfile | None = None
         self.lifetime = 0
         self._up = False
