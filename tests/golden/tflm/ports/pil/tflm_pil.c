@@ -4,19 +4,22 @@
  * CAN runs over UART0 in slcan lines (pil_slcan.h), as python-can's `slcan` interface
  * speaks them (classic CAN); qemu connects the UART to a host socket:
  *   qemu-system-arm -M mps2-an386 -cpu cortex-m4 -icount shift=0 -nographic
- *     -monitor none -semihosting-config enable=on,target=native,arg=tflm_pil.elf,arg=MODE
+ *     -monitor none -semihosting-config enable=on,target=native
  *     -chardev socket,id=s0,host=127.0.0.1,port=P,server=on,wait=off,nodelay=on
  *     -serial chardev:s0 -kernel tflm_pil.elf
  * and the host opens can.Bus(interface="slcan", channel="socket://127.0.0.1:P").
- * MODE (the semihosting argument) is `event` (default) or `periodic`.
+ * The application runs in event mode (lockstep: one step per complete fresh sample set;
+ * under -icount the board's clock follows the host's only while the guest sleeps, so no
+ * periodic grid); a Command switching it to periodic mode gets process calls on the
+ * received frames and the tick only.
  *
  * Contexts (tflm_port.h):
  *   UART0 receive interrupt  bytes -> slcan line parser -> tflm_app_rx (validates and
  *                            stores into the mailbox; each call measured: pil_profile.h),
  *                            then signals the main loop; command lines are counted for an
  *                            answer;
- *   TIMER1 interrupt         the tick: every TFLM_APP_SAMPLE_PERIOD_US (periodic) or
- *                            TFLM_APP_STATUS_PERIOD_US (event: supervision, status);
+ *   TIMER1 interrupt         the tick, every TFLM_APP_STATUS_PERIOD_US: supervision
+ *                            and status frames;
  *   main loop (task)         tflm_app_process after each received frame and on each
  *                            tick, measured with interrupts masked (the instruction
  *                            counter has one slot, and so the count holds no interrupt;
@@ -30,13 +33,12 @@
  * reset): before, a sent frame is dropped as on a bus nobody listens to (true is
  * returned) and a received one is ignored.
  * The core is built exactly as for flashing: the Cortex-M4F flags, bm_startup.c and
- * mps2_an386.ld of ports/baremetal; semihosting only carries MODE and fault messages.
+ * mps2_an386.ld of ports/baremetal; semihosting only carries fault messages.
  */
 #include <stdbool.h>
 #include <stdint.h>
 
 #include "bm_counter.h"
-#include "bm_semihost.h"
 #include "pil_board.h"
 #include "pil_profile.h"
 #include "pil_slcan.h"
@@ -130,30 +132,16 @@ static void pil_process(void)
     pil_irq_restore(primask);
 }
 
-/* MODE from the semihosting command line (word 1); event when absent. */
-static tflm_app_mode_t pil_mode(void)
-{
-    char cmdline[128];
-    char word[16];
-    if (bm_get_cmdline(cmdline, sizeof cmdline) && bm_cmdline_word(cmdline, 1u, word, sizeof word)
-        && word[0] == 'p') {
-        return TFLM_APP_PERIODIC;
-    }
-    return TFLM_APP_EVENT;
-}
-
 int main(void)
 {
-    const tflm_app_mode_t mode = pil_mode();
     uint32_t answered = 0u;
     uint32_t processed = 0u;
     bm_counter_init();
     pil_profile_init();
     pil_slcan_init(&pil_parser);
-    tflm_app_init(&pil_app, mode, 0.0f, 0);
-    pil_board_init(mode == TFLM_APP_PERIODIC ? TFLM_APP_SAMPLE_PERIOD_US
-                                                : TFLM_APP_STATUS_PERIOD_US);
-    pil_process(); /* starts the periodic grid */
+    tflm_app_init(&pil_app, TFLM_APP_EVENT, 0.0f, 0);
+    pil_board_init(TFLM_APP_STATUS_PERIOD_US);
+    pil_process();
     for (;;) {
         (void)pil_irq_save();
         pil_sleep_unless(pil_tick_pending() || processed != pil_received
