@@ -20,10 +20,12 @@ import numpy as np
 
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.design.bound import design_bound, output_map
 from tflm_codegen.design.observer import ObserverDesign, design_observer
-from tflm_codegen.emit.app_context import can_files
+from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import emit_observer
+from tflm_codegen.emit.misra import misra_md
 from tflm_codegen.emit.output import write_folder
 from tflm_codegen.emit.resources import template_dir
 from tflm_codegen.report.design_report import build_report
@@ -45,6 +47,7 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
     ("ports/baremetal/can_replay.in.c", "ports/baremetal/{name}_can_replay_bm.c"),
     ("ports/socketcan/socketcan.in.c", "ports/socketcan/{name}_socketcan.c"),
     ("ports/fuzz/rx_fuzzer.in.c", "ports/fuzz/{name}_rx_fuzzer.c"),
+    ("ports/template/port_template.in.c", "ports/template/{name}_port_template.c"),
     ("ports/pil/pil.in.c", "ports/pil/{name}_pil.c"),
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
@@ -64,15 +67,12 @@ def without_roundoff(matrix: np.ndarray) -> np.ndarray:
     return np.where(np.abs(matrix) <= tolerance, 0.0, matrix)
 
 
-def output_map(design: ObserverDesign, points: tuple[float, ...]) -> np.ndarray:
-    """H (3 + n_points, nx): rows Ẑ, dẐ/dt, ω̂(L), ω̂(x_l) of the C estimate."""
-    model = design.model
-    return np.vstack((model.slider_row, model.velocity_row, model.tip_row,
-                      model.deflection_rows(points)))
-
-
 def _vector(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.9g}" for v in values) + "]"
+
+
+def _bound_vector(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
 
 
 def _complex_list(values: np.ndarray) -> str:
@@ -84,6 +84,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
     """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
     name = config.name
     eq22 = design.lyapunov_min_eig
+    bound = design_bound(config, design)
     context = {
         "name": name,
         "NAME": name.upper(),
@@ -111,6 +112,12 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "copy_deflections": "\n".join(f"    e->deflection[{i}] = out[{3 + i}];"
                                       for i in range(len(config.observer.points))),
         "npoints": str(len(config.observer.points)),
+        "bound_force": f"{bound.inputs[0]:g}",
+        "bound_z": f"{bound.inputs[1]:g}",
+        "bound_w": f"{bound.inputs[2]:g}",
+        "bound_z0": f"{bound.initial:g}",
+        "bound_state": _bound_vector(bound.state),
+        "bound_estimate": _bound_vector(bound.estimate),
     }
     return dict(sorted(context.items()))
 
@@ -127,7 +134,7 @@ def emit_files(config: Config, design: ObserverDesign,
     step = emit_observer(config.name, without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
                          disc.C,
                          output_map(design, config.observer.points))
-    can, can_context = can_files(config)
+    db, can, can_context = can_files(config)
     context = {**render_context(config, design), **can_context}
     root = template_dir()
     files: dict[str, bytes] = {
@@ -135,10 +142,12 @@ def emit_files(config: Config, design: ObserverDesign,
         step.header_name: step.header.encode(),
         f"{config.name}_casadi.c": step.source.encode(),
         "report.json": (json.dumps(report, indent=2, sort_keys=True) + "\n").encode(),
+        "MISRA.md": misra_md(config.name).encode(),
     }
     for template, target in TEMPLATES:
         text = Template((root / template).read_text(encoding="utf-8")).substitute(context)
         files[target.format(name=config.name)] = text.encode()
+    files.update(codec_files(db, config.name, files[f"{config.name}_app.c"].decode()))
     for folder in _VERBATIM_DIRS:
         for path in sorted((root / folder).iterdir()):
             if path.is_file() and ".in." not in path.name:
