@@ -26,8 +26,10 @@
  * TFLM_APP_SAMPLE_PERIOD_US in it.
  *
  * Ports shipped in ports/: template (a blank MCU port to fill in), socketcan (Linux PF_CAN
- * raw socket), host and baremetal (replays on the PC and the emulated Cortex-M4) and fuzz
- * (libFuzzer). A new port needs only this header and tflm_app.h.
+ * raw socket), host and baremetal (replays on the PC and the emulated Cortex-M4), fuzz
+ * (libFuzzer) and pil (the emulated Cortex-M4 in the loop: rx in the UART interrupt,
+ * process in the main loop, CAN as slcan lines). A new port needs only this header and
+ * tflm_app.h.
  */
 #ifndef TFLM_PORT_H
 #define TFLM_PORT_H
