@@ -188,14 +188,12 @@ def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
 
 @pytest.mark.parametrize("name", ["drop", "crc", "frozen_counter", "outage", "restart"])
 def test_observer_recovers_after_the_fault(run: PilFaultRun, name: str) -> None:
-    log, names = run.log, estimate_signals(run.codec)
-    est = log.estimates[1:-1]
-    col = {n: i for i, n in enumerate(names)}
+    log, points = run.log, len(estimate_signals(run.codec)) - 3
+    est = log.estimates[1:-1]                 # columns: Z, dZ/dt, w(L), w(x_1..x_n)
     errors = {
-        "SliderPosition": np.abs(est[:, col["SliderPosition"]] - log.truth.slider_position[1:]),
-        "TipDeflection": np.abs(est[:, col["TipDeflection"]] - log.truth.tip_deflection[1:]),
-        "Deflection": np.abs(est[:, [col[n] for n in names[3:]]]
-                             - log.truth.deflection[1:]).max(axis=1),
+        "SliderPosition": np.abs(est[:, 0] - log.truth.slider_position[1:]),
+        "TipDeflection": np.abs(est[:, 2] - log.truth.tip_deflection[1:]),
+        "Deflection": np.abs(est[:, 3:3 + points] - log.truth.deflection[1:]).max(axis=1),
     }
     fault = run.window(name).fault
     following = min((w.fault.start for w in run.windows if w.fault.start > fault.start),
