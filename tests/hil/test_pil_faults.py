@@ -5,8 +5,8 @@ One lockstep run (:data:`STEPS` samples of the section 4 scenario) against the P
 -icount shift=0``, python-can slcan over its UART) with five fault windows injected by
 :class:`helpers.faults.FaultInjector` in the plant node's ``send`` hook, as
 ``tests/vcan/test_hil_faults.py`` does on vcan: a dropped frame (every 2nd of a window), a
-corrupted CRC, a frozen alive counter, a sensor timeout (the sensor silent for 80 ms > the
-50 ms ``can.timeout_ms`` of this build) and a restart as a board reset (QMP ``stop``, the
+corrupted CRC, a frozen alive counter, a sensor timeout (the sensor silent for 150 ms > the
+100 ms ``can.timeout_ms`` of this build) and a restart as a board reset (QMP ``stop``, the
 frames of the window not delivered, then ``system_reset``; the controller then sends
 ``Command`` Reset at the measured Z). The tests read that one run:
 
@@ -21,8 +21,9 @@ frames of the window not delivered, then ``system_reset``; the controller then s
   window.
 
 A sample the firmware will not answer is held for one sample time (real time), so that the
-outage lasts 80 ms of the board's clock too (qemu's virtual clock follows the host's while
-the guest sleeps).
+outage lasts 150 ms of the board's clock too (qemu's virtual clock follows the host's while
+the guest sleeps, and never runs ahead of it). The long timeout keeps a stall of the
+loaded host (a plant node held up for 50 ms) from counting as a timeout.
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ pytestmark = pytest.mark.toolchain
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
-STEPS = 1450
-TIMEOUT_MS = 50
+STEPS = 1500
+TIMEOUT_MS = 100
 ANSWER_TIMEOUT_S = 0.5
 RUNNING, DEGRADED = 1, 2
 TIMEOUT = 1
@@ -75,9 +76,9 @@ def _windows(kill, restart) -> tuple[Window, ...]:
         # 5 rejected frames leave the reference: the next counter is 6 ahead, a jump
         Window("crc", faults.CorruptCrc(500, 505), {"RejectedCrc": 5, "RejectedJumped": 1}, 6),
         Window("frozen_counter", faults.FreezeCounter(700, 705), {"RejectedRepeated": 5}, 5),
-        # silent for 80 ms > timeout_ms; the first frame afterwards resynchronizes
-        Window("outage", faults.Outage(900, 980), {"Timeouts": 1}, 80),
-        Window("restart", faults.Restart(1200, 1230, kill=kill, restart=restart), {}, 30),
+        # silent for 150 ms > timeout_ms; the first frame afterwards resynchronizes
+        Window("outage", faults.Outage(900, 1050), {"Timeouts": 1}, 150),
+        Window("restart", faults.Restart(1250, 1280, kill=kill, restart=restart), {}, 30),
     )
 
 
