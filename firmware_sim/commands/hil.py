@@ -14,9 +14,13 @@ and one in the way of an output file is refused before the run
 Lanes: ``vcan`` (kernel SocketCAN, the firmware's SocketCAN port as a process), ``uml``
 (the same inside User-Mode Linux, for kernels without CAN; this command re-runs itself
 there), ``inproc`` (the application as a library in this process on python-can's virtual
-bus; for quick checks only). Default: vcan if the kernel has the channel, else uml; a
-line on stderr says so before UML starts, and what its first-time set-up fetches and where.
-When ``--lane vcan`` cannot open the channel, the error says how to create a native one.
+bus; for quick checks only), ``pil`` (processor in the loop: the Cortex-M4F image, built as
+for flashing, on qemu-system-arm -M mps2-an386 with exact instruction counting, CAN as
+python-can slcan over its UART; the summary adds the execution profile: instructions per
+receive, process and sample, stack high-water mark, CPU load at ``pil.cpu_hz``). Default:
+vcan if the kernel has the channel, else uml; a line on stderr says so before UML starts,
+and what its first-time set-up fetches and where. When ``--lane vcan`` cannot open the
+channel, the error says how to create a native one.
 Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
 allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
 timer; deadline misses, latency and jitter are reported).
@@ -40,7 +44,7 @@ from tflm_codegen.errors import ConfigError
 
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
-_LANES = ("vcan", "uml", "inproc")
+_LANES = ("vcan", "uml", "inproc", "pil")
 _MODES = ("lockstep", "realtime")
 
 
@@ -59,10 +63,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", help="gains.yaml")
     parser.add_argument("--lane", default=None,
-                        help="vcan, uml or inproc (default vcan if the kernel has --channel, "
-                             "else uml)")
+                        help="vcan, uml, inproc or pil (default vcan if the kernel has "
+                             "--channel, else uml)")
     parser.add_argument("--mode", default="lockstep", help="lockstep (default) or realtime")
-    parser.add_argument("--channel", default="vcan0", help="CAN interface (default vcan0)")
+    parser.add_argument("--channel", default=None,
+                        help="CAN interface (default vcan0); pil: the channel name written "
+                             "into the bus log (default uart0)")
     parser.add_argument("--out", "-o", default=None,
                         help="output folder (default build/<name>-hil)")
     parser.add_argument("--steps", default=None,
@@ -98,7 +104,12 @@ def _run(args: argparse.Namespace) -> int:
                           f"1..{samples} (scenario.duration / observer.sample_time) is allowed")
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     _check_folder(out, args.log)
-    chosen = lane or choose_lane(args.channel)
+    if lane == "pil" and mode == "realtime":
+        raise ConfigError("--mode", "realtime is not a mode of the pil lane",
+                          "lockstep is allowed (under -icount the emulated board's clock "
+                          "follows the host's only while it sleeps)")
+    chosen = lane or choose_lane(args.channel or "vcan0")
+    args.channel = args.channel or ("uart0" if chosen == "pil" else "vcan0")
     if chosen == "uml":
         print(_uml_notice(args.channel, by_default=lane is None), file=sys.stderr)
         return _run_in_uml(args, mode, out)
