@@ -447,7 +447,7 @@ class PlantNode(can.Listener):
         the offset measured at the start; a system call less per frame, ~25 µs in UML),
         never going backwards. A frame that waited in the socket makes this estimate early
         by its wait, so the deadline can be overshot by that much; the lateness recorded is
-        the estimate's.
+        the estimate's. The clock itself confirms the deadline before the wait ends.
         """
         offset = self._wall_offset
         now = time.perf_counter()
@@ -461,6 +461,10 @@ class PlantNode(can.Listener):
                 self._dispatch(msg)
                 if msg.is_rx:
                     now = max(now, msg.timestamp - offset)
+            if now >= deadline:
+                # one clock read per deadline: a timestamp ahead of this clock (the wall
+                # clock mapped with the start's offset) must not end the wait early
+                now = time.perf_counter()
         return now
 
     def _take_latest(self, log: PlantLog, k: int, seen: int,
