@@ -306,3 +306,15 @@ def test_kalman_bounds_default_to_three_decades_around_each_weight() -> None:
     raw["tuning"] = {"bounds": [0.0, 1.0]}
     with pytest.raises(ConfigError, match="lower bound 0 of weight 0 is not positive"):
         parse_config(raw)
+
+
+def test_pil_section_defaults_errors_and_hash() -> None:
+    cfg = parse_config(MINIMAL)
+    assert (cfg.pil.cpu_hz, cfg.pil.load_warning) == (168e6, 0.5)
+    custom = parse_config(_with("pil", {"cpu_hz": 80e6, "load_warning": 0.25}))
+    assert (custom.pil.cpu_hz, custom.pil.load_warning) == (80e6, 0.25)
+    assert custom.config_hash == cfg.config_hash          # the observer is the same
+    for key, value, message in (("cpu_hz", 0, "pil.cpu_hz"), ("load_warning", 1.5,
+                                "pil.load_warning"), ("clock", 1, "pil.clock")):
+        with pytest.raises(ConfigError, match=message):
+            parse_config(_with(f"pil.{key}", value))

@@ -67,7 +67,7 @@ def test_replay_gives_the_same_estimate_frames(hil_folder, capsys) -> None:
     assert _estimate_frames(replayed / "replay.log") == _estimate_frames(out / "bus.log")
     assert len(_estimate_frames(out / "bus.log")) == 800
     rows = list(csv.DictReader((replayed / "estimates.csv").open()))
-    assert len(rows) == 400 and set(rows[0]) >= {"t_s", "counter", "Deflection2"}
+    assert len(rows) == 400 and set(rows[0]) >= {"t_s", "counter", "EstDeflection2"}
     printed = capsys.readouterr().out
     assert "replayed 400 input frames (event mode): ACCEPTED 400" in printed
     # a HIL folder with its replay folder in it may be run into again
@@ -105,6 +105,15 @@ def test_bad_hil_arguments_are_one_line_errors(capsys, tmp_path: Path, extra: li
     line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--out", str(out),
                            *extra])
     assert line.startswith(message), line
+    assert not out.exists()
+
+
+def test_the_pil_lane_runs_lockstep_only(capsys, tmp_path: Path) -> None:
+    out = tmp_path / "hil"
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "pil", "--mode", "realtime",
+                           "--out", str(out)])
+    assert line.startswith("error: --mode: realtime is not a mode of the pil lane; lockstep "
+                           "is allowed"), line
     assert not out.exists()
 
 
