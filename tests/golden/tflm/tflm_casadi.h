@@ -7,7 +7,7 @@
 #ifndef TFLM_CASADI_H
 #define TFLM_CASADI_H
 
-#define TFLM_CASADI_NX 4
+#define TFLM_CASADI_NX 7
 #define TFLM_CASADI_NY 2
 #define TFLM_CASADI_NOUT 5
 
