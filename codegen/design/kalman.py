@@ -20,7 +20,11 @@ The predictor-form steady-state Kalman filter of (A_d, C, Q_d, R) is
 
 P the stabilizing solution of the discrete Riccati equation
 P = A_d P A_dᵀ − A_d P Cᵀ (C P Cᵀ + R)⁻¹ C P A_dᵀ + Q_d (``scipy.linalg.solve_discrete_are``;
-python-control's ``dlqe`` gives the same L, checked by the tests). The columns of L are the
+python-control's ``dlqe`` gives the same L, checked by the tests). The state variances
+span ten decades (a µm encoder, a force disturbance in N), so the equation is solved for
+the states scaled by √diag(Q_d) and the measurements by their σ: unscaled, P came out with
+a relative residual of 1e-7 and L moved by 1e-7 for a weight changed by one ulp; scaled,
+the residual is ~1e-14. The columns of L are the
 sampled K_e and K_p of eq. 14 (state change per sample per m of innovation). The C keeps
 its form: Φ = A_d − L C, Γ_u = B_d, Γ_y = L.
 
@@ -110,13 +114,19 @@ def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: S
     """
     A_d, B_d = zoh(model.A, model.B[:, None], sample_time)
     Qd = discrete_process_noise(model.A, process_noise_density(model, kalman), sample_time)
-    R = np.diag([noise.slider_position, noise.tip_deflection])[measured, measured] ** 2
+    sigma = np.array([noise.slider_position, noise.tip_deflection])[measured]
+    R = np.diag(sigma**2)
     Cm = C[measured]
+    diagonal = np.diag(Qd)
+    scale = np.sqrt(np.maximum(diagonal, np.finfo(float).eps * diagonal.max()))
     try:
-        P = solve_discrete_are(A_d.T, Cm.T, Qd, R)
+        P_scaled = solve_discrete_are((A_d * scale[None, :] / scale[:, None]).T,
+                                      (Cm * scale[None, :] / sigma[:, None]).T,
+                                      Qd / np.outer(scale, scale), np.eye(sigma.size))
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"observer.kalman: the discrete Riccati equation has no "
                           f"stabilizing solution ({exc})") from None
+    P = P_scaled * np.outer(scale, scale)
     L = np.zeros((model.state_dim, C.shape[0]))
     L[:, measured] = A_d @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R)
     return KalmanGain(A_d=A_d, B_d=B_d[:, 0], P=P, L=L)

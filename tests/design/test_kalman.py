@@ -31,7 +31,9 @@ def _config(**kalman: object) -> object:
 
 
 def test_gain_is_python_controls_dlqe_of_the_zoh_model() -> None:
-    """L, P and the error poles equal control.dlqe on (A_d, I, C, Q_d, R)."""
+    """L, P and the error poles equal control.dlqe on (A_d, I, C, Q_d, R) to dlqe's own
+    accuracy (it solves the unscaled equation: ~1e-7), and our P solves the Riccati equation
+    to 1e-12 (each entry against sqrt(P_ii P_jj))."""
     cfg = _config()
     design = design_observer(cfg)
     model, disc = design.model, design.discrete
@@ -39,11 +41,27 @@ def test_gain_is_python_controls_dlqe_of_the_zoh_model() -> None:
     Qd = discrete_process_noise(model.A, process_noise_density(model, cfg.observer.kalman), 0.001)
     R = np.diag([1e-6, 1e-4]) ** 2
     L, P, poles = control.dlqe(A_d, np.eye(model.state_dim), disc.C, Qd, R)
-    assert np.column_stack((design.K_e, design.K_p)) == pytest.approx(np.asarray(L), rel=1e-6)
-    assert design.P == pytest.approx(np.asarray(P), rel=1e-6)
+    gain = np.column_stack((design.K_e, design.K_p))
+    assert gain == pytest.approx(np.asarray(L), rel=1e-5)
+    assert design.P == pytest.approx(np.asarray(P), rel=1e-5)
     assert np.sort(np.abs(np.linalg.eigvals(disc.Phi))) == pytest.approx(
         np.sort(np.abs(poles)), rel=1e-6)
-    assert disc.Phi == pytest.approx(A_d - np.asarray(L) @ disc.C, abs=1e-9)
+    C, P = disc.C, design.P
+    residual = (A_d @ P @ A_d.T - A_d @ P @ C.T @ np.linalg.solve(C @ P @ C.T + R, C @ P @ A_d.T)
+                + Qd - P)
+    assert np.abs(residual / np.sqrt(np.outer(np.diag(P), np.diag(P)))).max() < 1e-12
+    assert gain == pytest.approx(A_d @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R), rel=1e-12)
+    assert disc.Phi == pytest.approx(A_d - gain @ C, rel=1e-12, abs=1e-12)
+
+
+def test_a_weight_changed_by_one_ulp_moves_the_gain_by_rounding_only() -> None:
+    """The scaled Riccati solve: the gain is a smooth function of the weights."""
+    cfg = _config()
+    weights = np.array(cfg.observer.kalman.weights)
+    nudged = cfg.observer.kalman.with_weights(tuple(np.nextafter(weights, np.inf)))
+    a, b = design_observer(cfg), design_observer(cfg, kalman=nudged)
+    ga, gb = (np.column_stack((d.K_e, d.K_p)) for d in (a, b))
+    assert np.abs(ga - gb).max() <= 1e-12 * np.abs(ga).max()
 
 
 def test_van_loan_noise_is_the_integral_of_the_propagated_density() -> None:

@@ -107,7 +107,7 @@ def test_output_folder_layout(tmp_path: Path) -> None:
     assert report["usable"] and report["name"] == "tflm"
     header = (out / "tflm.h").read_text()
     for field in ("sample time:", "K_e:", "K_p:", "error eigenvalues:", "spectral radius:",
-                  "eq. 22 min eig:", "CasADi 3.", report["config_hash"], "#define TFLM_NX 4",
+                  "Lyapunov:", "CasADi 3.", report["config_hash"], "#define TFLM_NX 7",
                   "#define TFLM_NPOINTS 2"):
         assert field in header
     assert str(tmp_path) not in "".join(p.decode(errors="replace") for p in _tree(out).values())
@@ -124,7 +124,7 @@ def test_name_prefix_follows_the_config(tmp_path: Path) -> None:
     cfg.write_text(EXAMPLE.read_text().replace("name: tflm", "name: axis2"))
     out = generate(cfg, tmp_path / "o")
     header = (out / "axis2.h").read_text()
-    assert "void axis2_step(axis2_state_t *s," in header and "#define AXIS2_NX 4" in header
+    assert "void axis2_step(axis2_state_t *s," in header and "#define AXIS2_NX 7" in header
     assert "tflm_" not in (out / "axis2.c").read_text()
 
 

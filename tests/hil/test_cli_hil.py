@@ -23,6 +23,8 @@ from tflm_codegen.firmware_sim.hil import run as hil_run
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+PAPER = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's scenario: constant velocity after 0.25 s, so a long run leaves the CAN range."""
 ESTIMATE_IDS = (0x200, 0x201)
 
 
@@ -95,8 +97,8 @@ def _error(capsys, argv: list[str], progress: bool = False) -> str:
     (["--mode", "fast"], "error: --mode: 'fast' is not allowed; one of lockstep, realtime"),
     (["--steps", "0"], "error: --steps: 0 is not positive"),
     (["--steps", "ten"], "error: --steps: 'ten' is not an integer"),
-    (["--steps", "2501"], "error: --steps: 2501 samples is more than the scenario has; "
-                          "1..2500"),
+    (["--steps", "2001"], "error: --steps: 2001 samples is more than the scenario has; "
+                          "1..2000"),
     (["--log", "bus.mp3"], "error: --log: 'bus.mp3' is not a log file name"),
 ])
 def test_bad_hil_arguments_are_one_line_errors(capsys, tmp_path: Path, extra: list[str],
@@ -161,7 +163,7 @@ def test_a_missing_channel_is_a_lane_error(capsys, tmp_path: Path) -> None:
 
 def test_values_outside_the_can_ranges_stop_the_run(capsys, tmp_path: Path) -> None:
     config = tmp_path / "long.yaml"
-    config.write_text(EXAMPLE.read_text().replace("duration: 2.5 ", "duration: 5.0 "))
+    config.write_text(PAPER.read_text().replace("duration: 2.5 ", "duration: 5.0 "))
     out = tmp_path / "hil"
     line = _error(capsys, ["hil", str(config), "--lane", "inproc", "--out", str(out)],
                   progress=True)

@@ -36,7 +36,8 @@ from tflm_codegen.firmware_sim.hil.run import HilRun, run_hil
 from tflm_codegen.sim.scenario import estimate
 
 ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's design and scenario: the bounds below are its (CO vs ILO, 0.3 m offset)."""
 MIN_RATIO = 10.0
 REFERENCE_BOUND = {"slider_position": 2e-6, "slider_velocity": 2e-4, "tip_deflection": 1.1e-6,
                    "deflection": 1.1e-6}
@@ -67,7 +68,8 @@ def test_ilo_tracks_the_truth_far_better_than_co(run: HilRun) -> None:
 
 def test_firmware_matches_the_float64_ilo_on_the_same_measurements(run: HilRun) -> None:
     config = run.config
-    reference = estimate(design_observer(config), run.records.truth, config.observer.points)
+    reference = estimate(design_observer(config), run.records.truth, config.observer.points,
+                         config.scenario.observer_start)
     firmware = run.records.estimates["ILO"]
     for name, bound in REFERENCE_BOUND.items():
         error = np.abs(getattr(firmware, name) - getattr(reference, name))
@@ -194,3 +196,23 @@ def test_can_fd_with_a_separate_force_frame(tmp_path: Path) -> None:
     co, ilo = run.records.metrics["CO"], run.records.metrics["ILO"]
     for c, i in zip(co["points"], ilo["points"], strict=True):
         assert c["rms"] / i["rms"] >= MIN_RATIO
+
+
+SHIPPED = ROOT / "examples" / "paper_table1.yaml"
+
+
+def test_shipped_design_in_the_loop_beats_both_baselines() -> None:
+    """The recommended design over CAN: the firmware's estimates (from its frames) beat the
+    static estimate and the conventional observer on the same quantized measurements, and
+    the summary shows all four estimators. (Its agreement with the float64 reference is
+    the L1 rung's, tests/build/test_ladder.py.)"""
+    shipped = run_hil(SHIPPED, "inproc", "lockstep")
+    metrics = shipped.records.metrics
+    assert sorted(metrics) == ["CO", "CO_measured", "ILO", "static"]
+    assert shipped.records.valid.all()
+    for i in range(2):
+        ilo = metrics["ILO"]["points"][i]["nrms"]
+        assert ilo < metrics["static"]["points"][i]["nrms"]
+        assert ilo < metrics["CO_measured"]["points"][i]["nrms"]
+    summary = json.loads(shipped.files["summary.json"])
+    assert sorted(summary["metrics"]) == sorted(metrics)

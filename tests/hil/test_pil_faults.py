@@ -46,7 +46,8 @@ from tflm_codegen.firmware_sim.hil.plant_node import PlantLog, PlantNode, estima
 pytestmark = pytest.mark.toolchain
 
 ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's design and scenario: the bounds below are its (CO vs ILO, 0.3 m offset)."""
 STEPS = 1500
 TIMEOUT_MS = 100
 ANSWER_TIMEOUT_S = 0.5

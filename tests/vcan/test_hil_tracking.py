@@ -37,7 +37,8 @@ from tflm_codegen.sim.scenario import estimate
 pytestmark = pytest.mark.vcan
 
 ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's design and scenario: the bounds below are its (CO vs ILO, 0.3 m offset)."""
 MIN_RATIO = 10.0
 MIN_RATIO_RT = 5.0
 REALTIME_STEPS = 1000
@@ -97,7 +98,8 @@ def test_lockstep_ilo_beats_co_at_every_point(lockstep, vcan_report: Report) -> 
 def test_lockstep_matches_the_float64_ilo(lockstep) -> None:
     records, _ = lockstep
     config = load_config(EXAMPLE)
-    reference = estimate(design_observer(config), records.truth, config.observer.points)
+    reference = estimate(design_observer(config), records.truth, config.observer.points,
+                         config.scenario.observer_start)
     for name, bound in REFERENCE_BOUND.items():
         error = np.abs(getattr(records.estimates["ILO"], name) - getattr(reference, name))
         assert error.max() <= bound, (name, error.max())
