@@ -38,9 +38,9 @@ observer:
     slider_position: 1.0e-6
     tip_deflection: 1.0e-4
   kalman:                   # process noise, tuned (tflm-codegen tune, see the top)
-    force: 0.0019991663304219764                    # white force on the slider, N/sqrt(Hz)
-    modes: [0.3573598233500268, 0.00803576571081908]  # white tip accel. per mode, m/s^2/sqrt(Hz)
-    force_drift: 0.5313189587881831                 # random walk of d, N/s/sqrt(Hz)
+    force: 0.00025216741774767285                    # white force on the slider, N/sqrt(Hz)
+    modes: [0.3633711695440822, 0.009300470602285692]  # white tip accel. per mode, m/s^2/sqrt(Hz)
+    force_drift: 1.2701735030539834                 # random walk of d, N/s/sqrt(Hz)
 scenario:
   duration: 2.0             # s
   initial_offset: 0.0       # m, plant Z(0)

@@ -51,8 +51,8 @@ from tflm_codegen.design.discretize import zoh
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel
 
-__all__ = ["KalmanGain", "discrete_process_noise", "kalman_gain", "lyapunov_decrease",
-           "process_noise_density"]
+__all__ = ["RICCATI_RESIDUAL", "KalmanGain", "discrete_process_noise", "kalman_gain",
+           "lyapunov_decrease", "process_noise_density"]
 
 
 def process_noise_density(model: ModalModel, kalman: KalmanConfig) -> np.ndarray:
@@ -117,19 +117,45 @@ def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: S
     sigma = np.array([noise.slider_position, noise.tip_deflection])[measured]
     R = np.diag(sigma**2)
     Cm = C[measured]
-    diagonal = np.diag(Qd)
-    scale = np.sqrt(np.maximum(diagonal, np.finfo(float).eps * diagonal.max()))
-    try:
-        P_scaled = solve_discrete_are((A_d * scale[None, :] / scale[:, None]).T,
-                                      (Cm * scale[None, :] / sigma[:, None]).T,
-                                      Qd / np.outer(scale, scale), np.eye(sigma.size))
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        raise DesignError(f"observer.kalman: the discrete Riccati equation has no "
-                          f"stabilizing solution ({exc})") from None
-    P = P_scaled * np.outer(scale, scale)
+    P = _riccati(A_d, Cm, Qd, sigma)
     L = np.zeros((model.state_dim, C.shape[0]))
     L[:, measured] = A_d @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R)
     return KalmanGain(A_d=A_d, B_d=B_d[:, 0], P=P, L=L)
+
+
+RICCATI_RESIDUAL = 1e-8
+"""Largest accepted |residual_ij| / sqrt(P_ii P_jj) of the discrete Riccati solution."""
+
+
+def _riccati(A_d: np.ndarray, C: np.ndarray, Qd: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """The stabilizing P, from the scaled equation (module doc) or, should that fail (an
+    extreme weight makes √diag(Q_d) itself span too much), the unscaled one; the first
+    that solves the equation to :data:`RICCATI_RESIDUAL` is returned."""
+    diagonal = np.diag(Qd)
+    scales = (np.sqrt(np.maximum(diagonal, np.finfo(float).eps * diagonal.max())),
+              np.ones_like(diagonal))
+    R = np.diag(sigma**2)
+    problem = "no solution"
+    for scale in scales:
+        try:
+            P = solve_discrete_are((A_d * scale[None, :] / scale[:, None]).T,
+                                   (C * scale[None, :] / sigma[:, None]).T,
+                                   Qd / np.outer(scale, scale), np.eye(sigma.size))
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            problem = str(exc)
+            continue
+        P = P * np.outer(scale, scale)
+        gain = A_d @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        residual = A_d @ P @ A_d.T - gain @ C @ P @ A_d.T + Qd - P
+        norm = np.sqrt(np.abs(np.outer(np.diag(P), np.diag(P))))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            worst = float(np.nanmax(np.abs(residual) / norm))
+        if np.isfinite(P).all() and worst <= RICCATI_RESIDUAL:
+            return P
+        problem = f"relative residual {worst:.3g}"
+    raise DesignError(f"observer.kalman: the discrete Riccati equation has no accurate "
+                      f"stabilizing solution for these weights ({problem}); other "
+                      "observer.kalman weights are required")
 
 
 def lyapunov_decrease(Phi: np.ndarray, P: np.ndarray) -> float:

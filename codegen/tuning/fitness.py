@@ -44,6 +44,7 @@ from tflm_codegen.design.observer import (
     design_observer,
     measurement_matrix,
 )
+from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel
 from tflm_codegen.sim.baselines import static_ratio
 from tflm_codegen.sim.batch import simulate_batch
@@ -147,11 +148,20 @@ class KalmanCandidates:
         return self.template.with_weights(tuple(float(v) for v in 10.0 ** candidate))
 
     def observers(self, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        gains = [kalman_gain(self.model, self.C, self.weights(c), self.noise, self.sample_time)
-                 for c in candidates]
-        L = np.stack([g.L for g in gains])
-        Phi = np.stack([g.A_d for g in gains]) - L @ self.C
-        return Phi, np.stack([g.B_d for g in gains]), L
+        """Φ, Γ_u, Γ_y of each candidate; all NaN where the Riccati equation has no accurate
+        solution (scored as unusable, J = inf)."""
+        nx = self.model.state_dim
+        Phi = np.full((candidates.shape[0], nx, nx), np.nan)
+        Gamma_u, Gamma_y = np.full((candidates.shape[0], nx), np.nan), np.full(
+            (candidates.shape[0], nx, 2), np.nan)
+        for i, candidate in enumerate(candidates):
+            try:
+                gain = kalman_gain(self.model, self.C, self.weights(candidate), self.noise,
+                                   self.sample_time)
+            except DesignError:
+                continue
+            Phi[i], Gamma_u[i], Gamma_y[i] = gain.A_d - gain.L @ self.C, gain.B_d, gain.L
+        return Phi, Gamma_u, Gamma_y
 
 
 def _score_chunk(problem: Problem, builder: KpCandidates | KalmanCandidates,

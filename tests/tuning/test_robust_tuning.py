@@ -147,17 +147,17 @@ def test_tune_improves_on_a_poor_start_and_reports_the_bounds(small) -> None:
 
 def test_the_shipped_weights_are_the_interior_optimum_of_their_tune_command() -> None:
     """examples/paper_table1.yaml over its own 48-scenario set: a fresh run of its tune
-    command does no better than the weights it ships, and they lie inside the box. (1e-5:
-    the truth runs of friction cases differ in the last digits between processes and BLAS
-    builds, tanh friction amplifying rounding at stick-slip; the shipped weights come from
-    the CLI on 2 Dask workers.)"""
+    command does no better than the weights it ships, and they lie inside the box. (The
+    CLI ran on 2 Dask workers, this runs in one process: the truth runs are the same bit for
+    bit, BLAS single-threaded in both.)"""
     config = load_config(EXAMPLE)
     assert config.tuning.scenarios.size >= 24
     fitness = prepare_fitness(config)
     shipped = np.log10(config.observer.kalman.weights)
-    J_shipped = fitness(shipped[None])[0]
+    with single_threaded_blas():
+        J_shipped = fitness(shipped[None])[0]
     result = tune(config, fitness=fitness)
-    assert J_shipped <= result.J * (1.0 + 1e-5)
+    assert J_shipped <= result.J * (1.0 + 1e-12)
     assert result.on_bounds() == []
     box = np.log10(config.tuning.lower), np.log10(config.tuning.upper)
     assert np.all(shipped > box[0] + 0.5) and np.all(shipped < box[1] - 0.5)
