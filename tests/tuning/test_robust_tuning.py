@@ -16,6 +16,7 @@ import pytest
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.design.observer import design_observer
+from tflm_codegen.errors import DesignError
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import DaskExecutor
 from tflm_codegen.sim.scenario import estimate
@@ -93,16 +94,26 @@ def test_mean_and_worst_aggregates_are_eq_23_per_scenario(small) -> None:
 def test_every_kalman_candidate_is_stable(small) -> None:
     """Spectral radius < 1 for every weight in the box; a candidate whose drift weight is so
     small that d is corrected more slowly than the refusal margin (|z| >= 1 - 1e-9) allows
-    gets J = inf like any unusable design, and only those."""
+    gets J = inf like any unusable design, and so does one whose Riccati equation has no
+    accurate solution (an extreme corner of the box); only those."""
     config, _, fitness = small
     rng = np.random.default_rng(4)
     candidates = rng.uniform(np.log10(config.tuning.lower), np.log10(config.tuning.upper),
                              (40, 4))
     values = fitness(candidates)
-    radii = np.array([design_observer(config, kalman=config.observer.kalman.with_weights(
-        tuple(10.0**c))).spectral_radius for c in candidates])
-    assert np.all(radii < 1.0)
-    assert np.array_equal(np.isinf(values), radii >= 1.0 - 1e-9)
+    radii = []
+    for c in candidates:
+        try:
+            design = design_observer(config, kalman=config.observer.kalman.with_weights(
+                tuple(10.0**c)))
+        except DesignError:          # no accurate Riccati solution for these weights
+            radii.append(np.inf)
+            continue
+        radii.append(design.spectral_radius)
+    radii = np.array(radii)
+    solved = np.isfinite(radii)
+    assert np.all(radii[solved] < 1.0)
+    assert np.array_equal(np.isinf(values), ~solved | (radii >= 1.0 - 1e-9))
     assert np.isfinite(values).sum() >= 30
 
 
@@ -127,7 +138,8 @@ def test_tune_improves_on_a_poor_start_and_reports_the_bounds(small) -> None:
     cfg = _config({"scenarios": SMALL_SET} | settings, duration=1.2)
     result = tune(cfg, seed=1, fitness=fitness)
     assert result.search == "kalman" and result.K_p is None and result.scenarios == 4
-    assert result.J <= fitness(np.log10(cfg.observer.kalman.weights)[None])[0] * (1 + 1e-12)
+    poor = np.log10([1e-1, 1e-3, 1e-3, 1e-1])        # trusts the model's modes far too much
+    assert result.J < 0.5 * fitness(poor[None])[0]
     assert result.J < result.J_conventional
     assert design_observer(cfg, kalman=result.kalman).refusal() is None
     distances = result.bound_distances()
