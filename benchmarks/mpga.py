@@ -35,10 +35,12 @@ from tflm_codegen.config.document import load_config
 from tflm_codegen.design.discretize import observer_matrices
 from tflm_codegen.design.observer import design_observer, measurement_matrix
 from tflm_codegen.sim.scenario import estimate, simulate_truth
+from tflm_codegen.sim.scenario_set import stack
 from tflm_codegen.tuning.tune import Fitness, single_threaded_blas, tune
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
+"""The paper's K_p search on its section 4 scenario (one scenario; observer started at 0)."""
 POPULATION = 360
 """Candidates per batched call (the children of one default generation)."""
 NAIVE = 24
@@ -87,7 +89,7 @@ def _dlsim_fitness(config, truth, K_p: np.ndarray) -> np.ndarray:
 def _estimate_fitness(config, truth, K_p: np.ndarray) -> np.ndarray:
     values = []
     for k in K_p:
-        est = estimate(design_observer(config, K_p=k), truth, config.observer.points)
+        est = estimate(design_observer(config, K_p=k), truth, config.observer.points, "zero")
         values.append(np.abs(truth.tip_deflection - est.tip_deflection).sum()
                       * config.observer.sample_time)
     return np.array(values)
@@ -96,14 +98,13 @@ def _estimate_fitness(config, truth, K_p: np.ndarray) -> np.ndarray:
 def _feasible_population(fitness: Fitness, count: int) -> np.ndarray:
     rng = np.random.default_rng(0)
     candidates = rng.uniform(-2000.0, 2000.0, (20 * count, 4))
-    mask, _ = fitness.feasible(candidates)
-    return candidates[mask][:count]
+    return candidates[np.isfinite(fitness(candidates))][:count]
 
 
 def main() -> int:
     config = load_config(EXAMPLE)
     truth = simulate_truth(config)
-    fitness = Fitness(config, truth=truth)
+    fitness = Fitness(config, stack([truth]))
     K_p = _feasible_population(fitness, POPULATION)
     few = K_p[:NAIVE]
 

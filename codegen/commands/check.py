@@ -96,7 +96,8 @@ def format_report(report: dict[str, Any]) -> str:
           for (re, im), m in zip(report["error_eigenvalues"], report["error_modes"],
                                  strict=True)),
         f"spectral radius:  {report['spectral_radius']:.12f}",
-        (f"Lyapunov:         {_eq22_text(report)} (discrete decrease of V, eq. 18-21)"
+        (f"Lyapunov:         {report['lyapunov_min_eig']:.6g} (discrete decrease of "
+         f"V = x~' P^-1 x~, eq. 18-21: {'holds' if report['eq22_satisfied'] else 'fails'})"
          if report["route"] == "kalman" else f"eq. 22 min eig:   {_eq22_text(report)}"),
         f"verdict:          {report['verdict']}",
     ]

@@ -23,10 +23,12 @@ pytestmark = pytest.mark.toolchain
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+PAPER = ROOT / "examples" / "paper_section4.yaml"
 
 
 def _three_modes_four_points(tmp: Path) -> Path:
-    text = EXAMPLE.read_text()
+    """The paper's design with 3 cantilever modes and 4 points (its K_p on modes 1 only)."""
+    text = PAPER.read_text()
     text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
                                                          "points: [0.1, 0.3, 0.5, 0.635]")
     text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
@@ -35,6 +37,8 @@ def _three_modes_four_points(tmp: Path) -> Path:
                         "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
     path = tmp / "three_modes.yaml"
     path.write_text(text)
+    if load_config(path).model.modes != 3:
+        raise AssertionError("the rewrite of the paper's example no longer applies")
     return path
 
 
@@ -88,7 +92,7 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     out_error = np.abs(host.estimates.astype(float) - reference @ H.T)
     assert np.all(out_error <= out_bound)
     # Not vacuous: the bound pins each estimated signal to a small fraction of its range
-    # (the example: <= 1.6e-3; the 3-mode design, less well conditioned: <= 5.1e-2).
+    # (the shipped example: <= 4.8e-2; the 3-mode paper design: <= 5.1e-2).
     signal_range = np.ptp(reference @ H.T, axis=0)
     relative_bound = out_bound.max(axis=0) / signal_range
     relative_error = out_error.max(axis=0) / signal_range

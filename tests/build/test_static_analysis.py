@@ -32,6 +32,7 @@ pytestmark = pytest.mark.toolchain
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+PAPER = ROOT / "examples" / "paper_section4.yaml"
 VARIANTS = {
     "classic": "",
     "fd": "can:\n  fd: true\n  frames:\n    force: {id: 0x101}\n"
@@ -40,20 +41,27 @@ VARIANTS = {
 
 
 def _three_modes(text: str) -> str:
+    """The paper's example with 3 modes and 4 points (every rewrite must apply)."""
+    original = text
     text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
                                                          "points: [0.1, 0.3, 0.5, 0.635]")
     text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
                         "Q: [1.0e-2, 1.0e-6, 1.0e-6, 1.0e-6, 1.0, 1.0e-6, 1.0e-6, 1.0e-6]")
-    return text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
+    text = text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
                         "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
+    assert text.count("modes: 3") == 1 and "0, 0, 2000.0" in text and text != original
+    return text
 
 
-@pytest.fixture(scope="module", params=[*VARIANTS, "three_modes"])
+@pytest.fixture(scope="module", params=[*VARIANTS, "paper", "three_modes"])
 def out(request, tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp(request.param)
-    text = EXAMPLE.read_text()
-    text = _three_modes(text) if request.param == "three_modes" else text + VARIANTS[
-        request.param]
+    if request.param in VARIANTS:
+        text = EXAMPLE.read_text() + VARIANTS[request.param]
+    elif request.param == "paper":
+        text = PAPER.read_text()
+    else:
+        text = _three_modes(PAPER.read_text())
     config = work / "config.yaml"
     config.write_text(text)
     return generate(config, work / "tflm")
