@@ -10,7 +10,8 @@
 # Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
 # two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
-#   tflm-codegen tune examples/paper_table1.yaml -o examples/paper_table1.yaml
+#   tflm-codegen tune examples/paper_table1.yaml -o paper_table1.tuned.yaml
+# writes a copy with the tuned observer.kalman; its three weights are the ones below.
 # The paper's own section 4 (cantilever basis, noise-free, 0.3 m offset):
 # examples/paper_section4.yaml.
 name: tflm
@@ -74,3 +75,7 @@ tuning:
       - {distance: 0.5, velocity: 1.0, acceleration: 30.0}
       - {distance: 0.5, velocity: 1.0, acceleration: 100.0}
     fe_elements: 10
+# Optional sections, all defaults here (every key: docs/configuration.md):
+#   can:  identifiers, E2E data IDs, signal ranges and resolutions, timeouts, fault bounds
+#         (the frames: docs/can.md; the DBC comes out as OUT/<name>.dbc)
+#   pil:  cpu_hz and load_warning of the processor-in-the-loop profile (hil --lane pil)

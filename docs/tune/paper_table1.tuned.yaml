@@ -1,15 +1,13 @@
 # Tuned gains written by tflm-codegen 0.1.0:
-#   tflm-codegen tune examples/paper_table1.yaml -o docs/tune/paper_table1.tuned.yaml --runs 5
-# from examples/paper_table1.yaml (config hash 8a40e228fe0f780c).
-# K_p minimizes J = integral_0^t_f |w~(L, t)| dt (objective tip, t_f = 2.5 s; eq. 23)
-# over the section 4 scenario against the FE truth plant:
-#   J = 6.608243e-05 m s   (conventional observer, K_p = 0: J = 1.507550e-03 m s)
-# MPGA: 10 populations x 40 individuals, K_p in [-2000, 2000] per element;
-#   best run: seed 0, 20 generations (stopped by stall), 7600 evaluations.
-# Best J over seeds 0, 1, 2, 3, 4:
-#   min 6.608243e-05, median 6.608243e-05, max 6.608243e-05 m s (relative spread 0).
-# K_e: the values the tuning used (from observer.riccati of the input), explicit;
-#   riccati is left out (exactly one of K_e and riccati is allowed).
+#   tflm-codegen tune examples/paper_table1.yaml -o docs/tune/paper_table1.tuned.yaml
+# from examples/paper_table1.yaml (config hash 164a8243c2bbd3c6).
+# the Kalman weights minimize J = geometric mean x worst of the normalized RMS error relative to the static estimate (soft limit 0.07),
+# t = 0.5..2 s, over 48 scenario(s) against the FE truth plant:
+#   J = 3.506541e-01   (conventional observer: J = 3.234665e+06)
+# MPGA: 4 populations x 20 individuals, weights in [1e-05, 1000] per element;
+#   best run: seed 0, 30 generations (stopped by max_generations), 2240 evaluations.
+#   the Kalman weights: force 0.000252167, modes [0.363371, 0.00930047], force_drift 1.27017
+#   distance to the bounds (log10 decades; share of the box): [0] 1.4 / 6.6 (18%), [1] 4.56 / 3.44 (43%), [2] 2.97 / 5.03 (37%), [3] 5.1 / 2.9 (36%)
 name: tflm
 plant:
   length: 0.635
@@ -24,22 +22,51 @@ plant:
   coulomb_friction: 0.0
   fe_elements: 20
 model:
-  modes: 1
+  modes: 2
+  basis: loaded
   formulation: consistent
+  force_disturbance: true
 observer:
   sample_time: 0.001
   points: [0.4, 0.5]
-  K_e: [107.43573975490614, 1.2582143671578572, 771.2190883180516, 1.5633818666504522]
-  K_p: [-2000.0, 2000.0, 2000.0, 2000.0]
+  noise:
+    slider_position: 1.0e-06
+    tip_deflection: 0.0001
+  kalman:
+    force: 0.00025216741774767285
+    modes: [0.3633711695440822, 0.009300470602285692]
+    force_drift: 1.2701735030539834
 scenario:
-  duration: 2.5
-  initial_offset: 0.3
-  acceleration: 1.0
-  acceleration_time: 0.25
+  duration: 2.0
+  initial_offset: 0.0
+  move:
+    distance: 0.5
+    velocity: 0.5
+    acceleration: 2.0
+  observer_start: measured
+  metrics_start: 0.5
   controller:
     stiffness: 400.0
     damping: 40.0
   noise:
-    slider_position: 0.0
-    tip_deflection: 0.0
+    slider_position: 1.0e-06
+    tip_deflection: 5.0e-05
     seed: 0
+tuning:
+  search: kalman
+  bounds: [1.0e-05, 1000.0]
+  objective: points
+  aggregate: relative
+  error_limit: 0.07
+  populations: 4
+  individuals: 20
+  stall_generations: 8
+  max_generations: 30
+  scenarios:
+    payload_mass: [0.1, 0.4]
+    youngs_modulus_scale: [0.9, 1.1]
+    coulomb_friction: [0.0, 0.6]
+    tip_noise: [0.0, 0.0001]
+    moves: [{distance: 0.5, velocity: 0.5, acceleration: 2.0}, {distance: 0.5, velocity: 1.0, acceleration: 30.0},
+      {distance: 0.5, velocity: 1.0, acceleration: 100.0}]
+    fe_elements: 10
