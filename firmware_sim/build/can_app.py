@@ -19,7 +19,6 @@ Frames are python-can :class:`can.Message` objects (see
 from __future__ import annotations
 
 import ctypes
-import json
 import re
 import struct
 import subprocess
@@ -87,6 +86,7 @@ typedef struct {{
 
 size_t harness_app_size(void);
 size_t harness_frame_size(void);
+size_t harness_state_dim(void);
 void harness_counters(const {name}_app_t *app, uint32_t *out);
 void harness_xhat(const {name}_app_t *app, float *out);
 void harness_set_xhat({name}_app_t *app, int index, float value);
@@ -112,6 +112,11 @@ size_t harness_app_size(void)
 size_t harness_frame_size(void)
 {{
     return sizeof({name}_frame_t);
+}}
+
+size_t harness_state_dim(void)
+{{
+    return (size_t){NAME}_NX;
 }}
 
 void harness_counters(const {name}_app_t *app, uint32_t *out)
@@ -201,8 +206,9 @@ class CanApp:
     def __init__(self, library: Path, out: Path, capacity: int = 4096) -> None:
         self.name = folder_name(out)
         self.max_len = _max_len(out)
-        self.nx = _state_dim(out)
         self._lib = ctypes.CDLL(str(library))
+        self._lib.harness_state_dim.restype = ctypes.c_size_t
+        self.nx = int(self._lib.harness_state_dim())
         max_len = self.max_len
 
         class Frame(ctypes.Structure):
@@ -298,12 +304,6 @@ class CanApp:
         values.update(timeouts=out[7], tx_failed=out[8], steps=out[9], state=STATES[out[10]],
                       mode=out[11], cause=out[12], innovation_samples=out[13])
         return values
-
-
-def _state_dim(out: Path) -> int:
-    """Observer state dimension 2n + 2 of a generated folder (from its ``report.json``)."""
-    report = json.loads((Path(out) / "report.json").read_text())
-    return 2 * int(report["model"]["modes"]) + 2
 
 
 @dataclass(frozen=True)

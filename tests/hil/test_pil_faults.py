@@ -174,8 +174,11 @@ def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
     quiet = [frame for k, frame in run.status if fault.stop + QUIET_AFTER <= k < following]
     pages = {int(frame.signals["Page"]) for frame in quiet}
     assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}"
+    unsettled = [(k, frame.signals) for k, frame in run.status
+                 if fault.stop + QUIET_AFTER <= k < following
+                 and (frame.signals["State"], frame.signals["Cause"]) != (RUNNING, 0)]
+    assert not unsettled, (len(unsettled), len(quiet), unsettled[:3], unsettled[-1:])
     for frame in quiet:
-        assert (frame.signals["State"], frame.signals["Cause"]) == (RUNNING, 0)
         for signal, value in after.items():
             if signal in frame.signals:
                 assert frame.signals[signal] == value, (signal, frame)
