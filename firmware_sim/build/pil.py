@@ -112,7 +112,7 @@ class PilMachine:
     """
 
     def __init__(self, elf: Path) -> None:
-        self.elf = Path(elf)
+        self.elf = Path(elf).resolve()           # qemu runs in a folder of its own
         self.port = 0
         self._proc: subprocess.Popen[bytes] | None = None
         self._dir: Path | None = None
@@ -159,9 +159,13 @@ class PilMachine:
                                          stderr=self.close()) from None
                 time.sleep(0.005)
         self._qmp = self._sock.makefile("rw")
-        self._qmp.readline()                                    # the greeting
-        self.command("qmp_capabilities")
-        chardevs = {c["label"]: c["filename"] for c in self.command("query-chardev")}
+        try:
+            self._qmp.readline()                                # the greeting
+            self.command("qmp_capabilities")
+            chardevs = {c["label"]: c["filename"] for c in self.command("query-chardev")}
+        except OSError:                          # qemu quit: the image did not load
+            raise qemu.QemuError("qemu did not start the PIL image", cmd,
+                                 stderr=self.close()) from None
         # "disconnected:tcp:127.0.0.1:PORT,server=on"
         self.port = int(chardevs["s0"].split(",")[0].rsplit(":", 1)[1])
         return self

@@ -10,20 +10,23 @@
   hear the bus; delivered later, qemu's UART would hand them to the restarted image);
 * ``start`` after a ``kill`` is the restart: a board reset (QMP ``system_reset``), the image
   boots from its reset vector (counters, E2E references and the observer start over) with
-  its slcan channel closed, so :class:`PilBus` opens it again (``O``, slcanBus.open())
-  before its next frame;
+  its slcan channel closed, so :class:`PilBus` opens it again before its next frame;
 * ``stop`` reads the execution profile and the stack out of the guest's memory
   (:attr:`PilFirmware.profile`, all lifetimes merged) and pauses the board; qemu quits
   when the lane closes (:meth:`PilFirmware.close`, after the bus).
 
 The plant side's bus is ``can.Bus(interface="slcan", channel="socket://127.0.0.1:PORT",
 sleep_after_open=0)`` (python-can's slcan interface over pyserial's socket URL), inside a
-:class:`PilBus`.
+:class:`PilBus`. After each boot it asks the version (``V``, slcanBus.get_version) until
+the image answers, then opens the channel (``O``, slcanBus.open): a run starts only on a
+board known to hear the bus, and an image that does not answer is an error at once
+(:data:`BOOT_TIMEOUT_S`), not a run of unanswered samples.
 """
 
 from __future__ import annotations
 
 import signal
+import time
 from pathlib import Path
 
 import can
@@ -33,6 +36,11 @@ from tflm_codegen.firmware_sim.build.pil import PilMachine, PilProfile
 from tflm_codegen.firmware_sim.build.qemu import QemuError
 
 __all__ = ["PilBus", "PilFirmware"]
+
+BOOT_TIMEOUT_S = 10.0
+"""Longest wait, s, for a booted image to answer the version request."""
+VERSION_ATTEMPT_S = 0.05
+"""Wait for one version answer, s, before asking again."""
 
 
 class PilFirmware:
@@ -125,15 +133,35 @@ class PilBus(can.BusABC):
         self.slcan = can.Bus(interface="slcan", channel=firmware.channel, sleep_after_open=0)
         super().__init__(channel=firmware.channel)
         self.channel_info = f"slcan on the emulated UART0 at {firmware.channel}"
+        try:
+            self._open_when_booted()
+        except FirmwareError:
+            self.shutdown()
+            raise
         self._lifetime = firmware.lifetime
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if not self.firmware.running:
             return
         if self._lifetime != self.firmware.lifetime:          # the board was reset
-            self.slcan.open()
+            self._open_when_booted()
             self._lifetime = self.firmware.lifetime
         self.slcan.send(msg, timeout)
+
+    def _open_when_booted(self) -> None:
+        """Ask the version until the image answers (it hears the bus), then open the channel.
+
+        Raises
+        ------
+        FirmwareError
+            No answer within :data:`BOOT_TIMEOUT_S`.
+        """
+        deadline = time.monotonic() + BOOT_TIMEOUT_S
+        while self.slcan.get_version(VERSION_ATTEMPT_S)[0] is None:
+            if time.monotonic() > deadline:
+                raise FirmwareError(f"the PIL image did not answer on {self.firmware.channel} "
+                                    f"within {BOOT_TIMEOUT_S:g} s of its boot")
+        self.slcan.open()
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.slcan.recv(timeout), False

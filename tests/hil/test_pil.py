@@ -12,7 +12,8 @@ the plant node on python-can's slcan interface over the board's UART) is read by
 * the profile's figures are consistent (p99 <= max, a sample's work >= its rx work, the
   stack high-water inside the stack, the load at 168 MHz well under the sample time).
 
-The slcan line parser of the runtime is also checked on the host (strict flags).
+The slcan line parser of the runtime is also checked on the host (strict flags), and an
+image that never answers stops the lane with an error at once.
 """
 
 from __future__ import annotations
@@ -27,7 +28,11 @@ import can
 import pytest
 
 from tflm_codegen.cli import main
+from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.build.pil import build_pil
+from tflm_codegen.firmware_sim.hil import pil as pil_lane
+from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
 
 pytestmark = pytest.mark.toolchain
 
@@ -134,7 +139,7 @@ def test_slcan_lines_parse_and_format_back(tmp_path: Path) -> None:
     exe = toolchain.host_build_executable(
         [driver, port / "pil_slcan.c"], tmp_path / "slcan_driver", include_dirs=[port],
         extra_flags=("-Wno-missing-prototypes",))
-    text = "|".join(["O", "", "S6", "C", "t1008300091240000540a",
+    text = "|".join(["O", "", "S6", "C", "V", "t1008300091240000540a",
                      "T18FF03002ABCD", "d2019" + "11" * 12, "b2019" + "22" * 12,
                      "t12", "t1009" + "00" * 9, "x", "r1000", "t7ff0"]) + "|"
     result = subprocess.run([str(exe), text], capture_output=True, text=True, check=True)
@@ -143,6 +148,7 @@ def test_slcan_lines_parse_and_format_back(tmp_path: Path) -> None:
         "line 3",                                      # the empty line: ignored
         "line 2",                                      # S6: a command
         "line 6",                                      # C: close
+        "line 7",                                      # V: the version
         "frame 100 0 8 300091240000540a t1008300091240000540A",
         "frame 18ff0300 1 2 abcd T18FF03002ABCD",
         "frame 201 2 12 " + "11" * 12 + " d2019" + "11" * 12,
@@ -153,3 +159,38 @@ def test_slcan_lines_parse_and_format_back(tmp_path: Path) -> None:
         "line 3",                                      # remote frame: ignored
         "frame 7ff 0 0  t7FF0",
     ]
+
+
+SILENT_MAIN = r"""
+/* An image that boots and never enables its UART: it does not hear the host. */
+#include <stdint.h>
+
+#include "pil_board.h"
+
+void pil_on_byte(uint8_t byte)
+{
+    (void)byte;
+}
+
+int main(void);
+
+int main(void)
+{
+    for (;;) {
+    }
+}
+"""
+
+
+def test_an_image_that_does_not_answer_stops_the_lane(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    out = generate(EXAMPLE, tmp_path / "tflm")
+    source = tmp_path / "silent.c"
+    source.write_text(SILENT_MAIN)
+    elf = build_pil(out, tmp_path / "build", main=source).elf
+    monkeypatch.setattr(pil_lane, "BOOT_TIMEOUT_S", 0.3)
+    expected = (r"did not start: the PIL image did not answer on socket://127\.0\.0\.1:\d+ "
+                r"within 0\.3 s")
+    with (pytest.raises(LaneError, match=expected),
+          open_lane("pil", out, tmp_path / "lane", firmware_file=elf)):
+        pass

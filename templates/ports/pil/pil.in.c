@@ -16,8 +16,8 @@
  * Contexts (${name}_port.h):
  *   UART0 receive interrupt  bytes -> slcan line parser -> ${name}_app_rx (validates and
  *                            stores into the mailbox; each call measured: pil_profile.h),
- *                            then signals the main loop; command lines are counted for an
- *                            answer;
+ *                            then signals the main loop; command and version lines are
+ *                            counted for an answer;
  *   TIMER1 interrupt         the tick, every ${NAME}_APP_STATUS_PERIOD_US: supervision
  *                            and status frames;
  *   main loop (task)         ${name}_app_process after each received frame and on each
@@ -49,6 +49,7 @@ static pil_slcan_parser_t pil_parser;
 static pil_slcan_frame_t pil_line_frame;
 static volatile uint32_t pil_commands; /* command lines received (UART interrupt) */
 static volatile uint32_t pil_received; /* frames handed to ${name}_app_rx (UART interrupt) */
+static volatile uint32_t pil_versions; /* version requests received (UART interrupt) */
 static volatile bool pil_open;         /* the host opened the channel (O) */
 
 bool ${name}_port_send(void *port, const ${name}_frame_t *frame)
@@ -111,6 +112,9 @@ void pil_on_byte(uint8_t byte)
     case PIL_SLCAN_COMMAND:
         ++pil_commands;
         break;
+    case PIL_SLCAN_VERSION:
+        ++pil_versions;
+        break;
     case PIL_SLCAN_NONE:
     case PIL_SLCAN_IGNORED:
     case PIL_SLCAN_ERROR:
@@ -132,9 +136,22 @@ static void pil_process(void)
     pil_irq_restore(primask);
 }
 
+/* Queue the answers to the command and version lines received since the last call. */
+static void pil_answer(uint32_t *commands, uint32_t *versions)
+{
+    while (*commands != pil_commands && pil_uart_write("\r", 1u)) {
+        ++*commands;
+    }
+    while (*versions != pil_versions
+           && pil_uart_write(PIL_SLCAN_VERSION_LINE, PIL_SLCAN_VERSION_LENGTH)) {
+        ++*versions;
+    }
+}
+
 int main(void)
 {
     uint32_t answered = 0u;
+    uint32_t versions = 0u;
     uint32_t processed = 0u;
     bm_counter_init();
     pil_profile_init();
@@ -145,14 +162,13 @@ int main(void)
     for (;;) {
         (void)pil_irq_save();
         pil_sleep_unless(pil_tick_pending() || processed != pil_received
-                         || answered != pil_commands || pil_uart_pending());
+                         || answered != pil_commands || versions != pil_versions
+                         || pil_uart_pending());
         if (pil_take_tick() || processed != pil_received) {
             processed = pil_received;
             pil_process();
         }
-        while (answered != pil_commands && pil_uart_write("\r", 1u)) {
-            ++answered;
-        }
+        pil_answer(&answered, &versions);
         pil_uart_flush();
     }
 }

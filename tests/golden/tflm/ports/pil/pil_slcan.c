@@ -113,6 +113,8 @@ pil_slcan_line_t pil_slcan_feed(pil_slcan_parser_t *parser, uint8_t ch,
         result = PIL_SLCAN_OPEN;
     } else if (parser->used == 1u && kind == 'C') {
         result = PIL_SLCAN_CLOSE;
+    } else if (parser->used == 1u && kind == 'V') {
+        result = PIL_SLCAN_VERSION;
     } else {
         result = PIL_SLCAN_COMMAND;
     }

@@ -11,7 +11,10 @@
  *               bit-rate switch (received as FD frames)
  *   O / L       open the channel (L: listen only, taken as open), answered with CR
  *   C           close the channel, answered with CR
- *   other lines commands (Sn bit rate, Yn data bit rate, V version, ...), answered
+ *   V           version, answered with PIL_SLCAN_VERSION_LINE (after each boot the
+ *               host asks until it gets it, then opens the channel: the answer shows
+ *               that the board hears the host)
+ *   other lines commands (Sn bit rate, Yn data bit rate, ...), answered
  *               with CR and otherwise ignored; the empty line python-can sends after
  *               `S6` is ignored; remote frames (r/R) are ignored.
  * The port forwards frames only while the channel is open, as an adapter does.
@@ -38,6 +41,10 @@
 #define PIL_SLCAN_EXTENDED 0x01u /* 29-bit identifier */
 #define PIL_SLCAN_FD 0x02u       /* CAN FD frame */
 
+/* Answer to V (hardware 01, software 01): the host's proof that the board hears it. */
+#define PIL_SLCAN_VERSION_LINE "V0101\r"
+#define PIL_SLCAN_VERSION_LENGTH 6u
+
 /* One CAN frame as carried by a line. */
 typedef struct {
     uint32_t id;                      /* identifier */
@@ -54,7 +61,8 @@ typedef enum {
     PIL_SLCAN_IGNORED = 3,  /* an empty line or a remote frame: no answer */
     PIL_SLCAN_ERROR = 4,    /* a malformed frame line or an overlong line: ignored */
     PIL_SLCAN_OPEN = 5,     /* O or L: open the channel, answer with CR */
-    PIL_SLCAN_CLOSE = 6     /* C: close the channel, answer with CR */
+    PIL_SLCAN_CLOSE = 6,    /* C: close the channel, answer with CR */
+    PIL_SLCAN_VERSION = 7   /* V: answer with PIL_SLCAN_VERSION_LINE */
 } pil_slcan_line_t;
 
 /* Line assembly state of one receive direction. */
