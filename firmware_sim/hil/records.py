@@ -10,7 +10,9 @@ Given the :class:`tflm_codegen.firmware_sim.hil.plant_node.PlantLog` of a run:
   conventional observer **CO** (no tip feedback), also started at the measured position
   (**CO_measured**), and the **static** mode-shape estimate;
 * error metrics (truth − estimate, :func:`tflm_codegen.report.design_report.scenario_metrics`)
-  over the rows where the firmware's estimate is valid (every estimator on the same rows);
+  over the rows where the firmware's estimate is valid, from ``scenario.metrics_start`` on
+  as ``check`` and ``report`` score (from the first row when the run ends before it), every
+  estimator on the same rows (``summary.json``: ``scored_rows``, ``scored_from_s``);
 * ``hil.csv`` (one row per sample), ``summary.json`` and the figures of
   :func:`tflm_codegen.report.paper_section4.report_files` drawn from the HIL data
   (``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``: truth vs CO
@@ -55,7 +57,7 @@ class HilRecords:
     valid : ndarray of bool (N,)
         Rows with a complete, valid firmware estimate.
     metrics : dict
-        Per estimator, over the valid rows (scenario_metrics layout).
+        Per estimator, over the scored rows (scenario_metrics layout).
     summary : dict
         JSON-ready run summary (see :func:`build_records`).
     files : dict of str to bytes
@@ -98,12 +100,18 @@ def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: 
                                   tip_deflection=rows[:, 2], deflection=rows[:, 3:]),
                  **baseline_estimates(config, design, truth)}
     valid = np.isfinite(rows).all(axis=1)
-    if valid.any():
-        metrics = {name: scenario_metrics(config, _rows(truth, valid), _rows(est, valid))
+    scored = valid & (truth.time >= config.scenario.metrics_start - 0.5 * log.sample_time)
+    if not scored.any():                       # the run ends before scenario.metrics_start
+        scored = valid
+    if scored.any():
+        metrics = {name: scenario_metrics(config, _rows(truth, scored), _rows(est, scored))
                    for name, est in estimates.items()}
+        scored_from = float(truth.time[scored][0])
     else:
-        metrics = {}
-    summary = _summary(log, run_info, metrics, int(valid.sum()))
+        metrics, scored_from = {}, None
+    summary = {**_summary(log, run_info, metrics, int(valid.sum())),
+               "scored_rows": int(scored.sum()), "scored_from_s": scored_from,
+               "metrics_start_s": config.scenario.metrics_start}
     run = Section4(config=config, design=design, plant_frequencies_hz=plant_frequencies_hz,
                    conventional_radius=conventional_design(config, design).spectral_radius,
                    truth=truth, estimates=estimates, metrics=metrics)
@@ -236,8 +244,12 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
     if not metrics:
         lines.append("errors:    no valid estimate from the firmware")
         return lines
-    lines.append(f"errors (truth − estimate) over the {summary['valid_rows']} rows with a "
-                 "valid firmware estimate; rms and % = rms / rms(truth):")
+    start, scored_from = summary["metrics_start_s"], summary["scored_from_s"]
+    since = (f"from t = {scored_from:g} s (scenario.metrics_start)" if scored_from >= start
+             else f"from t = {scored_from:g} s: the run ends before scenario.metrics_start = "
+                  f"{start:g} s")
+    lines.append(f"errors (truth − estimate) over the {summary['scored_rows']} rows with a "
+                 f"valid firmware estimate {since}; rms and % = rms / rms(truth):")
     labels = {"ILO": "ILO", "CO": "CO", "CO_measured": "CO meas.", "static": "static"}
     lines.append(f"  {'':<16}" + "".join(f"{labels[n] + ' rms':<14}" for n in ESTIMATORS)
                  + "".join(f"{labels[n] + ' %':<11}" for n in ESTIMATORS))
