@@ -37,6 +37,7 @@ import pytest
 
 from helpers import faults
 from helpers.faults import FaultInjector, FaultyBus
+from helpers.timing import without_collector_pauses
 from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, DecodedFrame
@@ -94,6 +95,8 @@ class PilFaultRun:
     answered: list[bool]
     status: list[tuple[int, DecodedFrame]]
     restart_at: int
+    board: str
+    """What the board and the plant counted (in failure messages)."""
 
     def window(self, name: str) -> Window:
         return next(w for w in self.windows if w.name == name)
@@ -141,10 +144,16 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> PilFaultRun:
         node.status_listeners.append(lambda t, frame: status.append((injector.k, frame)))
         hook.node, node.send = node, hook
         try:
-            log = node.run_lockstep(STEPS)
+            with without_collector_pauses():
+                log = node.run_lockstep(STEPS)
         finally:
             faulty.shutdown()
-    return PilFaultRun(codec, windows, log, injector, hook.answered, status, restart_at[0])
+    profile = firmware.profile
+    board = (f"board (all lifetimes): {profile.steps} steps at the end, {profile.rx.size} "
+             f"receive calls, state {profile.state}; plant: {log.counts}"
+             if profile is not None else f"no profile; plant: {log.counts}")
+    return PilFaultRun(codec, windows, log, injector, hook.answered, status, restart_at[0],
+                       board)
 
 
 def test_firmware_steps_on_exactly_the_samples_the_rx_model_accepts(run: PilFaultRun) -> None:
@@ -152,7 +161,7 @@ def test_firmware_steps_on_exactly_the_samples_the_rx_model_accepts(run: PilFaul
     assert len(run.answered) == STEPS
     answered_rows = np.isfinite(run.log.estimates[1:]).all(axis=1)
     restart = run.restart_at
-    assert np.array_equal(answered_rows[:restart], np.array(run.answered[:restart]))
+    assert np.array_equal(answered_rows[:restart], np.array(run.answered[:restart])), run.board
     mismatched = np.flatnonzero(answered_rows[restart:] != np.array(run.answered[restart:]))
     assert mismatched.size <= 1
     assert run.log.counts["rejected"] <= 3            # first frame of each kind after reset
@@ -173,11 +182,11 @@ def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
                     default=STEPS)
     quiet = [frame for k, frame in run.status if fault.stop + QUIET_AFTER <= k < following]
     pages = {int(frame.signals["Page"]) for frame in quiet}
-    assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}"
+    assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}; {run.board}"
     unsettled = [(k, frame.signals) for k, frame in run.status
                  if fault.stop + QUIET_AFTER <= k < following
                  and (frame.signals["State"], frame.signals["Cause"]) != (RUNNING, 0)]
-    assert not unsettled, (len(unsettled), len(quiet), unsettled[:3], unsettled[-1:])
+    assert not unsettled, (len(unsettled), len(quiet), unsettled[:3], unsettled[-1:], run.board)
     for frame in quiet:
         for signal, value in after.items():
             if signal in frame.signals:

@@ -42,6 +42,7 @@ import pytest
 
 from helpers import faults
 from helpers.faults import FaultInjector, FaultyBus
+from helpers.timing import without_collector_pauses
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, DecodedFrame, E2EReceiver
@@ -264,7 +265,8 @@ def run(tmp_path_factory) -> FaultRun:
                          answer_timeout=ANSWER_TIMEOUT_S)
         hook.node, node.send = node, hook
         try:
-            log = node.run_lockstep()
+            with without_collector_pauses():
+                log = node.run_lockstep()
         finally:
             faulty.shutdown()
         stderr = firmware.stop().stderr

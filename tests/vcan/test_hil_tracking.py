@@ -25,6 +25,7 @@ import can
 import numpy as np
 import pytest
 
+from helpers.timing import without_collector_pauses
 from tflm_codegen.config.document import load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
@@ -66,7 +67,8 @@ def _run(built: tuple[Path, Path], mode: str, steps: int | None,
                    firmware_file=executable) as (bus, firmware):
         logger = can.Logger(log_path)
         node = PlantNode(config, codec, bus, [logger])
-        log = node.run_lockstep(steps) if mode == "lockstep" else node.run_realtime(steps)
+        with without_collector_pauses():
+            log = node.run_lockstep(steps) if mode == "lockstep" else node.run_realtime(steps)
         logger.stop()
         stopped = firmware.stop()
     assert stopped.returncode == 0, stopped.stderr
@@ -133,6 +135,7 @@ def test_realtime_1khz_reports_deadlines(built, tmp_path: Path, vcan_report: Rep
     vcan_report("HIL realtime 1 kHz: latency p50", latency["p50_us"], "us")
     vcan_report("HIL realtime 1 kHz: latency max", latency["max_us"], "us")
     co, ilo = records.metrics["CO"], records.metrics["ILO"]
+    timing = {key: counts[key] for key in ("deadline_misses", "stale", "unanswered")}
     for c, i in zip(co["points"], ilo["points"], strict=True):
-        assert c["rms"] / i["rms"] >= MIN_RATIO_RT, (c, i)
+        assert c["rms"] / i["rms"] >= MIN_RATIO_RT, (c, i, timing, late)
 
