@@ -1,18 +1,59 @@
-"""The PIL execution profile as the harness reads it from the guest's memory (pil_profile.h).
+"""The PIL execution profile (pil_profile.h): the image's accounting and the harness's reading.
 
-Bytes laid out as ``pil_profile_t`` and a painted stack are decoded by
-:class:`tflm_codegen.firmware_sim.build.pil.PilProfile`: the rings (also once they wrapped),
-the stack high-water mark from the paint, the figures and the CPU-load warning.
+The runtime's ``pil_profile_add``, built on the host with the strict flags, books each call
+into its ring and each sample's work (the boot's idle supervision before the first frame
+belongs to no sample). Bytes laid out as ``pil_profile_t`` and a painted stack are decoded
+by :class:`tflm_codegen.firmware_sim.build.pil.PilProfile`: the rings (also once they
+wrapped), the stack high-water mark from the paint, the figures and the CPU-load warning.
 """
 
 from __future__ import annotations
 
+import subprocess
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from tflm_codegen.firmware_sim.build import toolchain
 from tflm_codegen.firmware_sim.build.pil import PROFILE_MAGIC, STACK_PAINT, PilProfile
 
+ROOT = Path(__file__).resolve().parents[2]
 CAPACITY = 8
+
+ACCOUNTING_DRIVER = r"""
+#include <stdio.h>
+#include "bm_counter.h"
+#include "pil_profile.h"
+#define RX PIL_PROFILE_RX
+#define PROCESS PIL_PROFILE_PROCESS
+int main(void)
+{
+    /* kind, instructions, steps after the call */
+    static const unsigned calls[][3] = {
+        {PROCESS, 820u, 0u}, {PROCESS, 839u, 0u},       /* boot: supervision, no frame */
+        {RX, 213u, 0u}, {PROCESS, 1893u, 1u},           /* sample 1 */
+        {PROCESS, 810u, 1u},                            /* a status frame between */
+        {RX, 228u, 1u}, {PROCESS, 1905u, 2u},           /* sample 2 */
+        {RX, 228u, 2u}, {PROCESS, 2631u, 3u},           /* sample 3 */
+    };
+    unsigned i;
+    pil_profile_init();
+    for (i = 0u; i < sizeof calls / sizeof calls[0]; ++i) {
+        pil_profile_add((pil_profile_kind_t)calls[i][0], calls[i][1], calls[i][2], 2u);
+    }
+    pil_profile_add(RX, BM_COUNTER_INVALID, 3u, 2u);
+    printf("%lu %lu %lu %lu %lu %lu\n", (unsigned long)pil_profile.rx_calls,
+           (unsigned long)pil_profile.process_calls, (unsigned long)pil_profile.idle_calls,
+           (unsigned long)pil_profile.idle_max, (unsigned long)pil_profile.invalid,
+           (unsigned long)pil_profile.samples);
+    for (i = 0u; i < pil_profile.samples; ++i) {
+        printf("%lu %lu\n", (unsigned long)pil_profile.sample[i],
+               (unsigned long)pil_profile.process[i]);
+    }
+    return 0;
+}
+"""
 
 
 def _profile(rx: list[int], process: list[int], sample: list[int], **header: int) -> bytes:
@@ -35,6 +76,24 @@ def _stack(used: int, size: int = 1024) -> bytes:
     words = np.full(size // 4, STACK_PAINT, dtype="<u4")
     words[(size - used) // 4:] = 0x12345678
     return words.tobytes()
+
+
+@pytest.mark.toolchain
+def test_the_image_books_each_sample_from_its_first_frame(tmp_path: Path) -> None:
+    driver = tmp_path / "profile_driver.c"
+    driver.write_text(ACCOUNTING_DRIVER)
+    ports = ROOT / "templates" / "ports"
+    exe = toolchain.host_build_executable(
+        [driver, ports / "pil" / "pil_profile.c"], tmp_path / "profile_driver",
+        include_dirs=[ports / "pil", ports / "baremetal"])
+    lines = subprocess.run([str(exe)], capture_output=True, text=True,
+                           check=True).stdout.splitlines()
+    assert lines[0].split() == ["3", "3", "3", "839", "1", "3"]
+    assert [line.split() for line in lines[1:]] == [
+        ["2106", "1893"],                      # the boot's supervision left out
+        [str(810 + 228 + 1905), "1905"],       # the status frame since the last step in
+        [str(228 + 2631), "2631"],
+    ]
 
 
 def test_profile_figures_stack_and_load() -> None:

@@ -32,7 +32,6 @@ void pil_profile_add(pil_profile_kind_t kind, uint32_t count, uint32_t steps,
         ++pil_profile.invalid;
         return;
     }
-    pil_profile.pending += count;
     if (kind == PIL_PROFILE_RX) {
         pil_profile.rx[pil_profile.rx_calls % (2u * PIL_PROFILE_CAPACITY)] = count;
         ++pil_profile.rx_calls;
@@ -42,6 +41,11 @@ void pil_profile_add(pil_profile_kind_t kind, uint32_t count, uint32_t steps,
     } else {
         ++pil_profile.idle_calls;
         pil_profile.idle_max = count > pil_profile.idle_max ? count : pil_profile.idle_max;
+    }
+    /* Supervision before the first frame of a boot spans the boot's idle periods, not
+     * one sample time: it is part of no sample. */
+    if ((kind == PIL_PROFILE_RX) || stepped || (pil_profile.rx_calls != 0u)) {
+        pil_profile.pending += count;
     }
     if (stepped) {
         pil_profile.sample[pil_profile.samples % PIL_PROFILE_CAPACITY] = pil_profile.pending;

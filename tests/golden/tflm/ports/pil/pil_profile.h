@@ -10,8 +10,9 @@
  *            frames packed and handed to <name>_port_send (which queues their slcan
  *            lines); calls that did not step (supervision, status) are only counted
  *            and their largest kept;
- *   sample   every rx and process instruction since the previous sample's step, up to
- *            and including the call that stepped: the application's work per sample.
+ *   sample   every rx and process instruction since the previous sample's step (for
+ *            the first sample of a boot: since its first received frame), up to and
+ *            including the call that stepped: the application's work per sample.
  * Not counted: the UART byte handling and slcan parsing (the emulated link's cost; a
  * drive's CAN controller delivers whole frames), exception entry and return, and the
  * counter's own instructions.
