@@ -42,9 +42,9 @@ void pil_profile_add(pil_profile_kind_t kind, uint32_t count, uint32_t steps,
         ++pil_profile.idle_calls;
         pil_profile.idle_max = count > pil_profile.idle_max ? count : pil_profile.idle_max;
     }
-    /* Supervision before the first frame of a boot spans the boot's idle periods, not
-     * one sample time: it is part of no sample. */
-    if ((kind == PIL_PROFILE_RX) || stepped || (pil_profile.rx_calls != 0u)) {
+    /* Supervision before the first frame of a boot (rx_calls still 0) spans the boot's
+     * idle periods, not one sample time: it is part of no sample. */
+    if (stepped || (pil_profile.rx_calls != 0u)) {
         pil_profile.pending += count;
     }
     if (stepped) {
