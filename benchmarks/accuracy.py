@@ -15,6 +15,12 @@ case, the geometric-mean ratios against the static estimate and the conventional
 observer measured in the same run, PASS/FAIL against the targets of the issue, and exits
 with status 1 when one is missed.
 
+A second table (reported, not scored) shows where a normalized error stops being a
+property of the estimator: gentle moves (0.5–1 m/s², 0.05–0.3 m) with the tip sensor at
+its 1e-4 m limit, where the vibration is a few sensor σ. Its last column is the tip's
+RMS vibration over σ_w; the static estimate's error there is about σ_w / RMS(w(L)) and
+the ILO's a fixed share of it.
+
 Run: ``python3 benchmarks/accuracy.py [--cases N] [--workers W]`` (~1 min for 40 cases).
 """
 
@@ -82,6 +88,18 @@ def drawn_cases(config, count: int) -> list[tuple[str, ScenarioCase]]:
     return cases
 
 
+def gentle_cases(config) -> list[tuple[str, ScenarioCase]]:
+    """Low-excitation moves at the tip sensor's noise limit, each payload of the envelope."""
+    cases = []
+    for i, move in enumerate((MoveConfig(0.05, 0.1, 0.5), MoveConfig(0.3, 0.5, 0.5),
+                              MoveConfig(0.1, 0.2, 1.0), MoveConfig(0.2, 0.3, 1.0))):
+        for payload in (0.1, 0.2, 0.4):
+            plant = replace(config.plant, payload_mass=payload, fe_elements=TRUTH_ELEMENTS)
+            case = ScenarioCase(plant, move, 1e-4, SEED + 500 + i)
+            cases.append((case.label(config.plant), case))
+    return cases
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=34, help="drawn cases (default 34)")
@@ -91,9 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     config = load_config(EXAMPLE)
     design = design_observer(config)
     cases = issue_cases(config) + drawn_cases(config, args.cases)
+    gentle = gentle_cases(config)
     executor = open_executor(None, args.workers)
     try:
-        truths = simulate_cases(config, [case for _, case in cases], executor)
+        truths = simulate_cases(config, [case for _, case in cases + gentle], executor)
     finally:
         executor.close()
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         out = work / "out"
         generate(EXAMPLE, out)
         executable = programs.build_host(programs.OBSERVER_REPLAY, out, work / "host")
-        scores = [score_case(config, design, executable, work, truth, 0.5) for truth in truths]
+        every = [score_case(config, design, executable, work, truth, 0.5) for truth in truths]
+    scores, gentle_scores = every[:len(cases)], every[len(cases):]
     print(f"accuracy of {EXAMPLE.name}'s generated C (host build), normalized RMS error at "
           f"{', '.join(f'{x:g}' for x in config.observer.points)} m after t = 0.5 s")
     print("| case | ILO % | CO % | static % | ILO / static |\n|---|---:|---:|---:|---:|")
@@ -113,6 +133,15 @@ def main(argv: list[str] | None = None) -> int:
           f"ILO/static {summary['gmean_ilo_static']:.3f}, worst {summary['worst_ilo_static']:.3f}; "
           f"geometric mean ILO/CO {summary['gmean_ilo_co']:.3f}; largest ILO error "
           f"{100 * summary['max_ilo']:.2f} % (static: {100 * summary['max_static']:.2f} %)")
+    print("\nlow excitation at the tip sensor's noise limit (not scored: outside the spread)")
+    print("| case | ILO % | CO % | static % | ILO / static | RMS w(L) / sigma_w |\n"
+          "|---|---:|---:|---:|---:|---:|")
+    first = round(0.5 / config.observer.sample_time)
+    for (label, case), s, truth in zip(gentle, gentle_scores, truths[len(cases):],
+                                       strict=True):
+        snr = np.sqrt(np.mean(truth.tip_deflection[first:] ** 2)) / case.tip_noise
+        print(f"| {label} | {_pair(s.ilo)} | {_pair(s.co)} | {_pair(s.static)} | "
+              f"{' / '.join(f'{r:.2f}' for r in s.ilo / s.static)} | {snr:.1f} |")
     missed = 0
     for key, limit in TARGETS.items():
         ok = summary[key] <= limit

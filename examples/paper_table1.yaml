@@ -7,6 +7,10 @@
 #   payload 0.1-0.4 kg; Young's modulus +-10 %; Coulomb guide friction up to 0.6 N;
 #   point-to-point moves up to a = 100 m/s^2, v = 1 m/s;
 #   the observer started at the measured slider position (<name>_init(s, Z measured)).
+#   Its normalized errors hold where the move excites the beam above the tip sensor's
+#   noise: below a tip RMS vibration of about 6.5 sigma_w (very short or gentle moves at
+#   the 1e-4 m sensor) they pass 10 %, at about 0.65 of the static estimate's
+#   (python3 benchmarks/accuracy.py, second table; docs/benchmarks.md).
 # Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
 # two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
