@@ -1,6 +1,7 @@
 """Fault injection between a plant node and the CAN bus, with the verdicts the firmware owes.
 
-Test-only code (``tests/vcan/test_hil_faults.py``), kept out of the wheel; pytest finds it
+Test-only code (``tests/vcan/test_hil_faults.py``, ``tests/hil/test_pil_faults.py``), kept out
+of the wheel; pytest finds it
 through the ``pythonpath`` setting in ``pyproject.toml``.
 
 A :class:`FaultInjector` rewrites the frames the plant/controller side sends, sample by
@@ -8,7 +9,7 @@ sample (sample k = the k-th ``Sensor`` frame), according to a list of :class:`Fa
 windows: dropped frames, corrupted CRC, frozen or jumping alive counters, wrong length,
 out-of-range signals, a flood of unrelated identifiers, a sensor outage longer than the
 timeout, and a firmware restart. :class:`FaultyBus` puts it in front of any
-:class:`can.BusABC`.
+:class:`can.BusABC`; :class:`FaultySend` is a plant node's ``send`` through it.
 
 Every frame that reaches the bus is also classified by :class:`RxModel`, a Python model of
 the generated application's RX validation (unknown identifier, length/FD, CRC, repeated
@@ -33,6 +34,7 @@ from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc
 from tflm_codegen.can.layout import counter_signal, crc_signal
 from tflm_codegen.firmware_sim.build.can_app import VERDICTS
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
 
 __all__ = [
     "STATUS_COUNTERS",
@@ -41,6 +43,7 @@ __all__ = [
     "Fault",
     "FaultInjector",
     "FaultyBus",
+    "FaultySend",
     "Flood",
     "FreezeCounter",
     "JumpCounter",
@@ -436,3 +439,29 @@ class FaultyBus(can.BusABC):
     def shutdown(self) -> None:
         """Shut the wrapper down (the wrapped bus stays open: its owner closes it)."""
         super().shutdown()
+
+
+class FaultySend:
+    """A plant node's ``send`` through a :class:`FaultyBus`; no wait for a lost answer.
+
+    After each sensor frame the node waits ``answer_timeout`` s for the estimate set when
+    the injector says the firmware answers that sample, else not at all. Set :attr:`node`
+    to the node before its run.
+
+    Attributes
+    ----------
+    answered : list of bool
+        Per sensor frame sent, whether the firmware answers it.
+    """
+
+    def __init__(self, bus: FaultyBus, sensor_id: int, answer_timeout: float) -> None:
+        self.bus, self.sensor_id, self.answer_timeout = bus, sensor_id, answer_timeout
+        self.node: PlantNode | None = None
+        self.answered: list[bool] = []
+
+    def __call__(self, msg: can.Message) -> None:
+        self.bus.send(msg)
+        if msg.arbitration_id == self.sensor_id and self.node is not None:
+            answered = self.bus.injector.answered
+            self.answered.append(answered)
+            self.node.answer_timeout = self.answer_timeout if answered else 0.0

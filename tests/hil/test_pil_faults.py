@@ -31,12 +31,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import can
 import numpy as np
 import pytest
 
 from helpers import faults
-from helpers.faults import FaultInjector, FaultyBus
+from helpers.faults import FaultInjector, FaultyBus, FaultySend
 from helpers.timing import without_collector_pauses
 from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.pipeline import generate
@@ -102,22 +101,6 @@ class PilFaultRun:
         return next(w for w in self.windows if w.name == name)
 
 
-class _Hook:
-    """The plant node's ``send``: through the fault injector; no wait for a lost answer."""
-
-    def __init__(self, bus: FaultyBus, sensor_id: int) -> None:
-        self.bus, self.sensor_id = bus, sensor_id
-        self.node: PlantNode | None = None
-        self.answered: list[bool] = []
-
-    def __call__(self, msg: can.Message) -> None:
-        self.bus.send(msg)
-        if msg.arbitration_id == self.sensor_id and self.node is not None:
-            answered = self.bus.injector.answered
-            self.answered.append(answered)
-            self.node.answer_timeout = ANSWER_TIMEOUT_S if answered else 0.0
-
-
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> PilFaultRun:
     work = tmp_path_factory.mktemp("pil_faults")
@@ -139,7 +122,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> PilFaultRun:
         windows = _windows(firmware.kill, restart)
         injector.faults = [w.fault for w in windows]
         faulty = FaultyBus(bus, injector, pace_s=config.observer.sample_time)
-        hook = _Hook(faulty, codec.message("Sensor").frame_id)
+        hook = FaultySend(faulty, codec.message("Sensor").frame_id, ANSWER_TIMEOUT_S)
         node = PlantNode(config, codec, bus, answer_timeout=ANSWER_TIMEOUT_S)
         node.status_listeners.append(lambda t, frame: status.append((injector.k, frame)))
         hook.node, node.send = node, hook

@@ -41,7 +41,7 @@ import numpy as np
 import pytest
 
 from helpers import faults
-from helpers.faults import FaultInjector, FaultyBus
+from helpers.faults import FaultInjector, FaultyBus, FaultySend
 from helpers.timing import without_collector_pauses
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
@@ -216,22 +216,6 @@ class FaultRun:
         return next(w for w in self.windows if w.name == name)
 
 
-class _Hook:
-    """The plant node's ``send``: through the fault injector; no wait for a lost answer."""
-
-    def __init__(self, bus: FaultyBus, sensor_id: int) -> None:
-        self.bus, self.sensor_id = bus, sensor_id
-        self.node: PlantNode | None = None
-        self.answered: list[bool] = []
-
-    def __call__(self, msg: can.Message) -> None:
-        self.bus.send(msg)
-        if msg.arbitration_id == self.sensor_id and self.node is not None:
-            answered = self.bus.injector.answered
-            self.answered.append(answered)
-            self.node.answer_timeout = ANSWER_TIMEOUT_S if answered else 0.0
-
-
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> FaultRun:
     work = tmp_path_factory.mktemp("hil_faults")
@@ -260,7 +244,7 @@ def run(tmp_path_factory) -> FaultRun:
         windows = _windows(kill, restart)
         injector.faults = [w.fault for w in windows]
         faulty = FaultyBus(bus, injector, pace_s=config.observer.sample_time)
-        hook = _Hook(faulty, codec.message("Sensor").frame_id)
+        hook = FaultySend(faulty, codec.message("Sensor").frame_id, ANSWER_TIMEOUT_S)
         node = PlantNode(config, codec, bus, listeners=[recorder],
                          answer_timeout=ANSWER_TIMEOUT_S)
         hook.node, node.send = node, hook
