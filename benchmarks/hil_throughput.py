@@ -48,12 +48,13 @@ from pathlib import Path
 
 import can
 import numpy as np
+from floor_frames import answer_frames, sensor_frames
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build import toolchain
 from tflm_codegen.firmware_sim.hil import uml
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import EchoBus, build_firmware, lane_bus, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
 from tflm_codegen.sim.scenario import ClosedLoop
@@ -136,24 +137,6 @@ def _prepare(work: Path) -> tuple[Config, Path, CanCodec]:
     return load_config(EXAMPLE), out, CanCodec.from_folder(out)
 
 
-def _sensor_frames(config: Config, codec: CanCodec) -> list[can.Message]:
-    """The protected sensor frames of the whole scenario (what the plant node sends)."""
-    loop, sender, frames = ClosedLoop(config), E2ESender(), []
-    for _ in range(loop.steps):
-        sample = loop.sample()
-        frames.append(codec.encode("Sensor", {"SliderPosition": sample.measurements[0],
-                                              "TipDeflection": sample.measurements[1],
-                                              "Force": sample.force}, sender.next("Sensor")))
-        loop.advance()
-    return frames
-
-
-def _answer_frames(codec: CanCodec) -> list[tuple[int, int]]:
-    """(identifier, length) of the frames the firmware sends after each step."""
-    return [(m.frame_id, m.length) for m in codec.db.messages
-            if "Observer" in m.senders and m.name.startswith("Estimate")]
-
-
 # ----------------------------------------------------------------------------- measurements
 
 
@@ -203,7 +186,7 @@ class _VirtualEcho:
 
 
 def _floor_inproc(frames: list[can.Message], codec: CanCodec) -> float:
-    answers = _answer_frames(codec)
+    answers = answer_frames(codec)
     channel = f"hil-floor-{time.monotonic_ns()}"
     echo = _VirtualEcho(channel, answers)
     bus = EchoBus(lane_bus("inproc", channel), clock=lambda msg: msg.timestamp,
@@ -225,7 +208,7 @@ def _build_echo(work: Path) -> Path:
 
 
 def _floor_vcan(frames: list[can.Message], codec: CanCodec, echo: Path) -> float:
-    answers = _answer_frames(codec)
+    answers = answer_frames(codec)
     args = [f"{ident:#x}:{length}" for ident, length in answers]
     proc = subprocess.Popen([str(echo), CHANNEL, str(codec.message("Sensor").frame_id), *args],
                             stdout=subprocess.PIPE, text=True)
@@ -306,7 +289,7 @@ def measure_lane(lane: str, work: Path, repeats: int) -> dict[str, object]:
     """Interleaved floor and lockstep repeats on ``lane`` (``vcan`` or ``inproc``)."""
     config, out, codec = _prepare(work)
     built = build_firmware(lane, out, work / f"build-{lane}")
-    frames = _sensor_frames(config, codec)
+    frames = sensor_frames(config, codec)
     echo = _build_echo(work) if lane == "vcan" else None
     floors, locksteps, plants = [], [], []
     for _ in range(repeats):

@@ -34,14 +34,14 @@ import time
 from pathlib import Path
 
 import can
+from floor_frames import answer_frames, sensor_frames
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build.pil import PilMachine, build_pil
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import EchoBus, build_firmware, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
-from tflm_codegen.sim.scenario import ClosedLoop
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
@@ -103,26 +103,8 @@ int main(void)
 """
 
 
-def _sensor_frames(config: Config, codec: CanCodec) -> list[can.Message]:
-    """The protected sensor frames of the whole scenario (what the plant node sends)."""
-    loop, sender, frames = ClosedLoop(config), E2ESender(), []
-    for _ in range(loop.steps):
-        sample = loop.sample()
-        frames.append(codec.encode("Sensor", {"SliderPosition": sample.measurements[0],
-                                              "TipDeflection": sample.measurements[1],
-                                              "Force": sample.force}, sender.next("Sensor")))
-        loop.advance()
-    return frames
-
-
-def _answers(codec: CanCodec) -> list[tuple[int, int]]:
-    """(identifier, length) of the frames the firmware sends after each step."""
-    return [(m.frame_id, m.length) for m in codec.db.messages
-            if "Observer" in m.senders and m.name.startswith("Estimate")]
-
-
 def _build_floor(out: Path, work: Path, codec: CanCodec) -> Path:
-    answers = _answers(codec)
+    answers = answer_frames(codec)
     source = work / "pil_floor.c"
     source.write_text(FLOOR_C.replace("SENSOR_ID", f"{codec.message('Sensor').frame_id:#x}u")
                       .replace("ANSWER_IDS", ", ".join(f"{i:#x}u" for i, _ in answers))
@@ -163,8 +145,8 @@ def measure(work: Path, repeats: int) -> dict[str, list[float]]:
     config, codec = load_config(EXAMPLE), CanCodec.from_folder(out)
     elf = build_firmware("pil", out, work / "build-pil")
     floor_elf = _build_floor(out, work, codec)
-    frames = _sensor_frames(config, codec)
-    answers = {ident for ident, _ in _answers(codec)}
+    frames = sensor_frames(config, codec)
+    answers = {ident for ident, _ in answer_frames(codec)}
     floors, locksteps = [], []
     for _ in range(repeats):
         floors.append(_floor(floor_elf, frames, answers))
