@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.paper_variants import three_modes
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import design_observer
@@ -28,13 +29,7 @@ PAPER = ROOT / "examples" / "paper_section4.yaml"
 
 def _three_modes_four_points(tmp: Path) -> Path:
     """The paper's design with 3 cantilever modes and 4 points (its K_p on modes 1 only)."""
-    text = PAPER.read_text()
-    text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
-                                                         "points: [0.1, 0.3, 0.5, 0.635]")
-    text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
-                        "Q: [1.0e-2, 1.0e-6, 1.0e-6, 1.0e-6, 1.0, 1.0e-6, 1.0e-6, 1.0e-6]")
-    text = text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
-                        "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
+    text = three_modes(PAPER.read_text())
     path = tmp / "three_modes.yaml"
     path.write_text(text)
     if load_config(path).model.modes != 3:

@@ -17,6 +17,7 @@ from pathlib import Path
 import lizard
 import pytest
 
+from helpers.paper_variants import three_modes
 from tflm_codegen.emit.misra import CPPCHECK_RULES
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.build import toolchain
@@ -40,19 +41,6 @@ VARIANTS = {
 }
 
 
-def _three_modes(text: str) -> str:
-    """The paper's example with 3 modes and 4 points (every rewrite must apply)."""
-    original = text
-    text = text.replace("modes: 1", "modes: 3").replace("points: [0.4, 0.5]",
-                                                         "points: [0.1, 0.3, 0.5, 0.635]")
-    text = text.replace("Q: [1.0e-2, 1.0e-6, 1.0, 1.0e-6]",
-                        "Q: [1.0e-2, 1.0e-6, 1.0e-6, 1.0e-6, 1.0, 1.0e-6, 1.0e-6, 1.0e-6]")
-    text = text.replace("K_p: [-2000.0, 2000.0, 2000.0, 2000.0]",
-                        "K_p: [-2000.0, 2000.0, 0, 0, 2000.0, 2000.0, 0, 0]")
-    assert text.count("modes: 3") == 1 and "0, 0, 2000.0" in text and text != original
-    return text
-
-
 @pytest.fixture(scope="module", params=[*VARIANTS, "paper", "three_modes"])
 def out(request, tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp(request.param)
@@ -61,7 +49,7 @@ def out(request, tmp_path_factory) -> Path:
     elif request.param == "paper":
         text = PAPER.read_text()
     else:
-        text = _three_modes(PAPER.read_text())
+        text = three_modes(PAPER.read_text())
     config = work / "config.yaml"
     config.write_text(text)
     return generate(config, work / "tflm")
