@@ -10,7 +10,7 @@ mesh (the tuning used 10) and new noise seeds; plus the cases of the issue's tab
 (nominal, noise 5e-5 / 1e-4 m, payload 0.12 kg, moves at 60 and 100 m/s²).
 
 Each estimator's score is the normalized RMS error RMS(ŵ − w)/RMS(w) at 0.4 and 0.5 m
-after t = 0.5 s (:mod:`tflm_codegen.firmware_sim.build.accuracy`). It prints one row per
+after t = 0.5 s (:mod:`tflm_codegen.firmware_sim.toolchain.accuracy`). It prints one row per
 case, the geometric-mean ratios against the static estimate and the conventional
 observer measured in the same run, PASS/FAIL against the targets of the issue, and exits
 with status 1 when one is missed.
@@ -38,8 +38,8 @@ from tflm_codegen.config.document import load_config
 from tflm_codegen.config.scenario import MoveConfig
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import programs
-from tflm_codegen.firmware_sim.build.accuracy import score_case, summarize
+from tflm_codegen.firmware_sim.toolchain import programs
+from tflm_codegen.firmware_sim.toolchain.accuracy import score_case, summarize
 from tflm_codegen.sim.executor import open_executor
 from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 

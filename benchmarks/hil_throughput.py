@@ -52,11 +52,11 @@ from floor_frames import answer_frames, sensor_frames
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
 from tflm_codegen.firmware_sim.hil import uml
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import EchoBus, build_firmware, lane_bus, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.firmware_sim.toolchain import toolchain
 from tflm_codegen.sim.scenario import ClosedLoop
 
 ROOT = Path(__file__).resolve().parents[1]

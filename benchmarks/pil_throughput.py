@@ -38,10 +38,10 @@ from floor_frames import answer_frames, sensor_frames
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build.pil import PilMachine, build_pil
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import EchoBus, build_firmware, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.firmware_sim.toolchain.pil import PilMachine, build_pil
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"

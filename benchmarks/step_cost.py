@@ -10,7 +10,7 @@ of the same innovation-form predictor step,
 
 with the same float32 constants (``const float`` arrays, loops, no hand optimization),
 the same API shape (``init``/``step``) and exactly the same compiler flags
-(:mod:`tflm_codegen.firmware_sim.build.toolchain`). It then measures, per configuration and
+(:mod:`tflm_codegen.firmware_sim.toolchain.toolchain`). It then measures, per configuration and
 implementation:
 
 * instructions per ``step`` call on the emulated Cortex-M4 (qemu ``-icount shift=0`` and
@@ -21,7 +21,7 @@ implementation:
   (``-fstack-usage``: its own frame plus the frames it calls).
 
 Both implementations are checked to agree within the rigorous float32 error bound of
-:mod:`tflm_codegen.firmware_sim.build.float_error` (each lies within its bound of the float64
+:mod:`tflm_codegen.firmware_sim.toolchain.float_error` (each lies within its bound of the float64
 reference). It prints a Markdown table with ratios generated / dense, then PASS/FAIL against the
 targets and exits with status 1 when one is missed.
 
@@ -49,8 +49,8 @@ from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import NY
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.emit.resources import template_dir
-from tflm_codegen.firmware_sim.build import programs, replay, toolchain
-from tflm_codegen.firmware_sim.build.float_error import state_error_bound
+from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
+from tflm_codegen.firmware_sim.toolchain.float_error import state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]

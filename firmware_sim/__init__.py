@@ -3,7 +3,7 @@
 It consumes the generated folder and the physics of :mod:`tflm_codegen`; nothing of the
 design-time package imports it.
 
-* :mod:`~.build`: strict host and Cortex-M4F builds, the emulated MCU, the replay programs
+* :mod:`~.toolchain`: strict host and Cortex-M4F builds, the emulated MCU, the replay programs
   and the CAN application as a host library (rungs L1-L3);
 * :mod:`~.hil`: hardware in the loop over CAN (lanes vcan, uml, inproc; plant node,
   records, offline replay of bus logs) (rung L4);

@@ -7,6 +7,9 @@ they never silently not run.
 
 The ``vcan_report`` fixture lets a test record a measurement (e.g. frames/s), printed in a
 "vcan measurements" section at the end of the run.
+
+The collection guard (:mod:`helpers.collection_guard`) fails a bare ``pytest`` that leaves a
+test file under ``tests/`` uncollected.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from collections.abc import Callable
 import pytest
 
 from tflm_codegen.firmware_sim.hil.uml import kernel_has_vcan
+
+pytest_plugins = ["helpers.collection_guard"]
 
 _LANE = pytest.StashKey[str]()
 _DESELECTED = pytest.StashKey[int]()

@@ -20,7 +20,7 @@ for every row c of I or H and every column v of Γ (times w̄_j); the initial-st
 beyond N is bounded by Σ_k |(c V)_k| |(V⁻¹ Φ^N e_0)_k| z̄. N grows until the tail is below
 1e-6 of the bound (at most 50,000 terms; any N gives a valid bound, the report states the
 tail fraction). The float32 rounding of the C step adds at most the L1 error bound of
-:mod:`tflm_codegen.firmware_sim.build.float_error` on top (tested).
+:mod:`tflm_codegen.firmware_sim.toolchain.float_error` on top (tested).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ published; the rule texts are not reproduced), how the core stands:
 * ``disapplied`` (advisory guidelines only, :data:`DISAPPLIED`);
 * ``not checked`` by the tools used.
 
-The static-analysis test (``tests/build/test_static_analysis.py``) runs the tools on
+The static-analysis test (``tests/toolchain/test_static_analysis.py``) runs the tools on
 freshly generated folders and fails on any finding that :func:`documented` does not match
 to a record here, so the summary and the CI gate cannot drift apart.
 """

@@ -2,12 +2,12 @@
 
 The same C as the firmware (``<name>_app.c`` with the observer and the cantools codecs) is
 built as a host shared library and driven through ctypes
-(:class:`tflm_codegen.firmware_sim.build.can_app.CanApp`). :class:`AppPort` is the port: a
+(:class:`tflm_codegen.firmware_sim.toolchain.can_app.CanApp`). :class:`AppPort` is the port: a
 python-can :class:`can.Listener` on its own ``virtual`` bus that hands every received frame to
 ``<name>_app_rx`` and then ``<name>_app_process`` and puts every frame the application sends
 (its ``port_send``, captured by the library's port and drained after each call) on that bus.
 :class:`InprocFirmware` has the start/stop/kill interface of
-:class:`tflm_codegen.firmware_sim.build.firmware.FirmwareProcess`, so a harness does not care
+:class:`tflm_codegen.firmware_sim.toolchain.firmware.FirmwareProcess`, so a harness does not care
 which it drives.
 
 Clock (the ``now_us`` the application gets):
@@ -36,8 +36,8 @@ from pathlib import Path
 
 import can
 
-from tflm_codegen.firmware_sim.build.can_app import STATES, CanApp
-from tflm_codegen.firmware_sim.build.firmware import FirmwareError, FirmwareResult
+from tflm_codegen.firmware_sim.toolchain.can_app import STATES, CanApp
+from tflm_codegen.firmware_sim.toolchain.firmware import FirmwareError, FirmwareResult
 
 __all__ = ["AppPort", "InprocFirmware"]
 
@@ -100,7 +100,7 @@ class InprocFirmware:
     Parameters
     ----------
     library : Path
-        From :func:`tflm_codegen.firmware_sim.build.can_app.build_app_library`.
+        From :func:`tflm_codegen.firmware_sim.toolchain.can_app.build_app_library`.
     out : Path
         The generated folder it was built from.
     channel : str

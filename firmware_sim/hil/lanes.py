@@ -8,7 +8,7 @@ injectors) only ever sees a ``can.BusABC`` and an object with ``start``/``stop``
 * ``vcan``: kernel SocketCAN. The plant side is ``can.Bus(interface="socketcan",
   channel=..., fd=True)``; the firmware is the generated SocketCAN
   port (``ports/socketcan``) built by the folder's Makefile fragment and run as its own
-  process (:mod:`tflm_codegen.firmware_sim.build.firmware`).
+  process (:mod:`tflm_codegen.firmware_sim.toolchain.firmware`).
 * ``uml``: the vcan lane inside User-Mode Linux, for kernels without CAN. It cannot be
   opened from this process (the guest's vcan0 is not reachable from the host): the ``hil``
   command re-executes itself inside UML with ``--lane vcan``
@@ -47,14 +47,14 @@ from typing import Protocol
 import can
 
 from tflm_codegen.errors import TflmError
-from tflm_codegen.firmware_sim.build.firmware import (
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.toolchain.firmware import (
     FirmwareError,
     FirmwareProcess,
     FirmwareResult,
     build_socketcan_port,
 )
-from tflm_codegen.firmware_sim.build.toolchain import ToolchainError
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
 __all__ = ["LANES", "EchoBus", "Firmware", "HilError", "LaneError", "SampleClock",
            "build_firmware", "lane_bus", "open_lane", "wall_clock"]
@@ -113,11 +113,11 @@ def build_firmware(lane: str, out: Path, build_dir: Path) -> Path:
     _check(lane)
     try:
         if lane == "inproc":
-            from tflm_codegen.firmware_sim.build.can_app import build_app_library
+            from tflm_codegen.firmware_sim.toolchain.can_app import build_app_library
 
             return build_app_library(Path(out), Path(build_dir))
         if lane == "pil":
-            from tflm_codegen.firmware_sim.build.pil import build_pil
+            from tflm_codegen.firmware_sim.toolchain.pil import build_pil
 
             return build_pil(Path(out), Path(build_dir)).elf
         return build_socketcan_port(Path(out), Path(build_dir))

@@ -1,8 +1,8 @@
 """The ``pil`` lane: the Cortex-M4F image on the emulated board, CAN as slcan over its UART.
 
 :class:`PilFirmware` boots the PIL image of a generated folder
-(:func:`tflm_codegen.firmware_sim.build.pil.build_pil`) on
-:class:`~tflm_codegen.firmware_sim.build.pil.PilMachine` and has the ``start``/``stop``/
+(:func:`tflm_codegen.firmware_sim.toolchain.pil.build_pil`) on
+:class:`~tflm_codegen.firmware_sim.toolchain.pil.PilMachine` and has the ``start``/``stop``/
 ``kill`` interface of the other lanes' firmware:
 
 * ``kill`` is a power loss: the guest's CPU stops (QMP ``stop``) and the frames sent to it
@@ -31,9 +31,9 @@ from pathlib import Path
 
 import can
 
-from tflm_codegen.firmware_sim.build.firmware import FirmwareError, FirmwareResult
-from tflm_codegen.firmware_sim.build.pil import PilMachine, PilProfile
-from tflm_codegen.firmware_sim.build.qemu import QemuError
+from tflm_codegen.firmware_sim.toolchain.firmware import FirmwareError, FirmwareResult
+from tflm_codegen.firmware_sim.toolchain.pil import PilMachine, PilProfile
+from tflm_codegen.firmware_sim.toolchain.qemu import QemuError
 
 __all__ = ["PilBus", "PilFirmware"]
 

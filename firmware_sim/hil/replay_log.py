@@ -4,7 +4,7 @@ The frames of a log (any format :class:`can.LogReader` reads: candump ``.log``, 
 ``.blf``, ...) that the ``Observer`` node does not send itself (sensor, force, command, and
 any foreign identifier) go, with their recorded times, into the generated folder's own
 CAN replay port (``ports/host/<name>_can_replay.c``, built with the strict flags by
-:func:`tflm_codegen.firmware_sim.build.programs.build_host`): the same application C and
+:func:`tflm_codegen.firmware_sim.toolchain.programs.build_host`): the same application C and
 the same ``<name>_app_rx`` path as the live firmware, only with the time taken from the log. This
 port was chosen over the in-process library because it is the shipped program, prints its
 frames exactly, and is the one the emulated Cortex-M4 replay is compared with.
@@ -34,16 +34,16 @@ from pathlib import Path
 import can
 
 from tflm_codegen.errors import TflmError
-from tflm_codegen.firmware_sim.build.can_app import (
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
+from tflm_codegen.firmware_sim.hil.plant_node import estimate_signals
+from tflm_codegen.firmware_sim.toolchain.can_app import (
     Event,
     ReplayLog,
     parse_replay,
     write_events,
 )
-from tflm_codegen.firmware_sim.build.programs import CAN_REPLAY, build_host, run_host
-from tflm_codegen.firmware_sim.build.toolchain import ToolchainError
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
-from tflm_codegen.firmware_sim.hil.plant_node import estimate_signals
+from tflm_codegen.firmware_sim.toolchain.programs import CAN_REPLAY, build_host, run_host
+from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
 __all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames", "replay_log"]
 

@@ -13,7 +13,7 @@ opens the lane (:func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`), runs the
 
 In the ``pil`` lane the summary also holds the image's execution profile (``profile``:
 instructions per rx, process and sample, stack high-water mark, CPU load at
-``pil.cpu_hz``; :meth:`tflm_codegen.firmware_sim.build.pil.PilProfile.summary`).
+``pil.cpu_hz``; :meth:`tflm_codegen.firmware_sim.toolchain.pil.PilProfile.summary`).
 
 The ``uml`` lane is this run inside User-Mode Linux: :func:`run_in_uml_lane` re-executes
 the command there with ``--lane vcan`` (files land on the shared root file system).

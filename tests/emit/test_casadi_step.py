@@ -18,8 +18,8 @@ import scipy.linalg as sla
 from tflm_codegen.emit import casadi_step
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import NY, CasadiOutputError, emit_observer, emit_observer_c
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.float_error import output_error_bound, state_error_bound
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.float_error import output_error_bound, state_error_bound
 
 WARNINGS = list(toolchain.COMMON_FLAGS)
 ARM_FLAGS = list(toolchain.ARM_FLAGS)

@@ -32,9 +32,9 @@ import can
 
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc
 from tflm_codegen.can.layout import counter_signal, crc_signal
-from tflm_codegen.firmware_sim.build.can_app import VERDICTS
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
+from tflm_codegen.firmware_sim.toolchain.can_app import VERDICTS
 
 __all__ = [
     "STATUS_COUNTERS",
@@ -83,8 +83,9 @@ class RxModel:
         self._fresh.clear()
 
     def classify(self, msg: can.Message) -> tuple[str, bool]:
-        """Verdict of ``msg`` (one of :data:`tflm_codegen.firmware_sim.build.can_app.VERDICTS`) and
-        whether the application steps on it (a complete fresh sample set)."""
+        """Verdict of ``msg`` (one of
+        :data:`tflm_codegen.firmware_sim.toolchain.can_app.VERDICTS`) and whether the
+        application steps on it (a complete fresh sample set)."""
         message = self._inputs.get((msg.arbitration_id, bool(msg.is_extended_id)))
         if message is None:
             return "UNKNOWN_ID", False

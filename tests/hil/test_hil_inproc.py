@@ -205,7 +205,7 @@ def test_shipped_design_in_the_loop_beats_both_baselines() -> None:
     """The recommended design over CAN: the firmware's estimates (from its frames) beat the
     static estimate and the conventional observer on the same quantized measurements, and
     the summary shows all four estimators. (Its agreement with the float64 reference is
-    the L1 rung's, tests/build/test_ladder.py.)"""
+    the L1 rung's, tests/toolchain/test_ladder.py.)"""
     shipped = run_hil(SHIPPED, "inproc", "lockstep")
     metrics = shipped.records.metrics
     assert sorted(metrics) == ["CO", "CO_measured", "ILO", "static"]

@@ -29,10 +29,10 @@ import pytest
 
 from tflm_codegen.cli import main
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.pil import build_pil
 from tflm_codegen.firmware_sim.hil import pil as pil_lane
 from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.pil import build_pil
 
 pytestmark = pytest.mark.toolchain
 

@@ -1,4 +1,4 @@
-"""tflm_codegen.firmware_sim.build.firmware: the SocketCAN port built by its Makefile fragment,
+"""tflm_codegen.firmware_sim.toolchain.firmware: the SocketCAN port built by its Makefile fragment,
 started, stopped."""
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ import can
 import pytest
 
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build.firmware import (
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.toolchain.firmware import (
     FirmwareError,
     FirmwareProcess,
     build_socketcan_port,
 )
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
 pytestmark = pytest.mark.vcan
 

@@ -16,9 +16,9 @@ import can
 import pytest
 
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.programs import app_sources
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources
 
 pytestmark = pytest.mark.vcan
 

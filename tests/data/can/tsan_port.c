@@ -1,9 +1,9 @@
 /* tsan_port.c - a two-context test port of the generated CAN application, for
- * ThreadSanitizer (tests/build/test_can_threads.py).
+ * ThreadSanitizer (tests/toolchain/test_can_threads.py).
  *
  * Usage: tsan_port EVENTS MODE ROUNDS    (MODE: event or periodic)
  *
- * EVENTS holds the replay records of tflm_codegen.firmware_sim.build.can_app.write_events
+ * EVENTS holds the replay records of tflm_codegen.firmware_sim.toolchain.can_app.write_events
  * (frames only are used). An "interrupt" thread calls tflm_app_rx for every frame, in
  * order, ROUNDS times over (the times move on by the span of the file each round), and
  * publishes the time of the frame it handled last; the "task" thread meanwhile calls

@@ -1,5 +1,5 @@
 /*
- * fixture_lib.h - float32 fixture library for tests/build/test_toolchain.py.
+ * fixture_lib.h - float32 fixture library for tests/toolchain/test_toolchain.py.
  *
  * Dependency-free C99 in the style of generated observer code: a dot
  * product and one step of a biquad filter (direct form II transposed).

@@ -31,7 +31,7 @@
  * modulo BM_COUNTER_WRAP.
  *
  * Compiles warning-free under the strict arm flags of
- * tflm_codegen.firmware_sim.build.toolchain (naked functions contain basic asm only). No libc.
+ * tflm_codegen.firmware_sim.toolchain.toolchain (naked functions contain basic asm only). No libc.
  */
 #include <stdbool.h>
 #include <stdint.h>

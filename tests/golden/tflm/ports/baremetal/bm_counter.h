@@ -23,7 +23,7 @@
  * (loads 2, VDIV.F32/VSQRT.F32 14, taken branches 2-4, wait states).
  *
  * Resolution and offset: exact (1 instruction); validated in
- * tests/build/test_toolchain.py on 0..45, 1000 and 12345 nops (every phase of
+ * tests/toolchain/test_toolchain.py on 0..45, 1000 and 12345 nops (every phase of
  * the tick), counted asm loops and a C loop. The offset is 0: no
  * calibration constant is subtracted; the routine's own instructions
  * before its first SysTick read, and after its last, are accounted for
@@ -81,7 +81,7 @@ uint32_t bm_counter_read(void);
 uint32_t bm_counter_ticks(void);
 
 /* Print "bm-count <label> <count>\n" on standard output (semihosting);
- * tflm_codegen.firmware_sim.build.qemu.parse_counts() reads these lines back. */
+ * tflm_codegen.firmware_sim.toolchain.qemu.parse_counts() reads these lines back. */
 void bm_counter_report(const char *label, uint32_t count);
 
 #endif /* BM_COUNTER_H */

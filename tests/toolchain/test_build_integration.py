@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import programs, replay, toolchain
+from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
 
 pytestmark = pytest.mark.toolchain
 

@@ -14,9 +14,10 @@ import pytest
 
 from tflm_codegen.can.e2e import frame_crc
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.can_app import Event, ReplayLog, parse_replay, write_events
-from tflm_codegen.firmware_sim.build.programs import (
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.can_app import Event, ReplayLog, parse_replay, write_events
+from tflm_codegen.firmware_sim.toolchain.programs import (
     CAN_REPLAY,
     app_sources,
     build_arm,
@@ -24,7 +25,6 @@ from tflm_codegen.firmware_sim.build.programs import (
     run_arm,
     run_host,
 )
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 
 pytestmark = pytest.mark.toolchain
 

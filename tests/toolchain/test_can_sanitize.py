@@ -1,9 +1,9 @@
 """The CAN application built with -fsanitize=address,undefined runs the RX/TX tests clean.
 
-tests/build/test_can_app.py is rerun in a subprocess with TFLM_CAN_SANITIZE=1 (its library is then
-built with tflm_codegen.firmware_sim.build.can_app.SANITIZE_FLAGS, aborting on the first report) and
-the ASan runtime preloaded into the interpreter, so any memory error or undefined behaviour in the
-generated C fails the run.
+tests/toolchain/test_can_app.py is rerun in a subprocess with TFLM_CAN_SANITIZE=1 (its library
+is then built with tflm_codegen.firmware_sim.toolchain.can_app.SANITIZE_FLAGS, aborting on the
+first report) and the ASan runtime preloaded into the interpreter, so any memory error or
+undefined behaviour in the generated C fails the run.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ def test_rx_tx_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_p
                UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
     result = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-         f"--basetemp={tmp_path / 'run'}", str(ROOT / "tests" / "build" / "test_can_app.py")],
+         f"--basetemp={tmp_path / 'run'}", str(ROOT / "tests" / "toolchain" / "test_can_app.py")],
         capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-4000:]

@@ -1,5 +1,5 @@
-"""Build/run infrastructure of verification rungs L1–L3 (tflm_codegen.firmware_sim.build.toolchain,
-.qemu).
+"""Build/run infrastructure of verification rungs L1–L3
+(tflm_codegen.firmware_sim.toolchain.toolchain, .qemu).
 
 Fixtures in tests/data/toolchain: a float32 library (dot product, biquad step), a driver
 that prints results as float bits on the host (stdio) and on the emulated Cortex-M4
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tflm_codegen.firmware_sim.build import qemu, toolchain
-from tflm_codegen.firmware_sim.build.toolchain import Include
+from tflm_codegen.firmware_sim.toolchain import qemu, toolchain
+from tflm_codegen.firmware_sim.toolchain.toolchain import Include
 
 pytestmark = pytest.mark.toolchain
 
@@ -156,7 +156,7 @@ def test_includes_and_allowed_include_check() -> None:
 
 def test_baremetal_port_is_dependency_free() -> None:
     port = toolchain.baremetal_port_dir()
-    # *.in.c are templates, checked once rendered (tests/build/test_ladder.py)
+    # *.in.c are templates, checked once rendered (tests/toolchain/test_ladder.py)
     files = sorted(p for p in port.glob("*.[ch]") if ".in." not in p.name)
     assert {f.name for f in files} >= {
         "bm_startup.c",

@@ -8,7 +8,7 @@
   read the observer state and the counters back.
 * The replay programs of the generated folder (``ports/host/<name>_can_replay.c`` and the
   bare-metal ``ports/baremetal/<name>_can_replay_bm.c``, built and run as
-  :data:`tflm_codegen.firmware_sim.build.programs.CAN_REPLAY`) read the same event file
+  :data:`tflm_codegen.firmware_sim.toolchain.programs.CAN_REPLAY`) read the same event file
   (:func:`write_events`) and print the same lines (:func:`parse_replay`), so a host run and
   an emulated Cortex-M4 run compare byte for byte.
 
@@ -29,8 +29,8 @@ from pathlib import Path
 import can
 import numpy as np
 
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.programs import app_sources, folder_name
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources, folder_name
 
 __all__ = [
     "EVENT_RECORD",
@@ -75,7 +75,7 @@ _HARNESS = """\
 
 #include "{name}_app.h"
 
-/* Capture port of tflm_codegen.firmware_sim.build.can_app: records the frames the
+/* Capture port of tflm_codegen.firmware_sim.toolchain.can_app: records the frames the
    application sends. */
 typedef struct {{
     uint32_t capacity;

@@ -2,7 +2,7 @@
 and the external-identifier check of MISRA C:2012 Rule 5.1.
 
 :func:`cppcheck_misra` and :func:`clang_tidy` run the tools on the core sources
-(:func:`tflm_codegen.firmware_sim.build.programs.app_sources`) and return their findings;
+(:func:`tflm_codegen.firmware_sim.toolchain.programs.app_sources`) and return their findings;
 :func:`undocumented` keeps those without a record in
 :mod:`tflm_codegen.emit.misra` (what ``OUT/MISRA.md`` lists), so a CI gate is
 ``undocumented(findings) == []``. :func:`identifier_clashes` groups external identifiers
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tflm_codegen.emit.misra import CLANG_TIDY_CHECKS, documented
-from tflm_codegen.firmware_sim.build.programs import app_sources, folder_name
-from tflm_codegen.firmware_sim.build.toolchain import ToolchainError, require_tool
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources, folder_name
+from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError, require_tool
 
 __all__ = [
     "CLANG_TIDY_COMMAND",

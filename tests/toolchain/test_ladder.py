@@ -16,8 +16,8 @@ from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
-from tflm_codegen.firmware_sim.build import programs, replay, toolchain
-from tflm_codegen.firmware_sim.build.float_error import output_error_bound, state_error_bound
+from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
+from tflm_codegen.firmware_sim.toolchain.float_error import output_error_bound, state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
@@ -67,8 +67,8 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     """L0 -> L1 over 10,000 steps of the scenario (10 s at 1 kHz).
 
     L0 is the Python float64 predictor-form observer x[k+1] = Φ x + Γ_u u + Γ_y y on the
-    same float32 inputs; the bound is derived in tflm_codegen.firmware_sim.build.float_error from
-    float32 precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
+    same float32 inputs; the bound is derived in tflm_codegen.firmware_sim.toolchain.float_error
+    from float32 precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
     """
     records = built.records(10.0)
     assert len(records) >= 10_000

@@ -18,7 +18,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from tflm_codegen.firmware_sim.build import toolchain
+from tflm_codegen.firmware_sim.toolchain import toolchain
 
 __all__ = ["FirmwareError", "FirmwareProcess", "FirmwareResult", "build_socketcan_port"]
 

@@ -5,8 +5,8 @@ and for the emulated Cortex-M4 (``ports/baremetal/<name>_<stem>_bm.c``, semihost
 observer replay (:data:`OBSERVER_REPLAY`) and the CAN application replay
 (:data:`CAN_REPLAY`). :func:`build_host` and :func:`build_arm` compile one with its
 sources under the strict flags; :func:`run_host` and :func:`run_arm` run it and return what
-it printed, which :func:`tflm_codegen.firmware_sim.build.replay.parse_output` and
-:func:`tflm_codegen.firmware_sim.build.can_app.parse_replay` read.
+it printed, which :func:`tflm_codegen.firmware_sim.toolchain.replay.parse_output` and
+:func:`tflm_codegen.firmware_sim.toolchain.can_app.parse_replay` read.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
-from tflm_codegen.firmware_sim.build import qemu, toolchain
+from tflm_codegen.firmware_sim.toolchain import qemu, toolchain
 
 __all__ = [
     "CAN_REPLAY",

@@ -21,7 +21,7 @@ import numpy as np
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
-from tflm_codegen.firmware_sim.build import programs, replay
+from tflm_codegen.firmware_sim.toolchain import programs, replay
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.scenario import Trajectory, estimate
 

@@ -3,8 +3,8 @@ of every example config (classic CAN, CAN FD with a separate force frame, three 
 failing on any finding without a record in OUT/MISRA.md (tflm_codegen.emit.misra),
 Rule 5.1 on the Cortex-M4 objects, and the HIS complexity limit (lizard).
 
-Re-measure the counts with ``pytest -s tests/build/test_static_analysis.py``; the commands
-are :data:`tflm_codegen.firmware_sim.build.static_analysis.CPPCHECK_COMMAND` and
+Re-measure the counts with ``pytest -s tests/toolchain/test_static_analysis.py``; the commands
+are :data:`tflm_codegen.firmware_sim.toolchain.static_analysis.CPPCHECK_COMMAND` and
 ``CLANG_TIDY_COMMAND`` run in the generated folder on its four core sources.
 """
 
@@ -20,9 +20,9 @@ import pytest
 from helpers.paper_variants import three_modes
 from tflm_codegen.emit.misra import CPPCHECK_RULES
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.programs import app_sources
-from tflm_codegen.firmware_sim.build.static_analysis import (
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources
+from tflm_codegen.firmware_sim.toolchain.static_analysis import (
     clang_tidy,
     cppcheck_misra,
     identifier_clashes,

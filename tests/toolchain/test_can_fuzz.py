@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.programs import app_sources
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2ESender
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources
 
 pytestmark = pytest.mark.toolchain
 

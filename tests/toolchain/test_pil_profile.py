@@ -3,7 +3,7 @@
 The runtime's ``pil_profile_add``, built on the host with the strict flags, books each call
 into its ring and each sample's work (the boot's idle supervision before the first frame
 belongs to no sample). Bytes laid out as ``pil_profile_t`` and a painted stack are decoded
-by :class:`tflm_codegen.firmware_sim.build.pil.PilProfile`: the rings (also once they
+by :class:`tflm_codegen.firmware_sim.toolchain.pil.PilProfile`: the rings (also once they
 wrapped), the stack high-water mark from the paint, the figures and the CPU-load warning.
 """
 
@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tflm_codegen.firmware_sim.build import toolchain
-from tflm_codegen.firmware_sim.build.pil import PROFILE_MAGIC, STACK_PAINT, PilProfile
+from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.pil import PROFILE_MAGIC, STACK_PAINT, PilProfile
 
 ROOT = Path(__file__).resolve().parents[2]
 CAPACITY = 8

@@ -19,8 +19,8 @@ from tflm_codegen.config.document import load_config
 from tflm_codegen.config.scenario import MoveConfig
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import programs
-from tflm_codegen.firmware_sim.build.accuracy import score_case, summarize
+from tflm_codegen.firmware_sim.toolchain import programs
+from tflm_codegen.firmware_sim.toolchain.accuracy import score_case, summarize
 from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -3,7 +3,7 @@
 :func:`build_pil` cross-compiles the PIL port of a generated folder (``ports/pil``: the
 application port ``<name>_pil.c`` with the slcan transport, board support and profile
 rings) together with the application objects exactly as for flashing: the Cortex-M4F flags
-of :mod:`~tflm_codegen.firmware_sim.build.toolchain`, the startup ``bm_startup.c`` and the
+of :mod:`~tflm_codegen.firmware_sim.toolchain.toolchain`, the startup ``bm_startup.c`` and the
 linker script ``mps2_an386.ld`` of ``ports/baremetal``.
 
 :class:`PilMachine` runs such an image on ``qemu-system-arm -M mps2-an386 -cpu cortex-m4
@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from tflm_codegen.firmware_sim.build import qemu, toolchain
-from tflm_codegen.firmware_sim.build.programs import app_sources, folder_name
+from tflm_codegen.firmware_sim.toolchain import qemu, toolchain
+from tflm_codegen.firmware_sim.toolchain.programs import app_sources, folder_name
 
 __all__ = ["PIL_DIR", "PROFILE_MAGIC", "STACK_PAINT", "PilMachine", "PilProfile",
            "build_pil", "pil_runtime_sources"]

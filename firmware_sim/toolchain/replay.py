@@ -3,7 +3,7 @@
 A generated folder ``OUT`` holds the observer core (``<name>.c``, ``<name>_casadi.c``) and
 two replay mains: ``ports/host/<name>_replay.c`` (stdio) and
 ``ports/baremetal/<name>_replay_bm.c`` (semihosting on the emulated Cortex-M4), built and
-run as :data:`tflm_codegen.firmware_sim.build.programs.OBSERVER_REPLAY`. Both read the same
+run as :data:`tflm_codegen.firmware_sim.toolchain.programs.OBSERVER_REPLAY`. Both read the same
 binary input (:func:`write_input`) and print the same lines of float32 bit patterns, parsed
 here by :func:`parse_output`.
 """

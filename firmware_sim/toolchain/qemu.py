@@ -1,6 +1,6 @@
 """Run semihosted Cortex-M4F images on ``qemu-system-arm -M mps2-an386`` (rung L3).
 
-An image built with :func:`tflm_codegen.firmware_sim.build.toolchain.arm_build_semihosted`
+An image built with :func:`tflm_codegen.firmware_sim.toolchain.toolchain.arm_build_semihosted`
 reads its inputs from host files and prints its results through ARM semihosting;
 :func:`run_semihosted` runs it headless and returns its standard output and exit status
 (the value ``main`` returned, passed through ``SYS_EXIT_EXTENDED``).
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
-from tflm_codegen.firmware_sim.build.toolchain import require_tool
+from tflm_codegen.firmware_sim.toolchain.toolchain import require_tool
 
 __all__ = [
     "COUNTER_INVALID",

@@ -1,12 +1,12 @@
 """The generated CAN application at C level, driven through ctypes
-(tflm_codegen.firmware_sim.build.can_app).
+(tflm_codegen.firmware_sim.toolchain.can_app).
 
 Frames come from the Python codec (cantools + tflm_codegen.can.e2e on the generated DBC); every
 frame the C application sends is checked and decoded the same way. The reference of the
 estimates is the observer alone (ports/host/<name>_replay.c) on the same quantized inputs.
 
 ``TFLM_CAN_SANITIZE=1`` builds the application with AddressSanitizer and UBSan
-(tests/build/test_can_sanitize.py reruns this whole file that way).
+(tests/toolchain/test_can_sanitize.py reruns this whole file that way).
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ import pytest
 from tflm_codegen.can.e2e import frame_crc
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.build import programs, replay
-from tflm_codegen.firmware_sim.build.can_app import CanApp, build_app_library
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.toolchain import programs, replay
+from tflm_codegen.firmware_sim.toolchain.can_app import CanApp, build_app_library
 from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
