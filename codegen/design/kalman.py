@@ -36,7 +36,11 @@ set its geometric-mean error against the static estimate was 4x the discrete des
 Lyapunov (discrete counterpart of eq. 18–22): V = x̃ᵀ P⁻¹ x̃ does not increase along the
 noise-free error dynamics x̃[k+1] = Φ x̃[k], because P = Φ P Φᵀ + Q_d + L R Lᵀ ≥ Φ P Φᵀ.
 :func:`lyapunov_decrease` returns the smallest eigenvalue of I − (P^{-1/2} Φ P^{1/2})ᵀ
-(P^{-1/2} Φ P^{1/2}) (in [0, 1]; > 0: V decreases strictly).
+(P^{-1/2} Φ P^{1/2}) (in [0, 1]; > 0: V decreases strictly), i.e. 1 − σ_max(M)² for
+M = R⁻¹ Φ R with the Cholesky factor P = R Rᵀ (M is orthogonally similar to P^{-1/2} Φ P^{1/2},
+so it has the same singular values). The Cholesky route is used because P spans ten
+decades (condition ~5e10): through ``sqrtm`` a relative change of 1e-15 in P (the last-digit
+difference between two BLAS builds) moved the result by 3e-8; through Cholesky by 1e-12.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are, sqrtm
+from scipy.linalg import expm, solve_discrete_are, svdvals
 
 from tflm_codegen.config.observer import KalmanConfig, SensorNoise
 from tflm_codegen.design.discretize import zoh
@@ -159,7 +163,7 @@ def _riccati(A_d: np.ndarray, C: np.ndarray, Qd: np.ndarray, sigma: np.ndarray) 
 
 
 def lyapunov_decrease(Phi: np.ndarray, P: np.ndarray) -> float:
-    """Smallest eigenvalue of I − Mᵀ M, M = P^{-1/2} Φ P^{1/2} (module doc)."""
-    root = np.real(sqrtm(P))
-    M = np.linalg.solve(root, Phi @ root)
-    return float(np.linalg.eigvalsh(np.eye(P.shape[0]) - M.T @ M).min())
+    """Smallest eigenvalue of I − Mᵀ M, M = P^{-1/2} Φ P^{1/2}: 1 − σ_max² (module doc)."""
+    root = np.linalg.cholesky(P)
+    largest = float(svdvals(np.linalg.solve(root, Phi @ root))[0])
+    return (1.0 - largest) * (1.0 + largest)

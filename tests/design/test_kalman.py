@@ -8,11 +8,15 @@ import control
 import numpy as np
 import pytest
 from scipy.integrate import quad_vec
-from scipy.linalg import expm
+from scipy.linalg import eigh, expm
 
 from helpers.table1 import with_plant
 from tflm_codegen.config.document import load_config, parse_config
-from tflm_codegen.design.kalman import discrete_process_noise, process_noise_density
+from tflm_codegen.design.kalman import (
+    discrete_process_noise,
+    lyapunov_decrease,
+    process_noise_density,
+)
 from tflm_codegen.design.observer import UNDAMPED_RATIO, conventional_design, design_observer
 from tflm_codegen.errors import ConfigError
 
@@ -96,6 +100,24 @@ def test_design_is_stable_with_a_decreasing_lyapunov_function() -> None:
     Pinv = np.linalg.inv(P)
     assert np.linalg.eigvalsh(Pinv - Phi.T @ Pinv @ Phi).min() > 0.0
     assert design.refusal() is None
+
+
+def test_lyapunov_decrease_is_the_generalized_eigenvalue_and_robust_to_last_digits() -> None:
+    """The decrease is min eig of (P⁻¹ − Φᵀ P⁻¹ Φ) relative to P⁻¹ (a generalized symmetric
+    eigenproblem, solved here independently), and a relative change of 1e-15 in P (the
+    last-digit difference of two BLAS builds) moves it by far less than 1e-9: report.json
+    carries it and is compared across machines to 1e-9."""
+    design = design_observer(load_config(EXAMPLE))
+    Phi, P = design.discrete.Phi, design.P
+    Pinv = np.linalg.inv(P)
+    reference = eigh(Pinv - Phi.T @ Pinv @ Phi, Pinv, eigvals_only=True).min()
+    assert design.lyapunov_min_eig == pytest.approx(reference, rel=1e-6)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        noise = rng.standard_normal(P.shape)
+        perturbed = P * (1.0 + 1e-15 * (noise + noise.T) / 2.0)
+        assert lyapunov_decrease(Phi, perturbed) == pytest.approx(design.lyapunov_min_eig,
+                                                                  rel=1e-10)
 
 
 def test_conventional_observer_uses_the_slider_only() -> None:
