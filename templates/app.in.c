@@ -165,26 +165,17 @@ ${decode_cases}        case ${NAME}_APP_KIND_COMMAND:
     return result;
 }
 
-static void ${name}_app_fill(${name}_app_slot_t *slot, uint32_t now_us)
+static void ${name}_app_hold(${name}_app_stream_t *stream, uint32_t now_us)
 {
-    slot->time_us = now_us;
-    slot->pending = true;
-    slot->fresh = true;
-    slot->held = true;
+    stream->time_us = now_us;
+    stream->held = true;
 }
 
-static void ${name}_app_drop(${name}_app_slot_t *slot)
+static bool ${name}_app_stale(${name}_app_stream_t *stream, uint32_t now_us)
 {
-    slot->pending = false;
-    slot->fresh = false;
-    slot->held = false;
-}
-
-static bool ${name}_app_stale(${name}_app_slot_t *slot, uint32_t now_us)
-{
-    bool stale = slot->held && ((uint32_t)(now_us - slot->time_us) > ${NAME}_APP_TIMEOUT_US);
+    bool stale = stream->held && ((uint32_t)(now_us - stream->time_us) > ${NAME}_APP_TIMEOUT_US);
     if (stale) {
-        slot->held = false;
+        stream->held = false;
     }
     return stale;
 }
@@ -193,8 +184,8 @@ static bool ${name}_app_stale(${name}_app_slot_t *slot, uint32_t now_us)
  * timeout, every input stream accepts its next counter whatever it is. */
 static void ${name}_app_resync(${name}_app_mailbox_t *mb, uint32_t now_us)
 {
-    bool sensor_stale = ${name}_app_stale(&mb->inbox.sensor_slot, now_us);
-    bool force_stale = ${name}_app_stale(&mb->inbox.force_slot, now_us);
+    bool sensor_stale = ${name}_app_stale(&mb->inbox.sensor, now_us);
+    bool force_stale = ${name}_app_stale(&mb->inbox.force_stream, now_us);
     if (sensor_stale || force_stale) {
         uint8_t i;
         for (i = 0u; i < ${NAME}_APP_NRX; ++i) {
@@ -212,6 +203,8 @@ static ${name}_app_rx_t ${name}_app_counter(${name}_app_e2e_t *e2e, uint8_t coun
     uint8_t delta = (uint8_t)((uint8_t)(counter - e2e->last_counter) & 0x0Fu);
     if (e2e->synced && (delta == 0u)) {
         result = ${NAME}_APP_RX_REPEATED_COUNTER;
+    } else if (e2e->synced && (delta >= (16u - ${NAME}_APP_LATE_WINDOW))) {
+        result = ${NAME}_APP_RX_LATE_COUNTER;
     } else {
         e2e->last_counter = (uint8_t)(counter & 0x0Fu);
         if (e2e->synced && (delta > ${NAME}_APP_MAX_COUNTER_DELTA)) {
@@ -223,19 +216,62 @@ static ${name}_app_rx_t ${name}_app_counter(${name}_app_e2e_t *e2e, uint8_t coun
     return result;
 }
 
+/* Field by field: a structure assignment may become a memcpy call, a library dependency
+ * the core must not have. */
+static void ${name}_app_copy(${name}_app_sample_t *to, const ${name}_app_sample_t *from)
+{
+    to->slider_pos = from->slider_pos;
+    to->tip_deflection = from->tip_deflection;
+    to->force = from->force;
+    to->time_us = from->time_us;
+    to->counter = from->counter;
+    to->has_force = from->has_force;
+}
+
+/* Append a copy of `sample` (a full queue drops its oldest). */
+static void ${name}_app_push(${name}_app_queue_t *queue, const ${name}_app_sample_t *sample)
+{
+    uint8_t tail;
+    if (queue->count == ${NAME}_APP_QUEUE_LEN) {
+        queue->head = (uint8_t)((uint8_t)(queue->head + 1u) % ${NAME}_APP_QUEUE_LEN);
+        --queue->count;
+    }
+    tail = (uint8_t)((uint8_t)(queue->head + queue->count) % ${NAME}_APP_QUEUE_LEN);
+    ${name}_app_copy(&queue->samples[tail], sample);
+    ++queue->count;
+}
+
+/* The oldest sample; the queue must not be empty. */
+static const ${name}_app_sample_t *${name}_app_oldest(const ${name}_app_queue_t *queue)
+{
+    return &queue->samples[queue->head];
+}
+
+static void ${name}_app_pop(${name}_app_queue_t *queue)
+{
+    queue->head = (uint8_t)((uint8_t)(queue->head + 1u) % ${NAME}_APP_QUEUE_LEN);
+    --queue->count;
+}
+
+static void ${name}_app_clear(${name}_app_queue_t *queue)
+{
+    queue->head = 0u;
+    queue->count = 0u;
+}
+
 static void ${name}_app_store_command(${name}_app_inbox_t *box, const ${name}_app_input_t *in)
 {
     if ((in->mode == ${NAME}_CAN_COMMAND_MODE_EVENT_CHOICE)
         || (in->mode == ${NAME}_CAN_COMMAND_MODE_PERIODIC_CHOICE)) {
         box->command_mode = in->mode;
-        box->sensor_slot.fresh = false;
-        box->force_slot.fresh = false;
     }
     if (in->reset == ${NAME}_CAN_COMMAND_RESET_RESET_CHOICE) {
         box->command_reset = true;
         box->command_position = in->reset_position;
-        ${name}_app_drop(&box->sensor_slot);
-        ${name}_app_drop(&box->force_slot);
+        ${name}_app_clear(&box->queue);
+        box->force_pending = false;
+        box->sensor.held = false;
+        box->force_stream.held = false;
     }
 }
 
@@ -243,18 +279,25 @@ static void ${name}_app_store_sample(${name}_app_inbox_t *box, const ${name}_app
                                      uint32_t now_us)
 {
     if (in->has_sensor) {
-        box->slider_pos = in->slider_pos;
-        box->tip_deflection = in->tip_deflection;
-        ${name}_app_fill(&box->sensor_slot, now_us);
-    }
-    if (in->has_force) {
+        ${name}_app_sample_t sample;
+        sample.slider_pos = in->slider_pos;
+        sample.tip_deflection = in->tip_deflection;
+        sample.force = in->force;
+        sample.time_us = now_us;
+        sample.counter = (uint8_t)(in->counter & 0x0Fu);
+        sample.has_force = in->has_force;
+        ${name}_app_push(&box->queue, &sample);
+        ${name}_app_hold(&box->sensor, now_us);
+    } else {
         box->force = in->force;
-        ${name}_app_fill(&box->force_slot, now_us);
+        box->force_pending = true;
+        ${name}_app_hold(&box->force_stream, now_us);
     }
 }
 
 /* The locked part of rx (steps 4 and the store): the alive counter against the stream's
- * E2E state, then the accepted sample or command into the inbox. */
+ * E2E state, then the accepted sample or command into the inbox. A jumped sensor counter
+ * drops the queue and asks for a restart at the next sample. */
 static ${name}_app_rx_t ${name}_app_store(${name}_app_mailbox_t *mb,
                                           const ${name}_app_rx_spec_t *spec,
                                           const ${name}_app_input_t *in, uint32_t now_us)
@@ -264,6 +307,11 @@ static ${name}_app_rx_t ${name}_app_store(${name}_app_mailbox_t *mb,
         ${name}_app_rx_t counter = ${name}_app_counter(&mb->e2e[in->index], in->counter);
         if (counter != ${NAME}_APP_RX_ACCEPTED) {
             result = counter;
+            if ((counter == ${NAME}_APP_RX_JUMPED_COUNTER)
+                && (spec->kind == ${NAME}_APP_KIND_SENSOR)) {
+                ${name}_app_clear(&mb->inbox.queue);
+                mb->inbox.resync = true;
+            }
         } else if (result != ${NAME}_APP_RX_ACCEPTED) {
             /* out of range: rejected with the counter taken */
         } else if (spec->kind == ${NAME}_APP_KIND_COMMAND) {
@@ -303,26 +351,30 @@ ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame
 
 /* --------------------------------------------------------------- task side (process) */
 
-/* Complete packed frame `index` of the tx specs (identifier, CRC) and hand it to the port. */
-static void ${name}_app_transmit(${name}_app_t *app, uint8_t index, ${name}_frame_t *frame)
+/* Complete packed frame `index` of the tx specs (identifier, CRC) and hand it to the port;
+ * whether the port took it. */
+static bool ${name}_app_transmit(${name}_app_t *app, uint8_t index, ${name}_frame_t *frame)
 {
     static const ${name}_app_tx_spec_t specs[${NAME}_APP_NTX] = {
         ${tx_table}
     };
     const ${name}_app_tx_spec_t *spec = &specs[index];
+    bool sent;
     frame->id = spec->id;
     frame->flags = spec->flags;
     frame->len = spec->len;
     frame->data[0] = ${name}_app_e2e_crc(spec->data_id, frame->data, spec->len);
-    if (${name}_port_send(app->port, frame)) {
-        app->tx_counter[index] = (uint8_t)((uint8_t)(app->tx_counter[index] + 1u) & 0x0Fu);
-    } else {
+    sent = ${name}_port_send(app->port, frame);
+    if (!sent) {
         ${name}_app_count(&app->tx_failed);
     }
+    return sent;
 }
 
 ${send_functions}
-static void ${name}_app_send_estimates(${name}_app_t *app, const ${name}_estimate_t *e)
+/* The estimate frames of one step: their alive counter is the answered sample's. */
+static void ${name}_app_send_estimates(${name}_app_t *app, const ${name}_estimate_t *e,
+                                       uint8_t counter, ${name}_app_step_t step)
 {
 ${send_calls}}
 
@@ -331,7 +383,7 @@ static void ${name}_app_send_status(${name}_app_t *app, uint32_t now_us)
     struct ${name}_can_status_t m;
     ${name}_frame_t frame;
     m.status_crc = 0u;
-    m.status_counter = app->tx_counter[${status_index}];
+    m.status_counter = app->status_counter;
     m.state = (uint8_t)app->state;
     m.page = app->status_page;
     m.status_mode = (uint8_t)app->mode;
@@ -345,8 +397,14 @@ static void ${name}_app_send_status(${name}_app_t *app, uint32_t now_us)
     m.rejected_unknown_id = ${name}_app_u16(app->rx_count[${NAME}_APP_RX_UNKNOWN_ID]);
     m.timeouts = ${name}_app_u16(app->timeouts);
     m.tx_failed = ${name}_app_u16(app->tx_failed);
+    m.rejected_late = ${name}_app_u16(app->rx_count[${NAME}_APP_RX_LATE_COUNTER]);
+    m.late_samples = ${name}_app_u16(app->late_samples);
+    m.predicted_samples = ${name}_app_u16(app->predicted);
+    m.restarts = ${name}_app_u16(app->restarts);
     (void)${name}_can_status_pack(frame.data, &m, sizeof frame.data);
-    ${name}_app_transmit(app, ${status_index}u, &frame);
+    if (${name}_app_transmit(app, ${status_index}u, &frame)) {
+        app->status_counter = (uint8_t)((uint8_t)(app->status_counter + 1u) & 0x0Fu);
+    }
     app->status_page = (uint8_t)((uint8_t)(app->status_page + 1u) % ${NAME}_APP_STATUS_PAGES);
     app->status_sent = true;
     app->status_time_us = now_us;
@@ -366,12 +424,14 @@ static bool ${name}_app_state_finite(const ${name}_app_t *app, const ${name}_est
     return finite;
 }
 
-/* The innovation check before a step: false when it latched a FAULT. */
-static bool ${name}_app_innovation_ok(${name}_app_t *app, const ${name}_estimate_t *e)
+/* The innovation check of sample s before its update: false when it latched a FAULT. */
+static bool ${name}_app_innovation_ok(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
+    ${name}_estimate_t e;
     bool ok = true;
-    if ((${name}_app_abs(app->slider_pos - e->slider_pos) > ${NAME}_APP_INNOVATION_SLIDER_M)
-        || (${name}_app_abs(app->tip_deflection - e->tip_deflection)
+    ${name}_estimate(&app->observer, &e);
+    if ((${name}_app_abs(s->slider_pos - e.slider_pos) > ${NAME}_APP_INNOVATION_SLIDER_M)
+        || (${name}_app_abs(s->tip_deflection - e.tip_deflection)
             > ${NAME}_APP_INNOVATION_TIP_M)) {
         if (app->innovation_samples < UINT16_MAX) {
             ++app->innovation_samples;
@@ -386,26 +446,140 @@ static bool ${name}_app_innovation_ok(${name}_app_t *app, const ${name}_estimate
     return ok;
 }
 
-/* One observer step with the held sample, then the estimate frames. */
-static void ${name}_app_step(${name}_app_t *app)
+/* After a step that answered sample `counter`: a non-finite state latches FAULT, else the
+ * estimate frames go out; whether it was finite. */
+static bool ${name}_app_publish(${name}_app_t *app, uint8_t counter, ${name}_app_step_t step)
 {
     ${name}_estimate_t e;
-    app->sensor_fresh = false;
-    app->force_fresh = false;
-    if (app->state != ${NAME}_APP_FAULT) {
-        ${name}_estimate(&app->observer, &e);
-        if (${name}_app_innovation_ok(app, &e)) {
-            ${name}_step(&app->observer, app->force, app->slider_pos, app->tip_deflection);
-            ${name}_estimate(&app->observer, &e);
-            if (!${name}_app_state_finite(app, &e)) {
-                ${name}_app_fault(app, ${NAME}_APP_CAUSE_NON_FINITE);
-            } else {
-                app->state = ${NAME}_APP_RUNNING;
-                app->cause = ${NAME}_APP_CAUSE_NONE;
-                ${name}_app_count(&app->steps);
-                ${name}_app_send_estimates(app, &e);
+    bool finite;
+    ${name}_estimate(&app->observer, &e);
+    finite = ${name}_app_state_finite(app, &e);
+    if (finite) {
+        ${name}_app_count(&app->steps);
+        ${name}_app_send_estimates(app, &e, counter, step);
+    } else {
+        ${name}_app_fault(app, ${NAME}_APP_CAUSE_NON_FINITE);
+    }
+    app->next_counter = (uint8_t)((uint8_t)(counter + 1u) & 0x0Fu);
+    return finite;
+}
+
+/* The expected sample is missing: the time update with the held force answers it. */
+static void ${name}_app_predict(${name}_app_t *app)
+{
+    ${name}_predict(&app->observer, app->force);
+    if (app->predicted_run < UINT8_MAX) {
+        ++app->predicted_run;
+    }
+    ${name}_app_count(&app->predicted);
+    (void)${name}_app_publish(app, app->next_counter, ${NAME}_APP_STEP_PREDICT);
+}
+
+/* The measurement update with sample s (the force it carries, or the held one). */
+static void ${name}_app_update(${name}_app_t *app, const ${name}_app_sample_t *s,
+                               ${name}_app_step_t step)
+{
+    if (s->has_force) {
+        app->force = s->force;
+    }
+    ${name}_step(&app->observer, app->force, s->slider_pos, s->tip_deflection);
+    app->predicted_run = 0u;
+    app->due_us = s->time_us + ${NAME}_APP_DEADLINE_US;
+    if (${name}_app_publish(app, s->counter, step)) {
+        app->state = ${NAME}_APP_RUNNING;
+        app->cause = ${NAME}_APP_CAUSE_NONE;
+    }
+}
+
+/* The observer restarts at the sample's slider position (beam at rest) and takes it. */
+static void ${name}_app_restart(${name}_app_t *app, const ${name}_app_sample_t *s)
+{
+    ${name}_init(&app->observer, s->slider_pos);
+    ${name}_app_count(&app->restarts);
+    app->restart_pending = false;
+    app->innovation_samples = 0u;
+    ${name}_app_update(app, s, ${NAME}_APP_STEP_RESTART);
+}
+
+/* Use sample s in counter order (see ${name}_app.h, Samples). */
+static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
+{
+    uint8_t gap;
+    if (app->state == ${NAME}_APP_FAULT) {
+        /* latched: no step until a reset */
+    } else if (!app->sequence_started) {
+        app->sequence_started = true;
+        if (app->restart_pending) {
+            ${name}_app_restart(app, s);
+        } else if (${name}_app_innovation_ok(app, s)) {
+            ${name}_app_update(app, s, ${NAME}_APP_STEP_UPDATE);
+        } else {
+            /* FAULT latched */
+        }
+    } else {
+        gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
+        if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
+            ${name}_app_count(&app->late_samples);
+        } else if (gap > ${NAME}_APP_MAX_GAP) {
+            ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
+            ${name}_app_restart(app, s);
+        } else {
+            while ((gap > 0u) && (app->state != ${NAME}_APP_FAULT)) {
+                ${name}_app_predict(app);
+                --gap;
+            }
+            if ((app->state != ${NAME}_APP_FAULT) && ${name}_app_innovation_ok(app, s)) {
+                ${name}_app_update(app, s, ${NAME}_APP_STEP_UPDATE);
             }
         }
+    }
+}
+
+/* Use the queued samples that may go now: all of them, except that in EVENT mode a sample
+ * without its own force waits for a force frame (or for the next sample). */
+static void ${name}_app_use_queue(${name}_app_t *app)
+{
+    bool go = true;
+    while ((app->queue.count > 0u) && go) {
+        const ${name}_app_sample_t *s = ${name}_app_oldest(&app->queue);
+        if (s->has_force) {
+            go = true;
+        } else if (!app->force_valid) {
+            go = false;
+            ${name}_app_clear(&app->queue);    /* no force to step with: dropped */
+        } else {
+            go = (app->mode == ${NAME}_APP_PERIODIC) || app->force_fresh
+                 || (app->queue.count > 1u);
+        }
+        if (go) {
+            app->force_fresh = false;
+            ${name}_app_use(app, s);
+            ${name}_app_pop(&app->queue);
+        }
+    }
+}
+
+/* PERIODIC, a deadline without a sample: predict the expected one once it is overdue. */
+static void ${name}_app_predict_if_overdue(${name}_app_t *app, uint32_t now_us)
+{
+    if (app->sequence_started && (app->state != ${NAME}_APP_FAULT)
+        && ((uint32_t)(now_us - app->due_us) < 0x80000000u)) {
+        if (app->predicted_run < ${NAME}_APP_MAX_GAP) {
+            ${name}_app_predict(app);
+            app->due_us += ${NAME}_APP_SAMPLE_PERIOD_US;
+        } else {
+            ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
+        }
+    }
+}
+
+/* The counter sequence starts again at the next sample, which restarts the observer. */
+static void ${name}_app_lose_sequence(${name}_app_t *app)
+{
+    ${name}_app_clear(&app->queue);
+    if (app->sequence_started) {
+        app->sequence_started = false;
+        app->restart_pending = true;
     }
 }
 
@@ -416,7 +590,6 @@ static void ${name}_app_supervise(${name}_app_t *app, uint32_t now_us)
     if (app->sensor_valid
         && ((uint32_t)(now_us - app->sensor_time_us) > ${NAME}_APP_TIMEOUT_US)) {
         app->sensor_valid = false;
-        app->sensor_fresh = false;
         dropped = true;
     }
     if (app->force_valid
@@ -428,6 +601,7 @@ static void ${name}_app_supervise(${name}_app_t *app, uint32_t now_us)
     if (dropped) {
         ${name}_app_count(&app->timeouts);
         ${name}_app_degrade(app, ${NAME}_APP_CAUSE_TIMEOUT);
+        ${name}_app_lose_sequence(app);
     }
 }
 
@@ -444,26 +618,40 @@ static void ${name}_app_task_reset(${name}_app_t *app, float slider_pos)
     ${name}_init(&app->observer, slider_pos);
     app->state = ${NAME}_APP_INIT;
     app->cause = ${NAME}_APP_CAUSE_NONE;
-    app->slider_pos = slider_pos;
-    app->tip_deflection = 0.0f;
+    ${name}_app_clear(&app->queue);
     app->sensor_time_us = 0u;
     app->sensor_valid = false;
-    app->sensor_fresh = false;
     app->force_valid = false;
     app->force_fresh = false;
+    app->sequence_started = false;
+    app->restart_pending = false;
+    app->next_counter = 0u;
+    app->predicted_run = 0u;
+    app->due_us = 0u;
     app->innovation_samples = 0u;
 }
 
 static void ${name}_app_task_set_mode(${name}_app_t *app, ${name}_app_mode_t mode)
 {
     app->mode = mode;
-    app->sensor_fresh = false;
-    app->force_fresh = false;
     app->grid_started = false;
 }
 
-/* The take: what rx stored since the last one, into `in`; the inbox starts over. */
-static void ${name}_app_take(${name}_app_t *app, ${name}_app_inbox_t *in)
+/* What rx stored since the last take, besides the samples. */
+typedef struct {
+    float force;
+    uint32_t force_time_us;
+    bool force_pending;
+    bool invalid_input;
+    bool resync;
+    bool command_reset;
+    float command_position;
+    uint8_t command_mode;
+} ${name}_app_taken_t;
+
+/* The take: the inbox's flags into `in`, its samples into `samples`; the inbox starts over. */
+static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
+                             ${name}_app_queue_t *samples)
 {
     ${name}_app_inbox_t *box = &app->mailbox.inbox;
     uint8_t i;
@@ -471,29 +659,33 @@ static void ${name}_app_take(${name}_app_t *app, ${name}_app_inbox_t *in)
     for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
         app->rx_count[i] = app->mailbox.rx_count[i];
     }
-    in->sensor_slot = box->sensor_slot;
-    in->force_slot = box->force_slot;
-    in->slider_pos = box->slider_pos;
-    in->tip_deflection = box->tip_deflection;
+    ${name}_app_clear(samples);
+    while (box->queue.count > 0u) {
+        ${name}_app_push(samples, ${name}_app_oldest(&box->queue));
+        ${name}_app_pop(&box->queue);
+    }
     in->force = box->force;
+    in->force_time_us = box->force_stream.time_us;
+    in->force_pending = box->force_pending;
     in->invalid_input = box->invalid_input;
+    in->resync = box->resync;
     in->command_reset = box->command_reset;
     in->command_position = box->command_position;
     in->command_mode = box->command_mode;
-    box->sensor_slot.pending = false;
-    box->sensor_slot.fresh = false;
-    box->force_slot.pending = false;
-    box->force_slot.fresh = false;
+    box->force_pending = false;
     box->invalid_input = false;
+    box->resync = false;
     box->command_reset = false;
     box->command_mode = 0u;
     ${NAME}_PORT_UNLOCK(app->port);
 }
 
 /* What was taken, in arrival order's effect: rejections, then the commands (a reset drops
- * the samples received before it, in rx), then the samples. */
-static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_inbox_t *in)
+ * the samples received before it, in rx), then a counter jump, then the samples. */
+static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_taken_t *in,
+                              const ${name}_app_queue_t *samples)
 {
+    uint8_t i;
     if (in->invalid_input) {
         ${name}_app_degrade(app, ${NAME}_APP_CAUSE_INVALID_INPUT);
     }
@@ -507,30 +699,35 @@ static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_inbox_t *in)
     if (in->command_reset) {
         ${name}_app_task_reset(app, in->command_position);
     }
-    if (in->sensor_slot.pending) {
-        app->slider_pos = in->slider_pos;
-        app->tip_deflection = in->tip_deflection;
-        app->sensor_time_us = in->sensor_slot.time_us;
-        app->sensor_valid = true;
-        app->sensor_fresh = app->sensor_fresh || in->sensor_slot.fresh;
+    if (in->resync) {
+        ${name}_app_lose_sequence(app);
     }
-    if (in->force_slot.pending) {
+    if (in->force_pending) {
         app->force = in->force;
-        app->force_time_us = in->force_slot.time_us;
+        app->force_time_us = in->force_time_us;
         app->force_valid = true;
-        app->force_fresh = app->force_fresh || in->force_slot.fresh;
+        app->force_fresh = true;
+    }
+    for (i = 0u; i < samples->count; ++i) {
+        const ${name}_app_sample_t *s =
+            &samples->samples[(uint8_t)((uint8_t)(samples->head + i) % ${NAME}_APP_QUEUE_LEN)];
+        ${name}_app_push(&app->queue, s);
+        app->sensor_time_us = s->time_us;
+        app->sensor_valid = true;
+        if (s->has_force) {
+            app->force_time_us = s->time_us;
+            app->force_valid = true;
+        }
     }
 }
 
-/* EVENT: a complete fresh sample set. PERIODIC: a deadline of the sample grid passed (the
- * first one period after the first call in this mode; the grid advances whether or not a
- * valid sample is held). */
+/* EVENT: always. PERIODIC: a deadline of the sample grid passed (the first one period
+ * after the first call in this mode). */
 static bool ${name}_app_step_due(${name}_app_t *app, uint32_t now_us)
 {
-    bool due = false;
-    if (app->mode == ${NAME}_APP_EVENT) {
-        due = app->sensor_fresh && app->force_fresh;
-    } else {
+    bool due = true;
+    if (app->mode == ${NAME}_APP_PERIODIC) {
+        due = false;
         if (!app->grid_started) {
             app->next_step_us = now_us + ${NAME}_APP_SAMPLE_PERIOD_US;
             app->grid_started = true;
@@ -540,7 +737,7 @@ static bool ${name}_app_step_due(${name}_app_t *app, uint32_t now_us)
                 app->next_step_us = now_us;
             }
             app->next_step_us += ${NAME}_APP_SAMPLE_PERIOD_US;
-            due = app->sensor_valid && app->force_valid;
+            due = true;
         }
     }
     return due;
@@ -548,12 +745,17 @@ static bool ${name}_app_step_due(${name}_app_t *app, uint32_t now_us)
 
 void ${name}_app_process(${name}_app_t *app, uint32_t now_us)
 {
-    ${name}_app_inbox_t in;
+    ${name}_app_taken_t in;
+    ${name}_app_queue_t samples;
     ${name}_app_supervise(app, now_us);
-    ${name}_app_take(app, &in);
-    ${name}_app_apply(app, &in);
+    ${name}_app_take(app, &in, &samples);
+    ${name}_app_apply(app, &in, &samples);
     if (${name}_app_step_due(app, now_us)) {
-        ${name}_app_step(app);
+        uint32_t steps = app->steps;
+        ${name}_app_use_queue(app);
+        if ((app->mode == ${NAME}_APP_PERIODIC) && (app->steps == steps)) {
+            ${name}_app_predict_if_overdue(app, now_us);
+        }
     }
     ${name}_app_status_if_due(app, now_us);
 }
@@ -568,29 +770,31 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
         mb->e2e[i].last_counter = 0u;
         mb->e2e[i].synced = false;
     }
-    for (i = 0u; i < ${NAME}_APP_NTX; ++i) {
-        app->tx_counter[i] = 0u;
-    }
     for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
         mb->rx_count[i] = 0u;
     }
     for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
         app->rx_count[i] = 0u;
     }
-    mb->inbox.sensor_slot.time_us = 0u;
-    mb->inbox.force_slot.time_us = 0u;
-    ${name}_app_drop(&mb->inbox.sensor_slot);
-    ${name}_app_drop(&mb->inbox.force_slot);
-    mb->inbox.slider_pos = 0.0f;
-    mb->inbox.tip_deflection = 0.0f;
+    ${name}_app_clear(&mb->inbox.queue);
+    mb->inbox.sensor.time_us = 0u;
+    mb->inbox.sensor.held = false;
+    mb->inbox.force_stream.time_us = 0u;
+    mb->inbox.force_stream.held = false;
     mb->inbox.force = 0.0f;
+    mb->inbox.force_pending = false;
     mb->inbox.invalid_input = false;
+    mb->inbox.resync = false;
     mb->inbox.command_reset = false;
     mb->inbox.command_position = 0.0f;
     mb->inbox.command_mode = 0u;
+    app->status_counter = 0u;
     app->timeouts = 0u;
     app->tx_failed = 0u;
     app->steps = 0u;
+    app->predicted = 0u;
+    app->late_samples = 0u;
+    app->restarts = 0u;
     app->status_page = 0u;
     app->status_sent = false;
     app->status_time_us = 0u;
@@ -604,17 +808,15 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
 void ${name}_app_reset(${name}_app_t *app, float slider_pos)
 {
     ${NAME}_PORT_LOCK(app->port);
-    ${name}_app_drop(&app->mailbox.inbox.sensor_slot);
-    ${name}_app_drop(&app->mailbox.inbox.force_slot);
+    ${name}_app_clear(&app->mailbox.inbox.queue);
+    app->mailbox.inbox.sensor.held = false;
+    app->mailbox.inbox.force_stream.held = false;
+    app->mailbox.inbox.force_pending = false;
     ${NAME}_PORT_UNLOCK(app->port);
     ${name}_app_task_reset(app, slider_pos);
 }
 
 void ${name}_app_set_mode(${name}_app_t *app, ${name}_app_mode_t mode)
 {
-    ${NAME}_PORT_LOCK(app->port);
-    app->mailbox.inbox.sensor_slot.fresh = false;
-    app->mailbox.inbox.force_slot.fresh = false;
-    ${NAME}_PORT_UNLOCK(app->port);
     ${name}_app_task_set_mode(app, mode);
 }

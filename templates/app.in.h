@@ -12,36 +12,60 @@
  *   1. identifier and format  (unknown: ${NAME}_APP_RX_UNKNOWN_ID)
  *   2. length equal to the DBC length, FD flag as in the DBC  (${NAME}_APP_RX_BAD_DLC)
  *   3. E2E CRC-8 SAE J1850 over the data ID and bytes 1..len-1  (${NAME}_APP_RX_BAD_CRC)
- *   4. alive counter step d = (counter - last) mod 16: d == 0 repeated
- *      (${NAME}_APP_RX_REPEATED_COUNTER), d > ${NAME}_APP_MAX_COUNTER_DELTA jumped
- *      (${NAME}_APP_RX_JUMPED_COUNTER; the counter becomes the new reference). The first
- *      frame after init or a timeout is accepted whatever its counter.
+ *   4. alive counter step d = (counter - last) mod 16 against the last accepted frame of
+ *      its stream: d == 0 repeated (${NAME}_APP_RX_REPEATED_COUNTER); d >= 16 -
+ *      ${NAME}_APP_LATE_WINDOW late, behind the last accepted one: reordered or delayed on
+ *      the bus (${NAME}_APP_RX_LATE_COUNTER; the reference stays); otherwise d >
+ *      ${NAME}_APP_MAX_COUNTER_DELTA jumped (${NAME}_APP_RX_JUMPED_COUNTER; the counter
+ *      becomes the new reference). The first frame after init or a timeout is accepted
+ *      whatever its counter.
  *   5. every signal within its DBC [min, max]  (${NAME}_APP_RX_OUT_OF_RANGE)
  *
  * Two contexts (see ${name}_port.h):
  *   ${name}_app_rx       interrupt (or task): validates one frame and stores the accepted
- *                        sample or command in the mailbox (app->mailbox); O(1), never
- *                        steps, packs or sends.
+ *                        sample (in a queue of ${NAME}_APP_QUEUE_LEN) or command in the
+ *                        mailbox (app->mailbox); O(1), never steps, packs or sends.
  *   ${name}_app_process  task: takes the mailbox, supervises the input timeout, steps the
  *                        observer, sends the estimate and status frames, applies commands.
  *   ${NAME}_PORT_LOCK/UNLOCK cover only the mailbox hand-over (rx's store, process's take).
  *
+ * Samples. A sensor sample is known by its content: its alive counter (SensorCounter), not
+ * its arrival time. Each one is used in at most one measurement update, in counter order;
+ * the observer state always answers one sample (xhat[k+1] after sample k):
+ *   - the next expected sample: an update (${name}_step);
+ *   - a counter d = 1..${NAME}_APP_MAX_GAP ahead of the expected one: the d samples in
+ *     between are missing; d predict-only steps with the held force (${name}_predict)
+ *     bridge them, then the update;
+ *   - a counter behind the expected one (up to ${NAME}_APP_LATE_WINDOW): a late sample,
+ *     predicted over already; dropped (LateSamples + 1);
+ *   - further ahead (a gap past the bound), after a timeout or after a jumped counter: the
+ *     observer restarts at the sample's slider position and is updated with it
+ *     (Restarts + 1; the jumped frame itself is rejected, the next good one restarts).
+ * Every step sends the estimate frames with the alive counter of the sample they answer
+ * and EstStep UPDATE, PREDICT or RESTART.
+ *
  * Scheduling (mode):
- *   EVENT     process steps once per complete fresh sample set (a new valid sensor and
- *             force sample since the last step): call it after every rx (lockstep).
- *   PERIODIC  process steps with the latest valid sample at the first call at or after
- *             each deadline of its own sample grid (period ${NAME}_APP_SAMPLE_PERIOD_US,
- *             the first deadline one period after the first process call in this mode;
- *             a grid more than 10 periods behind restarts from now): call it once when
- *             the port's timer starts and then at least once per period.
+ *   EVENT     process uses every taken sample at once (with a separate force frame: once
+ *             a force came since the last update, or the next sample is there): call it
+ *             after every rx (lockstep; the sample stream is the clock).
+ *   PERIODIC  process uses the samples at the first call at or after each deadline of its
+ *             own sample grid (period ${NAME}_APP_SAMPLE_PERIOD_US, the first deadline one
+ *             period after the first process call in this mode; a grid more than 10
+ *             periods behind restarts from now): every sample taken since the last
+ *             deadline, in order. At a deadline without one, when the next sample is
+ *             overdue (${NAME}_APP_DEADLINE_US after the previous one arrived, then every
+ *             period), a predict-only step answers it, at most ${NAME}_APP_MAX_GAP in a
+ *             row (then DEGRADED, cause LOST_SAMPLES, until a sample comes); if it arrives
+ *             after all, it is late. Call process once when the port's timer starts and
+ *             then at least once per period.
  *   In both, a sample older than ${NAME}_APP_TIMEOUT_US is dropped (checked in every
  *   process call; rx resynchronizes the alive counters by the same rule): no step until a
- *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT).
+ *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT); the new one restarts.
  *
  * State:  INIT      after init or reset, until the first step
- *         RUNNING   the last step succeeded
- *         DEGRADED  stale input (timeout) or an input frame was rejected; no estimate
- *                   frame until the next step
+ *         RUNNING   the last update succeeded
+ *         DEGRADED  stale input (timeout), an input frame was rejected, or more samples
+ *                   missing than predict-only steps may bridge; until the next update
  *         FAULT     |Z - Zhat| > ${NAME}_APP_INNOVATION_SLIDER_M or |w(L) - what(L)| >
  *                   ${NAME}_APP_INNOVATION_TIP_M on ${NAME}_APP_FAULT_SAMPLES consecutive
  *                   samples, or a non-finite state; latched until a reset, no step and
@@ -68,6 +92,10 @@ extern "C" {
 #define ${NAME}_APP_CONFIG_HASH32 ${config_hash32}   /* first 32 bits of the config hash */
 #define ${NAME}_APP_TIMEOUT_US ${timeout_us}u          /* GenMsgTimeoutTime of the inputs */
 #define ${NAME}_APP_MAX_COUNTER_DELTA ${max_counter_delta}u       /* E2EMaxDeltaCounter */
+#define ${NAME}_APP_MAX_GAP ${max_gap}u                  /* missing samples bridged: delta - 1 */
+#define ${NAME}_APP_LATE_WINDOW ${late_window}u              /* counters behind: late, not a jump */
+#define ${NAME}_APP_QUEUE_LEN ${queue_len}u                /* sensor samples rx holds for process */
+#define ${NAME}_APP_DEADLINE_US ${deadline_us}u          /* PERIODIC: overdue after the previous */
 #define ${NAME}_APP_STATUS_PERIOD_US ${status_period_us}u   /* GenMsgCycleTime of Status */
 #define ${NAME}_APP_SAMPLE_PERIOD_US ${sample_period_us}u   /* observer sample time: periodic grid */
 #define ${NAME}_APP_INNOVATION_SLIDER_M ${innovation_slider}  /* FAULT bound of |Z - Zhat|, m */
@@ -99,7 +127,8 @@ typedef enum {
     ${NAME}_APP_CAUSE_TIMEOUT = 1,
     ${NAME}_APP_CAUSE_INVALID_INPUT = 2,
     ${NAME}_APP_CAUSE_INNOVATION = 3,
-    ${NAME}_APP_CAUSE_NON_FINITE = 4
+    ${NAME}_APP_CAUSE_NON_FINITE = 4,
+    ${NAME}_APP_CAUSE_LOST_SAMPLES = 5
 } ${name}_app_cause_t;
 
 /* Outcome of ${name}_app_rx: accepted or the reason of the rejection. */
@@ -111,8 +140,16 @@ typedef enum {
     ${NAME}_APP_RX_JUMPED_COUNTER = 4,
     ${NAME}_APP_RX_OUT_OF_RANGE = 5,
     ${NAME}_APP_RX_UNKNOWN_ID = 6,
-    ${NAME}_APP_RX_NRESULTS = 7
+    ${NAME}_APP_RX_LATE_COUNTER = 7,
+    ${NAME}_APP_RX_NRESULTS = 8
 } ${name}_app_rx_t;
+
+/* How a step used its sample, as the estimate frames' EstStep signal. */
+typedef enum {
+    ${NAME}_APP_STEP_UPDATE = 0,
+    ${NAME}_APP_STEP_PREDICT = 1,
+    ${NAME}_APP_STEP_RESTART = 2
+} ${name}_app_step_t;
 
 /* E2E receive state of one input stream. */
 typedef struct {
@@ -120,22 +157,38 @@ typedef struct {
     bool synced;          /* last_counter is valid (false: accept any counter) */
 } ${name}_app_e2e_t;
 
-/* One input stream's latest accepted sample, as rx stored it. */
+/* One accepted sensor sample. */
 typedef struct {
-    uint32_t time_us; /* reception time */
-    bool pending;     /* stored by rx, not taken by process yet */
-    bool fresh;       /* counts for the EVENT-mode step (a mode change clears it) */
-    bool held;        /* rx's view: not timed out or reset (alive counter resync rule) */
-} ${name}_app_slot_t;
+    float slider_pos;     /* Z, m */
+    float tip_deflection; /* w(L), m */
+    float force;          /* N, the force held over [k, k+1) when has_force */
+    uint32_t time_us;     /* reception time */
+    uint8_t counter;      /* SensorCounter: which sample it is */
+    bool has_force;       /* the sensor frame carries the force */
+} ${name}_app_sample_t;
+
+/* Samples in arrival order, oldest first (a full queue drops its oldest). */
+typedef struct {
+    ${name}_app_sample_t samples[${NAME}_APP_QUEUE_LEN];
+    uint8_t head;         /* index of the oldest */
+    uint8_t count;
+} ${name}_app_queue_t;
+
+/* rx's view of one input stream, for the alive-counter resync rule. */
+typedef struct {
+    uint32_t time_us; /* reception time of its latest accepted frame */
+    bool held;        /* that frame is not timed out or reset */
+} ${name}_app_stream_t;
 
 /* What rx stored for process since the last take. */
 typedef struct {
-    ${name}_app_slot_t sensor_slot;   /* slider_pos, tip_deflection */
-    ${name}_app_slot_t force_slot;    /* force */
-    float slider_pos;                 /* m */
-    float tip_deflection;             /* m */
-    float force;                      /* N */
+    ${name}_app_queue_t queue;        /* accepted sensor samples */
+    ${name}_app_stream_t sensor;      /* the sensor stream */
+    ${name}_app_stream_t force_stream; /* a force frame of its own */
+    float force;                      /* N, the latest force frame's */
+    bool force_pending;               /* a force frame was stored since the last take */
     bool invalid_input;               /* an input frame was rejected */
+    bool resync;                      /* the sensor counter jumped: restart at the next */
     bool command_reset;               /* a Command with Reset = 1 was accepted ... */
     float command_position;           /* ... its ResetPosition (the latest), m */
     uint8_t command_mode;             /* Mode of the latest Command: 0 keep, else the mode */
@@ -157,23 +210,29 @@ typedef struct {
     ${name}_app_mode_t mode;
     ${name}_app_state_t state;
     ${name}_app_cause_t cause;
-    float slider_pos;                  /* latest valid Z, m */
-    float tip_deflection;              /* latest valid w(L), m */
-    float force;                       /* latest valid force, N */
-    uint32_t sensor_time_us;           /* reception time of slider_pos, tip_deflection */
-    uint32_t force_time_us;            /* reception time of force */
-    bool sensor_valid;                 /* slider_pos, tip_deflection held (not timed out) */
+    ${name}_app_queue_t queue;         /* taken samples not used yet */
+    float force;                       /* the held force, N */
+    uint32_t sensor_time_us;           /* reception time of the latest sensor sample */
+    uint32_t force_time_us;            /* reception time of the latest force frame */
+    bool sensor_valid;                 /* a sensor sample is held (not timed out) */
     bool force_valid;                  /* force held (not timed out) */
-    bool sensor_fresh;                 /* new sensor sample since the last step */
-    bool force_fresh;                  /* new force sample since the last step */
+    bool force_fresh;                  /* EVENT, force frame of its own: one since the update */
+    bool sequence_started;             /* next_counter is valid */
+    bool restart_pending;              /* the next sample restarts the observer */
+    uint8_t next_counter;              /* SensorCounter of the sample the observer expects */
+    uint8_t predicted_run;             /* predict-only steps since the last update */
+    uint32_t due_us;                   /* PERIODIC: the expected sample is overdue from here */
     bool grid_started;                 /* PERIODIC: next_step_us is set */
     uint32_t next_step_us;             /* PERIODIC: next deadline of the sample grid */
     uint16_t innovation_samples;       /* consecutive samples beyond an innovation bound */
-    uint8_t tx_counter[${NAME}_APP_NTX];           /* alive counter of the next sent frame */
+    uint8_t status_counter;            /* alive counter of the next status frame */
     uint32_t rx_count[${NAME}_APP_RX_NRESULTS];    /* mailbox.rx_count as of the last take */
     uint32_t timeouts;                 /* times the input went stale (saturating) */
     uint32_t tx_failed;                /* frames ${name}_port_send dropped (saturating) */
-    uint32_t steps;                    /* observer steps since init (saturating) */
+    uint32_t steps;                    /* observer steps since init, both kinds (saturating) */
+    uint32_t predicted;                /* predict-only steps (saturating) */
+    uint32_t late_samples;             /* samples that came after their prediction (saturating) */
+    uint32_t restarts;                 /* restarts at a sample's position (saturating) */
     uint8_t status_page;               /* Page of the next status frame */
     bool status_sent;                  /* a status frame was sent since init */
     uint32_t status_time_us;           /* when the last status frame was sent */
@@ -194,20 +253,19 @@ ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame
                                 uint32_t now_us);
 
 /* Context: task. Take the mailbox, supervise the input timeout, apply commands, step the
- * observer (EVENT: on a complete fresh sample set; PERIODIC: on its sample grid), send
- * the estimate frames after a step and the status frame when due. Call it after rx (or
- * when the RX interrupt signals the task) and at least every ${NAME}_APP_SAMPLE_PERIOD_US
- * (PERIODIC) or ${NAME}_APP_STATUS_PERIOD_US (EVENT). */
+ * observer (EVENT: on every sample taken; PERIODIC: on its sample grid, predicting an
+ * overdue sample), send the estimate frames after each step and the status frame when
+ * due. Call it after rx (or when the RX interrupt signals the task) and at least every
+ * ${NAME}_APP_SAMPLE_PERIOD_US (PERIODIC) or ${NAME}_APP_STATUS_PERIOD_US (EVENT). */
 void ${name}_app_process(${name}_app_t *app, uint32_t now_us);
 
 /* Context: task. What a Command frame with Reset = 1 does: observer re-initialized at
- * slider_pos (m), state INIT, fault cleared, held and pending samples dropped; counters
- * are kept. */
+ * slider_pos (m), state INIT, fault cleared, held and queued samples dropped (the next
+ * sample starts the counter sequence); counters are kept. */
 void ${name}_app_reset(${name}_app_t *app, float slider_pos);
 
-/* Context: task. What a Command frame with Mode = EVENT or PERIODIC does (held and
- * pending samples are no longer fresh, so the new mode starts with the next sample; the
- * PERIODIC grid restarts at the next process call). */
+/* Context: task. What a Command frame with Mode = EVENT or PERIODIC does: the PERIODIC
+ * grid restarts at the next process call; queued samples are used in the new mode. */
 void ${name}_app_set_mode(${name}_app_t *app, ${name}_app_mode_t mode);
 
 /* Any context (pure). The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR

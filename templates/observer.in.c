@@ -25,6 +25,11 @@ void ${name}_step(${name}_state_t *s, float force, float slider_pos, float tip_d
     ${name}_casadi_step(s->xhat, force, y, s->xhat);
 }
 
+void ${name}_predict(${name}_state_t *s, float force)
+{
+    ${name}_casadi_predict(s->xhat, force, s->xhat);
+}
+
 void ${name}_estimate(const ${name}_state_t *s, ${name}_estimate_t *e)
 {
     float out[${NAME}_CASADI_NOUT];

@@ -5,7 +5,9 @@
  *
  * Improved Luenberger observer (Ju et al., JVE 2015, eq. 14), discrete predictor in
  * innovation form:
- *   xhat[k+1] = F xhat[k] + G_u force[k] + G_y (y[k] - C xhat[k]),  y = [Z, w(L)].
+ *   xhat[k+1] = F xhat[k] + G_u force[k] + G_y (y[k] - C xhat[k]),  y = [Z, w(L)],
+ * and for a sample whose measurements are missing the model's time update alone:
+ *   xhat[k+1] = A_d xhat[k] + B_d force[k]   (${name}_predict).
  *
  * Design report
  *   model:              ${modes} mode(s), ${basis} basis, ${formulation} formulation
@@ -62,6 +64,12 @@ void ${name}_init(${name}_state_t *s, float slider_pos0);
 /* One sample: takes the sample-k measurements slider_pos (Z, m) and tip_deflection
  * (w(L), m) and the force (N) held over [k, k+1); leaves xhat[k+1] in s. */
 void ${name}_step(${name}_state_t *s, float force, float slider_pos, float tip_deflection);
+
+/* One sample without its measurements (e.g. a missed ADC reading or a lost frame): the
+ * time update with the force (N) held over [k, k+1), no correction; leaves xhat[k+1] in
+ * s. Use it for the missing sample only, then go on with ${name}_step: calling it instead
+ * of a step that has its measurements throws their information away. */
+void ${name}_predict(${name}_state_t *s, float force);
 
 /* Reads the current xhat: Zhat, dZhat/dt, what(L) and what(x_l) at each point. */
 void ${name}_estimate(const ${name}_state_t *s, ${name}_estimate_t *e);

@@ -12,9 +12,11 @@ In the spirit of AUTOSAR E2E profiles 1 and 11 (not claimed bit-compatible with 
   low byte first, followed by the payload bytes 1 .. len-1 (all but the CRC byte);
 * the counter counts 0..15 and wraps; a receiver accepts a frame when
   ``1 <= (received - last) mod 16 <= max_counter_delta``, calls a difference of 0 a
-  repetition and a larger one a jump. The first frame after start-up (or after a timeout)
-  is accepted whatever its counter; after a jump the received counter becomes the new
-  reference (the frame itself is rejected), so one lost burst does not lock a stream out.
+  repetition, one of ``16 - late_window(max_counter_delta)`` .. 15 a late frame (behind the
+  last accepted one: reordered or delayed on the bus; the reference stays) and anything
+  between a jump. The first frame after start-up (or after a timeout) is accepted whatever
+  its counter; after a jump the received counter becomes the new reference (the frame
+  itself is rejected), so one lost burst does not lock a stream out.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ __all__ = [
     "crc8_sae_j1850",
     "crc8_table",
     "frame_crc",
+    "late_window",
     "next_counter",
 ]
 
@@ -57,6 +60,7 @@ class CounterCheck(Enum):
 
     ACCEPTED = "accepted"
     REPEATED = "repeated"
+    LATE = "late"
     JUMPED = "jumped"
 
 
@@ -138,6 +142,15 @@ def next_counter(counter: int) -> int:
     return (counter + 1) % COUNTER_MODULUS
 
 
+def late_window(max_delta: int) -> int:
+    """How far behind the last accepted counter a frame is late rather than a jump.
+
+    ``min(max_delta, 15 - max_delta)``: as far back as a frame may step forward, and never
+    overlapping the forward window (1..``max_delta``), so no difference mod 16 is both.
+    """
+    return min(max_delta, COUNTER_MODULUS - 1 - max_delta)
+
+
 def check_counter(last: int | None, received: int, max_delta: int) -> CounterCheck:
     """Classify a received alive counter against the last accepted one.
 
@@ -155,11 +168,14 @@ def check_counter(last: int | None, received: int, max_delta: int) -> CounterChe
     -------
     CounterCheck
         ``ACCEPTED`` for ``1 <= (received - last) mod 16 <= max_delta``, ``REPEATED`` for
-        a difference of 0, ``JUMPED`` otherwise.
+        a difference of 0, ``LATE`` for one of ``16 - late_window(max_delta)`` .. 15,
+        ``JUMPED`` otherwise.
     """
     if last is None:
         return CounterCheck.ACCEPTED
     delta = (received - last) % COUNTER_MODULUS
     if delta == 0:
         return CounterCheck.REPEATED
+    if delta >= COUNTER_MODULUS - late_window(max_delta):
+        return CounterCheck.LATE
     return CounterCheck.ACCEPTED if delta <= max_delta else CounterCheck.JUMPED

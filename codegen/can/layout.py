@@ -20,8 +20,11 @@ offset 0; every frame is E2E protected, see :mod:`tflm_codegen.can.e2e`):
   and ``Mode`` (keep, event, periodic);
 * ``Estimate1`` .. ``EstimateN`` (Observer -> Controller), consecutive identifiers:
   ``EstSliderPosition``, ``EstSliderVelocity``, ``EstTipDeflection``, ``EstDeflection1..``
-  (one per ``observer.points``), packed in that order, a new frame when the next signal
-  does not fit;
+  (one per ``observer.points``) and ``EstStep`` (how the step that produced the estimate
+  used its sample: UPDATE, PREDICT, RESTART), packed in that order, a new frame when the
+  next signal does not fit. Their alive counter is not a transmission count: it is the
+  ``SensorCounter`` of the sample the estimate answers (x̂[k+1] after sample k), so every
+  frame says which sample it belongs to;
 * ``Status`` (Observer -> Controller): ``State``, ``StatusMode``, ``Cause`` in every frame
   and, multiplexed by ``Page``, the config hash and the reject, timeout and TX-failure
   counters.
@@ -56,6 +59,8 @@ __all__ = [
     "RESET_CHOICES",
     "STATE_CHOICES",
     "STATUS_PAGES",
+    "STEP_CHOICES",
+    "STEP_SIGNAL",
     "FrameLayout",
     "SignalLayout",
     "counter_signal",
@@ -81,10 +86,17 @@ NODE_PLANT, NODE_CONTROLLER, NODE_OBSERVER = "Plant", "Controller", "Observer"
 STATE_CHOICES = {0: "INIT", 1: "RUNNING", 2: "DEGRADED", 3: "FAULT"}
 MODE_CHOICES = {1: "EVENT", 2: "PERIODIC"}
 COMMAND_MODE_CHOICES = {0: "KEEP", 1: "EVENT", 2: "PERIODIC"}
-CAUSE_CHOICES = {0: "NONE", 1: "TIMEOUT", 2: "INVALID_INPUT", 3: "INNOVATION", 4: "NON_FINITE"}
+CAUSE_CHOICES = {0: "NONE", 1: "TIMEOUT", 2: "INVALID_INPUT", 3: "INNOVATION", 4: "NON_FINITE",
+                 5: "LOST_SAMPLES"}
+STEP_CHOICES = {0: "UPDATE", 1: "PREDICT", 2: "RESTART"}
+"""``EstStep``: the sample's measurements corrected the estimate (UPDATE); they were missing,
+a time update with the held force stood in (PREDICT); the observer was re-initialised at the
+sample's slider position and then updated with it (RESTART)."""
+STEP_SIGNAL = f"{ESTIMATE_PREFIX}Step"
+"""Name of the estimate frames' step-kind signal (:data:`STEP_CHOICES`)."""
 RESET_CHOICES = {0: "NONE", 1: "RESET"}
 PAGE_CHOICES = {0: "IDENTITY", 1: "REJECTS_FORMAT", 2: "REJECTS_COUNTER",
-                3: "REJECTS_CONTENT", 4: "SUPERVISION"}
+                3: "REJECTS_CONTENT", 4: "SUPERVISION", 5: "SAMPLE_ORDER", 6: "SAMPLE_GAPS"}
 
 STATUS_PAGES: tuple[tuple[tuple[str, int, str], ...], ...] = (
     (("ConfigHash", 32, "first 32 bits of the config hash (SHA-256, big-endian)"),),
@@ -96,6 +108,14 @@ STATUS_PAGES: tuple[tuple[tuple[str, int, str], ...], ...] = (
      ("RejectedUnknownId", 16, "frames received with an identifier the observer does not use")),
     (("Timeouts", 16, "times the input went stale (no valid sample for GenMsgTimeoutTime)"),
      ("TxFailed", 16, "frames the port could not send")),
+    (("RejectedLate", 16, "input frames rejected for a counter behind the last accepted one "
+      "(reordered or late on the bus)"),
+     ("LateSamples", 16, "sensor samples that came after the observer had predicted past them "
+      "(periodic deadline)")),
+    (("PredictedSamples", 16, "predict-only steps: samples missing in a bridged counter gap or "
+      "at their deadline"),
+     ("Restarts", 16, "re-initialisations at a sample's slider position after a timeout or a "
+      "gap past E2EMaxDeltaCounter")),
 )
 """Status pages: (signal, bits, comment) of each ``Page`` value; counters saturate."""
 
@@ -215,11 +235,16 @@ def counter_signal(frame: str) -> str:
     return f"{frame}Counter"
 
 
-def _e2e_signals(frame: str) -> list[SignalLayout]:
+def _e2e_signals(frame: str,
+                 counter: str = "E2E alive counter, +1 (mod 16) per frame sent"
+                 ) -> list[SignalLayout]:
     return [_counter(crc_signal(frame), 0, 8, "E2E CRC-8 SAE J1850 over E2EDataID (low byte "
                      "first) and bytes 1..len-1"),
-            _counter(counter_signal(frame), 8, 4, "E2E alive counter, +1 (mod 16) per frame "
-                     "sent")]
+            _counter(counter_signal(frame), 8, 4, counter)]
+
+
+_ESTIMATE_COUNTER = ("E2E alive counter: the SensorCounter of the sample this estimate "
+                     "answers (x[k+1] after sample k); +1 per sample")
 
 
 def _packed(signals: list[tuple[str, SignalRange, str, str]], start: int) -> list[SignalLayout]:
@@ -352,10 +377,19 @@ def _estimate_frames(can: CanConfig, points: tuple[float, ...], cycle: int,
             used = E2E_BITS
         groups[-1].append(output)
         used += output[1].bits
+    step_bits = max(STEP_CHOICES).bit_length()
+    if used + step_bits > _capacity(can.fd):
+        groups.append([])
+        used = E2E_BITS
+    step = _enum(STEP_SIGNAL, used, step_bits, STEP_CHOICES,
+                 "UPDATE: the sample's measurements corrected the estimate; PREDICT: they were "
+                 "missing (a time update with the held force); RESTART: re-initialised at the "
+                 "sample's slider position, then updated")
     cfg = can.frames["estimate"]
     return [frame("estimate", f"Estimate{k + 1}", cfg,
-                  [*_e2e_signals(f"Estimate{k + 1}"), *_packed(group, E2E_BITS)], cycle, False,
-                  NODE_OBSERVER, (NODE_CONTROLLER,),
+                  [*_e2e_signals(f"Estimate{k + 1}", _ESTIMATE_COUNTER),
+                   *_packed(group, E2E_BITS), *([step] if k == len(groups) - 1 else [])],
+                  cycle, False, NODE_OBSERVER, (NODE_CONTROLLER,),
                   f"estimate part {k + 1} of {len(groups)}, read after the step of sample k "
                   "(x[k+1])", frame_id=cfg.id + k, data_id=cfg.data_id + k)
             for k, group in enumerate(groups)]
@@ -364,7 +398,7 @@ def _estimate_frames(can: CanConfig, points: tuple[float, ...], cycle: int,
 def _status_signals() -> list[SignalLayout]:
     signals = [*_e2e_signals("Status"),
                _enum("State", 12, 4, STATE_CHOICES, "INIT: no step yet; RUNNING; DEGRADED: "
-                     "stale or invalid input; FAULT: innovation bound or non-finite value "
+                     "stale, invalid or lost input; FAULT: innovation bound or non-finite value "
                      "(latched until Command Reset)"),
                _enum("Page", 16, 4, PAGE_CHOICES, "multiplexer: which counters follow",
                      mux="M"),

@@ -137,7 +137,9 @@ class CanConfig:
         defaults of this and ``status_cycle_ms`` are for T = 1 ms; ``gains.yaml``'s follow
         its sample time (:func:`tflm_codegen.config.can.default_cycles_ms`).
     max_counter_delta : int
-        Largest accepted alive-counter step (1..14).
+        Largest accepted alive-counter step (1..14). A sensor counter step of d bridges the
+        d − 1 samples missing in between with predict-only steps; a larger one is a gap past
+        the bound: the observer re-initialises from the next good sample.
     status_cycle_ms : int
         Period of the status frame.
     frames : dict of str to FrameConfig
@@ -152,7 +154,7 @@ class CanConfig:
 
     fd: bool = False
     timeout_ms: int = 10
-    max_counter_delta: int = 2
+    max_counter_delta: int = 4
     status_cycle_ms: int = 10
     frames: dict[str, FrameConfig] = field(default_factory=lambda: dict(DEFAULT_FRAMES))
     signals: dict[str, SignalRange] = field(default_factory=default_signals)

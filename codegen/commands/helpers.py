@@ -9,6 +9,7 @@ value ends as ``error: --steps: 'x' is not an integer; a positive integer is all
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Sequence
 from typing import TextIO
 
@@ -16,7 +17,7 @@ from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor, open_executor
 
 __all__ = ["ProgressLine", "add_executor_options", "choice_option", "executor_option",
-           "integer_option"]
+           "integer_option", "number_option"]
 
 
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
@@ -62,6 +63,25 @@ def integer_option(option: str, text: str, bounds: tuple[int, int] | None = None
         raise ConfigError(option, f"{value} is not positive", allowed)
     if bounds is not None and not bounds[0] <= value <= bounds[1]:
         raise ConfigError(option, f"{value} is out of range", allowed)
+    return value
+
+
+def number_option(option: str, text: str) -> float:
+    """The finite number ``text`` of ``option`` (its range is the caller's to check).
+
+    Raises
+    ------
+    ConfigError
+        ``text`` is not a finite number, e.g. ``--loss: 'x' is not a number; a finite
+        number is allowed``.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(option, f"{text!r} is not a number", "a finite number is allowed"
+                          ) from None
+    if not math.isfinite(value):
+        raise ConfigError(option, f"{text!r} is not finite", "a finite number is allowed")
     return value
 
 

@@ -224,6 +224,10 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
         raise ConfigError(sec.path("final_time"), f"{final_time:g} s is out of range",
                           f"observer.sample_time = {sample_time:g} s <= final_time <= "
                           f"scenario.duration = {duration:g} s is allowed")
+    if final_time <= scenario.metrics_start:
+        raise ConfigError(sec.path("final_time"), f"{final_time:g} s ends before errors are "
+                          f"scored", f"final_time > scenario.metrics_start = "
+                          f"{scenario.metrics_start:g} s is allowed")
     if search == "kalman":
         lower, upper = _parse_weight_bounds(sec, observer.kalman.weights)
     else:

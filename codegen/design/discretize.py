@@ -10,6 +10,12 @@ and, equivalently, the innovation form x̂[k+1] = F x̂[k] + Γ_u u[k] + Γ_y (y
 with F = Φ + Γ_y C, whose correction term stays small where the measurement is large
 (better conditioned in float32). Both are computed once here.
 
+A sample whose measurements are missing gets the time update of the model alone (the
+predict-only step), x̂[k+1] = A_d x̂[k] + B_d u[k] with A_d = e^{AT}, B_d the ZOH of the
+force: no correction. For the ``kalman`` route that is F and Γ_u themselves (its predictor
+is A_d x̂ + B_d u + L (y − C x̂)); for the paper's route, whose continuous correction is
+discretized with y held, F differs from A_d.
+
 :meth:`DiscreteObserver.simulate` is the float64 reference (rung L0 of the verification
 ladder): one observer, one step per sample, exactly the recursion above. Many observers
 on the same inputs (the MPGA tuner's populations) run with the blocked algorithm of
@@ -26,6 +32,7 @@ from scipy.linalg import expm
 
 __all__ = [
     "DiscreteObserver",
+    "Step",
     "discretize_observer",
     "observer_matrices",
     "spectral_radius",
@@ -53,8 +60,17 @@ def spectral_radius(Phi: np.ndarray) -> np.ndarray | float:
 
 
 @dataclass(frozen=True)
+class Step:
+    """One step of an observer run: the force held over the step (N) and the sample's
+    measurements [Z, ω(L)] (m), or None for a predict-only step (the sample is missing)."""
+
+    force: float
+    measurements: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class DiscreteObserver:
-    """Discrete observer x̂[k+1] = Φ x̂[k] + Γ_u u[k] + Γ_y y[k].
+    """Discrete observer x̂[k+1] = Φ x̂[k] + Γ_u u[k] + Γ_y y[k], and its predict-only step.
 
     Attributes
     ----------
@@ -67,6 +83,10 @@ class DiscreteObserver:
         Measurement columns for y = [Z (m), ω(L) (m)].
     C : ndarray (2, nx)
         Measurement rows (slider position, tip deflection).
+    A_d : ndarray (nx, nx)
+        The model's transition over one sample, e^{AT} (the predict-only step).
+    B_d : ndarray (nx,)
+        The model's force column over one sample (ZOH, per N).
     """
 
     sample_time: float
@@ -74,6 +94,8 @@ class DiscreteObserver:
     Gamma_u: np.ndarray
     Gamma_y: np.ndarray
     C: np.ndarray
+    A_d: np.ndarray
+    B_d: np.ndarray
 
     @property
     def F(self) -> np.ndarray:
@@ -108,6 +130,32 @@ class DiscreteObserver:
         PhiT = self.Phi.T
         for k in range(steps):
             xs[k + 1] = np.einsum("i,ij->j", xs[k], PhiT) + drive[k]
+        return xs
+
+    def run(self, steps: list[Step], x0: np.ndarray) -> np.ndarray:
+        """The float64 reference of a sequence of update and predict-only steps.
+
+        Parameters
+        ----------
+        steps : list of Step
+            In order; ``measurements`` None is a predict-only step
+            (x̂ ← A_d x̂ + B_d u), else the observer step of :meth:`simulate`.
+        x0 : ndarray (nx,)
+            x̂ before the first step.
+
+        Returns
+        -------
+        ndarray (len(steps) + 1, nx)
+            x̂ before the first step and after each one.
+        """
+        xs = np.empty((len(steps) + 1, self.Phi.shape[0]))
+        xs[0] = x0
+        for k, step in enumerate(steps):
+            if step.measurements is None:
+                xs[k + 1] = self.A_d @ xs[k] + self.B_d * step.force
+            else:
+                xs[k + 1] = (self.Phi @ xs[k] + self.Gamma_u * step.force
+                             + self.Gamma_y @ np.asarray(step.measurements, dtype=float))
         return xs
 
 
@@ -156,5 +204,6 @@ def discretize_observer(A: np.ndarray, B: np.ndarray, gain: np.ndarray, C: np.nd
         T in s.
     """
     Phi, Gamma_u, Gamma_y = observer_matrices(A, B, gain, C, sample_time)
+    A_d, B_d = zoh(A, B[:, None], sample_time)
     return DiscreteObserver(sample_time=sample_time, Phi=Phi, Gamma_u=Gamma_u,
-                            Gamma_y=Gamma_y, C=C)
+                            Gamma_y=Gamma_y, C=C, A_d=A_d, B_d=B_d[:, 0])

@@ -323,7 +323,7 @@ def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: Kal
         error_eigenvalues=s[np.lexsort((s.imag, s.real))],
         lyapunov_min_eig=lyapunov_decrease(Phi, gain.P),
         discrete=DiscreteObserver(sample_time=T, Phi=Phi, Gamma_u=gain.B_d, Gamma_y=gain.L,
-                                  C=C),
+                                  C=C, A_d=gain.A_d, B_d=gain.B_d),
         route="kalman", kalman=kalman,
     )
 

@@ -15,11 +15,12 @@ from cantools.database.can import Database, Message
 from cantools.database.can.c_source import camel_to_snake_case
 
 from tflm_codegen.can.dbc import dbc_text, load_dbc
-from tflm_codegen.can.e2e import crc8_table
+from tflm_codegen.can.e2e import crc8_table, late_window
 from tflm_codegen.can.layout import (
     CAUSE_CHOICES,
     ESTIMATE_PREFIX,
     STATUS_PAGES,
+    STEP_SIGNAL,
     counter_signal,
     crc_signal,
     frame_layout,
@@ -46,6 +47,14 @@ _TX_FIELDS = {f"{ESTIMATE_PREFIX}SliderPosition": "e->slider_pos",
 deflection[k-1])."""
 
 _DEFLECTION = f"{ESTIMATE_PREFIX}Deflection"
+
+QUEUE_LEN = 8
+"""Sensor samples the mailbox holds between two takes (and the task between two uses): a
+periodic task that runs late by up to 7 sample times loses none."""
+
+DEADLINE_SAMPLES = 2
+"""Periodic mode: the next sample is overdue this many sample times after the previous one
+arrived (one period of grace for jitter up to ±T/2), then every further period."""
 
 
 @dataclass(frozen=True)
@@ -103,22 +112,29 @@ def _tx_expression(signal_name: str) -> str:
     return _TX_FIELDS[signal_name]
 
 
+def _has_step(frame: _Frame) -> bool:
+    return any(s.name == STEP_SIGNAL for s in frame.message.signals)
+
+
 def _send_function(frame: _Frame, index: int, name: str) -> str:
-    """``<name>_app_send_<frame>``: encode each estimate (saturating into its DBC range), send."""
+    """``<name>_app_send_<frame>``: encode each estimate (saturating into its DBC range), the
+    answered sample's counter (and the step kind in the frame that carries it), send."""
     db = f"{name}_can_{frame.c_name}"
     m = frame.message
     crc, counter = crc_signal(m.name), counter_signal(m.name)
-    lines = [f"    m.{camel_to_snake_case(s.name)} = {db}_{camel_to_snake_case(s.name)}_encode("
-             f"{_tx_expression(s.name)});\n"
+    lines = [f"    m.{camel_to_snake_case(s.name)} = (uint8_t)step;\n" if s.name == STEP_SIGNAL
+             else f"    m.{camel_to_snake_case(s.name)} = {db}_{camel_to_snake_case(s.name)}"
+                  f"_encode({_tx_expression(s.name)});\n"
              for s in m.signals if s.name not in (crc, counter)]
+    step = f", {name}_app_step_t step" if _has_step(frame) else ""
     return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app,\n"
-            f"    const {name}_estimate_t *e)\n{{\n"
+            f"    const {name}_estimate_t *e, uint8_t counter{step})\n{{\n"
             f"    struct {db}_t m;\n    {name}_frame_t frame;\n"
             f"    m.{camel_to_snake_case(crc)} = 0u;\n"
-            f"    m.{camel_to_snake_case(counter)} = app->tx_counter[{index}];\n"
+            f"    m.{camel_to_snake_case(counter)} = counter;\n"
             + "".join(lines) +
             f"    (void){db}_pack(frame.data, &m, sizeof frame.data);\n"
-            f"    {name}_app_transmit(app, {index}u, &frame);\n}}\n")
+            f"    (void){name}_app_transmit(app, {index}u, &frame);\n}}\n")
 
 
 def _crc_table() -> str:
@@ -162,6 +178,7 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         for f in rx if f.message.name != "Command")
     fd = any(m.is_fd for m in db.messages)
     sensor = frames["Sensor"].message
+    max_delta = int(sensor.dbc.attributes["E2EMaxDeltaCounter"].value)
     can = config.can
     context = {
         "name": name,
@@ -183,12 +200,17 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "decode_cases": decode_cases,
         "send_functions": "\n".join(_send_function(f, i, name)
                                     for i, f in enumerate(estimates)),
-        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e);\n" for f in estimates),
+        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e, counter"
+                              f"{', step' if _has_step(f) else ''});\n" for f in estimates),
         "status_pages": str(len(STATUS_PAGES)),
         "crc_table": _crc_table(),
         "config_hash32": f"0x{config.config_hash[:8].upper()}u",
         "timeout_us": str(int(sensor.dbc.attributes["GenMsgTimeoutTime"].value) * 1000),
-        "max_counter_delta": str(int(sensor.dbc.attributes["E2EMaxDeltaCounter"].value)),
+        "max_counter_delta": str(max_delta),
+        "max_gap": str(max_delta - 1),
+        "late_window": str(late_window(max_delta)),
+        "queue_len": str(QUEUE_LEN),
+        "deadline_us": str(DEADLINE_SAMPLES * round(config.observer.sample_time * 1e6)),
         "status_period_us": str(int(status.message.cycle_time) * 1000),
         "sample_period_us": str(round(config.observer.sample_time * 1e6)),
         "innovation_slider": format_float32(can.fault.innovation_slider_position),

@@ -10,6 +10,9 @@ The observer is in innovation (predictor) form,
     \\hat x[k+1] = F \\hat x[k] + G_u u[k] + G_y e[k], \\qquad
     \\hat z[k] = H \\hat x[k],
 
+and a sample whose measurements are missing gets the model's time update alone, the
+predict-only step :math:`\\hat x[k+1] = A_d \\hat x[k] + B_d u[k]`,
+
 with ``nx = 2 n + 2`` states ``[Z, q_1..q_n, Ż, q̇_1..q̇_n]`` (m and modal coordinates,
 their rates), one input ``u`` (slider force, N) and ``NY = 2`` measurements
 ``y = [Z, w(L)]`` (m). The numbers are baked into CasADi ``SX`` expressions as constants,
@@ -25,6 +28,7 @@ function with the plain signature
 .. code-block:: c
 
     void <prefix>_casadi_step(const float *x, float u, const float *y, float *xnext);
+    void <prefix>_casadi_predict(const float *x, float u, float *xnext);
     void <prefix>_casadi_output(const float *x, float *out);
 
 Any line outside that grammar raises :class:`CasadiOutputError` instead of being passed
@@ -121,11 +125,13 @@ class ObserverC:
     header_name : str
         File name the source includes for its prototypes, e.g. ``obs_casadi.h``.
     header : str
-        Header text: include guard, dimension macros, the two prototypes.
+        Header text: include guard, dimension macros, the three prototypes.
     source : str
-        Source text: the two functions, including only ``header_name``.
+        Source text: the three functions, including only ``header_name``.
     step_function : str
         ``<prefix>_casadi_step``.
+    predict_function : str
+        ``<prefix>_casadi_predict``.
     output_function : str
         ``<prefix>_casadi_output``.
     nx : int
@@ -139,6 +145,7 @@ class ObserverC:
     header: str
     source: str
     step_function: str
+    predict_function: str
     output_function: str
     nx: int
     n_out: int
@@ -189,9 +196,10 @@ def _checked_matrix(name: str, value: object, rows: int | None, cols: int) -> np
 
 
 def _validated(
-    F: ArrayLike, G_u: ArrayLike, G_y: ArrayLike, C: ArrayLike, H: ArrayLike
+    F: ArrayLike, G_u: ArrayLike, G_y: ArrayLike, C: ArrayLike, H: ArrayLike, A_d: ArrayLike,
+    B_d: ArrayLike
 ) -> tuple[np.ndarray, ...]:
-    """All five matrices as float64 arrays; nx is read from the columns of F."""
+    """All seven matrices as float64 arrays; nx is read from the columns of F."""
     allowed = tuple(2 * n + 2 + d for n in range(1, MAX_MODES + 1) for d in (0, 1))
     f_shape = _as_real_array("F", F).shape
     if len(f_shape) != 2 or f_shape[1] not in allowed:
@@ -205,7 +213,9 @@ def _validated(
     G_y = _checked_matrix("G_y", G_y, nx, NY)
     C = _checked_matrix("C", C, NY, nx)
     H = _checked_matrix("H", H, None, nx)
-    return F, G_u, G_y, C, H
+    A_d = _checked_matrix("A_d", A_d, nx, nx)
+    B_d = _checked_matrix("B_d", B_d, nx, 1)
+    return F, G_u, G_y, C, H, A_d, B_d
 
 
 def _linear_combination(coefficients: Sequence[float], terms: Sequence[ca.SX]) -> ca.SX:
@@ -225,9 +235,10 @@ def _linear_combination(coefficients: Sequence[float], terms: Sequence[ca.SX]) -
 
 
 def _build_functions(
-    prefix: str, F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray, C: np.ndarray, H: np.ndarray
-) -> tuple[ca.Function, ca.Function]:
-    """The step and output maps as SX functions with the numbers as constants."""
+    prefix: str, F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray, C: np.ndarray, H: np.ndarray,
+    A_d: np.ndarray, B_d: np.ndarray
+) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The step, predict and output maps as SX functions with the numbers as constants."""
     nx = F.shape[0]
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u")
@@ -238,6 +249,8 @@ def _build_functions(
     gains = np.hstack([F, G_u, G_y])
     xnext = ca.densify(ca.vertcat(*(_linear_combination(row, drivers) for row in gains)))
     out = ca.densify(ca.vertcat(*(_linear_combination(row, states) for row in H)))
+    predicted = ca.densify(ca.vertcat(*(_linear_combination(row, [*states, u])
+                                        for row in np.hstack([A_d, B_d]))))
     step = ca.Function(
         f"{prefix}_casadi_step",
         [x, u, y],
@@ -246,8 +259,10 @@ def _build_functions(
         ["xnext"],
         _FUNCTION_OPTIONS,
     )
+    predict = ca.Function(f"{prefix}_casadi_predict", [x, u], [predicted], ["x", "u"],
+                          ["xnext"], _FUNCTION_OPTIONS)
     output = ca.Function(f"{prefix}_casadi_output", [x], [out], ["x"], ["out"], _FUNCTION_OPTIONS)
-    return step, output
+    return step, predict, output
 
 
 def _casadi_text(prefix: str, functions: Sequence[ca.Function]) -> str:
@@ -423,44 +438,61 @@ def _step_probes(
         yield [np.eye(nx)[j], [0.0], C[:, j]], F[:, j]
 
 
+def _predict_probes(A_d: np.ndarray, B_d: np.ndarray) -> Iterator[tuple[list, np.ndarray]]:
+    """(arguments, exact result) pairs of the predict-only step (see :func:`_step_probes`)."""
+    nx = A_d.shape[0]
+    yield [np.zeros(nx), [0.0]], np.zeros(nx)
+    yield [np.zeros(nx), [1.0]], B_d[:, 0]
+    for j in range(nx):
+        yield [np.eye(nx)[j], [0.0]], A_d[:, j]
+
+
 def _verify(
     prefix: str,
-    step: Sequence[_Statement],
-    output: Sequence[_Statement],
+    bodies: dict[str, Sequence[_Statement]],
     F: np.ndarray,
     G_u: np.ndarray,
     G_y: np.ndarray,
     C: np.ndarray,
     H: np.ndarray,
+    A_d: np.ndarray,
+    B_d: np.ndarray,
 ) -> None:
-    """Interpret both bodies and compare them with the float32-rounded matrices.
+    """Interpret the bodies (``step``, ``predict``, ``output``) and compare them with the
+    float32-rounded matrices.
 
     Unit probes must reproduce every coefficient exactly (an affine map is determined by
     them); one random probe must agree to float64 rounding, which rules out any product
     of two inputs or other non-linear term the unit probes would not see.
     """
-    F, G_u, G_y, C, H = (m.astype(np.float32).astype(np.float64) for m in (F, G_u, G_y, C, H))
+    F, G_u, G_y, C, H, A_d, B_d = (m.astype(np.float32).astype(np.float64)
+                                   for m in (F, G_u, G_y, C, H, A_d, B_d))
     nx = F.shape[0]
-    checks = [(step, arguments, expected) for arguments, expected in _step_probes(F, G_u, G_y, C)]
-    checks.append((output, [np.zeros(nx)], np.zeros(H.shape[0])))
-    checks.extend((output, [np.eye(nx)[j]], H[:, j]) for j in range(nx))
-    for statements, arguments, expected in checks:
-        if not np.array_equal(_interpret(statements, arguments, expected.size), expected):
-            name = f"{prefix}_casadi_{'step' if statements is step else 'output'}"
-            raise CasadiOutputError(f"{name}: translated body disagrees with the matrices")
+    checks = [("step", arguments, expected)
+              for arguments, expected in _step_probes(F, G_u, G_y, C)]
+    checks.extend(("predict", arguments, expected)
+                  for arguments, expected in _predict_probes(A_d, B_d))
+    checks.append(("output", [np.zeros(nx)], np.zeros(H.shape[0])))
+    checks.extend(("output", [np.eye(nx)[j]], H[:, j]) for j in range(nx))
+    for kind, arguments, expected in checks:
+        if not np.array_equal(_interpret(bodies[kind], arguments, expected.size), expected):
+            raise CasadiOutputError(f"{prefix}_casadi_{kind}: translated body disagrees with "
+                                    "the matrices")
 
     probe = np.random.default_rng(20240611)
     x, u, y = probe.uniform(-1.0, 1.0, nx), probe.uniform(-1.0, 1.0, 1), probe.uniform(-1, 1, NY)
-    for statements, arguments, expected, scale in [
+    for kind, arguments, expected, scale in [
         (
-            step,
+            "step",
             [x, u, y],
             F @ x + G_u[:, 0] * u[0] + G_y @ (y - C @ x),
             np.abs(F) @ np.abs(x) + np.abs(G_u[:, 0]) + np.abs(G_y) @ (1 + np.abs(C) @ np.abs(x)),
         ),
-        (output, [x], H @ x, np.abs(H) @ np.abs(x)),
+        ("predict", [x, u], A_d @ x + B_d[:, 0] * u[0],
+         np.abs(A_d) @ np.abs(x) + np.abs(B_d[:, 0])),
+        ("output", [x], H @ x, np.abs(H) @ np.abs(x)),
     ]:
-        got = _interpret(statements, arguments, expected.size)
+        got = _interpret(bodies[kind], arguments, expected.size)
         if not np.all(np.abs(got - expected) <= 1e-12 * (scale + 1.0)):
             raise CasadiOutputError(f"{prefix}: translated body is not the linear map")
 
@@ -469,8 +501,8 @@ def _render_header(prefix: str, guard: str, nx: int, n_out: int) -> str:
     """Header text: guard, dimensions, prototypes with their contract."""
     upper = prefix.upper()
     return f"""\
-/* {prefix}_casadi: observer step and output map, emitted by tflm-codegen through the
- * CasADi {ca.__version__} code generator. Do not edit.
+/* {prefix}_casadi: observer step, predict-only step and output map, emitted by
+ * tflm-codegen through the CasADi {ca.__version__} code generator. Do not edit.
  *
  * All values are SI float32. States x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt],
  * input u = slider force (N), measurements y = [Z, tip deflection] (m).
@@ -489,6 +521,10 @@ extern "C" {{
 /* xnext = F x + G_u u + G_y (y - C x). x[NX], y[NY] are read completely before
  * xnext[NX] is written, so xnext may be the same array as x (in-place update). */
 void {prefix}_casadi_step(const float *x, float u, const float *y, float *xnext);
+
+/* xnext = A_d x + B_d u: the model's time update alone (a sample without measurements).
+ * x[NX] is read completely before xnext[NX] is written (in-place update allowed). */
+void {prefix}_casadi_predict(const float *x, float u, float *xnext);
 
 /* out = H x: slider position, slider velocity, tip deflection, deflection at each
  * configured point. x[NX] is read completely before out[NOUT] is written. */
@@ -524,16 +560,19 @@ def emit_observer(
     G_y: ArrayLike,
     C: ArrayLike,
     H: ArrayLike,
+    A_d: ArrayLike,
+    B_d: ArrayLike,
     *,
     header_name: str | None = None,
 ) -> ObserverC:
-    """Emit the observer step and output map as dependency-free C99 (float32).
+    """Emit the observer step, the predict-only step and the output map as dependency-free
+    C99 (float32).
 
     Parameters
     ----------
     prefix : str
-        C identifier prefix, ``[a-z][a-z0-9_]*``; functions are ``<prefix>_casadi_step``
-        and ``<prefix>_casadi_output``.
+        C identifier prefix, ``[a-z][a-z0-9_]*``; functions are ``<prefix>_casadi_step``,
+        ``<prefix>_casadi_predict`` and ``<prefix>_casadi_output``.
     F : array_like, shape (nx, nx)
         Discrete state transition Φ (dimensionless per sample), ``nx = 2 n + 2``,
         ``n = 1..MAX_MODES``.
@@ -546,6 +585,10 @@ def emit_observer(
     H : array_like, shape (n_out, nx)
         Output map of the estimate (slider position, slider velocity, tip deflection,
         deflection at each configured point).
+    A_d : array_like, shape (nx, nx)
+        The model's transition over one sample (the predict-only step).
+    B_d : array_like, shape (nx, 1) or (nx,)
+        The model's force column over one sample (state units per N).
     header_name : str, optional
         File name the source includes; default ``<prefix>_casadi.h``.
 
@@ -576,40 +619,38 @@ def emit_observer(
         raise ValueError(
             f"header_name: expected a file name [A-Za-z][A-Za-z0-9_]*.h but found {header_name!r}"
         )
-    F, G_u, G_y, C, H = _validated(F, G_u, G_y, C, H)
-    nx, n_out = F.shape[0], H.shape[0]
-    step, output = _build_functions(prefix, F, G_u, G_y, C, H)
-    text = _casadi_text(prefix, [step, output])
-
-    step_comment, step_lines = _extract_body(text, step.name())
-    output_comment, output_lines = _extract_body(text, output.name())
-    step_statements = _parse_body(step.name(), step_lines)
-    output_statements = _parse_body(output.name(), output_lines)
-    _check_program(step.name(), step_statements, nx)
-    _check_program(output.name(), output_statements, n_out)
-    _verify(prefix, step_statements, output_statements, F, G_u, G_y, C, H)
-
-    step_body = _render_body(step_statements, [("x", nx), ("u", 1), ("y", NY)], "xnext")
-    output_body = _render_body(output_statements, [("x", nx)], "out")
-    source = _render_source(
-        header_name,
-        [
-            (
-                step_comment,
-                f"void {step.name()}(const float *x, float u, const float *y, float *xnext)",
-                step_body,
-            ),
-            (output_comment, f"void {output.name()}(const float *x, float *out)", output_body),
-        ],
-    )
+    matrices = _validated(F, G_u, G_y, C, H, A_d, B_d)
+    nx, n_out = matrices[0].shape[0], matrices[4].shape[0]
+    functions = _build_functions(prefix, *matrices)
+    text = _casadi_text(prefix, functions)
+    kinds = ("step", "predict", "output")
+    sizes = {"step": nx, "predict": nx, "output": n_out}
+    inputs = {"step": [("x", nx), ("u", 1), ("y", NY)], "predict": [("x", nx), ("u", 1)],
+              "output": [("x", nx)]}
+    signatures = {"step": "(const float *x, float u, const float *y, float *xnext)",
+                  "predict": "(const float *x, float u, float *xnext)",
+                  "output": "(const float *x, float *out)"}
+    parsed = {}
+    rendered = []
+    for kind, function in zip(kinds, functions, strict=True):
+        comment, lines = _extract_body(text, function.name())
+        parsed[kind] = _parse_body(function.name(), lines)
+        _check_program(function.name(), parsed[kind], sizes[kind])
+        rendered.append((comment, f"void {function.name()}{signatures[kind]}",
+                         _render_body(parsed[kind], inputs[kind],
+                                      "out" if kind == "output" else "xnext")))
+    _verify(prefix, parsed, *matrices)
+    source = _render_source(header_name, rendered)
     guard = re.sub(r"[^A-Z0-9]", "_", header_name.upper())
     header = _render_header(prefix, guard, nx, n_out)
+    step, predict, output = functions
     return ObserverC(
         prefix=prefix,
         header_name=header_name,
         header=header,
         source=source,
         step_function=step.name(),
+        predict_function=predict.name(),
         output_function=output.name(),
         nx=nx,
         n_out=n_out,
@@ -617,13 +658,14 @@ def emit_observer(
 
 
 def emit_observer_c(
-    prefix: str, F: ArrayLike, G_u: ArrayLike, G_y: ArrayLike, C: ArrayLike, H: ArrayLike
+    prefix: str, F: ArrayLike, G_u: ArrayLike, G_y: ArrayLike, C: ArrayLike, H: ArrayLike,
+    A_d: ArrayLike, B_d: ArrayLike
 ) -> tuple[str, str]:
     """Header and source text of :func:`emit_observer` (header ``<prefix>_casadi.h``).
 
     Parameters
     ----------
-    prefix, F, G_u, G_y, C, H
+    prefix, F, G_u, G_y, C, H, A_d, B_d
         As for :func:`emit_observer`.
 
     Returns
@@ -631,5 +673,5 @@ def emit_observer_c(
     tuple of str
         ``(header text, source text)``.
     """
-    emitted = emit_observer(prefix, F, G_u, G_y, C, H)
+    emitted = emit_observer(prefix, F, G_u, G_y, C, H, A_d, B_d)
     return emitted.header, emitted.source

@@ -143,8 +143,8 @@ def emit_files(config: Config, design: ObserverDesign,
     design.require_usable()
     disc = design.discrete
     step = emit_observer(config.name, without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
-                         disc.C,
-                         output_map(design, config.observer.points))
+                         disc.C, output_map(design, config.observer.points),
+                         without_roundoff(disc.A_d), disc.B_d)
     db, can, can_context = can_files(config)
     context = {**render_context(config, design), **can_context}
     root = template_dir()

@@ -67,6 +67,7 @@ from tflm_codegen.sim.scenario import (
     Trajectory,
     error_metrics,
     estimate,
+    scored_rows,
     simulate_truth,
 )
 
@@ -81,9 +82,11 @@ def scenario_metrics(config: Config, truth: Trajectory, est: Estimates) -> dict[
     """Error metrics (truth - estimate) of one estimator from ``scenario.metrics_start`` on.
 
     Signals the estimator does not give (NaN, the static estimate's slider) are left out.
+    The rows are those of :func:`tflm_codegen.sim.scenario.scored_rows`, so rows already
+    restricted to the window (a HIL run's) are scored as they are.
     """
     T = config.observer.sample_time
-    scored = slice(min(round(config.scenario.metrics_start / T), truth.steps - 1), None)
+    scored = scored_rows(truth.time, config.scenario.metrics_start, T)
 
     def metrics(true: np.ndarray, estimated: np.ndarray) -> dict[str, float] | None:
         if np.isnan(estimated).any():

@@ -25,7 +25,7 @@ from tflm_codegen.config.scenario import MoveConfig
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import Executor
-from tflm_codegen.sim.scenario import Trajectory, estimate
+from tflm_codegen.sim.scenario import Trajectory, estimate, scored_rows
 from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 
 __all__ = ["LEVELS", "Sweep", "robustness_markdown", "robustness_png", "run_sweeps"]
@@ -111,8 +111,8 @@ def run_sweeps(config: Config, design: ObserverDesign,
 def _scores(config: Config, design: ObserverDesign, conventional: ObserverDesign,
             truth: Trajectory) -> dict[str, float]:
     points, start = config.observer.points, config.scenario.observer_start
-    scored = slice(min(round(config.scenario.metrics_start / config.observer.sample_time),
-                       truth.steps - 1), None)
+    scored = scored_rows(truth.time, config.scenario.metrics_start,
+                         config.observer.sample_time)
     true = truth.deflection[scored]
     estimates = {"ILO": estimate(design, truth, points, start).deflection,
                  "CO": estimate(conventional, truth, points, start).deflection,

@@ -30,6 +30,7 @@ __all__ = [
     "estimate",
     "initial_estimate",
     "reference_motion",
+    "scored_rows",
     "simulate_truth",
     "trapezoid",
 ]
@@ -240,6 +241,28 @@ def estimate(design: ObserverDesign, trajectory: Trajectory, points: tuple[float
     return Estimates(slider_position=xs[:, 0], slider_velocity=xs @ model.velocity_row,
                      tip_deflection=xs @ model.tip_row,
                      deflection=xs @ model.deflection_rows(points).T)
+
+
+def scored_rows(time: np.ndarray, metrics_start: float, sample_time: float) -> np.ndarray:
+    """The one window of every score (check, report, tuning, robustness maps, hil).
+
+    Parameters
+    ----------
+    time : ndarray (N,)
+        t_k of the rows, s (rows of a HIL run may be a subset of the samples).
+    metrics_start : float
+        ``scenario.metrics_start``, s.
+    sample_time : float
+        T, s.
+
+    Returns
+    -------
+    ndarray of bool (N,)
+        The rows with t_k >= metrics_start (to half a sample, so a t_k that is
+        metrics_start up to rounding counts). Applying it to rows it already selected
+        selects them all again.
+    """
+    return np.asarray(time) >= metrics_start - 0.5 * sample_time
 
 
 def error_metrics(error: np.ndarray, sample_time: float,

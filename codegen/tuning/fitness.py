@@ -49,7 +49,7 @@ from tflm_codegen.model.modal import ModalModel
 from tflm_codegen.sim.baselines import static_ratio
 from tflm_codegen.sim.batch import simulate_batch
 from tflm_codegen.sim.executor import Executor, InProcess
-from tflm_codegen.sim.scenario import initial_estimate
+from tflm_codegen.sim.scenario import initial_estimate, scored_rows
 from tflm_codegen.sim.scenario_set import ScenarioData
 
 __all__ = ["Fitness", "KalmanCandidates", "KpCandidates", "Problem"]
@@ -211,7 +211,7 @@ class Fitness:
         else:
             rows = model.deflection_rows(config.observer.points)
             target = data.deflection[:, :n]
-        start = min(round(config.scenario.metrics_start / T), n - 1)
+        start = int(np.argmax(scored_rows(data.time[:n], config.scenario.metrics_start, T)))
         static = None
         if tuning.aggregate == "relative":
             estimate = data.measurements[:, :n, 1:2] * static_ratio(config)[None, None, :]

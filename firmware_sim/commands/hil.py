@@ -22,11 +22,24 @@ vcan if the kernel has the channel, else uml; a line on stderr says so before UM
 and what its first-time set-up fetches and where. When ``--lane vcan`` cannot open the
 channel, the error says how to create a native one.
 Modes: ``lockstep`` (firmware in event mode, one sample at a time, as fast as the bus
-allows) and ``realtime`` (paced at the sample time, firmware in periodic mode on its own
-timer; deadline misses, latency and jitter are reported).
+allows) and ``realtime`` (paced at the sample time over a modelled bus: the sensor node's
+clock drifts against the firmware's (``--drift-ppm``), its frames leave with jitter
+(``--jitter-us``) and may be lost, duplicated or reordered (``--loss``, ``--duplicates``,
+``--reorder``, ``--bus-seed``); the firmware runs on its own timer (``--scheduling
+periodic``, the default, as an observer node publishing cyclic estimate frames does) or
+steps on each sensor frame (``--scheduling event``); deadline misses, latency and jitter
+are reported). ``--firmware DIR`` runs a folder generated from CONFIG (its C changed, say)
+instead of generating one.
 
-A progress bar goes to stderr, the summary table to stdout. Exit status 0; 2 on bad input
-(nothing written); the inner run's status for ``--lane uml``.
+Every estimate is scored against the truth of the sample it answers (the estimate frames
+carry its counter). The summary ends with the verdict: at each point the firmware's error
+next to the static estimate's and the CO's on the same rows, and the samples updated,
+predicted, restarted and lost.
+
+A progress bar goes to stderr, the summary table to stdout. Exit status 0 when the
+firmware beats the static estimate and the CO at every point and lost no sample, 1 when it
+does not (``--exit-zero``: 0 anyway; the verdict line stays); 2 on bad input (nothing
+written); the inner run's status for ``--lane uml``.
 """
 
 from __future__ import annotations
@@ -36,7 +49,12 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from tflm_codegen.commands.helpers import ProgressLine, choice_option, integer_option
+from tflm_codegen.commands.helpers import (
+    ProgressLine,
+    choice_option,
+    integer_option,
+    number_option,
+)
 from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.output import MANIFEST, check_output
 from tflm_codegen.emit.versions import check_generator_versions
@@ -46,6 +64,15 @@ __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
 _LANES = ("vcan", "uml", "inproc", "pil")
 _MODES = ("lockstep", "realtime")
+_SCHEDULINGS = ("periodic", "event")
+_BUS_OPTIONS = (("--drift-ppm", "drift_ppm", "relative drift of the sensor node's clock, ppm "
+                 "(positive: its samples come further apart)"),
+                ("--jitter-us", "jitter_us", "half-width of the uniform send jitter, µs"),
+                ("--loss", "loss", "probability that a frame is lost"),
+                ("--duplicates", "duplicates", "probability that a frame goes out twice"),
+                ("--reorder", "reorder", "probability that a sample's frames go out after the "
+                 "next sample's"))
+"""Realtime bus-model options: (option, BusModel field, help)."""
 
 
 def hil_entries() -> tuple[str, ...]:
@@ -76,8 +103,27 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--log", default="bus.log",
                         help="bus log file name in DIR; its suffix picks the format: .log "
                              "(candump -L, default), .asc, .blf, .csv, .trc, .db")
+    parser.add_argument("--scheduling", default=None,
+                        help="realtime: periodic (default: the firmware on its own timer) or "
+                             "event (it steps on each sensor frame)")
+    for option, field, text in _BUS_OPTIONS:
+        parser.add_argument(option, default=None, dest=field,
+                            help=f"realtime: {text} (default {getattr(_default_bus(), field):g})")
+    parser.add_argument("--bus-seed", default=None,
+                        help="realtime: seed of the bus model's draws (default 0)")
+    parser.add_argument("--firmware", default=None,
+                        help="run this folder generated from CONFIG instead of generating one")
+    parser.add_argument("--exit-zero", action="store_true",
+                        help="exit 0 even when the verdict fails (the verdict line stays)")
     parser.add_argument("--as-lane", default=None, help=argparse.SUPPRESS)
     parser.set_defaults(func=_run)
+
+
+def _default_bus():
+    """The default realtime bus (:data:`tflm_codegen.firmware_sim.hil.bus_model.DEFAULT_BUS`)."""
+    from tflm_codegen.firmware_sim.hil.bus_model import DEFAULT_BUS
+
+    return DEFAULT_BUS
 
 
 def default_folder(name: str) -> Path:
@@ -97,7 +143,19 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("--log", f"{args.log!r} is not a log file name",
                           "a plain file name ending in .log, .asc, .blf, .csv, .trc or .db is "
                           "allowed")
+    scheduling = (choice_option("--scheduling", args.scheduling, _SCHEDULINGS)
+                  if args.scheduling is not None else None)
+    bus = _bus_model(args, mode)
+    if mode == "lockstep" and scheduling not in (None, "event"):
+        raise ConfigError("--scheduling", f"{scheduling} is not a scheduling of lockstep runs",
+                          "event (the default of --mode lockstep) is allowed; periodic runs "
+                          "with --mode realtime")
+    if args.firmware is not None and not Path(args.firmware).is_dir():
+        raise ConfigError("--firmware", f"{args.firmware} is not a folder",
+                          "a folder generated by tflm-codegen from CONFIG is allowed")
     config = load_config(args.config)
+    if bus is not None:
+        bus.check(config.observer.sample_time)
     samples = round(config.scenario.duration / config.observer.sample_time)
     if steps is not None and steps > samples:
         raise ConfigError("--steps", f"{steps} samples is more than the scenario has",
@@ -113,7 +171,26 @@ def _run(args: argparse.Namespace) -> int:
     if chosen == "uml":
         print(_uml_notice(args.channel, by_default=lane is None), file=sys.stderr)
         return _run_in_uml(args, mode, out)
-    return _run_here(args, chosen, mode, steps, out)
+    return _run_here(args, chosen, mode, steps, out, scheduling, bus)
+
+
+def _bus_model(args: argparse.Namespace, mode: str):
+    """The realtime bus model of the options (None for lockstep, which takes none)."""
+    given = [option for option, field, _ in _BUS_OPTIONS if getattr(args, field) is not None]
+    if args.bus_seed is not None:
+        given.append("--bus-seed")
+    if mode != "realtime":
+        if given:
+            raise ConfigError(given[0], "models the bus of a realtime run",
+                              "--mode realtime is required with it")
+        return None
+    from dataclasses import replace
+
+    values = {field: number_option(option, getattr(args, field))
+              for option, field, _ in _BUS_OPTIONS if getattr(args, field) is not None}
+    if args.bus_seed is not None:
+        values["seed"] = integer_option("--bus-seed", args.bus_seed, (0, 2**32 - 1))
+    return replace(_default_bus(), **values)
 
 
 def _uml_notice(channel: str, by_default: bool) -> str:
@@ -130,7 +207,7 @@ def _uml_notice(channel: str, by_default: bool) -> str:
 
 
 def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
-              out: Path) -> int:
+              out: Path, scheduling: str | None, bus) -> int:
     from tflm_codegen.emit.output import write_folder
     from tflm_codegen.firmware_sim.hil.records import summary_lines
     from tflm_codegen.firmware_sim.hil.run import run_hil
@@ -138,13 +215,14 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
     bar = _SampleProgress(sys.stderr, f"hil {args.as_lane or lane} {mode}")
     try:
         run = run_hil(args.config, lane, mode, args.channel, steps, args.log, progress=bar,
-                      label=args.as_lane)
+                      label=args.as_lane, scheduling=scheduling, bus_model=bus,
+                      firmware=Path(args.firmware) if args.firmware is not None else None)
     finally:
         bar.close()
     write_folder(out, run.files, "--out")
     print("\n".join(summary_lines(run.records.summary, run.config.observer.points)))
     print(f"wrote {out} ({args.log}, {', '.join(hil_entries())})")
-    return 0
+    return 0 if run.records.summary["verdict"]["passed"] or args.exit_zero else 1
 
 
 def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
@@ -157,6 +235,14 @@ def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
             "--as-lane", "uml"]
     if args.steps is not None:
         argv += ["--steps", str(args.steps)]
+    for option, value in [*((option, getattr(args, field)) for option, field, _ in _BUS_OPTIONS),
+                          ("--bus-seed", args.bus_seed), ("--scheduling", args.scheduling)]:
+        if value is not None:
+            argv += [option, str(value)]
+    if args.firmware is not None:
+        argv += ["--firmware", str(Path(args.firmware).absolute())]
+    if args.exit_zero:
+        argv.append("--exit-zero")
     if args.debug:
         argv.insert(0, "--debug")
     return run_in_uml_lane(argv)

@@ -169,7 +169,9 @@ class InprocFirmware:
             raise FirmwareError("inproc firmware is not running")
         self._halt(timeout)
         counters = self.app.counters()
-        return FirmwareResult(0, f"stopped: {counters['steps']} steps, state "
+        return FirmwareResult(0, f"stopped: {counters['steps']} steps ({counters['predicted']} "
+                                 f"predicted), {counters['late_samples']} late, "
+                                 f"{counters['restarts']} restarts, state "
                                  f"{STATES.index(str(counters['state']))}\n")
 
     def kill(self) -> FirmwareResult:

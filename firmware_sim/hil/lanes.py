@@ -5,8 +5,11 @@ plant side's bus and the running firmware; the harness (plant node, recorder, fa
 injectors) only ever sees a ``can.BusABC`` and an object with ``start``/``stop``/``kill``
 (:class:`Firmware`):
 
-* ``vcan``: kernel SocketCAN. The plant side is ``can.Bus(interface="socketcan",
-  channel=..., fd=True)``; the firmware is the generated SocketCAN
+* ``vcan``: kernel SocketCAN. The plant side is a
+  :class:`~tflm_codegen.firmware_sim.hil.raw_socketcan.RawSocketcanBus` on the channel (a
+  python-can bus doing one system call per frame: inside UML python-can's own socketcan
+  interface costs several per frame, more than the guest's CPU has at 1 kHz); the firmware
+  is the generated SocketCAN
   port (``ports/socketcan``) built by the folder's Makefile fragment and run as its own
   process (:mod:`tflm_codegen.firmware_sim.toolchain.firmware`).
 * ``uml``: the vcan lane inside User-Mode Linux, for kernels without CAN. It cannot be
@@ -45,9 +48,11 @@ from pathlib import Path
 from typing import Protocol
 
 import can
+from can.interfaces.virtual import VirtualBus
 
 from tflm_codegen.errors import TflmError
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.raw_socketcan import RawSocketcanBus
 from tflm_codegen.firmware_sim.toolchain.firmware import (
     FirmwareError,
     FirmwareProcess,
@@ -173,7 +178,9 @@ class EchoBus(can.BusABC):
     Only python-can's documented extension points are implemented (``send``,
     ``_recv_internal``, ``shutdown``); the inner bus is read through its public ``recv``,
     which applies the inner bus's filters, and this bus's own filters (``set_filters``)
-    apply to both kinds of frame.
+    apply to both kinds of frame. :attr:`holds_frames` tells a realtime run whether the
+    frames may wait in the inner bus until the paced loop is over (python-can's ``virtual``
+    queue is unbounded; a :class:`RawSocketcanBus` says so when its buffer was granted).
 
     Parameters
     ----------
@@ -201,6 +208,7 @@ class EchoBus(can.BusABC):
         self._clock = clock or wall_clock
         self.after_send = after_send
         self.channel_info = f"echo of {inner.channel_info}"
+        self.holds_frames = bool(getattr(inner, "holds_frames", isinstance(inner, VirtualBus)))
         super().__init__(channel=self._channel)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
@@ -235,7 +243,7 @@ def lane_bus(lane: str, channel: str) -> can.BusABC:
     if lane == "inproc":
         return can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
     try:
-        return can.Bus(interface="socketcan", channel=channel, fd=True)
+        return RawSocketcanBus(channel)
     except (OSError, can.CanError) as exc:
         raise LaneError(f"--channel: {channel} cannot be opened ({exc}); an existing, up "
                         f"vcan interface is allowed (native vcan, as root: modprobe vcan; ip "

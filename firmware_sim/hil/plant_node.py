@@ -6,30 +6,37 @@ the lane's bus itself and hands each frame to itself and to the listeners it was
 (e.g. a :class:`can.Logger`) in the calling thread, like a :class:`can.Notifier` without
 its thread. It sends the sensor frame of sample k (with the force, or a separate ``Force``
 frame first when the DBC has one) protected by
-:class:`tflm_codegen.firmware_sim.hil.can_codec.E2ESender`, checks every frame from the ``Observer``
-node with :class:`~tflm_codegen.firmware_sim.hil.can_codec.E2EReceiver` and logs, per sample k, the
-truth against the firmware's estimate (:class:`PlantLog`).
+:class:`tflm_codegen.firmware_sim.hil.can_codec.E2ESender`, checks every frame from the
+``Observer`` node and logs, per sample k, the truth against the firmware's estimate
+(:class:`PlantLog`).
+
+Estimates are aligned by content: the firmware's estimate frames carry the ``SensorCounter``
+of the sample they answer, so each set is put in the row of that sample
+(:class:`tflm_codegen.firmware_sim.hil.answers.AnswerBook`), whenever it came.
 
 Modes:
 
 * **lockstep** (:meth:`PlantNode.run_lockstep`, firmware in ``event`` mode): send sample k,
   advance the plant and compute sample k + 1 while the firmware computes, then receive
-  until the estimate set answering k is complete (:meth:`on_message_received` assembles
-  it), go on. An answer that does not come within ``answer_timeout`` is counted
-  ``unanswered`` (row NaN) and the run goes on.
-* **realtime** (:meth:`PlantNode.run_realtime`, firmware in ``periodic`` mode on its own
-  timer): the plant is run ahead (:meth:`PlantNode.plan`; its trajectory does not depend
-  on the observer), then sample k goes out at the deadline t_0 + k T
-  (``time.perf_counter``; never skipped, late ones go out at once). The estimate of row
-  k + 1 is the latest complete set received before sample k + 1 is sent (``stale`` when
-  it is older than sample k's sensor frame: with the firmware on its own timer that is
-  the phase of its tick, not a loss). Recorded: lateness of each send (jitter), latency
-  from sending k to the first complete set after it, and deadline misses (a sample sent
-  one period T or more after its deadline).
+  until the answer to k is there (:meth:`on_message_received` assembles it), go on. An
+  answer that does not come within ``answer_timeout`` leaves its row empty
+  (``unanswered``) and the run goes on; an answer to an earlier sample that comes later
+  (the firmware bridged a gap) still fills its row.
+* **realtime** (:meth:`PlantNode.run_realtime`, firmware on its own timer in ``periodic``
+  mode, or stepping on each frame in ``event`` mode): the plant is run ahead
+  (:meth:`PlantNode.plan`; its trajectory does not depend on the observer), then the frames
+  go out at the times of a :class:`~tflm_codegen.firmware_sim.hil.bus_model.BusModel` (the
+  sensor node's drifting clock, jitter, loss, duplicates, reordering) on
+  ``time.perf_counter``, late ones at once; every frame that comes back is kept and, after
+  the paced loop, checked, decoded and handed to the listeners (``status_listeners``
+  included) in the order of the bus timestamps. Recorded: lateness of each sample's first send,
+  latency from a sample's sensor frame to the frame completing its answer, and deadline
+  misses (a sample sent one period T or more after its time).
 
-Estimate rows follow :mod:`tflm_codegen.sim.scenario`: row k is x̂[k], compared with the truth at
-t_k. The firmware answers sample k with x̂[k + 1], so row k + 1 comes from the answer to
+Estimate rows follow :mod:`tflm_codegen.sim.scenario`: row k is x̂[k], compared with the truth
+at t_k. The firmware answers sample k with x̂[k + 1], so row k + 1 comes from the answer to
 sample k; row 0 is the firmware's initial state (x̂ = 0; its ports start the slider at 0 m).
+:attr:`PlantLog.steps_kind` says how each answer was made (UPDATE, PREDICT, RESTART).
 
 Hooks for fault injection (tests/vcan/test_hil_faults.py):
 
@@ -45,9 +52,9 @@ Hooks for fault injection (tests/vcan/test_hil_faults.py):
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -55,8 +62,10 @@ import can
 import numpy as np
 from cantools.database import EncodeError
 
-from tflm_codegen.can.layout import ESTIMATE_PREFIX
+from tflm_codegen.can.layout import ESTIMATE_PREFIX, STEP_SIGNAL
 from tflm_codegen.config.document import Config
+from tflm_codegen.firmware_sim.hil.answers import AnswerBook, CompletedSet
+from tflm_codegen.firmware_sim.hil.bus_model import BusModel, ScheduledFrame
 from tflm_codegen.firmware_sim.hil.can_codec import (
     CanCodec,
     DecodedFrame,
@@ -67,7 +76,8 @@ from tflm_codegen.firmware_sim.hil.can_codec import (
 from tflm_codegen.firmware_sim.hil.lanes import HilError
 from tflm_codegen.sim.scenario import ClosedLoop, Sample, Trajectory
 
-__all__ = ["ESTIMATE_SIGNALS", "PlantLog", "PlantNode", "Progress", "estimate_signals"]
+__all__ = ["ESTIMATE_SIGNALS", "NO_ANSWER", "PlantLog", "PlantNode", "Progress",
+           "estimate_signals"]
 
 Progress = Callable[[int, int], None]
 """``progress(done, total)`` in samples."""
@@ -75,6 +85,9 @@ Progress = Callable[[int, int], None]
 ESTIMATE_SIGNALS = tuple(f"{ESTIMATE_PREFIX}{s}" for s in ("SliderPosition", "SliderVelocity",
                                                           "TipDeflection"))
 """Leading estimate signals (m, m/s, m); ``EstDeflection1..n`` (m) follow."""
+
+NO_ANSWER = -1
+""":attr:`PlantLog.steps_kind` of a sample without a valid answer."""
 
 _PROGRESS_CALLS = 200
 
@@ -103,35 +116,41 @@ class PlantLog:
         w(x_l)) and the measurements [Z, w(L)] the sensors read, before quantization into
         the frame.
     sent : list of list of can.Message
-        The frames of each sample as handed to ``send`` (the bus log has what went out).
+        The frames of each sample as the node made them (before the send hook or the bus
+        model; the bus log has what went out).
     estimates : ndarray (N + 1, 3 + n_points)
-        Firmware estimates x̂[k] (columns :func:`estimate_signals`); NaN where no valid
-        answer came (unanswered, or a frame of the set rejected).
+        Firmware estimates x̂[k] (columns :func:`estimate_signals`); row k + 1 is the
+        answer to sample k, NaN where none came or a frame of it was rejected.
+    steps_kind : ndarray of int (N,)
+        ``EstStep`` of the answer to sample k (0 UPDATE, 1 PREDICT, 2 RESTART;
+        :data:`NO_ANSWER` for none).
     send_time : ndarray (N,)
-        Bus timestamp of sample k's sensor frame (its echo), s: ``time.time()`` at sending
-        (vcan, inproc realtime) or t_k (inproc lockstep, simulated time).
+        Bus timestamp of sample k's (first) sensor frame, s: ``time.time()`` at sending
+        (vcan, inproc realtime) or t_k (inproc lockstep, simulated time); NaN when it never
+        went out.
     lateness : ndarray (N,)
-        Send time minus deadline (realtime, ``time.perf_counter``; 0 in lockstep), s.
+        Realtime: send time of sample k's first frame minus its time in the schedule
+        (``time.perf_counter``), s; 0 in lockstep.
     latency : ndarray (N,)
-        Bus timestamps: sample k's sensor frame to the frame completing the first estimate
-        set after it (the kernel's receive time on vcan), s; NaN: none came. In inproc
-        lockstep the firmware answers in simulated time: 0.
+        Bus timestamps: sample k's sensor frame to the frame completing its answer (the
+        kernel's receive time on vcan), s; NaN: no answer, or the sample never went out.
+        In inproc lockstep the firmware answers in simulated time: 0.
     elapsed : float
         Wall-clock time of the sample loop, s.
     plan_time : float
         Time spent running the plant ahead (:meth:`PlantNode.plan`) before the loop, s.
     counts : dict of str to int
         ``sent`` (frames that went on the bus from this side: the bus's echoes, so after any
-        fault hook; :attr:`sent` has what the node handed to the hook), ``received``
-        (accepted Observer frames), ``rejected`` (failed E2E), ``foreign`` (frames of other
-        identifiers from other nodes), ``unanswered`` (samples without a complete estimate
-        set after them), ``invalid`` (rows whose estimate set had a rejected frame: NaN),
-        ``stale`` (realtime rows whose latest set
-        is older than the previous sample's sensor frame: the firmware's tick came before
-        that frame, so the estimate has not consumed it yet), ``deadline_misses``
-        (realtime sends ≥ T late).
+        fault hook and the bus model), ``received`` (accepted Observer frames), ``rejected``
+        (failed their check), ``foreign`` (frames of other identifiers from other nodes),
+        ``unanswered`` (samples without an answer), ``invalid`` (samples whose answer had a
+        rejected frame), ``answered_twice`` (answers to a sample that had one: none from a
+        correct firmware), ``deadline_misses`` (realtime sends ≥ T late); realtime also
+        ``bus_lost``, ``bus_duplicated`` and ``bus_reordered`` (what the bus model did).
     status : list of tuple of (float, DecodedFrame)
         Accepted status frames with their bus timestamp (s).
+    bus_model : BusModel or None
+        The bus of a realtime run.
     """
 
     mode: str
@@ -139,6 +158,7 @@ class PlantLog:
     truth: Trajectory
     sent: list[list[can.Message]]
     estimates: np.ndarray
+    steps_kind: np.ndarray
     send_time: np.ndarray
     lateness: np.ndarray
     latency: np.ndarray
@@ -146,6 +166,7 @@ class PlantLog:
     plan_time: float = 0.0
     counts: dict[str, int] = field(default_factory=dict)
     status: list[tuple[float, DecodedFrame]] = field(default_factory=list)
+    bus_model: BusModel | None = None
 
     @property
     def steps(self) -> int:
@@ -156,8 +177,8 @@ class PlantLog:
               sample_time: float) -> PlantLog:
         return cls(mode=mode, sample_time=sample_time, truth=Trajectory.unfilled(steps, points),
                    sent=[], estimates=np.full((steps + 1, columns), np.nan),
-                   send_time=np.full(steps, np.nan), lateness=np.zeros(steps),
-                   latency=np.full(steps, np.nan))
+                   steps_kind=np.full(steps, NO_ANSWER), send_time=np.full(steps, np.nan),
+                   lateness=np.zeros(steps), latency=np.full(steps, np.nan))
 
 
 class PlantNode(can.Listener):
@@ -208,25 +229,22 @@ class PlantNode(can.Listener):
         self.status: list[tuple[float, DecodedFrame]] = []
         self._column = {name: i for i, name in enumerate(self.columns)}
         self._sender = E2ESender()
-        self._receiver = E2EReceiver(codec)
+        self._status_receiver = E2EReceiver(codec)
         observer = [m for m in codec.db.messages if "Observer" in m.senders]
         self._observer_ids = {(m.frame_id, m.is_extended_frame): m.name for m in observer}
         self._estimate_frames = frozenset(m.name for m in observer
                                           if m.name.startswith("Estimate"))
         self._separate_force = any(m.name == "ForceCommand" for m in codec.db.messages)
         self._sensor_id = codec.message("Sensor").frame_id
-        self._sensor_stamp = np.nan
         self._inbox: list[can.Message] | None = None
-        self._live_status = E2EReceiver(codec)
         self._wall_offset = time.time() - time.perf_counter()
         self._lock = threading.Lock()
-        self._pending: dict[str, dict[str, float] | None] = {}
-        self._answer: tuple[np.ndarray, float] | None = None
-        self._sent_stamps: list[float] = []
-        self._waiting: deque[int] = deque()
-        self._latency: dict[int, float] = {}
-        self._sets = 0
-        self._counts = dict.fromkeys(("sent", "received", "rejected", "foreign"), 0)
+        self._answers: AnswerBook[dict[str, float]] = AnswerBook(self._estimate_frames)
+        self._answered: set[int] = set()
+        self._log: PlantLog | None = None
+        self._current = 0
+        self._counts = dict.fromkeys(("sent", "received", "rejected", "foreign",
+                                      "answered_twice", "invalid"), 0)
 
     # ------------------------------------------------------------------ frames
 
@@ -258,39 +276,67 @@ class PlantNode(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         if not msg.is_rx:                              # our own frame, echoed by the bus
             self._counts["sent"] += 1
-            if msg.arbitration_id == self._sensor_id:
-                self._sensor_stamp = msg.timestamp
+            log = self._log
+            if msg.arbitration_id == self._sensor_id and log is not None \
+                    and log.mode == "lockstep":
+                self._on_sensor(self._current, msg)     # (realtime: _process_kept places it)
             return
         name = self._observer_ids.get((msg.arbitration_id, msg.is_extended_id))
         if name is None:
             self._counts["foreign"] += 1
-            return
+        elif name in self._estimate_frames:
+            try:
+                signals = self.codec.decode(msg).signals
+            except E2EError:
+                self._counts["rejected"] += 1
+                signals = None
+            else:
+                self._counts["received"] += 1
+            with self._lock:
+                done = self._answers.add(name, _counter(msg), signals, msg.timestamp)
+                if done is not None:
+                    self._record(done)
+        elif name == "Status":
+            self._receive_status(msg)
+
+    def _receive_status(self, msg: can.Message) -> None:
         try:
-            frame = self._receiver.receive(msg)
+            frame = self._status_receiver.receive(msg)
         except E2EError:
             self._counts["rejected"] += 1
-            if name in self._estimate_frames:
-                self._collect(name, None, msg.timestamp)
             return
         self._counts["received"] += 1
-        if name in self._estimate_frames:
-            self._collect(name, frame.signals, msg.timestamp)
-        elif name == "Status":
-            self.status.append((msg.timestamp, frame))
-            for listener in self.status_listeners:
-                listener(msg.timestamp, frame)
+        self.status.append((msg.timestamp, frame))
+        for listener in self.status_listeners:
+            listener(msg.timestamp, frame)
 
-    def _collect(self, name: str, signals: dict[str, float] | None, stamp: float) -> None:
+    def _on_sensor(self, k: int, msg: can.Message) -> None:
+        """Sample k's sensor frame went on the bus (its first copy stamps the sample)."""
+        log = self._log
+        assert log is not None
+        if 0 <= k < log.steps and np.isnan(log.send_time[k]):
+            log.send_time[k] = msg.timestamp
         with self._lock:
-            if signals is None and self._pending.get(name) is not None:
-                return                     # a rejected duplicate does not void a good frame
-            self._pending[name] = signals
-            if len(self._pending) < len(self._estimate_frames):
-                return
-            row = self._row(self._pending.values())
-            self._pending = {}
-            self._answer = (row, stamp)
-            self._sets += 1
+            self._answers.on_sensor(k, _counter(msg))
+
+    def _record(self, done: CompletedSet[dict[str, float]]) -> None:
+        """Put a complete answer in the row of the sample it answers."""
+        log, k = self._log, done.sample
+        if log is None or not 0 <= k < log.steps:
+            return
+        if k in self._answered:
+            self._counts["answered_twice"] += 1
+            return
+        self._answered.add(k)
+        if done.rejected:
+            self._counts["invalid"] += 1
+            return
+        values: dict[str, float] = {}
+        for part in done.parts:
+            values.update(part or {})
+        log.estimates[k + 1] = self._row([values])
+        log.steps_kind[k] = int(values[STEP_SIGNAL])
+        log.latency[k] = done.stamp - log.send_time[k]
 
     def _dispatch(self, msg: can.Message) -> None:
         if self._inbox is not None:
@@ -337,7 +383,7 @@ class PlantNode(can.Listener):
         its time is in :attr:`PlantLog.plan_time`, not in :attr:`PlantLog.elapsed`).
         """
         steps = self._steps(steps)
-        log = self._new_log("lockstep", steps)
+        log = self._start("lockstep", steps)
         every = max(1, steps // _PROGRESS_CALLS)
         planned = time.perf_counter()
         source = self._source(steps, precompute)
@@ -347,87 +393,133 @@ class PlantNode(can.Listener):
         for k in range(steps):
             sample, frames = current
             log.truth.store(k, sample)
-            self._pending, self._answer, self._sensor_stamp = {}, None, np.nan
+            self._current = k
             for frame in frames:
                 self.send(frame)
             log.sent.append(frames)
             current = next(source, None)
-            self._await_answer()
-            log.send_time[k] = self._sensor_stamp
-            if self._answer is not None:
-                log.estimates[k + 1], done = self._answer
-                log.latency[k] = done - self._sensor_stamp
+            self._await_answer(log, k)
             if progress is not None and ((k + 1) % every == 0 or k + 1 == steps):
                 progress(k + 1, steps)
         log.elapsed = time.perf_counter() - start
+        self._pump_until(time.perf_counter() + max(0.02, 2 * self.loop.sample_time))
         return self._finish(log)
 
     def run_realtime(self, steps: int | None = None, progress: Progress | None = None,
-                     lead: float = 0.05) -> PlantLog:
-        """Real-time run: sample k goes out at t_0 + k T (t_0 = after the plan + ``lead`` s).
+                     lead: float = 0.05, bus_model: BusModel | None = None) -> PlantLog:
+        """Real-time run: the frames go out at the times of ``bus_model`` (default an ideal
+        bus: sample k at t_0 + k T), t_0 = after the plan + ``lead`` s.
 
-        The plant is run ahead (:meth:`plan`); the paced loop then only sends each sample's
-        frames at its deadline and, until the next one, receives in this thread and keeps
-        the frames (:meth:`_note`); they are checked, decoded and handed to the listeners
-        in order after the loop (status frames at once to ``status_listeners``). Inside UML
-        every system call costs ~25 µs, and a 1 kHz loop that decodes and logs as it goes
-        (or uses a second reader thread) falls behind: its socket overflows and frames are
-        lost.
+        The plant is run ahead (:meth:`plan`); the paced loop then only sends each frame at
+        its time. What comes back is kept as it is read and processed after the loop, in
+        the order of the bus timestamps (the kernel's receive times on vcan; the node's own
+        frames stamped when sent): checked, decoded, assembled into answers by content and
+        handed to the listeners. When the lane's bus holds a run's frames
+        (``bus.holds_frames``: an unbounded in-process queue, or a socket receive buffer
+        granted in full) nothing is read during the loop at all: inside UML every system
+        call costs 15-130 µs and reading three frames per sample as they come takes more
+        than the guest's one CPU has at 1 kHz. Otherwise the loop reads while it waits for
+        the next send. ``status_listeners`` hear the status frames after the loop, in
+        order. After the last frame the node reads until the bus
+        has been quiet for 4 sample times, so the last answers (due 2 T after their sample
+        in periodic mode) are in.
         """
+        bus_model = bus_model or BusModel()
         steps = self._steps(steps)
-        log = self._new_log("realtime", steps)
+        log = self._start("realtime", steps)
+        log.bus_model = bus_model
         T = self.loop.sample_time
         every = max(1, steps // _PROGRESS_CALLS)
         planned = time.perf_counter()
         source = self.plan(steps)
-        seen = self._sets
-        picked: list[tuple[int, ...] | None] = [None] * (steps + 1)
-        self._sent_stamps, self._waiting, self._latency = [], deque(), {}
+        for sample_no, (sample, frames) in enumerate(source):
+            log.truth.store(sample_no, sample)
+            log.sent.append(frames)
+        schedule = bus_model.schedule([frames for _, frames in source], T)
+        self._count_bus_model(log, schedule)
+        hold = bool(getattr(self.bus, "holds_frames", False))
+        wait = self._sleep_until if hold else self._pump_until
+        sensor_sends: list[int] = []
         self._inbox = []
         self._wall_offset = time.time() - time.perf_counter()
         start = time.perf_counter() + lead
         log.plan_time = start - lead - planned
+        reported = 0
         try:
-            for k in range(steps + 1):
-                deadline = start + k * T
-                now = self._pump_until(deadline)
-                if k > 0:
-                    seen = self._take_latest(log, k, seen, picked)
-                if k == steps:
-                    break
-                sample, frames = source[k]
-                for frame in frames:
-                    self.send(frame)
-                log.sent.append(frames)
-                log.lateness[k] = now - deadline
-                log.truth.store(k, sample)
-                if progress is not None and ((k + 1) % every == 0 or k + 1 == steps):
+            for send in schedule:
+                due = start + send.time
+                now = wait(due)
+                self.send(send.frame)
+                k = send.sample
+                if send.frame.arbitration_id == self._sensor_id:
+                    sensor_sends.append(k)
+                if log.lateness[k] == 0.0:
+                    log.lateness[k] = max(now - due, 1e-9)
+                if progress is not None and (k + 1) // every > reported:
+                    reported = (k + 1) // every
                     progress(k + 1, steps)
             log.elapsed = time.perf_counter() - start
-            self._pump_until(time.perf_counter() + max(0.02, 2 * T))
+            self._drain(4 * T, limit=max(2.0, 2.0 * log.elapsed))
         finally:
             inbox, self._inbox = self._inbox, None
-        sent = self._sent_stamps[:steps]
-        log.send_time[:len(sent)] = sent
-        for k, latency in self._latency.items():
-            if k < steps:
-                log.latency[k] = latency
-        decoded = [self._deliver(msg) for msg in inbox]
-        invalid = 0
-        for k, indices in enumerate(picked):
-            if indices is not None:
-                log.estimates[k] = self._row(decoded[i] for i in indices)
-                invalid += k > 0 and not np.isfinite(log.estimates[k]).all()
+        if progress is not None:
+            progress(steps, steps)
+        self._process_kept(inbox, sensor_sends)
         log.counts["deadline_misses"] = int(np.count_nonzero(log.lateness >= T))
-        log = self._finish(log, drain=False)
-        log.counts["invalid"] = invalid
-        return log
+        return self._finish(log)
 
-    def _await_answer(self) -> None:
-        """Receive and dispatch until the answer is complete or ``answer_timeout`` passed."""
+    def _sleep_until(self, deadline: float) -> float:
+        """Wait without reading until ``deadline`` (``time.perf_counter()`` s); the time then."""
+        now = time.perf_counter()
+        while now < deadline:
+            time.sleep(deadline - now)
+            now = time.perf_counter()
+        return now
+
+    def _drain(self, quiet: float, limit: float) -> None:
+        """Read until the bus has been quiet for ``quiet`` s (at most ``limit`` s)."""
+        end = time.perf_counter() + limit
+        while (msg := self.bus.recv(quiet)) is not None:
+            self._dispatch(msg)
+            if time.perf_counter() > end:
+                return
+
+    def _process_kept(self, inbox: list[can.Message], sensor_sends: list[int]) -> None:
+        """The frames of a realtime run, in bus-timestamp order: the sensor frames (the i-th
+        own sensor frame is the i-th sent, of sample ``sensor_sends[i]``) place the
+        answers, which go into their rows; every frame is counted and goes to the
+        listeners."""
+        samples = iter(sensor_sends)
+        tagged = []
+        for order, msg in enumerate(inbox):
+            k = (next(samples, None) if not msg.is_rx and msg.arbitration_id == self._sensor_id
+                 else None)
+            tagged.append((msg.timestamp, order, msg, k))
+        tagged.sort(key=lambda item: (item[0], item[1]))
+        for _, _, msg, k in tagged:
+            if k is not None:
+                self._on_sensor(k, msg)
+            self.on_message_received(msg)
+            for listener in self.listeners:
+                listener.on_message_received(msg)
+
+    def _count_bus_model(self, log: PlantLog, schedule: Sequence[ScheduledFrame]) -> None:
+        """What the bus model did to the planned frames (``bus_*`` counts)."""
+        planned = sum(len(frames) for frames in log.sent)
+        copies: dict[int, int] = {}
+        for send in schedule:
+            copies[id(send.frame)] = copies.get(id(send.frame), 0) + 1
+        order = [send.sample for send in schedule]
+        log.counts.update(
+            bus_lost=planned - len(copies),
+            bus_duplicated=sum(n - 1 for n in copies.values()),
+            bus_reordered=sum(1 for a, b in itertools.pairwise(order) if b < a))
+
+    def _await_answer(self, log: PlantLog, k: int) -> None:
+        """Receive and dispatch until sample k is answered or ``answer_timeout`` passed."""
         frames = 0
         deadline = None
-        while self._answer is None:
+        while k not in self._answered:
             msg = self.bus.recv(self.answer_timeout)
             if msg is None:
                 return
@@ -467,71 +559,10 @@ class PlantNode(can.Listener):
                 now = time.perf_counter()
         return now
 
-    def _take_latest(self, log: PlantLog, k: int, seen: int,
-                     picked: list[tuple[int, ...] | None]) -> int:
-        """Realtime row k: the latest complete set (its frames); count it stale if older."""
-        sent = self._sent_stamps[k - 1] if k - 1 < len(self._sent_stamps) else np.inf
-        if self._answer is not None:
-            picked[k] = self._answer[0]
-        if self._answer is None or self._sets == seen or self._answer[1] < sent:
-            log.counts["stale"] += 1
-        return self._sets
-
     def _note(self, msg: can.Message) -> None:
-        """Real-time bookkeeping of one frame: keep it, track estimate sets by identifier.
-
-        Checking and decoding wait until after the paced loop (:meth:`_deliver`, same order,
-        so the same E2E verdicts); only status frames are decoded at once, with a receiver
-        of their own, when someone listens to them.
-        """
+        """Real-time bookkeeping of one frame: keep it for :meth:`_process_kept`."""
+        assert self._inbox is not None
         self._inbox.append(msg)
-        if not msg.is_rx:
-            if msg.arbitration_id == self._sensor_id:
-                self._waiting.append(len(self._sent_stamps))
-                self._sent_stamps.append(msg.timestamp)
-            return
-        name = self._observer_ids.get((msg.arbitration_id, msg.is_extended_id))
-        if name in self._estimate_frames:
-            self._pending[name] = len(self._inbox) - 1
-            if len(self._pending) == len(self._estimate_frames):
-                self._answer = (tuple(self._pending.values()), msg.timestamp)
-                self._pending = {}
-                self._sets += 1
-                while self._waiting and self._sent_stamps[self._waiting[0]] <= msg.timestamp:
-                    k = self._waiting.popleft()
-                    self._latency[k] = msg.timestamp - self._sent_stamps[k]
-        elif name == "Status" and self.status_listeners:
-            try:
-                frame = self._live_status.receive(msg)
-            except E2EError:
-                return
-            for listener in self.status_listeners:
-                listener(msg.timestamp, frame)
-
-    def _deliver(self, msg: can.Message) -> dict[str, float] | None:
-        """After a real-time run: check, count and decode one kept frame; the listeners get it.
-
-        Returns the signals of an accepted estimate frame, else None.
-        """
-        for listener in self.listeners:
-            listener.on_message_received(msg)
-        name = self._observer_ids.get((msg.arbitration_id, msg.is_extended_id))
-        if not msg.is_rx:
-            self._counts["sent"] += 1
-            return None
-        if name is None:
-            self._counts["foreign"] += 1
-            return None
-        try:
-            frame = self._receiver.receive(msg)
-        except E2EError:
-            self._counts["rejected"] += 1
-            return None
-        self._counts["received"] += 1
-        if name == "Status":
-            self.status.append((msg.timestamp, frame))
-            return None
-        return frame.signals if name in self._estimate_frames else None
 
     def _row(self, parts: Iterable[dict[str, float] | None]) -> np.ndarray:
         """Estimate row from the signals of one set's frames (NaN for a rejected frame)."""
@@ -550,19 +581,28 @@ class PlantNode(can.Listener):
                            "observer.sample_time) is allowed")
         return steps
 
-    def _new_log(self, mode: str, steps: int) -> PlantLog:
+    def _start(self, mode: str, steps: int) -> PlantLog:
+        """A new log, bound to the node for the run; the answer book starts over."""
         log = PlantLog.empty(mode, steps, len(self.config.observer.points), len(self.columns),
                              self.loop.sample_time)
         log.estimates[0] = 0.0
-        log.counts.update(stale=0, deadline_misses=0)
+        log.counts.update(deadline_misses=0)
+        self._log = log
+        self._answers = AnswerBook(self._estimate_frames)
+        self._answered = set()
         return log
 
-    def _finish(self, log: PlantLog, drain: bool = True) -> PlantLog:
-        """Drain what is still arriving (status, late answers) for a moment; count."""
-        if drain:
-            self._pump_until(time.perf_counter() + max(0.02, 2 * self.loop.sample_time))
-        log.counts.update(self._counts, unanswered=int(np.count_nonzero(np.isnan(log.latency))))
-        bad_rows = ~np.isfinite(log.estimates[1:]).all(axis=1)
-        log.counts["invalid"] = int(np.count_nonzero(bad_rows & np.isfinite(log.latency)))
+    def _finish(self, log: PlantLog) -> PlantLog:
+        """The counts of the run; the node lets go of the log."""
+        answered = int(np.count_nonzero(log.steps_kind != NO_ANSWER))
+        log.counts.update(self._counts)
+        log.counts["unanswered"] = log.steps - answered - self._counts["invalid"]
         log.status = list(self.status)
+        self._log = None
         return log
+
+
+def _counter(msg: can.Message) -> int:
+    """The alive counter of a frame (low nibble of byte 1; E2E header of every frame)."""
+    data = bytes(msg.data)
+    return data[1] & 0x0F if len(data) > 1 else 0

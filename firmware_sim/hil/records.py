@@ -10,9 +10,16 @@ Given the :class:`tflm_codegen.firmware_sim.hil.plant_node.PlantLog` of a run:
   conventional observer **CO** (no tip feedback), also started at the measured position
   (**CO_measured**), and the **static** mode-shape estimate;
 * error metrics (truth − estimate, :func:`tflm_codegen.report.design_report.scenario_metrics`)
-  over the rows where the firmware's estimate is valid, from ``scenario.metrics_start`` on
-  as ``check`` and ``report`` score (from the first row when the run ends before it), every
-  estimator on the same rows (``summary.json``: ``scored_rows``, ``scored_from_s``);
+  over the rows where the firmware's estimate is valid, in the window every score uses
+  (:func:`tflm_codegen.sim.scenario.scored_rows`: from ``scenario.metrics_start`` on, as
+  ``check`` and ``report``; from the first row when the run ends before it), every
+  estimator on the same rows (``summary.json``: ``scored_rows``, ``scored_from_s``). Each
+  row holds the answer to its sample (the estimate frames say which sample they answer),
+  so a realtime run is scored by content, not by arrival;
+* the ``samples`` the firmware updated with, predicted (missing on the bus, or late:
+  delivered after their prediction), restarted at, or never answered (lost), and the
+  **verdict**: the firmware's error at each point against the static estimate's and the
+  CO's on the same rows (:func:`verdict`);
 * ``hil.csv`` (one row per sample), ``summary.json`` and the figures of
   :func:`tflm_codegen.report.paper_section4.report_files` drawn from the HIL data
   (``fig5_slider_position.png``, ``fig6_slider_velocity.png``, ``fig7_vibration.png``: truth vs CO
@@ -28,16 +35,17 @@ from typing import Any
 
 import numpy as np
 
+from tflm_codegen.can.layout import STEP_CHOICES
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
-from tflm_codegen.firmware_sim.hil.plant_node import PlantLog
+from tflm_codegen.firmware_sim.hil.plant_node import NO_ANSWER, PlantLog
 from tflm_codegen.report.design_report import ESTIMATORS, baseline_estimates, scenario_metrics
 from tflm_codegen.report.paper_section4 import FIGURES, Section4, report_files
-from tflm_codegen.sim.scenario import Estimates, Trajectory
+from tflm_codegen.sim.scenario import Estimates, Trajectory, scored_rows
 
 __all__ = ["CSV_FILE", "SUMMARY_FILE", "HilRecords", "build_records", "profile_lines",
-           "summary_lines"]
+           "sample_counts", "summary_lines", "verdict", "verdict_lines"]
 
 CSV_FILE = "hil.csv"
 SUMMARY_FILE = "summary.json"
@@ -100,7 +108,7 @@ def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: 
                                   tip_deflection=rows[:, 2], deflection=rows[:, 3:]),
                  **baseline_estimates(config, design, truth)}
     valid = np.isfinite(rows).all(axis=1)
-    scored = valid & (truth.time >= config.scenario.metrics_start - 0.5 * log.sample_time)
+    scored = valid & scored_rows(truth.time, config.scenario.metrics_start, log.sample_time)
     if not scored.any():                       # the run ends before scenario.metrics_start
         scored = valid
     if scored.any():
@@ -109,9 +117,11 @@ def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: 
         scored_from = float(truth.time[scored][0])
     else:
         metrics, scored_from = {}, None
+    samples = sample_counts(log)
     summary = {**_summary(log, run_info, metrics, int(valid.sum())),
                "scored_rows": int(scored.sum()), "scored_from_s": scored_from,
-               "metrics_start_s": config.scenario.metrics_start}
+               "metrics_start_s": config.scenario.metrics_start, "samples": samples,
+               "verdict": verdict(metrics, config.observer.points, samples)}
     run = Section4(config=config, design=design, plant_frequencies_hz=plant_frequencies_hz,
                    conventional_radius=conventional_design(config, design).spectral_radius,
                    truth=truth, estimates=estimates, metrics=metrics)
@@ -133,6 +143,61 @@ def _truth(codec: CanCodec, log: PlantLog) -> Trajectory:
             if "SliderPosition" in signals:
                 measured[k] = signals["SliderPosition"], signals["TipDeflection"]
     return replace(log.truth, force=force, measurements=measured)
+
+
+STEP_KIND = {name: value for value, name in STEP_CHOICES.items()}
+"""``EstStep`` value of each step kind."""
+
+
+def sample_counts(log: PlantLog) -> dict[str, int]:
+    """What became of the run's samples, by the answers' ``EstStep``.
+
+    Keys: ``total``; ``updated`` and ``restarted`` (answered with their measurements;
+    RESTART after a gap past the bound or a timeout); ``predicted_missing`` (answered by a
+    prediction: the sample never went on the bus) and ``predicted_late`` (it did, but after
+    its prediction, or the firmware dropped it); ``lost`` (no valid answer at all).
+    """
+    kind = log.steps_kind
+    predicted = kind == STEP_KIND["PREDICT"]
+    on_bus = np.isfinite(log.send_time)
+    return {"total": log.steps,
+            "updated": int(np.count_nonzero(kind == STEP_KIND["UPDATE"])),
+            "restarted": int(np.count_nonzero(kind == STEP_KIND["RESTART"])),
+            "predicted_missing": int(np.count_nonzero(predicted & ~on_bus)),
+            "predicted_late": int(np.count_nonzero(predicted & on_bus)),
+            "lost": int(np.count_nonzero(kind == NO_ANSWER))}
+
+
+
+def verdict(metrics: dict[str, Any], points: tuple[float, ...],
+            samples: dict[str, int]) -> dict[str, Any]:
+    """The run's verdict: the firmware beats the static estimate and the CO at every point
+    (normalized RMS on the same rows) and loses no sample.
+
+    Returns
+    -------
+    dict
+        ``passed`` (bool), ``points`` (per point: ``x``, ``ILO``, ``static``, ``CO``
+        normalized RMS and ``beats``) and ``reasons`` (one line per failure).
+    """
+    reasons = []
+    rows = []
+    for i, x in enumerate(points):
+        nrms = {name: metrics[name]["points"][i]["nrms"] for name in ("ILO", "static", "CO")
+                } if metrics else {}
+        beats = bool(nrms) and nrms["ILO"] < min(nrms["static"], nrms["CO"])
+        rows.append({"x": x, **nrms, "beats": beats})
+        if not nrms:
+            reasons.append(f"w({x:g} m): no valid firmware estimate")
+        elif not beats:
+            worse = [f"{name} {100 * nrms[name]:.3g} %" for name in ("static", "CO")
+                     if nrms["ILO"] >= nrms[name]]
+            reasons.append(f"w({x:g} m): ILO {100 * nrms['ILO']:.3g} % is not better than "
+                           + " and ".join(worse))
+    if samples["lost"]:
+        reasons.append(f"{samples['lost']} sample(s) lost: no valid answer (a gap past "
+                       "can.max_counter_delta, a timeout or rejected estimate frames)")
+    return {"passed": not reasons, "points": rows, "reasons": reasons}
 
 
 def _rows(record: Trajectory | Estimates, mask: np.ndarray) -> Any:
@@ -167,7 +232,7 @@ def _csv(config: Config, truth: Trajectory, estimates: dict[str, Estimates],
     signals = ["Z_m", "dZdt_mps", "wL_m", *points]
     header = ["k", "t_s", "force_N", *(f"truth_{s}" for s in signals), "meas_Z_m",
               "meas_wL_m", *(f"{name}_{s}" for name in ESTIMATORS for s in signals),
-              "latency_s", "lateness_s"]
+              "ILO_step", "latency_s", "lateness_s"]
 
     def columns(source: Trajectory | Estimates) -> list[np.ndarray]:
         return [source.slider_position, source.slider_velocity, source.tip_deflection,
@@ -176,12 +241,21 @@ def _csv(config: Config, truth: Trajectory, estimates: dict[str, Estimates],
     table = np.column_stack([np.arange(log.steps), truth.time, truth.force, *columns(truth),
                              *truth.measurements.T,
                              *(c for name in ESTIMATORS for c in columns(estimates[name])),
-                             log.latency, log.lateness])
+                             _answer_kinds(log), log.latency, log.lateness])
     buffer = io.StringIO()
     buffer.write(",".join(header) + "\n")
     for row in table:
         buffer.write(",".join(_number(v) for v in row) + "\n")
     return buffer.getvalue()
+
+
+def _answer_kinds(log: PlantLog) -> np.ndarray:
+    """Per row k: the ``EstStep`` of the answer that filled it (the answer to k − 1); NaN
+    for row 0 (the initial state) and rows without an answer."""
+    kinds = np.full(log.steps, np.nan)
+    answered = log.steps_kind[:-1] != NO_ANSWER
+    kinds[1:][answered] = log.steps_kind[:-1][answered]
+    return kinds
 
 
 def _number(value: float) -> str:
@@ -231,19 +305,23 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
                      "timestamps)")
     if summary["mode"] == "realtime":
         late = summary["lateness"]
+        lines.append(f"bus:       {summary['bus']}; the bus model lost {counts['bus_lost']}, "
+                     f"duplicated {counts['bus_duplicated']}, reordered "
+                     f"{counts['bus_reordered']} frame(s)")
         lines.append(f"deadlines: {counts['deadline_misses']} missed of {summary['steps']} "
                      f"(sent ≥ T = {summary['sample_time_s'] * 1e3:g} ms late); lateness p50 "
                      f"{late['p50_us']:.0f} µs, p99 {late['p99_us']:.0f} µs, max "
-                     f"{late['max_us']:.0f} µs; stale rows {counts['stale']}")
+                     f"{late['max_us']:.0f} µs")
     else:
         lines.append("deadlines: none (lockstep)")
     lines.append(f"firmware:  {summary['firmware']}")
     if summary.get("profile") is not None:
         lines += profile_lines(summary["profile"])
+    lines.append(_samples_line(summary["samples"]))
     metrics = summary["metrics"]
     if not metrics:
         lines.append("errors:    no valid estimate from the firmware")
-        return lines
+        return [*lines, *verdict_lines(summary["verdict"])]
     start, scored_from = summary["metrics_start_s"], summary["scored_from_s"]
     since = (f"from t = {scored_from:g} s (scenario.metrics_start)" if scored_from >= start
              else f"from t = {scored_from:g} s: the run ends before scenario.metrics_start = "
@@ -263,4 +341,27 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
                      + "".join(f"{c['rms']:<14.4e}" if c else f"{'—':<14}" for c in cells)
                      + "".join(f"{100 * c['nrms']:<11.3g}" if c else f"{'—':<11}"
                                for c in cells))
+    return [*lines, *verdict_lines(summary["verdict"])]
+
+
+def _samples_line(samples: dict[str, int]) -> str:
+    return (f"samples:   {samples['total']}: updated {samples['updated']}, predicted "
+            f"{samples['predicted_missing'] + samples['predicted_late']} "
+            f"({samples['predicted_missing']} missing on the bus, {samples['predicted_late']} "
+            f"late), restarted {samples['restarted']}, lost {samples['lost']}")
+
+
+def verdict_lines(result: dict[str, Any]) -> list[str]:
+    """The verdict at the end of the summary: one line per point, then the outcome."""
+    lines = []
+    for point in result["points"]:
+        if "ILO" not in point:
+            continue
+        lines.append(f"verdict:   w({point['x']:g} m) ILO {100 * point['ILO']:.3g} % vs static "
+                     f"{100 * point['static']:.3g} %, CO {100 * point['CO']:.3g} %: "
+                     + ("beats both" if point["beats"] else "DOES NOT beat both"))
+    if result["passed"]:
+        lines.append("verdict:   beats static and CO at every point, no sample lost")
+    else:
+        lines += [f"verdict:   FAILED: {reason}" for reason in result["reasons"]]
     return lines

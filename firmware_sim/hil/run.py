@@ -21,7 +21,9 @@ the command there with ``--lane vcan`` (files land on the shared root file syste
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -34,6 +36,7 @@ import can
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.bus_model import DEFAULT_BUS, BusModel
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode, Progress
@@ -42,8 +45,11 @@ from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
 __all__ = ["FIRMWARE_FOLDER", "LOG_SUFFIXES", "MODES", "TRANSPORTS", "HilRun",
            "log_suffix_ok", "run_hil", "run_in_uml_lane", "uml_lane_command"]
 
-MODES = {"lockstep": "event", "realtime": "periodic"}
-"""Run mode -> firmware scheduling mode."""
+MODES = {"lockstep": ("event",), "realtime": ("periodic", "event")}
+"""Run mode -> the firmware scheduling modes it allows, the default first. A realtime run
+defaults to ``periodic``: an observer node on a real bus publishes its estimate frames
+cyclically on its own timer (their DBC ``GenMsgCycleTime``), not in step with the sensor
+node's clock; ``event`` (stepping on each sensor frame) is the alternative."""
 
 TRANSPORTS = {"vcan": "kernel SocketCAN, firmware process",
               "inproc": "python-can virtual, firmware library in-process",
@@ -75,7 +81,8 @@ def log_suffix_ok(name: str) -> bool:
 def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0",
             steps: int | None = None, log_name: str = "bus.log",
             progress: Progress | None = None, answer_timeout: float = 0.5,
-            label: str | None = None) -> HilRun:
+            label: str | None = None, scheduling: str | None = None,
+            bus_model: BusModel | None = None, firmware: Path | None = None) -> HilRun:
     """Run the scenario of ``config_path`` against the firmware on ``lane``.
 
     Parameters
@@ -85,7 +92,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     lane : str
         ``vcan``, ``inproc`` or ``pil`` (``uml``: see :func:`run_in_uml_lane`).
     mode : str
-        ``lockstep`` (firmware in event mode) or ``realtime`` (periodic mode, paced at T).
+        ``lockstep`` (firmware in event mode) or ``realtime`` (paced by the bus model).
     channel : str
         CAN interface.
     steps : int, optional
@@ -98,6 +105,14 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         Lockstep wait for one answer, s.
     label : str, optional
         Lane name recorded in the summary (default ``lane``).
+    scheduling : str, optional
+        Firmware scheduling, one of :data:`MODES` of ``mode`` (default its first).
+    bus_model : BusModel, optional
+        Realtime: the bus between the sensor node and the firmware (default
+        :data:`DEFAULT_BUS`).
+    firmware : Path, optional
+        A generated folder to run instead of generating one (e.g. one whose C was
+        changed); it must come from this config (its ``report.json`` config hash).
 
     Returns
     -------
@@ -110,29 +125,41 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     """
     if mode not in MODES:
         raise LaneError(f"--mode: {mode!r} is not a mode; lockstep or realtime is allowed")
+    scheduling = scheduling or MODES[mode][0]
+    if scheduling not in MODES[mode]:
+        raise LaneError(f"--scheduling: {scheduling} is not a scheduling of --mode {mode}; "
+                        f"{' or '.join(MODES[mode])} is allowed")
+    bus_model = (bus_model or DEFAULT_BUS) if mode == "realtime" else None
     config = load_config(config_path)
     design = design_observer(config)
     design.require_usable()
+    if bus_model is not None:
+        bus_model.check(config.observer.sample_time)
     with tempfile.TemporaryDirectory(prefix="tflm-hil-") as tmp:
         work = Path(tmp)
-        out = generate(config_path, work / FIRMWARE_FOLDER)
+        out = work / FIRMWARE_FOLDER
+        if firmware is None:
+            generate(config_path, out)
+        else:
+            _copy_firmware(Path(firmware), config.config_hash, out)
         codec = CanCodec.from_folder(out)
         log_path = work / log_name
-        with open_lane(lane, out, work / "build", channel, MODES[mode],
-                       sample_time=config.observer.sample_time) as (bus, firmware):
+        with open_lane(lane, out, work / "build", channel, scheduling,
+                       sample_time=config.observer.sample_time) as (bus, running):
             logger = can.Logger(log_path)
             try:
                 node = PlantNode(config, codec, bus, [logger], answer_timeout=answer_timeout)
                 log = (node.run_lockstep(steps, progress) if mode == "lockstep"
-                       else node.run_realtime(steps, progress))
+                       else node.run_realtime(steps, progress, bus_model=bus_model))
             finally:
                 logger.stop()
-            stopped = firmware.stop()
-            profile = getattr(firmware, "profile", None)
+            stopped = running.stop()
+            profile = getattr(running, "profile", None)
         run_info: dict[str, Any] = {
             "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
             "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
-            "channel": channel, "log": log_name,
+            "scheduling": scheduling, "channel": channel, "log": log_name,
+            "bus": bus_model.describe() if bus_model is not None else None,
             "firmware": stopped.stderr.strip() or f"exit status {stopped.returncode}"}
         if profile is not None:
             run_info["profile"] = profile.summary(config.pil.cpu_hz, config.observer.sample_time,
@@ -144,6 +171,21 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         for path in sorted(p for p in out.rglob("*") if p.is_file()):
             files[f"{FIRMWARE_FOLDER}/{path.relative_to(out)}"] = path.read_bytes()
     return HilRun(config, records, files)
+
+
+def _copy_firmware(source: Path, config_hash: str, out: Path) -> None:
+    """``source``, a generated folder of this config, copied to ``out``."""
+    try:
+        report = json.loads((source / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise LaneError(f"--firmware: {source} holds no readable report.json; a folder written "
+                        "by tflm-codegen is allowed") from None
+    found = report.get("config_hash") if isinstance(report, dict) else None
+    if found != config_hash:
+        raise LaneError(f"--firmware: {source} was generated from another config (config "
+                        f"hash {found!r}); a folder generated from this config "
+                        f"({config_hash}) is allowed")
+    shutil.copytree(source, out, symlinks=True)
 
 
 def uml_lane_command(argv: Sequence[str]) -> list[str]:

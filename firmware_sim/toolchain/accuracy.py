@@ -23,7 +23,7 @@ from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.firmware_sim.toolchain import programs, replay
 from tflm_codegen.sim.baselines import static_deflection
-from tflm_codegen.sim.scenario import Trajectory, estimate
+from tflm_codegen.sim.scenario import Trajectory, estimate, scored_rows
 
 __all__ = ["CaseScore", "score_case", "summarize"]
 
@@ -50,7 +50,7 @@ def score_case(config: Config, design: ObserverDesign, executable: Path, work: P
                               records)
     output = replay.parse_output(programs.run_host(executable, [path]), design.model.state_dim)
     ilo = output.estimates[:-1, 3:].astype(float)          # x̂[k+1] for t_1 .. t_{N-1}
-    first = max(1, round(start / config.observer.sample_time))
+    first = max(1, int(np.argmax(scored_rows(truth.time, start, config.observer.sample_time))))
     scored = slice(first, truth.steps)
     true = truth.deflection[scored]
     co = estimate(conventional_design(config, design), truth, config.observer.points,

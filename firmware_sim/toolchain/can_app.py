@@ -47,7 +47,7 @@ __all__ = [
 ]
 
 VERDICTS = ("ACCEPTED", "BAD_DLC", "BAD_CRC", "REPEATED_COUNTER", "JUMPED_COUNTER",
-            "OUT_OF_RANGE", "UNKNOWN_ID")
+            "OUT_OF_RANGE", "UNKNOWN_ID", "LATE_COUNTER")
 """``<name>_app_rx_t`` values in order."""
 
 MODES = {"event": 1, "periodic": 2}
@@ -125,13 +125,17 @@ void harness_counters(const {name}_app_t *app, uint32_t *out)
     for (i = 0; i < {NAME}_APP_RX_NRESULTS; ++i) {{
         out[i] = app->mailbox.rx_count[i];
     }}
-    out[7] = app->timeouts;
-    out[8] = app->tx_failed;
-    out[9] = app->steps;
-    out[10] = (uint32_t)app->state;
-    out[11] = (uint32_t)app->mode;
-    out[12] = (uint32_t)app->cause;
-    out[13] = app->innovation_samples;
+    out += {NAME}_APP_RX_NRESULTS;
+    out[0] = app->timeouts;
+    out[1] = app->tx_failed;
+    out[2] = app->steps;
+    out[3] = (uint32_t)app->state;
+    out[4] = (uint32_t)app->mode;
+    out[5] = (uint32_t)app->cause;
+    out[6] = app->innovation_samples;
+    out[7] = app->predicted;
+    out[8] = app->late_samples;
+    out[9] = app->restarts;
 }}
 
 void harness_xhat(const {name}_app_t *app, float *out)
@@ -296,13 +300,16 @@ class CanApp:
         return np.array(out, dtype=np.float32)
 
     def counters(self) -> dict[str, int | str]:
-        """``rx_count`` per verdict, ``timeouts``, ``tx_failed``, ``steps``, ``state``,
-        ``mode``, ``cause`` (numbers), ``innovation_samples``."""
-        out = (ctypes.c_uint32 * 14)()
+        """``rx_count`` per verdict, ``timeouts``, ``tx_failed``, ``steps`` (updates and
+        predictions), ``state``, ``mode``, ``cause`` (numbers), ``innovation_samples``,
+        ``predicted``, ``late_samples``, ``restarts``."""
+        names = ("timeouts", "tx_failed", "steps", "state", "mode", "cause",
+                 "innovation_samples", "predicted", "late_samples", "restarts")
+        out = (ctypes.c_uint32 * (len(VERDICTS) + len(names)))()
         self._lib.harness_counters(self._app, out)
         values: dict[str, int | str] = {v: out[i] for i, v in enumerate(VERDICTS)}
-        values.update(timeouts=out[7], tx_failed=out[8], steps=out[9], state=STATES[out[10]],
-                      mode=out[11], cause=out[12], innovation_samples=out[13])
+        values.update(zip(names, out[len(VERDICTS):], strict=True))
+        values["state"] = STATES[int(values["state"])]
         return values
 
 

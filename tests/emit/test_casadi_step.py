@@ -42,7 +42,8 @@ def observer_matrices(n_modes: int, seed: int, n_points: int = 2):
     Slider mass coupled to ``n_modes`` lightly damped modes (3..150 Hz), viscous guide
     friction; C and H as the product uses them (slider position, tip deflection; H adds
     slider velocity and two interior points). F has a double eigenvalue at 1 (rigid body),
-    F − G_y C is stable.
+    F − G_y C is stable. The predict-only step is the plant's ZOH, as in the product's
+    Kalman design (A_d = F, B_d = G_u).
     """
     rng = np.random.default_rng(seed)
     nq = n_modes + 1
@@ -74,7 +75,7 @@ def observer_matrices(n_modes: int, seed: int, n_points: int = 2):
     H[1, nq] = 1.0
     H[2] = C[1]
     H[3:, 1:nq] = rng.uniform(-1.5, 1.5, (n_points, n_modes))
-    return F, G_u, G_y, C, H
+    return F, G_u, G_y, C, H, F, G_u
 
 
 def run(command: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -101,19 +102,29 @@ enum { NX = OBS_CASADI_NX, NOUT = OBS_CASADI_NOUT };
 
 /* trajectory IN OUT: IN holds float records (u, y0, y1); x starts at 0. Writes x[k+1]
  * and H x[k+1] per record and checks that the in-place update gives the same bits.
- * evaluate IN OUT: IN holds records (x[NX], u, y0, y1); writes (step, H x) for each. */
+ * evaluate IN OUT: IN holds records (x[NX], u, y0, y1); writes (step, H x) for each.
+ * predict IN OUT: IN holds records (x[NX], u, y0, y1); writes (predict, H x) for each
+ * (y unused), and checks that the in-place predict gives the same bits. */
 int main(int argc, char **argv) {
   float x[NX + 3] = {0}, xin[NX] = {0}, xnext[NX], out[NOUT];
   const int trajectory = argc == 4 && strcmp(argv[1], "trajectory") == 0;
+  const int predict = argc == 4 && strcmp(argv[1], "predict") == 0;
   const size_t width = trajectory ? 3 : NX + 3;
   float *const w = trajectory ? x + NX : x;
   FILE *in, *res;
-  if (argc != 4 || (!trajectory && strcmp(argv[1], "evaluate") != 0)) return 2;
+  if (argc != 4 || (!trajectory && !predict && strcmp(argv[1], "evaluate") != 0)) return 2;
   in = fopen(argv[2], "rb");
   res = fopen(argv[3], "wb");
   if (in == NULL || res == NULL) return 2;
   while (fread(w, sizeof w[0], width, in) == width) {
-    obs_casadi_step(x, x[NX], x + NX + 1, xnext);
+    if (predict) {
+      memcpy(xin, x, sizeof xin);
+      obs_casadi_predict(x, x[NX], xnext);
+      obs_casadi_predict(xin, x[NX], xin);
+      if (memcmp(xnext, xin, sizeof xin) != 0) return 3;
+    } else {
+      obs_casadi_step(x, x[NX], x + NX + 1, xnext);
+    }
     if (trajectory) {
       obs_casadi_step(xin, x[NX], x + NX + 1, xin);
       if (memcmp(xnext, xin, sizeof xin) != 0) return 3;
@@ -202,7 +213,7 @@ def test_host_object_compiles_strictly(host_program):
 
 
 def test_matches_float64_reference_within_derived_bound(case, host_program, tmp_path):
-    nx, (F, G_u, G_y, C, H), emitted = case
+    nx, (F, G_u, G_y, C, H, _, _), emitted = case
     inputs = simulate_inputs(F, G_u, C, seed=100 + nx)
     (tmp_path / "in.bin").write_bytes(inputs.tobytes())
     run([str(host_program), "trajectory", "in.bin", "out.bin"], tmp_path)
@@ -226,7 +237,7 @@ def test_unit_probes_reproduce_float32_matrices_exactly(case, host_program, tmp_
     x = 0, u = 1, y = 0 gives G_u; x = 0, y = e_k gives column k of G_y; x = e_j with
     y = C e_j (so the innovation is exactly 0) gives column j of F, and H e_j column j of H.
     """
-    nx, (F, G_u, G_y, C, H), _ = case
+    nx, (F, G_u, G_y, C, H, _, _), _ = case
     single = [m.astype(np.float32) for m in (F, G_u, G_y, C, H)]
     probes = [np.r_[np.zeros(nx), 1.0, 0.0, 0.0]]
     probes += [np.r_[np.zeros(nx), 0.0, np.eye(NY)[k]] for k in range(NY)]
@@ -239,6 +250,49 @@ def test_unit_probes_reproduce_float32_matrices_exactly(case, host_program, tmp_
     np.testing.assert_array_equal(steps[1 : 1 + NY], single[2].T)
     np.testing.assert_array_equal(steps[1 + NY :], single[0].T)
     np.testing.assert_array_equal(outputs, single[4].T)
+
+
+def test_predict_only_probes_reproduce_its_own_matrices_exactly(tmp_path):
+    """The predict-only step is A_d x + B_d u with its own matrices (here deliberately not
+    F and G_u): x = e_j, u = 0 gives column j of A_d, x = 0, u = 1 gives B_d, exactly; a
+    random state and force agree with float64 to the float32 rounding of ~2 nx terms."""
+    F, G_u, G_y, C, H, _, _ = observer_matrices(2, seed=11)
+    rng = np.random.default_rng(12)
+    nx = F.shape[0]
+    A_d = F + rng.uniform(-1e-3, 1e-3, F.shape) * (F != 0)
+    B_d = G_u * rng.uniform(0.5, 1.5, G_u.shape)
+    emitted = emit_observer(PREFIX, F, G_u, G_y, C, H, A_d, B_d)
+    source = write_emitted(tmp_path, emitted)
+    run(["gcc", *WARNINGS, "-O2", "-c", source.name, "-o", "step.o"], tmp_path)
+    (tmp_path / "harness.c").write_text(HARNESS)
+    run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c", "harness.c"], tmp_path)
+    run(["gcc", "harness.o", "step.o", "-o", "harness"], tmp_path)
+    state, force = rng.uniform(-1.0, 1.0, nx), rng.uniform(-5.0, 5.0)
+    probes = [np.r_[np.zeros(nx), 1.0, 0.0, 0.0]]
+    probes += [np.r_[np.eye(nx)[j], 0.0, 7.0, -7.0] for j in range(nx)]   # y is not read
+    probes += [np.r_[state, force, 0.0, 0.0]]
+    (tmp_path / "in.bin").write_bytes(np.array(probes, dtype=np.float32).tobytes())
+    run([str(tmp_path / "harness"), "predict", "in.bin", "out.bin"], tmp_path)
+    predicted = np.fromfile(tmp_path / "out.bin", dtype=np.float32).reshape(len(probes), -1)
+    predicted = predicted[:, :nx]
+    np.testing.assert_array_equal(predicted[0], B_d[:, 0].astype(np.float32))
+    np.testing.assert_array_equal(predicted[1:-1], A_d.T.astype(np.float32))
+    x32, u32 = state.astype(np.float32).astype(float), float(np.float32(force))
+    expected = A_d.astype(np.float32).astype(float) @ x32 + B_d[:, 0].astype(np.float32) * u32
+    scale = np.abs(A_d) @ np.abs(x32) + np.abs(B_d[:, 0] * u32)
+    assert np.all(np.abs(predicted[-1] - expected) <= 2 * nx * 2**-24 * scale)
+
+
+@needs_arm
+def test_predict_only_step_costs_no_more_than_the_step(case, arm_object):
+    nx, _, emitted = case
+    predict = step_instructions(arm_object, emitted.predict_function)
+    step = step_instructions(arm_object, emitted.step_function)
+    print(f"nx={nx}: {len(predict)} instructions in {emitted.predict_function}, "
+          f"{len(step)} in {emitted.step_function}")
+    assert len(predict) <= len(step)
+    assert predict[-1] == "bx"
+    assert not any(m in ("push", "vpush", "sub") for m in predict)
 
 
 @needs_arm
@@ -281,13 +335,14 @@ def test_no_mutable_static_state_or_heap(case):
     _, _, emitted = case
     assert not re.search(r"\bstatic\b(?!\s+const\b)", emitted.source)
     assert not re.search(r"\b(malloc|calloc|realloc|free|double)\b", emitted.source)
-    # At file scope there is nothing but the include and the two function definitions.
+    # At file scope there is nothing but the include and the three function definitions.
     code = re.sub(r"/\*.*?\*/", "", emitted.source, flags=re.DOTALL)
     file_scope = re.sub(r"\{\n.*?\n\}", "{}", code, flags=re.DOTALL)
     lines = [line for line in file_scope.splitlines() if line.strip()]
     assert lines == [
         f'#include "{emitted.header_name}"',
         f"void {emitted.step_function}(const float *x, float u, const float *y, float *xnext) {{}}",
+        f"void {emitted.predict_function}(const float *x, float u, float *xnext) {{}}",
         f"void {emitted.output_function}(const float *x, float *out) {{}}",
     ]
 
@@ -303,14 +358,16 @@ def test_literals_are_float_and_correctly_rounded(case):
 
 
 def test_structural_zeros_and_ones_cost_nothing(case):
-    _, (F, G_u, G_y, C, H), emitted = case
-    step_text, output_text = emitted.source.split(f"void {emitted.output_function}(")
+    _, (F, G_u, G_y, C, H, A_d, B_d), emitted = case
+    rest, output_text = emitted.source.split(f"void {emitted.output_function}(")
+    step_text, predict_text = rest.split(f"void {emitted.predict_function}(")
     product = re.compile(r"=\(a\d+\*a\d+\);")
 
     def scaled(*matrices):
         return sum(int(np.sum((m != 0) & (np.abs(m) != 1))) for m in matrices)
 
     assert len(product.findall(step_text)) == scaled(F, G_u, G_y, C)
+    assert len(product.findall(predict_text)) == scaled(A_d, B_d)
     assert len(product.findall(output_text)) == scaled(H)
     for literal in FLOAT_LITERAL.findall(emitted.source):
         assert abs(float(literal[:-1])) not in (0.0, 1.0)
@@ -324,9 +381,12 @@ def test_emission_is_deterministic(case):
 
 
 def test_unused_parameters_still_compile(tmp_path):
-    F, _, G_y, C, H = observer_matrices(1, seed=7)
-    emitted = emit_observer(PREFIX, F, np.zeros(4), np.zeros_like(G_y), C, np.zeros_like(H))
+    F, _, G_y, C, H, A_d, _ = observer_matrices(1, seed=7)
+    emitted = emit_observer(PREFIX, F, np.zeros(4), np.zeros_like(G_y), C, np.zeros_like(H),
+                            A_d, np.zeros(4))
     assert "(void)u;" in emitted.source and "(void)y;" in emitted.source
+    predict = emitted.source.split(f"void {emitted.predict_function}(")[1]
+    assert "(void)u;" in predict.split(f"void {emitted.output_function}(")[0]
     source = write_emitted(tmp_path, emitted)
     run(["gcc", *WARNINGS, "-O2", "-c", source.name], tmp_path)
 
@@ -338,6 +398,8 @@ def _good(nx: int = 4):
         "G_y": np.zeros((nx, NY)),
         "C": np.zeros((NY, nx)),
         "H": np.zeros((3, nx)),
+        "A_d": np.eye(nx),
+        "B_d": np.zeros((nx, 1)),
     }
 
 
@@ -358,6 +420,9 @@ def _good(nx: int = 4):
         ("C", np.full((2, 4), 1e39), "C: expected finite entries within float32 range"),
         ("H", np.full((1, 4), 1j), "H: expected real numbers"),
         ("G_u", [[1.0], [2.0, 3.0], [4.0], [5.0]], "G_u: expected a rectangular matrix"),
+        ("A_d", np.zeros((4, 3)), "A_d: expected (4, 4) but found (4, 3)"),
+        ("B_d", np.zeros((4, 2)), "B_d: expected (4, 1) but found (4, 2)"),
+        ("A_d", np.diag([1.0, np.inf, 1.0, 1.0]), "A_d: expected finite entries"),
     ],
 )
 def test_bad_matrices_raise_value_error_naming_them(name, value, message):

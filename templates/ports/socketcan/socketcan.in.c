@@ -176,7 +176,8 @@ int main(int argc, char **argv)
         struct timeval wait;
         uint32_t remaining;
         int ready;
-        now_us = monotonic_us();
+        /* now_us is the time read after the previous select: one clock read per pass
+         * (inside User-Mode Linux every system call costs tens of µs) */
         remaining = (int32_t)(next_tick_us - now_us) > 0 ? next_tick_us - now_us : 0u;
         wait.tv_sec = (time_t)(remaining / 1000000u);
         wait.tv_usec = (suseconds_t)(remaining % 1000000u);
@@ -201,7 +202,8 @@ int main(int argc, char **argv)
         }
     }
     (void)close(port.socket);
-    fprintf(stderr, "stopped: %lu steps, state %d\n", (unsigned long)app.steps,
-            (int)app.state);
+    fprintf(stderr, "stopped: %lu steps (%lu predicted), %lu late, %lu restarts, state %d\n",
+            (unsigned long)app.steps, (unsigned long)app.predicted,
+            (unsigned long)app.late_samples, (unsigned long)app.restarts, (int)app.state);
     return 0;
 }

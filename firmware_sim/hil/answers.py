@@ -1,0 +1,91 @@
+"""Which sample an estimate set answers, from its content.
+
+The firmware's estimate frames carry, as their alive counter, the ``SensorCounter`` of the
+sample they answer (x̂[k+1] after sample k; see :mod:`tflm_codegen.can.layout`), and every
+frame of one set carries the same counter. :class:`AnswerBook` assembles the frames of a
+set (they go out back to back) and maps its 4-bit counter to a sample index by the sensor
+frames that went on the bus: the answer lies within 8 samples before or after the latest
+sample on the bus (a prediction for a sample that never came can run ahead of it), so
+
+    k = j + d  if d <= 8,  else  j - (16 - d),    d = (counter - counter_j) mod 16,
+
+with j that latest sample and counter_j its frame's counter. Nothing depends on arrival
+times, so a realtime run is scored by content, not by when the answers came.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+from tflm_codegen.can.e2e import COUNTER_MODULUS
+
+__all__ = ["AnswerBook", "CompletedSet"]
+
+Part = TypeVar("Part")
+
+_AHEAD = COUNTER_MODULUS // 2
+"""Counter differences up to this are ahead of the latest sample on the bus, larger behind."""
+
+
+@dataclass(frozen=True)
+class CompletedSet(Generic[Part]):
+    """A complete estimate set: the sample it answers, its parts (one per frame, in frame
+    name order; None for a frame that failed its check) and when its last frame came (bus
+    timestamp, s)."""
+
+    sample: int
+    parts: tuple[Part | None, ...]
+    stamp: float
+
+    @property
+    def rejected(self) -> bool:
+        """A frame of the set failed its check: the set carries no estimate."""
+        return any(part is None for part in self.parts)
+
+
+@dataclass
+class AnswerBook(Generic[Part]):
+    """Assembles estimate sets and maps them to samples (see the module doc).
+
+    Parameters
+    ----------
+    frames : frozenset of str
+        Names of the estimate frames of one set.
+    """
+
+    frames: frozenset[str]
+    _latest: tuple[int, int] | None = None
+    _counter: int | None = None
+    _parts: dict[str, Part | None] = field(default_factory=dict)
+
+    def on_sensor(self, sample: int, counter: int) -> None:
+        """Sample ``sample``'s sensor frame, with alive counter ``counter``, is on the bus."""
+        if self._latest is None or sample >= self._latest[0]:
+            self._latest = (sample, counter)
+
+    def sample_of(self, counter: int) -> int | None:
+        """The sample an answer with ``counter`` belongs to (None before any sensor frame)."""
+        if self._latest is None:
+            return None
+        latest, latest_counter = self._latest
+        delta = (counter - latest_counter) % COUNTER_MODULUS
+        return latest + delta if delta <= _AHEAD else latest - (COUNTER_MODULUS - delta)
+
+    def add(self, name: str, counter: int, part: Part | None, stamp: float
+            ) -> CompletedSet[Part] | None:
+        """One estimate frame (``part`` None: it failed its check); the set it completes.
+
+        A frame with another counter than the set being assembled starts a new set (the
+        firmware sends a set's frames back to back, so the old one will not complete).
+        """
+        if counter != self._counter:
+            self._counter, self._parts = counter, {}
+        if part is not None or name not in self._parts:   # a bad copy spoils no good frame
+            self._parts[name] = part
+        if set(self._parts) != self.frames:
+            return None
+        sample = self.sample_of(counter)
+        parts = tuple(self._parts[n] for n in sorted(self.frames))
+        self._counter, self._parts = None, {}
+        return None if sample is None else CompletedSet(sample, parts, stamp)
