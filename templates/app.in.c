@@ -373,8 +373,8 @@ static bool ${name}_app_transmit(${name}_app_t *app, uint8_t index, ${name}_fram
 
 ${send_functions}
 /* The estimate frames of one step: their alive counter is the answered sample's. */
-static void ${name}_app_send_estimates(${name}_app_t *app, const ${name}_estimate_t *e,
-                                       uint8_t counter, ${name}_app_step_t step)
+static void ${name}_app_send_estimates(${name}_app_t *app, uint8_t counter,
+                                       const ${name}_estimate_t *e, ${name}_app_step_t step)
 {
 ${send_calls}}
 
@@ -456,7 +456,7 @@ static bool ${name}_app_publish(${name}_app_t *app, uint8_t counter, ${name}_app
     finite = ${name}_app_state_finite(app, &e);
     if (finite) {
         ${name}_app_count(&app->steps);
-        ${name}_app_send_estimates(app, &e, counter, step);
+        ${name}_app_send_estimates(app, counter, &e, step);
     } else {
         ${name}_app_fault(app, ${NAME}_APP_CAUSE_NON_FINITE);
     }
@@ -501,6 +501,19 @@ static void ${name}_app_restart(${name}_app_t *app, const ${name}_app_sample_t *
     ${name}_app_update(app, s, ${NAME}_APP_STEP_RESTART);
 }
 
+/* The sample after `gap` missing ones: predict-only steps bridge them, then the update. */
+static void ${name}_app_bridge(${name}_app_t *app, const ${name}_app_sample_t *s, uint8_t gap)
+{
+    uint8_t missing = gap;
+    while ((missing > 0u) && (app->state != ${NAME}_APP_FAULT)) {
+        ${name}_app_predict(app);
+        --missing;
+    }
+    if ((app->state != ${NAME}_APP_FAULT) && ${name}_app_innovation_ok(app, s)) {
+        ${name}_app_update(app, s, ${NAME}_APP_STEP_UPDATE);
+    }
+}
+
 /* Use sample s in counter order (see ${name}_app.h, Samples). */
 static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
@@ -511,10 +524,8 @@ static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
         app->sequence_started = true;
         if (app->restart_pending) {
             ${name}_app_restart(app, s);
-        } else if (${name}_app_innovation_ok(app, s)) {
-            ${name}_app_update(app, s, ${NAME}_APP_STEP_UPDATE);
         } else {
-            /* FAULT latched */
+            ${name}_app_bridge(app, s, 0u);
         }
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
@@ -524,13 +535,7 @@ static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
             ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
             ${name}_app_restart(app, s);
         } else {
-            while ((gap > 0u) && (app->state != ${NAME}_APP_FAULT)) {
-                ${name}_app_predict(app);
-                --gap;
-            }
-            if ((app->state != ${NAME}_APP_FAULT) && ${name}_app_innovation_ok(app, s)) {
-                ${name}_app_update(app, s, ${NAME}_APP_STEP_UPDATE);
-            }
+            ${name}_app_bridge(app, s, gap);
         }
     }
 }
@@ -760,6 +765,20 @@ void ${name}_app_process(${name}_app_t *app, uint32_t now_us)
     ${name}_app_status_if_due(app, now_us);
 }
 
+/* Element by element: GCC turns a zeroing loop into a memset call, a library dependency
+ * the core must not have. */
+static void ${name}_app_zero_counts(uint32_t counts[${NAME}_APP_RX_NRESULTS])
+{
+    counts[${NAME}_APP_RX_ACCEPTED] = 0u;
+    counts[${NAME}_APP_RX_BAD_DLC] = 0u;
+    counts[${NAME}_APP_RX_BAD_CRC] = 0u;
+    counts[${NAME}_APP_RX_REPEATED_COUNTER] = 0u;
+    counts[${NAME}_APP_RX_JUMPED_COUNTER] = 0u;
+    counts[${NAME}_APP_RX_OUT_OF_RANGE] = 0u;
+    counts[${NAME}_APP_RX_UNKNOWN_ID] = 0u;
+    counts[${NAME}_APP_RX_LATE_COUNTER] = 0u;
+}
+
 void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_pos0,
                       void *port)
 {
@@ -770,12 +789,8 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
         mb->e2e[i].last_counter = 0u;
         mb->e2e[i].synced = false;
     }
-    for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
-        mb->rx_count[i] = 0u;
-    }
-    for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
-        app->rx_count[i] = 0u;
-    }
+    ${name}_app_zero_counts(mb->rx_count);
+    ${name}_app_zero_counts(app->rx_count);
     ${name}_app_clear(&mb->inbox.queue);
     mb->inbox.sensor.time_us = 0u;
     mb->inbox.sensor.held = false;

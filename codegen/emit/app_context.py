@@ -127,8 +127,8 @@ def _send_function(frame: _Frame, index: int, name: str) -> str:
                   f"_encode({_tx_expression(s.name)});\n"
              for s in m.signals if s.name not in (crc, counter)]
     step = f", {name}_app_step_t step" if _has_step(frame) else ""
-    return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app,\n"
-            f"    const {name}_estimate_t *e, uint8_t counter{step})\n{{\n"
+    return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app, uint8_t counter,\n"
+            f"    const {name}_estimate_t *e{step})\n{{\n"
             f"    struct {db}_t m;\n    {name}_frame_t frame;\n"
             f"    m.{camel_to_snake_case(crc)} = 0u;\n"
             f"    m.{camel_to_snake_case(counter)} = counter;\n"
@@ -200,7 +200,7 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "decode_cases": decode_cases,
         "send_functions": "\n".join(_send_function(f, i, name)
                                     for i, f in enumerate(estimates)),
-        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, e, counter"
+        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, counter, e"
                               f"{', step' if _has_step(f) else ''});\n" for f in estimates),
         "status_pages": str(len(STATUS_PAGES)),
         "crc_table": _crc_table(),

@@ -21,10 +21,12 @@ import can
 import numpy as np
 import pytest
 
+from helpers.can_plant import Plant
 from tflm_codegen.can.e2e import frame_crc
+from tflm_codegen.can.layout import STATUS_PAGES, STEP_SIGNAL
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
-from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
+from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver
 from tflm_codegen.firmware_sim.toolchain import programs, replay
 from tflm_codegen.firmware_sim.toolchain.can_app import CanApp, build_app_library
 from tflm_codegen.sim.scenario import simulate_truth
@@ -74,47 +76,19 @@ def _records(config: Config, duration: float) -> np.ndarray:
     return np.column_stack((truth.force, truth.measurements))
 
 
-class Plant:
-    """The plant/controller side: protected input frames with their own alive counters."""
-
-    def __init__(self, built: Built) -> None:
-        self.codec = built.codec
-        self.separate = built.separate_force
-        self.sender = E2ESender()
-
-    def frames(self, force: float, z: float, w: float) -> list[can.Message]:
-        sensor = {"SliderPosition": z, "TipDeflection": w}
-        if self.separate:
-            return [self.codec.encode("ForceCommand", {"Force": force},
-                                      self.sender.next("ForceCommand")),
-                    self.codec.encode("Sensor", sensor, self.sender.next("Sensor"))]
-        return [self.codec.encode("Sensor", {**sensor, "Force": force},
-                                  self.sender.next("Sensor"))]
-
-    def command(self, reset: int = 0, mode: int = 0, position: float = 0.0) -> can.Message:
-        return self.codec.encode("Command", {"Reset": reset, "Mode": mode,
-                                             "ResetPosition": position},
-                                 self.sender.next("Command"))
-
-    def quantized(self, force: float, z: float, w: float) -> tuple[float, float, float]:
-        """The float32 inputs the C application decodes from these frames."""
-        values = {}
-        for msg in self.frames(force, z, w):
-            message = self.codec.db.get_message_by_frame_id(msg.arbitration_id)
-            raw = message.decode(bytes(msg.data), scaling=False)
-            for name in ("SliderPosition", "TipDeflection", "Force"):
-                if name in raw:
-                    scale = np.float32(message.get_signal_by_name(name).scale)
-                    values[name] = float(np.float32(raw[name]) * scale)
-        return values["Force"], values["SliderPosition"], values["TipDeflection"]
-
-
 def _estimates(frames: list, codec: CanCodec) -> dict[str, float]:
+    """The estimate signals of one step's frames (EstStep and the counters aside)."""
     values: dict[str, float] = {}
     for frame in frames:
         if frame.name.startswith("Estimate"):
             values.update(frame.signals)
+    values.pop(STEP_SIGNAL, None)
     return values
+
+
+def _answers(frames: list) -> list[tuple[int, int]]:
+    """(alive counter, EstStep) of each estimate set among ``frames``."""
+    return [(f.counter, f.signals[STEP_SIGNAL]) for f in frames if STEP_SIGNAL in f.signals]
 
 
 def _expected(built: Built, row: np.ndarray) -> dict[str, float]:
@@ -147,15 +121,17 @@ def test_lockstep_frames_decode_to_the_values_the_observer_computed(built: Built
     """Event mode, 1,000 samples of the section 4 scenario: Python-encoded frames are all
     accepted; every frame the application sends passes the Python E2E check; the estimates
     equal the observer's own (observer-only replay on the same float32 inputs) within half
-    a resolution step."""
+    a resolution step; every estimate set answers its sample (its alive counter is the
+    sensor's) with an UPDATE."""
     records = _records(built.config, 1.0)
-    plant = Plant(built)
+    plant = Plant(built.codec)
     receiver = E2EReceiver(built.codec)
     app = built.app
     app.init("event", 0.0)
     decoded_steps, statuses = [], []
     for k, record in enumerate(records):
         frames = [receiver.receive(m) for m in _step_one(built, plant, record, k * PERIOD_US)]
+        assert _answers(frames) == [(k % 16, 0)]
         decoded_steps.append(_estimates(frames, built.codec))
         statuses += [f for f in frames if f.name == "Status"]
     counters = app.counters()
@@ -171,29 +147,32 @@ def test_lockstep_frames_decode_to_the_values_the_observer_computed(built: Built
     # status every 10 ms (GenMsgCycleTime), RUNNING from the first step on
     assert len(statuses) == len(records) // 10
     assert {s.signals["State"] for s in statuses[1:]} == {1}
-    assert [s.signals["Page"] for s in statuses[:6]] == [0, 1, 2, 3, 4, 0]
+    pages = len(STATUS_PAGES)
+    assert [s.signals["Page"] for s in statuses[:pages + 1]] == [*range(pages), 0]
 
 
 def test_status_reports_config_hash_and_counters(built: Built) -> None:
     """Each page carries the values of the moment it was sent (one unknown frame per ms)."""
-    app, plant = built.app, Plant(built)
+    app, plant = built.app, Plant(built.codec)
     app.init("event", 0.0)
     receiver = E2EReceiver(built.codec)
     pages: dict[int, list[tuple[int, dict]]] = {}
     unknown = can.Message(arbitration_id=0x123, is_extended_id=False, data=bytes(8))
-    for k in range(60):
+    for k in range(10 * len(STATUS_PAGES)):
         sent = _step_one(built, plant, (1.0, 0.01, 0.0), k * PERIOD_US)   # status goes here
         for frame in map(receiver.receive, sent):
             if frame.name == "Status":
                 pages.setdefault(frame.signals["Page"], []).append((k, frame.signals))
         assert app.rx(unknown, k * PERIOD_US) == "UNKNOWN_ID"
-    assert sorted(pages) == [0, 1, 2, 3, 4]
+    assert sorted(pages) == list(range(len(STATUS_PAGES)))
     report_hash = json.loads((built.out / "report.json").read_text())["config_hash"]
     assert report_hash == built.config.config_hash
     assert all(s["ConfigHash"] == int(report_hash[:8], 16) for _, s in pages[0])
     assert [(k, s["RejectedUnknownId"]) for k, s in pages[3]] == [(30, 30)]
     assert all(s["RejectedDlc"] == s["RejectedCrc"] == 0 for _, s in pages[1])
     assert all(s["Timeouts"] == s["TxFailed"] == 0 for _, s in pages[4])
+    assert all(s["RejectedLate"] == s["LateSamples"] == 0 for _, s in pages[5])
+    assert all(s["PredictedSamples"] == s["Restarts"] == 0 for _, s in pages[6])
     assert all(s["State"] == 1 and s["StatusMode"] == 1 and s["Cause"] == 0    # k = 0: maybe INIT
                for page in pages.values() for k, s in page if k > 0)
 
@@ -203,7 +182,7 @@ def test_status_reports_config_hash_and_counters(built: Built) -> None:
 
 def _prime(built: Built) -> Plant:
     """Application in event mode after 5 accepted samples."""
-    plant = Plant(built)
+    plant = Plant(built.codec)
     built.app.init("event", 0.0)
     for k in range(5):
         _step_one(built, plant, (2.0, 0.001 * k, 1e-4), k * PERIOD_US)
@@ -259,7 +238,7 @@ def test_bad_crc_is_rejected(built: Built) -> None:
 
 def test_repeated_counter_is_rejected(built: Built) -> None:
     plant = _prime(built)
-    last = Plant(built)        # a fresh sender repeats counters 0.. of the primed stream
+    last = Plant(built.codec)        # a fresh sender repeats counters 0.. of the primed stream
     for _ in range(4):
         last.frames(0, 0, 0)
     repeat = last.frames(2.0, 0.004, 1e-4)[-1]               # counter 4 = the last accepted
@@ -267,15 +246,22 @@ def test_repeated_counter_is_rejected(built: Built) -> None:
     assert built.app.rx(_next_sensor(built, plant), 5000) == "ACCEPTED"
 
 
-def test_jumped_counter_is_rejected_and_resynchronizes(built: Built) -> None:
+def test_jumped_counter_is_rejected_and_the_next_sample_restarts(built: Built) -> None:
     plant = _prime(built)
     name = "Sensor"
-    for _ in range(3):        # counters 5, 6, 7 lost: a jump of 4 > E2EMaxDeltaCounter = 2
+    delta = built.config.can.max_counter_delta
+    assert delta == 4                             # the default: 3 missing samples are bridged
+    for _ in range(delta):    # counters 5..8 lost: a step of 5 > E2EMaxDeltaCounter = 4
         plant.sender.next(name)
     jump = _next_sensor(built, plant)
     _assert_rejected(built, jump, "JUMPED_COUNTER", 5000)
-    # the jumped counter is the new reference: the next frame continues the stream
-    assert built.app.rx(_next_sensor(built, plant), 6000) == "ACCEPTED"
+    # the jumped counter is the new reference: the next frame continues the stream, and the
+    # observer restarts at its slider position (the gap is past what predictions bridge)
+    frames = [built.codec.decode(m) for m in _step_one(built, plant, (2.0, 0.005, 1e-4), 6000)]
+    assert _answers(frames) == [(10, 2)]                  # sample counter 10, RESTART
+    counters = built.app.counters()
+    assert counters["restarts"] == 1 and counters["state"] == "RUNNING"
+    assert abs(float(built.app.xhat()[0]) - 0.005) < 1e-3
 
 
 def test_out_of_range_signal_is_rejected(built: Built) -> None:
@@ -300,33 +286,45 @@ def test_unknown_identifier_is_rejected(built: Built) -> None:
     assert built.app.counters()["state"] == "RUNNING"   # others' frames do not degrade
 
 
-def test_timeout_stops_stepping_holds_nothing_and_resumes(built: Built) -> None:
-    """Periodic mode: the latest sample is held for at most timeout_ms = 10 ms."""
-    app, plant = built.app, Plant(built)
-    app.init("periodic", 0.0)
+def test_missing_samples_are_predicted_then_lost_then_a_timeout_restarts(built: Built) -> None:
+    """Periodic mode, one sample at 0 and then silence: the tick at 1 ms updates with it;
+    the next sample is overdue 2 ms after it arrived, so the ticks at 2, 3 and 4 ms predict
+    samples 1, 2, 3 (can.max_counter_delta - 1 = 3 in a row) and the next overdue tick
+    (5 ms) steps no more (DEGRADED, LOST_SAMPLES); past timeout_ms = 10 ms it is a timeout;
+    the next sample, with whatever counter, restarts the observer at its position."""
+    app, plant = built.app, Plant(built.codec)
+    app.init("periodic", 0.01)
     for msg in plant.frames(2.0, 0.01, 1e-4):
-        assert app.rx(msg, 0) == "ACCEPTED"     # process at 0 starts the grid: steps from 1 ms
-    for k in range(1, 11):                       # held sample: timer calls at 1..10 ms step
+        assert app.rx(msg, 0) == "ACCEPTED"     # process at 0 starts the grid: ticks at 1 ms..
+    answers = []
+    for k in range(1, 6):
         app.process(k * PERIOD_US)
-    assert app.counters()["steps"] == 10 and app.counters()["state"] == "RUNNING"
+        answers += _answers([built.codec.decode(m) for m in app.sent()])
+    assert answers == [(0, 0), (1, 1), (2, 1), (3, 1)]          # UPDATE, PREDICT x 3
+    counters = app.counters()
+    assert counters["steps"] == 4 and counters["predicted"] == 3
+    assert counters["state"] == "DEGRADED" and counters["cause"] == 5       # LOST_SAMPLES
     held = app.xhat()
-    app.sent()
-    for k in range(11, 30):                      # older than 10 ms: no step
+    for k in range(6, 30):                       # no more steps; older than 10 ms: timeout
         app.process(k * PERIOD_US)
     counters = app.counters()
-    assert counters["steps"] == 10 and counters["timeouts"] == 1
+    assert counters["steps"] == 4 and counters["timeouts"] == 1
     assert counters["state"] == "DEGRADED" and counters["cause"] == 1       # TIMEOUT
     assert np.array_equal(app.xhat(), held)
     sent = [built.codec.decode(m) for m in app.sent()]
     assert sent and {f.name for f in sent} == {"Status"}
-    assert [f.signals["Timeouts"] for f in sent if f.signals["Page"] == 4] in ([], [1])
     # the stream resumes with whatever counter it has (resynchronized after the timeout)
     for _ in range(7):
         plant.frames(0, 0, 0)
-    for msg in plant.frames(2.0, 0.01, 1e-4):    # the RX interrupt alone; the timer steps
+    for msg in plant.frames(2.0, 0.02, 1e-4):    # the RX interrupt alone; the timer steps
         assert app.receive(msg, 30 * PERIOD_US + 200) == "ACCEPTED"
     app.process(31 * PERIOD_US)
-    assert app.counters()["steps"] == 11 and app.counters()["state"] == "RUNNING"
+    frames = [built.codec.decode(m) for m in app.sent()]
+    assert _answers(frames) == [(8, 2)]                   # sample counter 8, RESTART at 0.02 m
+    counters = app.counters()
+    assert counters["steps"] == 5 and counters["restarts"] == 1
+    assert counters["state"] == "RUNNING"
+    assert abs(float(app.xhat()[0]) - 0.02) < 1e-3
 
 
 def test_event_mode_timeout_is_detected_in_process(built: Built) -> None:
@@ -339,7 +337,7 @@ def test_event_mode_timeout_is_detected_in_process(built: Built) -> None:
 
 
 def test_periodic_mode_steps_with_the_latest_valid_sample(built: Built) -> None:
-    app, plant = built.app, Plant(built)
+    app, plant = built.app, Plant(built.codec)
     records = _records(built.config, 0.2)
     app.init("periodic", 0.0)
     app.process(0)                           # the port's timer starts: grid deadlines 1, 2, .. ms
@@ -359,7 +357,7 @@ def test_periodic_mode_steps_with_the_latest_valid_sample(built: Built) -> None:
 
 
 def test_innovation_beyond_the_bound_for_n_samples_is_a_fault(built: Built) -> None:
-    app, plant = built.app, Plant(built)
+    app, plant = built.app, Plant(built.codec)
     app.init("event", 0.0)
     limit = built.config.can.fault.samples
     for k in range(limit + 5):   # Z = +-0.9 m alternating: the innovation stays near 0.9 m
@@ -413,7 +411,7 @@ def test_command_switches_the_scheduling_mode(built: Built) -> None:
 
 
 def test_dropped_frames_count_as_tx_failed_and_keep_the_alive_counter(built: Built) -> None:
-    app, plant = built.app, Plant(built)
+    app, plant = built.app, Plant(built.codec)
     app.init("event", 0.0)
     _step_one(built, plant, (1.0, 0.0, 0.0), 0)
     app.fail_tx(True)
