@@ -78,18 +78,21 @@ ESTIMATORS = ("ILO", "CO", "CO_measured", "static")
 """The estimators of ``metrics``, in display order."""
 
 
-def scenario_metrics(config: Config, truth: Trajectory, est: Estimates) -> dict[str, Any]:
-    """Error metrics (truth - estimate) of one estimator from ``scenario.metrics_start`` on.
+def scenario_metrics(config: Config, truth: Trajectory, est: Estimates,
+                     rows: np.ndarray | None = None) -> dict[str, Any]:
+    """Error metrics (truth - estimate) of one estimator over the scored rows.
 
-    Signals the estimator does not give (NaN, the static estimate's slider) are left out.
-    The rows are those of :func:`tflm_codegen.sim.scenario.scored_rows`, so rows already
-    restricted to the window (a HIL run's) are scored as they are.
+    ``rows`` (a boolean mask over the samples) defaults to the one window of every score,
+    :func:`tflm_codegen.sim.scenario.scored_rows` (from ``scenario.metrics_start`` on); a
+    HIL run passes its own (the window's rows with a valid firmware estimate). Signals the
+    estimator does not give on those rows (NaN, the static estimate's slider) are left out.
     """
     T = config.observer.sample_time
-    scored = scored_rows(truth.time, config.scenario.metrics_start, T)
+    scored = (scored_rows(truth.time, config.scenario.metrics_start, T) if rows is None
+              else rows)
 
     def metrics(true: np.ndarray, estimated: np.ndarray) -> dict[str, float] | None:
-        if np.isnan(estimated).any():
+        if np.isnan(estimated[scored]).any():
             return None
         return error_metrics(true[scored] - estimated[scored], T, true[scored])
 

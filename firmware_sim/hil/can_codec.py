@@ -191,7 +191,8 @@ class E2EReceiver:
         Raises
         ------
         E2EError
-            On a format or CRC error, a repeated counter or a jump beyond the delta.
+            On a format or CRC error, a repeated or late counter (the reference stays) or a
+            jump beyond the delta (it becomes the reference).
         """
         frame = self.codec.decode(msg)
         attributes = self.codec.message(frame.name).dbc.attributes
@@ -200,7 +201,7 @@ class E2EReceiver:
             limit = int(attributes["E2EMaxDeltaCounter"].value) \
                 if "E2EMaxDeltaCounter" in attributes else 1
         verdict = check_counter(self._last.get(frame.name), frame.counter, limit)
-        if verdict is not CounterCheck.REPEATED:
+        if verdict in (CounterCheck.ACCEPTED, CounterCheck.JUMPED):
             self._last[frame.name] = frame.counter
         if verdict is not CounterCheck.ACCEPTED:
             raise E2EError(f"{frame.name}: counter {frame.counter} {verdict.value}")

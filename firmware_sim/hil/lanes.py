@@ -255,7 +255,8 @@ def lane_bus(lane: str, channel: str) -> can.BusABC:
 @contextlib.contextmanager
 def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
               mode: str = "event", firmware_file: Path | None = None,
-              sample_time: float = 1e-3) -> Iterator[tuple[can.BusABC, Firmware]]:
+              sample_time: float = 1e-3, realtime: bool | None = None
+              ) -> Iterator[tuple[can.BusABC, Firmware]]:
     """Open a lane: yields ``(bus, firmware)`` with the firmware started.
 
     Parameters
@@ -277,7 +278,10 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
         A ready :func:`build_firmware` result (skips the build).
     sample_time : float
         T in s: tick period of the inproc firmware in periodic mode, and the step of its
-        simulated clock in event mode (:class:`SampleClock`).
+        simulated clock in a lockstep run (:class:`SampleClock`).
+    realtime : bool, optional
+        A paced run (default: for the periodic mode): the inproc lane stamps frames with
+        the wall clock even in event mode, instead of the simulated clock of lockstep.
 
     Yields
     ------
@@ -308,7 +312,7 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
     if lane == "inproc":
         virtual = f"{channel}-inproc-{os.getpid()}-{next(_inproc_channels)}"
         clock: Callable[[can.Message], float] = wall_clock
-        if mode == "event":
+        if not (mode == "periodic" if realtime is None else realtime):
             clock = SampleClock(CanCodec.from_folder(out).message("Sensor").frame_id,
                                 sample_time)
         bus = EchoBus(lane_bus(lane, virtual), clock=clock, channel=channel)

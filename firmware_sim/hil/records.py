@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -112,7 +112,7 @@ def build_records(config: Config, design: ObserverDesign, codec: CanCodec, log: 
     if not scored.any():                       # the run ends before scenario.metrics_start
         scored = valid
     if scored.any():
-        metrics = {name: scenario_metrics(config, _rows(truth, scored), _rows(est, scored))
+        metrics = {name: scenario_metrics(config, truth, est, scored)
                    for name, est in estimates.items()}
         scored_from = float(truth.time[scored][0])
     else:
@@ -198,10 +198,6 @@ def verdict(metrics: dict[str, Any], points: tuple[float, ...],
         reasons.append(f"{samples['lost']} sample(s) lost: no valid answer (a gap past "
                        "can.max_counter_delta, a timeout or rejected estimate frames)")
     return {"passed": not reasons, "points": rows, "reasons": reasons}
-
-
-def _rows(record: Trajectory | Estimates, mask: np.ndarray) -> Any:
-    return replace(record, **{f.name: getattr(record, f.name)[mask] for f in fields(record)})
 
 
 def _stats(values: np.ndarray) -> dict[str, float] | None:

@@ -145,7 +145,8 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         codec = CanCodec.from_folder(out)
         log_path = work / log_name
         with open_lane(lane, out, work / "build", channel, scheduling,
-                       sample_time=config.observer.sample_time) as (bus, running):
+                       sample_time=config.observer.sample_time,
+                       realtime=mode == "realtime") as (bus, running):
             logger = can.Logger(log_path)
             try:
                 node = PlantNode(config, codec, bus, [logger], answer_timeout=answer_timeout)

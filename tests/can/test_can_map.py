@@ -63,7 +63,7 @@ def test_cantools_loads_the_generated_dbc_file(dbc_file: Path) -> None:
     sensor = db.get_message_by_name("Sensor")
     assert sensor.senders == ["Plant"] and sensor.cycle_time == 1       # ms, = sample_time
     assert sensor.dbc.attributes["GenMsgTimeoutTime"].value == 10
-    assert sensor.dbc.attributes["E2EMaxDeltaCounter"].value == 2
+    assert sensor.dbc.attributes["E2EMaxDeltaCounter"].value == 4      # bridges 3 lost
     assert db.get_message_by_name("Status").cycle_time == 10
     assert db.dbc.attributes["BusType"].value == "CAN"
     # the DBC text names the cycle times the usual way

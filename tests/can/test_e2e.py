@@ -52,5 +52,13 @@ def test_counter_check_classes() -> None:
     assert check_counter(3, 3, 2) is CounterCheck.REPEATED
     assert check_counter(15, 0, 1) is CounterCheck.ACCEPTED      # wraps at 16
     assert check_counter(15, 1, 1) is CounterCheck.JUMPED
-    assert check_counter(4, 3, 14) is CounterCheck.JUMPED        # a step back is a jump of 15
+    # behind the last accepted counter by up to min(delta, 15 - delta): late, not a jump
+    assert check_counter(3, 2, 2) is CounterCheck.LATE           # a step of 15
+    assert check_counter(3, 1, 2) is CounterCheck.LATE           # 14
+    assert check_counter(3, 0, 2) is CounterCheck.JUMPED         # 13: beyond the window
+    assert [check_counter(8, c, 4).value for c in (12, 13, 3, 4, 7)] == [
+        "accepted", "jumped", "jumped", "late", "late"]
+    assert check_counter(4, 3, 14) is CounterCheck.LATE          # window min(14, 1) = 1
+    assert check_counter(4, 2, 14) is CounterCheck.ACCEPTED      # 14 ahead
+    assert [e2e.late_window(d) for d in (1, 2, 4, 7, 8, 14)] == [1, 2, 4, 7, 7, 1]
     assert [e2e.next_counter(c) for c in (0, 14, 15)] == [1, 15, 0]

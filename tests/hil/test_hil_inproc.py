@@ -26,6 +26,7 @@ import can
 import numpy as np
 import pytest
 
+from tflm_codegen.can.layout import STATUS_PAGES
 from tflm_codegen.config.document import load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
@@ -81,7 +82,20 @@ def test_every_sample_answered_and_counted(run: HilRun) -> None:
     assert counts["sent"] == 2500 and counts["unanswered"] == 0 and counts["invalid"] == 0
     assert counts["rejected"] == 0 and counts["foreign"] == 0
     assert counts["received"] == 2 * 2500 + 250      # two estimate frames, status every 10 ms
-    assert run.records.summary["firmware"] == "stopped: 2500 steps, state 1"
+    assert run.records.summary["firmware"] == ("stopped: 2500 steps (0 predicted), 0 late, 0 "
+                                               "restarts, state 1")
+    assert run.records.summary["samples"] == {"total": 2500, "updated": 2500, "restarted": 0,
+                                              "predicted_missing": 0, "predicted_late": 0,
+                                              "lost": 0}
+    # the paper's design beats the CO tenfold but not the static estimate of this noise-free
+    # scenario (its error is the shape ratio's alone): an honest verdict, exit status 1
+    verdict = run.records.summary["verdict"]
+    assert not verdict["passed"] and all(p["ILO"] < p["CO"] / MIN_RATIO for p in
+                                         verdict["points"])
+    assert all(p["ILO"] > p["static"] for p in verdict["points"])
+    assert verdict["reasons"] == [f"w({p['x']:g} m): ILO {100 * p['ILO']:.3g} % is not "
+                                  f"better than static {100 * p['static']:.3g} %"
+                                  for p in verdict["points"]]
 
 
 def test_records_are_written(run: HilRun, tmp_path: Path) -> None:
@@ -140,14 +154,17 @@ def test_send_hook_drops_and_status_listeners_see_status(built) -> None:
         return send
 
     node, log = _lockstep(built, 200, dropping)
-    # 99 -> 102 is an alive-counter jump of 3 > can.max_counter_delta = 2: the firmware
-    # rejects sample 102 too (and takes its counter as the new reference)
-    assert log.counts["unanswered"] == 3 and np.isnan(log.estimates[101:104]).all()
-    assert np.isfinite(log.estimates[104:]).all() and log.counts["sent"] == 198
+    # 99 -> 102 is an alive-counter step of 3 <= can.max_counter_delta = 4: when sample 102
+    # comes the firmware answers 100 and 101 by predictions, then 102 by an update; their
+    # answers fill rows 101..103 although they came after the node gave up waiting
+    assert log.counts["unanswered"] == 0 and np.isfinite(log.estimates).all()
+    assert log.steps_kind[99:103].tolist() == [0, 1, 1, 0]       # UPDATE, PREDICT x 2, UPDATE
+    assert log.counts["sent"] == 198
     assert len(log.sent) == 200                   # what the node handed to its send hook
-    assert seen[:6] == [0, 1, 2, 3, 4, 0] and len(seen) == len(node.status) == 20
+    pages = list(range(len(STATUS_PAGES)))
+    assert seen[:len(pages) + 1] == [*pages, 0] and len(seen) == len(node.status) == 20
     states = {(frame.signals["State"], frame.signals["Cause"]) for _, frame in node.status}
-    assert states == {(1, 0), (2, 2)}     # RUNNING; DEGRADED by INVALID_INPUT after the jump
+    assert states == {(1, 0)}             # RUNNING throughout: the gap was bridged
 
 
 def test_power_cycle_mid_run(built) -> None:
@@ -162,14 +179,14 @@ def test_power_cycle_mid_run(built) -> None:
         return send
 
     _, log = _lockstep(built, 300, cycling)
-    assert log.counts["unanswered"] == 0
-    # after the restart the firmware's alive counters start again at 0: the plant's E2E
-    # check rejects the first Estimate1, Estimate2 and Status frame (a jump), then takes
-    # the new counters as reference; so the answer to sample 150 is invalid
-    assert log.counts["rejected"] == 3 and log.counts["invalid"] == 1
-    assert np.isnan(log.estimates[151]).all() and np.isfinite(log.estimates[152:]).all()
+    assert log.counts["unanswered"] == 0 and log.counts["invalid"] == 0
+    # after the restart the status frame's alive counter starts again at 0: the plant's E2E
+    # check rejects the first one (a jump), then takes it as reference; the estimate frames
+    # carry the sample's counter, so the answer to sample 150 is valid
+    assert log.counts["rejected"] == 1
+    assert np.isfinite(log.estimates).all()
     # the restarted observer started over at x̂ = 0 (the slider is at 0.32 m)
-    assert abs(log.estimates[152, 0]) < 0.1 < 0.3 < log.estimates[150, 0]
+    assert abs(log.estimates[151, 0]) < 0.1 < 0.3 < log.estimates[150, 0]
 
 
 def test_short_realtime_run_reports_deadlines(built) -> None:
@@ -181,8 +198,12 @@ def test_short_realtime_run_reports_deadlines(built) -> None:
     assert log.mode == "realtime" and log.elapsed >= 0.299
     assert log.counts["deadline_misses"] == int(np.count_nonzero(log.lateness >= 1e-3))
     assert np.isfinite(log.lateness).all() and (log.lateness >= 0).all()
-    assert log.counts["rejected"] == 0 and np.count_nonzero(np.isfinite(log.latency)) >= 290
-    assert np.isfinite(log.estimates[10:]).all()
+    assert log.counts["rejected"] == 0 and log.counts["unanswered"] == 0
+    assert np.isfinite(log.estimates).all()
+    # every sample is answered once; a latency is missing only where the answer came before
+    # the sample (it was late: the periodic firmware had predicted it)
+    predicted_late = (log.steps_kind == 1) & np.isfinite(log.send_time)
+    assert not (np.isnan(log.latency) & ~predicted_late).any()
 
 
 def test_can_fd_with_a_separate_force_frame(tmp_path: Path) -> None:
