@@ -514,6 +514,20 @@ static void ${name}_app_bridge(${name}_app_t *app, const ${name}_app_sample_t *s
     }
 }
 
+/* The first sample after a timeout or a jumped counter: it goes on with the observer when
+ * its counter is the expected one (nothing lost, as far as the counter can tell), else
+ * the observer restarts at it. */
+static void ${name}_app_resume(${name}_app_t *app, const ${name}_app_sample_t *s,
+                               uint8_t gap)
+{
+    if (gap == 0u) {
+        app->restart_pending = false;
+        ${name}_app_bridge(app, s, 0u);
+    } else {
+        ${name}_app_restart(app, s);
+    }
+}
+
 /* Use sample s in counter order (see ${name}_app.h, Samples). */
 static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
@@ -521,15 +535,13 @@ static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
     if (app->state == ${NAME}_APP_FAULT) {
         /* latched: no step until a reset */
     } else if (!app->sequence_started) {
-        app->sequence_started = true;
-        if (app->restart_pending) {
-            ${name}_app_restart(app, s);
-        } else {
-            ${name}_app_bridge(app, s, 0u);
-        }
+        app->sequence_started = true;           /* the first sample after init or a reset */
+        ${name}_app_bridge(app, s, 0u);
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
+        if (app->restart_pending) {
+            ${name}_app_resume(app, s, gap);
+        } else if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
             ${name}_app_count(&app->late_samples);
         } else if (gap > ${NAME}_APP_MAX_GAP) {
             ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
@@ -567,7 +579,7 @@ static void ${name}_app_use_queue(${name}_app_t *app)
 /* PERIODIC, a deadline without a sample: predict the expected one once it is overdue. */
 static void ${name}_app_predict_if_overdue(${name}_app_t *app, uint32_t now_us)
 {
-    if (app->sequence_started && (app->state != ${NAME}_APP_FAULT)
+    if (app->sequence_started && !app->restart_pending && (app->state != ${NAME}_APP_FAULT)
         && ((uint32_t)(now_us - app->due_us) < 0x80000000u)) {
         if (app->predicted_run < ${NAME}_APP_MAX_GAP) {
             ${name}_app_predict(app);
@@ -578,14 +590,12 @@ static void ${name}_app_predict_if_overdue(${name}_app_t *app, uint32_t now_us)
     }
 }
 
-/* The counter sequence starts again at the next sample, which restarts the observer. */
+/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample resumes
+ * it or restarts the observer (${name}_app_resume). */
 static void ${name}_app_lose_sequence(${name}_app_t *app)
 {
     ${name}_app_clear(&app->queue);
-    if (app->sequence_started) {
-        app->sequence_started = false;
-        app->restart_pending = true;
-    }
+    app->restart_pending = app->sequence_started;
 }
 
 /* Drop held samples older than the timeout; one timeout per transition to stale. */

@@ -38,9 +38,13 @@
  *     bridge them, then the update;
  *   - a counter behind the expected one (up to ${NAME}_APP_LATE_WINDOW): a late sample,
  *     predicted over already; dropped (LateSamples + 1);
- *   - further ahead (a gap past the bound), after a timeout or after a jumped counter: the
- *     observer restarts at the sample's slider position and is updated with it
- *     (Restarts + 1; the jumped frame itself is rejected, the next good one restarts).
+ *   - further ahead (a gap past the bound): the observer restarts at the sample's slider
+ *     position and is updated with it (Restarts + 1);
+ *   - the first sample after a timeout or a jumped counter (the jumped frame itself is
+ *     rejected): an update when its counter is the expected one (the stream went on where
+ *     it stopped), else a restart. The 4-bit counter cannot tell a gap of 16 samples from
+ *     none: a timeout shorter than 16 - ${NAME}_APP_LATE_WINDOW samples (the default is
+ *     10) ends every longer silence or burst of rejected frames first.
  * Every step sends the estimate frames with the alive counter of the sample they answer
  * and EstStep UPDATE, PREDICT or RESTART.
  *
@@ -60,7 +64,8 @@
  *             then at least once per period.
  *   In both, a sample older than ${NAME}_APP_TIMEOUT_US is dropped (checked in every
  *   process call; rx resynchronizes the alive counters by the same rule): no step until a
- *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT); the new one restarts.
+ *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT); the new one resumes or
+ *   restarts (see Samples).
  *
  * State:  INIT      after init or reset, until the first step
  *         RUNNING   the last update succeeded
@@ -218,7 +223,7 @@ typedef struct {
     bool force_valid;                  /* force held (not timed out) */
     bool force_fresh;                  /* EVENT, force frame of its own: one since the update */
     bool sequence_started;             /* next_counter is valid */
-    bool restart_pending;              /* the next sample restarts the observer */
+    bool restart_pending;              /* sequence in doubt: the next sample may restart */
     uint8_t next_counter;              /* SensorCounter of the sample the observer expects */
     uint8_t predicted_run;             /* predict-only steps since the last update */
     uint32_t due_us;                   /* PERIODIC: the expected sample is overdue from here */

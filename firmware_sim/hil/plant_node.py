@@ -235,7 +235,8 @@ class PlantNode(can.Listener):
         self._estimate_frames = frozenset(m.name for m in observer
                                           if m.name.startswith("Estimate"))
         self._separate_force = any(m.name == "ForceCommand" for m in codec.db.messages)
-        self._sensor_id = codec.message("Sensor").frame_id
+        sensor = codec.message("Sensor")
+        self._sensor_key = (sensor.frame_id, sensor.is_extended_frame)
         self._inbox: list[can.Message] | None = None
         self._wall_offset = time.time() - time.perf_counter()
         self._lock = threading.Lock()
@@ -277,7 +278,7 @@ class PlantNode(can.Listener):
         if not msg.is_rx:                              # our own frame, echoed by the bus
             self._counts["sent"] += 1
             log = self._log
-            if msg.arbitration_id == self._sensor_id and log is not None \
+            if self._is_sensor(msg) and log is not None \
                     and log.mode == "lockstep":
                 self._on_sensor(self._current, msg)     # (realtime: _process_kept places it)
             return
@@ -298,6 +299,10 @@ class PlantNode(can.Listener):
                     self._record(done)
         elif name == "Status":
             self._receive_status(msg)
+
+    def _is_sensor(self, msg: can.Message) -> bool:
+        """A ``Sensor`` frame (its identifier and format: a 29-bit 0x100 is another frame)."""
+        return (msg.arbitration_id, bool(msg.is_extended_id)) == self._sensor_key
 
     def _receive_status(self, msg: can.Message) -> None:
         try:
@@ -451,7 +456,7 @@ class PlantNode(can.Listener):
                 now = wait(due)
                 self.send(send.frame)
                 k = send.sample
-                if send.frame.arbitration_id == self._sensor_id:
+                if self._is_sensor(send.frame):
                     sensor_sends.append(k)
                 if log.lateness[k] == 0.0:
                     log.lateness[k] = max(now - due, 1e-9)
@@ -492,7 +497,7 @@ class PlantNode(can.Listener):
         samples = iter(sensor_sends)
         tagged = []
         for order, msg in enumerate(inbox):
-            k = (next(samples, None) if not msg.is_rx and msg.arbitration_id == self._sensor_id
+            k = (next(samples, None) if not msg.is_rx and self._is_sensor(msg)
                  else None)
             tagged.append((msg.timestamp, order, msg, k))
         tagged.sort(key=lambda item: (item[0], item[1]))

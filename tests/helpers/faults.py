@@ -12,12 +12,16 @@ timeout, and a firmware restart. :class:`FaultyBus` puts it in front of any
 :class:`can.BusABC`; :class:`FaultySend` is a plant node's ``send`` through it.
 
 Every frame that reaches the bus is also classified by :class:`RxModel`, a Python model of
-the generated application's RX validation (unknown identifier, length/FD, CRC, repeated
-counter, jumped counter, range, in that order; from the DBC and :mod:`tflm_codegen.can.e2e`), so
-the injector knows what the firmware's status frames must report (:meth:`FaultInjector.
-expected`) and whether the firmware steps and answers sample k
-(:attr:`FaultInjector.answered`). A lockstep node waits for the estimate frames of an
-answered sample only; an unanswered sample is paced in real time at the sample period
+the generated application in event mode, written from the rules of its header: the RX
+validation (unknown identifier, length/FD, CRC, repeated, late or jumped counter, range, in
+that order; from the DBC and :mod:`tflm_codegen.can.e2e`) and the samples (an update for
+the expected one, predictions bridging a gap of up to ``E2EMaxDeltaCounter`` - 1, a late
+one dropped, a restart past the bound, after a jump or after a timeout). So the injector
+knows what the firmware's status frames must report (:meth:`FaultInjector.expected`),
+whether the firmware answers sample k when its frame comes (:attr:`FaultInjector.answered`)
+and which samples it answers at all (:attr:`FaultInjector.answered_samples`, predictions
+included). A lockstep node waits for the estimate frames of a sample answered at once
+only; an unanswered sample is paced in real time at the sample period
 (:class:`FaultyBus`), as the plant would send it on a real bus.
 """
 
@@ -30,7 +34,13 @@ from dataclasses import dataclass, field
 
 import can
 
-from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc
+from tflm_codegen.can.e2e import (
+    COUNTER_MODULUS,
+    CounterCheck,
+    check_counter,
+    frame_crc,
+    late_window,
+)
 from tflm_codegen.can.layout import counter_signal, crc_signal
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
@@ -56,8 +66,13 @@ __all__ = [
 
 STATUS_COUNTERS = {"BAD_DLC": "RejectedDlc", "BAD_CRC": "RejectedCrc",
                    "REPEATED_COUNTER": "RejectedRepeated", "JUMPED_COUNTER": "RejectedJumped",
-                   "OUT_OF_RANGE": "RejectedRange", "UNKNOWN_ID": "RejectedUnknownId"}
+                   "OUT_OF_RANGE": "RejectedRange", "UNKNOWN_ID": "RejectedUnknownId",
+                   "LATE_COUNTER": "RejectedLate"}
 """RX verdict → the ``Status`` signal that counts it."""
+
+SAMPLE_COUNTERS = {"predicted": "PredictedSamples", "late": "LateSamples",
+                   "restarts": "Restarts"}
+""":class:`RxModel` sample counter → the ``Status`` signal that counts it."""
 
 
 class RxModel:
@@ -68,6 +83,11 @@ class RxModel:
     codec : CanCodec
         Codec of the generated folder; frames whose receivers include ``Observer`` are its
         inputs.
+
+    Attributes
+    ----------
+    predicted, late, restarts : int
+        Predict-only steps, late samples dropped, restarts so far (the status counters).
     """
 
     def __init__(self, codec: CanCodec) -> None:
@@ -75,46 +95,85 @@ class RxModel:
         self._inputs = {(m.frame_id, m.is_extended_frame): m for m in codec.db.messages
                         if "Observer" in m.receivers}
         self._last: dict[str, int | None] = {m.name: None for m in self._inputs.values()}
-        self._fresh: set[str] = set()
+        self._separate_force = any(m.name == "ForceCommand" for m in codec.db.messages)
+        self._force_fresh = False
+        self.max_gap = int(codec.message("Sensor").dbc.attributes["E2EMaxDeltaCounter"].value) - 1
+        self._window = late_window(self.max_gap + 1)
+        self._next: int | None = None          # SensorCounter the observer expects
+        self._restart_pending = False
+        self.predicted = self.late = self.restarts = 0
 
     def resync(self) -> None:
-        """A timeout: sensor and force streams accept any counter next; held samples go."""
+        """A timeout: sensor and force streams accept any counter next; the next sample
+        resumes the sequence or restarts the observer."""
         self._last.update({name: None for name in self._last if name != "Command"})
-        self._fresh.clear()
+        self._force_fresh = False
+        self._lose_sequence()
 
-    def classify(self, msg: can.Message) -> tuple[str, bool]:
+    def _lose_sequence(self) -> None:
+        self._restart_pending = self._next is not None
+
+    def classify(self, msg: can.Message) -> tuple[str, list[str]]:
         """Verdict of ``msg`` (one of
-        :data:`tflm_codegen.firmware_sim.toolchain.can_app.VERDICTS`) and whether the
-        application steps on it (a complete fresh sample set)."""
+        :data:`tflm_codegen.firmware_sim.toolchain.can_app.VERDICTS`) and the steps it makes
+        the application take, in order (``predict`` for each bridged sample before it,
+        then ``update`` or ``restart`` for its own; none for a frame it does not use)."""
         message = self._inputs.get((msg.arbitration_id, bool(msg.is_extended_id)))
         if message is None:
-            return "UNKNOWN_ID", False
+            return "UNKNOWN_ID", []
         data = bytes(msg.data)
         if len(data) != message.length or bool(msg.is_fd) != message.is_fd:
-            return "BAD_DLC", False
+            return "BAD_DLC", []
         if data[0] != frame_crc(self.codec.data_id(message.name), data):
-            return "BAD_CRC", False
-        verdict = check_counter(self._last[message.name], data[1] & 0x0F,
+            return "BAD_CRC", []
+        counter = data[1] & 0x0F
+        verdict = check_counter(self._last[message.name], counter,
                                 int(message.dbc.attributes["E2EMaxDeltaCounter"].value))
         if verdict is CounterCheck.REPEATED:
-            return "REPEATED_COUNTER", False
-        self._last[message.name] = data[1] & 0x0F
+            return "REPEATED_COUNTER", []
+        if verdict is CounterCheck.LATE:
+            return "LATE_COUNTER", []
+        self._last[message.name] = counter
         if verdict is CounterCheck.JUMPED:
-            return "JUMPED_COUNTER", False
+            if message.name == "Sensor":
+                self._lose_sequence()
+            return "JUMPED_COUNTER", []
         values = message.decode(data, decode_choices=False, scaling=True)
         if any(not s.minimum <= values[s.name] <= s.maximum for s in message.signals
                if s.minimum is not None and s.maximum is not None):
-            return "OUT_OF_RANGE", False
+            return "OUT_OF_RANGE", []
         if message.name == "Command":
-            if values["Reset"] == 1:
-                self._fresh.clear()
-            return "ACCEPTED", False
-        self._fresh.update({"Sensor"} if message.name == "Sensor" else set())
-        self._fresh.update({"Force"} if "Force" in values else set())
-        stepped = self._fresh >= {"Sensor", "Force"}
-        if stepped:
-            self._fresh.clear()
-        return "ACCEPTED", stepped
+            if values["Reset"] == 1:                   # INIT: the next sample starts over
+                self._next, self._restart_pending, self._force_fresh = None, False, False
+            return "ACCEPTED", []
+        if message.name != "Sensor":
+            self._force_fresh = True
+            return "ACCEPTED", []
+        if self._separate_force and not self._force_fresh:
+            return "ACCEPTED", []          # waits for its force (lockstep sends it first)
+        self._force_fresh = False
+        return "ACCEPTED", self._use(counter)
+
+    def _use(self, counter: int) -> list[str]:
+        """The steps of an accepted sensor sample with alive counter ``counter``."""
+        if self._next is None:                        # the first after init or a reset
+            self._next = (counter + 1) % COUNTER_MODULUS
+            return ["update"]
+        gap = (counter - self._next) % COUNTER_MODULUS
+        if self._restart_pending:                     # after a timeout or a jump
+            self._restart_pending = False
+            self._next = (counter + 1) % COUNTER_MODULUS
+            self.restarts += gap != 0
+            return ["restart" if gap else "update"]
+        if gap >= COUNTER_MODULUS - self._window:
+            self.late += 1
+            return []
+        self._next = (counter + 1) % COUNTER_MODULUS
+        if gap > self.max_gap:
+            self.restarts += 1
+            return ["restart"]
+        self.predicted += gap
+        return ["predict"] * gap + ["update"]
 
 
 @dataclass
@@ -314,7 +373,11 @@ class FaultInjector:
     k : int
         Index of the next sample (``Sensor`` frames seen so far).
     answered : bool
-        Whether the firmware steps on the last ``Sensor`` frame (and sends estimates).
+        Whether the firmware answers the last ``Sensor`` frame's sample when it comes (an
+        update or a restart, with its estimate frames).
+    answered_samples : set of int
+        Every sample the firmware answers: at once, or by a prediction when a later frame
+        bridges the gap.
     applied : collections.Counter
         Frames each fault class rewrote, dropped or added, by class name.
     """
@@ -325,6 +388,7 @@ class FaultInjector:
         self.sensor_id = codec.message("Sensor").frame_id
         self.k = 0
         self.answered = False
+        self.answered_samples: set[int] = set()
         self.applied: Counter[str] = Counter()
         self._offsets: dict[str, int] = {"Sensor": 0, "Force": 0}
         self._last_counter: dict[str, int] = {}
@@ -341,7 +405,8 @@ class FaultInjector:
     def expected(self) -> dict[str, int]:
         """Status counters the firmware must report after every frame sent so far."""
         counts = {signal: self.tally[verdict] for verdict, signal in STATUS_COUNTERS.items()}
-        return {**counts, "Timeouts": self.timeouts}
+        samples = {signal: getattr(self.model, name) for name, signal in SAMPLE_COUNTERS.items()}
+        return {**counts, **samples, "Timeouts": self.timeouts}
 
     def expected_after(self, k: int) -> dict[str, int]:
         """:meth:`expected` right after the ``Sensor`` frame of sample ``k`` was sent."""
@@ -383,20 +448,23 @@ class FaultInjector:
     def _classified(self, frames: list[can.Message], name: str,
                     sensor: bool) -> list[can.Message]:
         """Tally the verdict of each frame; ``frames[0]`` is the plant's own (rewritten)."""
-        stepped = False
+        answered = False
+        k = self.k - 1                              # the sample of these frames
         for i, frame in enumerate(frames):
             if i == 0 and name and len(frame.data) > 1:
                 self._last_counter[name] = frame.data[1] & 0x0F
             verdict, steps = self.model.classify(frame)
             assert verdict in VERDICTS
             self.tally[verdict] += 1
-            stepped = stepped or steps
+            if steps and not self.down:
+                answered = True
+                self.answered_samples.update(range(k - len(steps) + 1, k + 1))
             if i == 0 and sensor:
                 self._history.append(self.expected())
         if sensor:
             if not frames:
                 self._history.append(self.expected())
-            self.answered = stepped and not self.down
+            self.answered = answered
         return frames
 
 

@@ -10,9 +10,9 @@ corrupted CRC, a frozen alive counter, a sensor timeout (the sensor silent for 1
 frames of the window not delivered, then ``system_reset``; the controller then sends
 ``Command`` Reset at the measured Z). The tests read that one run:
 
-* the firmware steps on exactly the samples the RX model accepts (its estimate frames and
-  the plant's log agree; after the restart, at most the first answer differs: the plant's
-  own E2E check is not told about the restart);
+* the firmware answers exactly the samples the RX model says it answers (at once, or by
+  a prediction when the next frame bridges a gap): its estimate frames and the plant's log
+  agree;
 * each window adds the status counters written here by hand (checked on the model), and
   every status frame of the quiet stretch after a window reports the model's counters
   exactly; the outage is reported as DEGRADED with cause TIMEOUT, the restart starts
@@ -72,13 +72,17 @@ class Window:
 
 def _windows(kill, restart) -> tuple[Window, ...]:
     return (
-        # every 2nd frame lost: the counter advances by 2 = E2EMaxDeltaCounter, accepted
-        Window("drop", faults.Drop(300, 320, every=2), {}, 10),
-        # 5 rejected frames leave the reference: the next counter is 6 ahead, a jump
-        Window("crc", faults.CorruptCrc(500, 505), {"RejectedCrc": 5, "RejectedJumped": 1}, 6),
+        # every 2nd frame lost: a counter step of 2 <= E2EMaxDeltaCounter = 4, so each lost
+        # sample is predicted when the next comes
+        Window("drop", faults.Drop(300, 320, every=2), {"PredictedSamples": 10}, 0),
+        # 5 rejected frames leave the reference: the next counter is 6 ahead, a jump; the
+        # frame after it restarts the observer
+        Window("crc", faults.CorruptCrc(500, 505),
+               {"RejectedCrc": 5, "RejectedJumped": 1, "Restarts": 1}, 6),
         Window("frozen_counter", faults.FreezeCounter(700, 705), {"RejectedRepeated": 5}, 5),
-        # silent for 150 ms > timeout_ms; the first frame afterwards resynchronizes
-        Window("outage", faults.Outage(900, 1050), {"Timeouts": 1}, 150),
+        # silent for 150 ms > timeout_ms; the first frame afterwards resynchronizes and
+        # restarts the observer
+        Window("outage", faults.Outage(900, 1050), {"Timeouts": 1, "Restarts": 1}, 150),
         Window("restart", faults.Restart(1250, 1280, kill=kill, restart=restart), {}, 30),
     )
 
@@ -91,7 +95,6 @@ class PilFaultRun:
     windows: tuple[Window, ...]
     log: PlantLog
     injector: FaultInjector
-    answered: list[bool]
     status: list[tuple[int, DecodedFrame]]
     restart_at: int
     board: str
@@ -135,19 +138,19 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> PilFaultRun:
     board = (f"board (all lifetimes): {profile.steps} steps at the end, {profile.rx.size} "
              f"receive calls, state {profile.state}; plant: {log.counts}"
              if profile is not None else f"no profile; plant: {log.counts}")
-    return PilFaultRun(codec, windows, log, injector, hook.answered, status, restart_at[0],
-                       board)
+    return PilFaultRun(codec, windows, log, injector, status, restart_at[0], board)
 
 
-def test_firmware_steps_on_exactly_the_samples_the_rx_model_accepts(run: PilFaultRun) -> None:
-    assert run.answered.count(False) == sum(w.lost for w in run.windows)
-    assert len(run.answered) == STEPS
+def test_firmware_answers_exactly_the_samples_the_rx_model_answers(run: PilFaultRun) -> None:
+    expected = np.zeros(STEPS, dtype=bool)
+    expected[sorted(run.injector.answered_samples)] = True
+    assert STEPS - np.count_nonzero(expected) == sum(w.lost for w in run.windows)
     answered_rows = np.isfinite(run.log.estimates[1:]).all(axis=1)
-    restart = run.restart_at
-    assert np.array_equal(answered_rows[:restart], np.array(run.answered[:restart])), run.board
-    mismatched = np.flatnonzero(answered_rows[restart:] != np.array(run.answered[restart:]))
-    assert mismatched.size <= 1
-    assert run.log.counts["rejected"] <= 3            # first frame of each kind after reset
+    assert np.array_equal(answered_rows, expected), (np.flatnonzero(answered_rows != expected),
+                                                     run.board)
+    # the estimate frames name their sample: only the status frame's counter starts over
+    # after the reset (the plant's check takes the first one as a jump)
+    assert run.log.counts["rejected"] <= 1 and run.log.counts["answered_twice"] == 0
 
 
 @pytest.mark.parametrize("name", ["drop", "crc", "frozen_counter", "outage", "restart"])
@@ -155,7 +158,9 @@ def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
     window = run.window(name)
     fault = window.fault
     before = run.injector.expected_after(fault.start - 1)
-    after = run.injector.expected_after(fault.stop)     # includes the first frame after it
+    # the counters once the firmware answers again (the frames up to that sample included)
+    after = run.injector.expected_after(min(k for k in run.injector.answered_samples
+                                            if k >= fault.stop))
     if name == "restart":
         assert all(v == 0 for v in after.values())
     else:
@@ -165,7 +170,7 @@ def test_status_reports_the_fault(run: PilFaultRun, name: str) -> None:
                     default=STEPS)
     quiet = [frame for k, frame in run.status if fault.stop + QUIET_AFTER <= k < following]
     pages = {int(frame.signals["Page"]) for frame in quiet}
-    assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}; {run.board}"
+    assert pages >= {1, 2, 3, 4, 5, 6}, f"pages seen after {name}: {sorted(pages)}; {run.board}"
     unsettled = [(k, frame.signals) for k, frame in run.status
                  if fault.stop + QUIET_AFTER <= k < following
                  and (frame.signals["State"], frame.signals["Cause"]) != (RUNNING, 0)]

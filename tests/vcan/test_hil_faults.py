@@ -6,11 +6,12 @@ One lockstep run of the whole scenario (2,500 samples,
 injected by :class:`helpers.faults.FaultInjector` between the plant node and the bus (the node's
 ``send`` hook); the tests read that one run:
 
-* every estimate frame on the bus passes the E2E check (CRC, consecutive counters in each
-  firmware lifetime) and decodes to finite values;
-* the firmware steps on exactly the samples that :class:`helpers.faults.RxModel` (the
-  RX validation rules, from the DBC and ``tflm_codegen.can.e2e``) accepts: its own step count, the
-  estimate frames and the plant's log agree;
+* every estimate frame on the bus passes its CRC check, carries the counter of a sample
+  the firmware answers (each once) and decodes to finite values;
+* the firmware answers exactly the samples that :class:`helpers.faults.RxModel` (the RX
+  validation and sample rules of the application's header) says it answers, at once or by
+  a prediction bridging a gap: its own step count, the estimate frames and the plant's
+  log agree;
 * every status frame's counters lie between what the firmware must have counted (all
   frames up to the last answered sample) and what was sent so far; each window adds
   exactly its hand-derived increments, and after it every counter page reports them;
@@ -22,10 +23,14 @@ injected by :class:`helpers.faults.FaultInjector` between the plant node and the
 
 A sample that the firmware will not answer is not waited for; the fault injector holds it
 for one sample time instead (:class:`helpers.faults.FaultyBus`), so a window takes
-the real time it would take on the machine. The firmware is built from the shipped example
-with ``can.timeout_ms: 50`` (default 10): a window of 12 to 15 rejected frames (12-15 ms)
-then outlasts the 10 ms status cycle, so a status frame reports it as DEGRADED, without
-being a timeout, and the outage (120 ms) outlasts the timeout.
+the real time it would take on the machine. The firmware is built from the paper's example
+with ``can.timeout_ms: 200`` (default 10): a window of 12 to 15 rejected frames (12-15 ms,
+more on a loaded host, where every unanswered sample takes at least one sample time) then
+outlasts the 10 ms status cycle, so a status frame reports it as DEGRADED, without being a
+timeout, and the outage (250 ms) outlasts the timeout. (With so long a timeout a
+window of 12 or more rejected frames lets the 4-bit alive counter wrap: the sample after
+it is taken for the one the observer expects, 16 samples earlier, or as late; the default
+10 ms ends such a window with a timeout and a restart instead.)
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ pytestmark = pytest.mark.vcan
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
 """The paper's design and scenario: the bounds below are its (CO vs ILO, 0.3 m offset)."""
-TIMEOUT_MS = 50
+TIMEOUT_MS = 200
 ANSWER_TIMEOUT_S = 0.5
 RUNNING, DEGRADED, FAULT = 1, 2, 3
 INVALID_INPUT, TIMEOUT = 2, 1
@@ -104,28 +109,37 @@ class Window:
 def _windows(kill, restart) -> tuple[Window, ...]:
     degraded = (DEGRADED, INVALID_INPUT)
     return (
-        # every 2nd frame lost: the counter advances by 2 = E2EMaxDeltaCounter, accepted
-        Window("drop", faults.Drop(400, 440, every=2), {}, 20, "running"),
-        # 3 lost in a row: the next counter is 4 ahead, a jump (that frame is lost too)
-        Window("drop_burst", faults.Drop(600, 603), {"RejectedJumped": 1}, 4, None),
+        # every 2nd frame lost: a counter step of 2 <= E2EMaxDeltaCounter = 4, so each lost
+        # sample is predicted when the next comes; nothing is rejected
+        Window("drop", faults.Drop(400, 440, every=2), {"PredictedSamples": 20}, 0, "running"),
+        # 3 lost in a row: the next counter is 4 ahead, still bridged by 3 predictions
+        Window("drop_burst", faults.Drop(600, 603), {"PredictedSamples": 3}, 0, None),
         # rejected frames do not move the reference: after 15 of them the next counter is
-        # 16 = 0 (mod 16) ahead, a repetition (lost too); the one after that is accepted
+        # 16 = 0 (mod 16) ahead, a repetition (lost too); the one after that is accepted and
+        # taken for the sample the observer expects (the counter wrapped)
         Window("crc", faults.CorruptCrc(800, 815),
                {"RejectedCrc": 15, "RejectedRepeated": 1}, 16, degraded),
         Window("frozen_counter", faults.FreezeCounter(1000, 1015), {"RejectedRepeated": 15},
                15, degraded),
+        # each jump becomes the new reference; the frame after the window continues the
+        # stream and restarts the observer
         Window("jumping_counter", faults.JumpCounter(1200, 1215, jump=5),
-               {"RejectedJumped": 15}, 15, degraded),
-        # after 12 rejected frames the next counter is 13 ahead: a jump
+               {"RejectedJumped": 15, "Restarts": 1}, 15, degraded),
+        # after 12 rejected frames the next counters are 13, 14, 15 ahead: behind the last
+        # accepted one by 3, 2, 1 (late), then a repetition; the next is accepted
         Window("wrong_dlc", faults.WrongDlc(1400, 1412),
-               {"RejectedDlc": 12, "RejectedJumped": 1}, 13, degraded),
-        Window("out_of_range", faults.OutOfRange(1600, 1615), {"RejectedRange": 15}, 15,
-               degraded),
+               {"RejectedDlc": 12, "RejectedLate": 3, "RejectedRepeated": 1}, 16, degraded),
+        # a rejected range takes the counter: the sample after the window is 15 ahead of the
+        # one the observer expects, i.e. 1 behind (late), the next one 0 ahead
+        Window("out_of_range", faults.OutOfRange(1600, 1615),
+               {"RejectedRange": 15, "LateSamples": 1}, 16, degraded),
         Window("flood", faults.Flood(1800, 1830, per_frame=20), {"RejectedUnknownId": 600},
                0, "running"),
-        # silent for 120 ms > timeout_ms; the first frame afterwards resynchronizes
-        Window("outage", faults.Outage(2000, 2120), {"Timeouts": 1}, 120, (DEGRADED, TIMEOUT)),
-        Window("restart", faults.Restart(2250, 2300, kill=kill, restart=restart), {}, 50, None),
+        # silent for 250 ms > timeout_ms; the first frame afterwards resynchronizes and
+        # restarts the observer (its counter is 250 = 10 (mod 16) ahead)
+        Window("outage", faults.Outage(2000, 2250), {"Timeouts": 1, "Restarts": 1}, 250,
+               (DEGRADED, TIMEOUT)),
+        Window("restart", faults.Restart(2330, 2380, kill=kill, restart=restart), {}, 50, None),
     )
 
 
@@ -153,7 +167,7 @@ class Recorder(can.Listener):
     def __init__(self, codec: CanCodec, injector: FaultInjector) -> None:
         self.codec, self.injector = codec, injector
         observer = [m for m in codec.db.messages if "Observer" in m.senders]
-        self.ids = {(m.frame_id, m.is_extended_frame) for m in observer}
+        self.ids = {(m.frame_id, m.is_extended_frame): m.name for m in observer}
         self.estimates = sorted(m.name for m in observer if m.name.startswith("Estimate"))
         self.seen: list[Seen] = []
         self.errors: list[str] = []
@@ -175,16 +189,21 @@ class Recorder(can.Listener):
             return
         sample = self.injector.k - 1
         try:
-            frame = self.receiver.receive(msg)
+            # estimate frames carry the counter of the sample they answer (a restart skips
+            # ahead): their CRC and format are checked; status frames count on
+            estimate = self.codec.message(self.ids[msg.arbitration_id, bool(msg.is_extended_id)]
+                                          ).name.startswith("Estimate")
+            frame = self.codec.decode(msg) if estimate else self.receiver.receive(msg)
         except ValueError as exc:
             self.errors.append(f"lifetime {self.lifetime}, sample {sample}: {exc}")
             return
         seen = Seen(self.lifetime, sample, self.answered, frame)
         if frame.name in self.estimates:
-            parts = self._parts.setdefault(sample, set())
+            parts = self._parts.setdefault(frame.counter, set())
             parts.add(frame.name)
-            if len(parts) == len(self.estimates):
+            if len(parts) == len(self.estimates):       # (the sample's own set comes last)
                 self.answered = sample
+                del self._parts[frame.counter]
                 seen.answered = sample
         else:
             seen.low = (self.injector.expected_after(self.answered)
@@ -204,7 +223,6 @@ class FaultRun:
     log: PlantLog
     recorder: Recorder
     injector: FaultInjector
-    answered: list[bool]
     lifetimes: list[int]
     stderr: str
     node_rejected: int
@@ -254,35 +272,39 @@ def run(tmp_path_factory) -> FaultRun:
         finally:
             faulty.shutdown()
         stderr = firmware.stop().stderr
-    return FaultRun(config, codec, out, windows, log, recorder, injector, hook.answered,
-                    lifetimes, stderr, log.counts["rejected"])
+    return FaultRun(config, codec, out, windows, log, recorder, injector, lifetimes, stderr,
+                    log.counts["rejected"])
 
 
 # ----------------------------------------------------------------------------- the tests
 
 
-def test_every_estimate_frame_passes_e2e_and_is_finite(run: FaultRun) -> None:
+def _expected_answers(run: FaultRun) -> np.ndarray:
+    expected = np.zeros(run.log.steps, dtype=bool)
+    expected[sorted(run.injector.answered_samples)] = True
+    return expected
+
+
+def test_every_estimate_frame_passes_its_check_and_is_finite(run: FaultRun) -> None:
     estimates = [s for s in run.recorder.seen if s.frame.name.startswith("Estimate")]
     assert run.recorder.errors == []
-    assert len(estimates) == 2 * sum(run.answered)          # two estimate frames per step
+    # two estimate frames per answered sample (predictions included)
+    assert len(estimates) == 2 * np.count_nonzero(_expected_answers(run))
     for seen in estimates:
         assert all(math.isfinite(v) for v in seen.frame.signals.values()), seen
     # the plant node's own E2E check (not reset at the restart) drops at most the first
-    # frame of each Observer frame after the restart, whose counters start over
-    assert run.node_rejected <= len(run.recorder.ids)
+    # status frame after the restart, whose counter starts over
+    assert run.node_rejected <= 1 and run.log.counts["answered_twice"] == 0
 
 
-def test_firmware_steps_on_exactly_the_samples_the_rx_model_accepts(run: FaultRun) -> None:
-    expected_lost = sum(w.lost for w in run.windows)
-    assert run.answered.count(False) == expected_lost
-    assert len(run.answered) == run.log.steps
+def test_firmware_answers_exactly_the_samples_the_rx_model_answers(run: FaultRun) -> None:
+    expected = _expected_answers(run)
+    assert run.log.steps - np.count_nonzero(expected) == sum(w.lost for w in run.windows)
     restart = run.lifetimes[0]
-    steps = int(re.match(r"stopped: (\d+) steps, state (\d)", run.stderr).group(1))
-    assert steps == sum(run.answered[restart:])
+    steps = int(re.match(r"stopped: (\d+) steps", run.stderr).group(1))
+    assert steps == np.count_nonzero(expected[restart:])
     answered_rows = np.isfinite(run.log.estimates[1:]).all(axis=1)
-    assert np.array_equal(answered_rows[:restart], np.array(run.answered[:restart]))
-    mismatched = np.flatnonzero(answered_rows[restart:] != np.array(run.answered[restart:]))
-    assert mismatched.size <= 1                  # the first answer after the restart, see above
+    assert np.array_equal(answered_rows, expected), np.flatnonzero(answered_rows != expected)
 
 
 @pytest.mark.parametrize("name", ["drop", "drop_burst", "crc", "frozen_counter",
@@ -292,7 +314,9 @@ def test_status_reports_the_fault(run: FaultRun, name: str) -> None:
     window = run.window(name)
     fault = window.fault
     before = run.injector.expected_after(fault.start - 1)
-    after = run.injector.expected_after(fault.stop)     # includes the first frame after it
+    # the counters once the firmware answers again (the frames up to that sample included)
+    after = run.injector.expected_after(min(k for k in run.injector.answered_samples
+                                            if k >= fault.stop))
     if name == "restart":
         assert all(v == 0 for v in after.values())
     else:
@@ -302,7 +326,7 @@ def test_status_reports_the_fault(run: FaultRun, name: str) -> None:
     settled = [s for s in run.statuses()
                if fault.stop <= s.answered and s.low == s.high == after]
     pages = {int(s.frame.signals["Page"]) for s in settled}
-    assert pages >= {1, 2, 3, 4}, f"pages seen after {name}: {sorted(pages)}"
+    assert pages >= {1, 2, 3, 4, 5, 6}, f"pages seen after {name}: {sorted(pages)}"
     for seen in settled:
         for signal, value in after.items():
             if signal in seen.frame.signals:

@@ -13,7 +13,9 @@ python-can.
   and decodes to finite values;
 * real time at 1 kHz for :data:`REALTIME_STEPS` samples, the firmware in periodic mode on
   its own timer: deadline misses, lateness and latency are reported (vcan measurements);
-  no frame is lost or rejected and the ILO still beats the CO by :data:`MIN_RATIO_RT`.
+  no frame is rejected, every sample is answered (late ones by a prediction) and the ILO
+  still beats the CO by :data:`MIN_RATIO_RT` (its error against the lockstep run's, with
+  the bus models of the issue, is benchmarks/realtime.py's, on the shipped example).
 """
 
 from __future__ import annotations
@@ -127,7 +129,7 @@ def test_realtime_1khz_reports_deadlines(built, tmp_path: Path, vcan_report: Rep
     assert summary["steps"] == REALTIME_STEPS and summary["elapsed_s"] >= 0.999
     assert counts["rejected"] == 0 and counts["invalid"] == 0 and counts["foreign"] == 0
     assert counts["deadline_misses"] == int(np.count_nonzero(log.lateness >= 1e-3))
-    assert counts["unanswered"] <= 5                     # only the last samples may be
+    assert counts["unanswered"] == 0 and counts["answered_twice"] == 0
     late, latency = summary["lateness"], summary["latency"]
     vcan_report("HIL realtime 1 kHz: deadline misses", counts["deadline_misses"],
                 f"of {REALTIME_STEPS}")
@@ -135,7 +137,6 @@ def test_realtime_1khz_reports_deadlines(built, tmp_path: Path, vcan_report: Rep
     vcan_report("HIL realtime 1 kHz: latency p50", latency["p50_us"], "us")
     vcan_report("HIL realtime 1 kHz: latency max", latency["max_us"], "us")
     co, ilo = records.metrics["CO"], records.metrics["ILO"]
-    timing = {key: counts[key] for key in ("deadline_misses", "stale", "unanswered")}
     for c, i in zip(co["points"], ilo["points"], strict=True):
-        assert c["rms"] / i["rms"] >= MIN_RATIO_RT, (c, i, timing, late)
+        assert c["rms"] / i["rms"] >= MIN_RATIO_RT, (c, i, summary["samples"], late)
 

@@ -72,7 +72,9 @@ def test_event_mode_answers_every_sample_and_stops_cleanly(port, signum: int) ->
             estimates += {"Estimate1", "Estimate2"} <= got
         stderr = _stop(proc, signum)
     assert estimates == 50
-    assert stderr.startswith("stopped: 50 steps, state 1")
+    # every sample updated the observer; a slow host may let the input go stale between
+    # two samples (a timeout), but the counter goes on where it stopped: no restart
+    assert stderr.startswith("stopped: 50 steps (0 predicted), 0 late, 0 restarts, state ")
 
 
 def test_periodic_mode_steps_on_its_own_tick(port) -> None:
