@@ -273,7 +273,8 @@ def _realtime(out: Path, built: Path, codec: CanCodec) -> dict[str, float]:
     latency = timeline.latency() * 1e3
     node_latency = log.latency[np.isfinite(log.latency)] * 1e3
     result = {"samples": float(log.steps), "missed": float(log.counts["deadline_misses"]),
-              "stale": float(log.counts["stale"]), "firmware_steps": float(firmware_steps),
+              "unanswered": float(log.counts["unanswered"]),
+              "firmware_steps": float(firmware_steps),
               "sets_seen": float(len(timeline.sets)),
               "e2e_rejected": float(log.counts["rejected"]), "tx_failed": float(tx_failed)}
     for name, values in (("period", period), ("step", steps),
@@ -343,8 +344,7 @@ def report(results: dict[str, dict[str, object]]) -> bool:
             print(f"  {label:<30} {rt[name + '_p50']:>7.3f} {rt[name + '_p99']:>7.3f} "
                   f"{rt[name + '_max']:>7.3f}")
         print(f"  missed deadlines (send >= 1 T late): {rt['missed']:.0f} (goal 0: "
-              f"{_verdict(ok)}); plant periods in which the node read no new set: "
-              f"{rt['stale']:.0f}")
+              f"{_verdict(ok)}); samples without an answer: {rt['unanswered']:.0f}")
         print(f"  firmware steps (its own 1 kHz timer): {rt['firmware_steps']:.0f}; estimate "
               f"sets the plant received: {rt['sets_seen']:.0f}; Observer frames failing "
               f"the plant's E2E check (frames lost before it): {rt['e2e_rejected']:.0f}; "

@@ -18,7 +18,12 @@ implementation:
 * host ns per step (1e6 steps over a prerecorded input, the two programs run alternately,
   :data:`REPEATS` times, median);
 * flash (``text`` of the observer objects) and worst-case stack of ``step``
-  (``-fstack-usage``: its own frame plus the frames it calls).
+  (``-fstack-usage``: its own frame plus the frames it calls);
+* the predict-only step (``<name>_predict``: the model's time update of a sample without
+  measurements) against the full step, both counted statically in the Cortex-M4F object
+  (``<name>_predict`` + ``<name>_casadi_predict`` against ``<name>_step`` +
+  ``<name>_casadi_step``: straight-line code, so each instruction runs once per call; budget:
+  predict-only <= the step).
 
 Both implementations are checked to agree within the rigorous float32 error bound of
 :mod:`tflm_codegen.firmware_sim.toolchain.float_error` (each lies within its bound of the float64
@@ -267,6 +272,11 @@ class Cost:
     """Worst-case stack of one step call (own frame plus callees), bytes."""
     states: np.ndarray
     """x̂[k+1] after each qemu step, float32 (QEMU_STEPS, nx)."""
+    predict_static: int = 0
+    """Instructions of ``<name>_predict`` and what it calls, counted in the object (generated
+    only; 0 for the baseline, which has none)."""
+    step_static: int = 0
+    """The same count for ``<name>_step`` (generated only)."""
 
     @property
     def host_median(self) -> float:
@@ -387,6 +397,17 @@ def _stack(objects: Sequence[Path], path: Sequence[str]) -> int:
     return sum(usage[f] for f in path)
 
 
+def _static_instructions(objects: Sequence[Path], functions: Sequence[str]) -> int:
+    """Instructions of straight-line ``functions`` in ``objects`` (each runs once per call)."""
+    total = 0
+    for function in functions:
+        found = [o for o in objects if function in toolchain.defined_symbols(o)]
+        if len(found) != 1:
+            raise RuntimeError(f"{function}: defined in {len(found)} of {objects}")
+        total += len(toolchain.disassemble(found[0], function))
+    return total
+
+
 def _self_contained(objects: Sequence[Path]) -> None:
     """Neither implementation may call into libc or libgcc (memcpy, soft double, ...)."""
     defined = set().union(*(toolchain.defined_symbols(o) for o in objects))
@@ -449,7 +470,11 @@ def measure(variant: Variant) -> tuple[Cost, Cost]:
                                             f".text.{name}_casadi_output",
                                             f".rodata.{name}_points")),
         stack=_stack(gen_objects, (f"{name}_step", f"{name}_casadi_step")),
-        states=gen_states)
+        states=gen_states,
+        predict_static=_static_instructions(gen_objects, (f"{name}_predict",
+                                                          f"{name}_casadi_predict")),
+        step_static=_static_instructions(gen_objects, (f"{name}_step",
+                                                       f"{name}_casadi_step")))
     baseline = Cost(
         instructions=dense_count, host_ns=dense_ns, text=_flash(dense_objects),
         step_text=_flash(dense_objects), stack=_stack(dense_objects, ("dense_step",)),
@@ -518,6 +543,10 @@ def verdicts(rows: Sequence[tuple[str, Cost, Cost]]) -> list[tuple[bool, str]]:
         checks.append((gen.host_median <= dense.host_median,
                        f"{modes}: generated {gen.host_median:.2f} <= dense "
                        f"{dense.host_median:.2f} host ns/step (medians)"))
+        checks.append((gen.predict_static <= gen.step_static,
+                       f"{modes}: predict-only {gen.predict_static} <= step "
+                       f"{gen.step_static} instructions (static, straight-line; ratio "
+                       f"{_ratio(gen.predict_static, gen.step_static)})"))
         if modes == "1":
             checks.append((gen.text <= MAX_TEXT_1_MODE,
                            f"1 mode: observer text {gen.text} B <= {MAX_TEXT_1_MODE} B"))

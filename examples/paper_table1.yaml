@@ -15,7 +15,10 @@
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
 # two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
 #   tflm-codegen tune examples/paper_table1.yaml -o paper_table1.tuned.yaml
-# writes a copy with the tuned observer.kalman; its three weights are the ones below.
+# writes a copy with the tuned observer.kalman; the weights below are its result on the
+# machine that tuned them (J 0.3507). The search follows the last digits of the BLAS
+# build, so elsewhere it can end at other weights of about the same J (0.3466-0.3471 on
+# four CPU kernels of another machine).
 # The paper's own section 4 (cantilever basis, noise-free, 0.3 m offset):
 # examples/paper_section4.yaml.
 name: tflm

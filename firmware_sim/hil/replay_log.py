@@ -19,7 +19,8 @@ estimate frames byte for byte (tests/vcan/test_hil_replay.py).
 
 Outputs: the frames the replay sent as a candump log (``replay.log``: the recorded start
 time plus the replay's µs clock, the log's channel) and ``estimates.csv`` (one row per
-complete estimate set: time, alive counter, every estimate signal, SI units).
+complete estimate set: time, the counter of the sample it answers, how it was made
+(``EstStep``: UPDATE, PREDICT, RESTART), every estimate signal, SI units).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from pathlib import Path
 
 import can
 
+from tflm_codegen.can.layout import STEP_CHOICES, STEP_SIGNAL
 from tflm_codegen.errors import TflmError
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
 from tflm_codegen.firmware_sim.hil.plant_node import estimate_signals
@@ -175,11 +177,12 @@ def _candump(frames: list[can.Message]) -> bytes:
 
 
 def _estimates_csv(codec: CanCodec, frames: list[can.Message]) -> bytes:
-    """One row per complete estimate set: time (s), its counter, the signals (SI)."""
+    """One row per complete estimate set: time (s), the sample counter it answers, its step
+    kind, the signals (SI)."""
     columns = estimate_signals(codec)
     parts = {m.name for m in codec.db.messages if m.name.startswith("Estimate")}
     buffer = io.StringIO()
-    buffer.write(",".join(["t_s", "counter", *columns]) + "\n")
+    buffer.write(",".join(["t_s", "sample_counter", "step", *columns]) + "\n")
     values: dict[str, float] = {}
     seen: set[str] = set()
     for msg in frames:
@@ -193,6 +196,7 @@ def _estimates_csv(codec: CanCodec, frames: list[can.Message]) -> bytes:
         seen.add(frame.name)
         if seen == parts:
             buffer.write(",".join([f"{msg.timestamp:.6f}", str(frame.counter),
+                                   STEP_CHOICES[int(values[STEP_SIGNAL])],
                                    *(f"{values[c]:.9g}" for c in columns)]) + "\n")
             seen, values = set(), {}
     return buffer.getvalue().encode()

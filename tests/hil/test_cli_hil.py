@@ -69,7 +69,10 @@ def test_replay_gives_the_same_estimate_frames(hil_folder, capsys) -> None:
     assert _estimate_frames(replayed / "replay.log") == _estimate_frames(out / "bus.log")
     assert len(_estimate_frames(out / "bus.log")) == 800
     rows = list(csv.DictReader((replayed / "estimates.csv").open()))
-    assert len(rows) == 400 and set(rows[0]) >= {"t_s", "counter", "EstDeflection2"}
+    assert len(rows) == 400 and set(rows[0]) >= {"t_s", "sample_counter", "step",
+                                                 "EstDeflection2"}
+    assert [int(r["sample_counter"]) for r in rows[:20]] == [k % 16 for k in range(20)]
+    assert {r["step"] for r in rows} == {"UPDATE"}
     printed = capsys.readouterr().out
     assert "replayed 400 input frames (event mode): ACCEPTED 400" in printed
     # a HIL folder with its replay folder in it may be run into again

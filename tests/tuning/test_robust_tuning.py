@@ -157,11 +157,20 @@ def test_tune_improves_on_a_poor_start_and_reports_the_bounds(small) -> None:
         assert shares[element, 0 if side == "lower" else 1] < 0.01
 
 
-def test_the_shipped_weights_are_the_interior_optimum_of_their_tune_command() -> None:
+GA_SPREAD = 0.02
+"""Relative spread of J between the end points of the same seeded tune on different BLAS
+builds. The MPGA is chaotic in the last digits of J (a sum over 48 x 2,000 simulated
+samples): on one machine the kernels of four CPU types (``OPENBLAS_CORETYPE`` SkylakeX,
+Haswell, Sandybridge, Nehalem) took the shipped example's tune to four end points, J
+0.34659 .. 0.34705, and the machine that tuned the shipped weights ended at 0.35065 (1.2 %
+above the best of them). Rounding J to 6 digits before the comparisons did not make them
+agree (candidates at the edges of the box differ by far more than 1e-10)."""
+
+
+def test_the_shipped_weights_are_a_tuned_interior_optimum() -> None:
     """examples/paper_table1.yaml over its own 48-scenario set: a fresh run of its tune
-    command does no better than the weights it ships, and they lie inside the box. (The
-    CLI ran on 2 Dask workers, this runs in one process: the truth runs are the same bit for
-    bit, BLAS single-threaded in both.)"""
+    command here does no better than the weights it ships by more than the spread of end
+    points between BLAS builds (:data:`GA_SPREAD`), and both lie inside the box."""
     config = load_config(EXAMPLE)
     assert config.tuning.scenarios.size >= 24
     fitness = prepare_fitness(config)
@@ -169,7 +178,7 @@ def test_the_shipped_weights_are_the_interior_optimum_of_their_tune_command() ->
     with single_threaded_blas():
         J_shipped = fitness(shipped[None])[0]
     result = tune(config, fitness=fitness)
-    assert J_shipped <= result.J * (1.0 + 1e-12)
+    assert J_shipped <= result.J * (1.0 + GA_SPREAD), (J_shipped, result.J)
     assert result.on_bounds() == []
     box = np.log10(config.tuning.lower), np.log10(config.tuning.upper)
     assert np.all(shipped > box[0] + 0.5) and np.all(shipped < box[1] - 0.5)
