@@ -240,6 +240,7 @@ int tflm_can_estimate2_pack(
     dst_p[3] |= pack_left_shift_u16(est_deflection2, 4u, 0xf0u);
     dst_p[4] |= pack_right_shift_u16(est_deflection2, 4u, 0xffu);
     dst_p[5] |= pack_right_shift_u16(est_deflection2, 12u, 0x0fu);
+    dst_p[5] |= pack_left_shift_u8(src_p->est_step, 4u, 0x30u);
 
     return (6);
 }
@@ -304,6 +305,20 @@ int tflm_can_status_pack(
         dst_p[5] |= pack_right_shift_u16(src_p->timeouts, 8u, 0xffu);
         dst_p[6] |= pack_left_shift_u16(src_p->tx_failed, 0u, 0xffu);
         dst_p[7] |= pack_right_shift_u16(src_p->tx_failed, 8u, 0xffu);
+        break;
+
+    case 5:
+        dst_p[4] |= pack_left_shift_u16(src_p->rejected_late, 0u, 0xffu);
+        dst_p[5] |= pack_right_shift_u16(src_p->rejected_late, 8u, 0xffu);
+        dst_p[6] |= pack_left_shift_u16(src_p->late_samples, 0u, 0xffu);
+        dst_p[7] |= pack_right_shift_u16(src_p->late_samples, 8u, 0xffu);
+        break;
+
+    case 6:
+        dst_p[4] |= pack_left_shift_u16(src_p->predicted_samples, 0u, 0xffu);
+        dst_p[5] |= pack_right_shift_u16(src_p->predicted_samples, 8u, 0xffu);
+        dst_p[6] |= pack_left_shift_u16(src_p->restarts, 0u, 0xffu);
+        dst_p[7] |= pack_right_shift_u16(src_p->restarts, 8u, 0xffu);
         break;
 
     default:

@@ -175,7 +175,7 @@ struct tflm_can_estimate1_t {
     uint8_t estimate1_crc;
 
     /**
-     * E2E alive counter, +1 (mod 16) per frame sent
+     * E2E alive counter: the SensorCounter of the sample this estimate answers (x[k+1] after sample k); +1 per sample
      *
      * Range: 0..15 (0..15 -)
      * Scale: 1
@@ -229,7 +229,7 @@ struct tflm_can_estimate2_t {
     uint8_t estimate2_crc;
 
     /**
-     * E2E alive counter, +1 (mod 16) per frame sent
+     * E2E alive counter: the SensorCounter of the sample this estimate answers (x[k+1] after sample k); +1 per sample
      *
      * Range: 0..15 (0..15 -)
      * Scale: 1
@@ -254,12 +254,21 @@ struct tflm_can_estimate2_t {
      * Offset: 0
      */
     int16_t est_deflection2;
+
+    /**
+     * UPDATE: the sample's measurements corrected the estimate; PREDICT: they were missing (a time update with the held force); RESTART: re-initialised at the sample's slider position, then updated
+     *
+     * Range: 0..2 (0..2 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t est_step;
 };
 
 /**
  * Signals in message Status.
  *
- * observer state and diagnostics; Page cycles through 0 IDENTITY, 1 REJECTS_FORMAT, 2 REJECTS_COUNTER, 3 REJECTS_CONTENT, 4 SUPERVISION
+ * observer state and diagnostics; Page cycles through 0 IDENTITY, 1 REJECTS_FORMAT, 2 REJECTS_COUNTER, 3 REJECTS_CONTENT, 4 SUPERVISION, 5 SAMPLE_ORDER, 6 SAMPLE_GAPS
  *
  * All signal values are as on the CAN bus.
  */
@@ -283,7 +292,7 @@ struct tflm_can_status_t {
     uint8_t status_counter;
 
     /**
-     * INIT: no step yet; RUNNING; DEGRADED: stale or invalid input; FAULT: innovation bound or non-finite value (latched until Command Reset)
+     * INIT: no step yet; RUNNING; DEGRADED: stale, invalid or lost input; FAULT: innovation bound or non-finite value (latched until Command Reset)
      *
      * Range: 0..3 (0..3 -)
      * Scale: 1
@@ -294,7 +303,7 @@ struct tflm_can_status_t {
     /**
      * multiplexer: which counters follow
      *
-     * Range: 0..4 (0..4 -)
+     * Range: 0..6 (0..6 -)
      * Scale: 1
      * Offset: 0
      */
@@ -312,7 +321,7 @@ struct tflm_can_status_t {
     /**
      * reason of the last DEGRADED or FAULT
      *
-     * Range: 0..4 (0..4 -)
+     * Range: 0..5 (0..5 -)
      * Scale: 1
      * Offset: 0
      */
@@ -364,6 +373,24 @@ struct tflm_can_status_t {
     uint16_t timeouts;
 
     /**
+     * input frames rejected for a counter behind the last accepted one (reordered or late on the bus)
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t rejected_late;
+
+    /**
+     * predict-only steps: samples missing in a bridged counter gap or at their deadline
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t predicted_samples;
+
+    /**
      * input frames rejected for their E2E CRC
      *
      * Range: 0..65535 (0..65535 -)
@@ -398,6 +425,24 @@ struct tflm_can_status_t {
      * Offset: 0
      */
     uint16_t tx_failed;
+
+    /**
+     * sensor samples that came after the observer had predicted past them (periodic deadline)
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t late_samples;
+
+    /**
+     * re-initialisations at a sample's slider position after a timeout or a gap past E2EMaxDeltaCounter
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t restarts;
 };
 
 /**

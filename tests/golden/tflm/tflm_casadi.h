@@ -1,5 +1,5 @@
-/* tflm_casadi: observer step and output map, emitted by tflm-codegen through the
- * CasADi 3.8.2 code generator. Do not edit.
+/* tflm_casadi: observer step, predict-only step and output map, emitted by
+ * tflm-codegen through the CasADi 3.8.2 code generator. Do not edit.
  *
  * All values are SI float32. States x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt],
  * input u = slider force (N), measurements y = [Z, tip deflection] (m).
@@ -18,6 +18,10 @@ extern "C" {
 /* xnext = F x + G_u u + G_y (y - C x). x[NX], y[NY] are read completely before
  * xnext[NX] is written, so xnext may be the same array as x (in-place update). */
 void tflm_casadi_step(const float *x, float u, const float *y, float *xnext);
+
+/* xnext = A_d x + B_d u: the model's time update alone (a sample without measurements).
+ * x[NX] is read completely before xnext[NX] is written (in-place update allowed). */
+void tflm_casadi_predict(const float *x, float u, float *xnext);
 
 /* out = H x: slider position, slider velocity, tip deflection, deflection at each
  * configured point. x[NX] is read completely before out[NOUT] is written. */

@@ -5,8 +5,9 @@
  *
  * Opens a PF_CAN raw socket on IFACE (e.g. vcan0; classic CAN), starts the application with
  * the slider at 0 m and runs it until SIGTERM or SIGINT, then exits with status 0:
- *   - every received frame goes to tflm_app_rx with the CLOCK_MONOTONIC time, then
- *     tflm_app_process runs (one thread: rx and process share the context, no lock);
+ *   - the frames waiting on the socket are read in one recvmmsg call (up to RX_BATCH), each
+ *     goes to tflm_app_rx with the CLOCK_MONOTONIC time, then tflm_app_process runs
+ *     (one thread: rx and process share the context, no lock);
  *   - a timer calls tflm_app_process every TFLM_APP_SAMPLE_PERIOD_US in periodic
  *     mode (default event), every TFLM_APP_STATUS_PERIOD_US in event mode (timeout
  *     supervision and the status frame), on absolute deadlines (no drift; after an overrun
@@ -18,7 +19,7 @@
  * output once the socket is bound, and one-line errors ("error: ...") on standard error
  * with exit status 1 (2 for a usage error).
  */
-#define _DEFAULT_SOURCE /* if_nametoindex, sigaction, clock_gettime under -std=c99 */
+#define _GNU_SOURCE /* if_nametoindex, sigaction, clock_gettime, recvmmsg under -std=c99 */
 
 #include <errno.h>
 #include <net/if.h>
@@ -35,6 +36,10 @@
 #include <linux/can/raw.h>
 
 #include "tflm_app.h"
+
+/* Frames read per system call: inside User-Mode Linux a system call costs tens of µs, and a
+ * flood of foreign frames read one by one outran the 1 kHz sample stream. */
+#define RX_BATCH 32
 
 typedef struct {
     int socket; /* bound PF_CAN raw socket */
@@ -108,26 +113,53 @@ static int open_socket(const char *iface)
     return fd;
 }
 
-/* Read one frame; false for anything that is not a data frame of a known size. */
-static bool read_frame(int fd, tflm_frame_t *frame)
+/* A read frame of `size` bytes as the application's frame; false for anything that is
+ * not a data frame of a known size. */
+static bool convert_frame(const struct canfd_frame *in, size_t size, tflm_frame_t *frame)
 {
-    struct canfd_frame in;
-    ssize_t n = read(fd, &in, sizeof in);
-    if ((n != (ssize_t)CAN_MTU && n != (ssize_t)CANFD_MTU) || (in.can_id & CAN_ERR_FLAG) != 0u
-        || (in.can_id & CAN_RTR_FLAG) != 0u) {
+    if ((size != CAN_MTU && size != CANFD_MTU) || (in->can_id & CAN_ERR_FLAG) != 0u
+        || (in->can_id & CAN_RTR_FLAG) != 0u) {
         return false;
     }
-    frame->flags = n == (ssize_t)CANFD_MTU ? TFLM_FRAME_FD : 0u;
-    if ((in.can_id & CAN_EFF_FLAG) != 0u) {
+    frame->flags = size == CANFD_MTU ? TFLM_FRAME_FD : 0u;
+    if ((in->can_id & CAN_EFF_FLAG) != 0u) {
         frame->flags |= TFLM_FRAME_EXTENDED;
-        frame->id = in.can_id & CAN_EFF_MASK;
+        frame->id = in->can_id & CAN_EFF_MASK;
     } else {
-        frame->id = in.can_id & CAN_SFF_MASK;
+        frame->id = in->can_id & CAN_SFF_MASK;
     }
-    frame->len = in.len;
+    frame->len = in->len;
     memset(frame->data, 0, sizeof frame->data);
-    memcpy(frame->data, in.data, in.len < sizeof frame->data ? in.len : sizeof frame->data);
+    memcpy(frame->data, in->data, in->len < sizeof frame->data ? in->len : sizeof frame->data);
     return true;
+}
+
+/* Every frame waiting (up to RX_BATCH, one system call) through tflm_app_rx at now_us,
+ * then one tflm_app_process. */
+static void receive_waiting(int fd, tflm_app_t *app, uint32_t now_us)
+{
+    struct canfd_frame in[RX_BATCH];
+    struct iovec vectors[RX_BATCH];
+    struct mmsghdr messages[RX_BATCH];
+    tflm_frame_t frame;
+    int count;
+    int i;
+    memset(messages, 0, sizeof messages);
+    for (i = 0; i < RX_BATCH; ++i) {
+        vectors[i].iov_base = &in[i];
+        vectors[i].iov_len = sizeof in[i];
+        messages[i].msg_hdr.msg_iov = &vectors[i];
+        messages[i].msg_hdr.msg_iovlen = 1;
+    }
+    count = recvmmsg(fd, messages, RX_BATCH, MSG_DONTWAIT, NULL);
+    for (i = 0; i < count; ++i) {
+        if (convert_frame(&in[i], messages[i].msg_len, &frame)) {
+            (void)tflm_app_rx(app, &frame, now_us);
+        }
+    }
+    if (count > 0) {
+        tflm_app_process(app, now_us);
+    }
 }
 
 static int usage(const char *program)
@@ -140,7 +172,6 @@ int main(int argc, char **argv)
 {
     socketcan_port_t port;
     tflm_app_t app;
-    tflm_frame_t frame;
     tflm_app_mode_t mode = TFLM_APP_EVENT;
     struct sigaction action;
     uint32_t period_us;
@@ -176,7 +207,8 @@ int main(int argc, char **argv)
         struct timeval wait;
         uint32_t remaining;
         int ready;
-        now_us = monotonic_us();
+        /* now_us is the time read after the previous select: one clock read per pass
+         * (inside User-Mode Linux every system call costs tens of µs) */
         remaining = (int32_t)(next_tick_us - now_us) > 0 ? next_tick_us - now_us : 0u;
         wait.tv_sec = (time_t)(remaining / 1000000u);
         wait.tv_usec = (suseconds_t)(remaining % 1000000u);
@@ -188,9 +220,8 @@ int main(int argc, char **argv)
             return fail("select");
         }
         now_us = monotonic_us();
-        if (ready > 0 && read_frame(port.socket, &frame)) {
-            (void)tflm_app_rx(&app, &frame, now_us);
-            tflm_app_process(&app, now_us);
+        if (ready > 0) {
+            receive_waiting(port.socket, &app, now_us);
         }
         if ((int32_t)(now_us - next_tick_us) >= 0) {
             if (now_us - next_tick_us > 10u * period_us) {
@@ -201,7 +232,8 @@ int main(int argc, char **argv)
         }
     }
     (void)close(port.socket);
-    fprintf(stderr, "stopped: %lu steps, state %d\n", (unsigned long)app.steps,
-            (int)app.state);
+    fprintf(stderr, "stopped: %lu steps (%lu predicted), %lu late, %lu restarts, state %d\n",
+            (unsigned long)app.steps, (unsigned long)app.predicted,
+            (unsigned long)app.late_samples, (unsigned long)app.restarts, (int)app.state);
     return 0;
 }
