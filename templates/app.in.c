@@ -514,20 +514,6 @@ static void ${name}_app_bridge(${name}_app_t *app, const ${name}_app_sample_t *s
     }
 }
 
-/* The first sample after a timeout or a jumped counter: it goes on with the observer when
- * its counter is the expected one (nothing lost, as far as the counter can tell), else
- * the observer restarts at it. */
-static void ${name}_app_resume(${name}_app_t *app, const ${name}_app_sample_t *s,
-                               uint8_t gap)
-{
-    if (gap == 0u) {
-        app->restart_pending = false;
-        ${name}_app_bridge(app, s, 0u);
-    } else {
-        ${name}_app_restart(app, s);
-    }
-}
-
 /* Use sample s in counter order (see ${name}_app.h, Samples). */
 static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
@@ -539,14 +525,17 @@ static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
         ${name}_app_bridge(app, s, 0u);
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        if (app->restart_pending) {
-            ${name}_app_resume(app, s, gap);
-        } else if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
+        if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
             ${name}_app_count(&app->late_samples);
+        } else if (app->restart_pending && (gap > 0u)) {
+            /* ahead of the expected sample after a timeout or a jumped counter: how many
+             * are missing is unknown */
+            ${name}_app_restart(app, s);
         } else if (gap > ${NAME}_APP_MAX_GAP) {
             ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
             ${name}_app_restart(app, s);
         } else {
+            app->restart_pending = false;
             ${name}_app_bridge(app, s, gap);
         }
     }
@@ -590,8 +579,8 @@ static void ${name}_app_predict_if_overdue(${name}_app_t *app, uint32_t now_us)
     }
 }
 
-/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample resumes
- * it or restarts the observer (${name}_app_resume). */
+/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample that is
+ * not late resumes it or restarts the observer (${name}_app_use). */
 static void ${name}_app_lose_sequence(${name}_app_t *app)
 {
     ${name}_app_clear(&app->queue);

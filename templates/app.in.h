@@ -40,11 +40,12 @@
  *     predicted over already; dropped (LateSamples + 1);
  *   - further ahead (a gap past the bound): the observer restarts at the sample's slider
  *     position and is updated with it (Restarts + 1);
- *   - the first sample after a timeout or a jumped counter (the jumped frame itself is
- *     rejected): an update when its counter is the expected one (the stream went on where
- *     it stopped), else a restart. The 4-bit counter cannot tell a gap of 16 samples from
- *     none: a timeout shorter than 16 - ${NAME}_APP_LATE_WINDOW samples (the default is
- *     10) ends every longer silence or burst of rejected frames first.
+ *   - after a timeout or a jumped counter (the jumped frame itself is rejected): samples
+ *     behind the expected one are late, the expected one is an update (the stream went on
+ *     where it stopped), one ahead of it restarts the observer (how many are missing is
+ *     unknown). The 4-bit counter cannot tell a gap of 16 samples from none: a timeout
+ *     shorter than 16 - ${NAME}_APP_LATE_WINDOW samples (the default is 10) ends every
+ *     longer silence or burst of rejected frames first.
  * Every step sends the estimate frames with the alive counter of the sample they answer
  * and EstStep UPDATE, PREDICT or RESTART.
  *

@@ -160,18 +160,15 @@ class RxModel:
             self._next = (counter + 1) % COUNTER_MODULUS
             return ["update"]
         gap = (counter - self._next) % COUNTER_MODULUS
-        if self._restart_pending:                     # after a timeout or a jump
-            self._restart_pending = False
-            self._next = (counter + 1) % COUNTER_MODULUS
-            self.restarts += gap != 0
-            return ["restart" if gap else "update"]
         if gap >= COUNTER_MODULUS - self._window:
             self.late += 1
             return []
         self._next = (counter + 1) % COUNTER_MODULUS
-        if gap > self.max_gap:
+        if gap > self.max_gap or (self._restart_pending and gap):
+            self._restart_pending = False
             self.restarts += 1
             return ["restart"]
+        self._restart_pending = False
         self.predicted += gap
         return ["predict"] * gap + ["update"]
 

@@ -34,7 +34,7 @@ pytestmark = pytest.mark.toolchain
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
-SAMPLES = 90
+SAMPLES = 110
 RELATIVE = 1e-5
 UPDATE, PREDICT, RESTART = 0, 1, 2
 
@@ -119,7 +119,7 @@ def test_event_mode_bridges_gaps_drops_repeats_and_late_ones_and_restarts(setup)
     config, app, codec, records = setup
     sent = [*range(0, 20), *range(21, 31), 30, *range(31, 40), 41, 40, *range(42, 50),
             *range(53, 60), *range(64, SAMPLES)]
-    events = [(1000 * t, k) for t, k in enumerate(sent)]
+    events = [(1000 * t + (20_000 if k >= 90 else 0), k) for t, k in enumerate(sent)]
     ops = [("update", k) for k in range(20)]
     ops += [("predict", 20), ("update", 21)]                 # 20 missing: bridged
     ops += [("update", k) for k in range(22, 40)]            # 30 twice: the copy is repeated
@@ -128,12 +128,12 @@ def test_event_mode_bridges_gaps_drops_repeats_and_late_ones_and_restarts(setup)
     ops += [("predict", 50), ("predict", 51), ("predict", 52), ("update", 53)]   # gap of 3
     ops += [("update", k) for k in range(54, 60)]
     ops += [("restart", 65)]          # 60..63 missing: 64 is a jump of 5 (rejected), 65 restarts
-    ops += [("update", k) for k in range(66, SAMPLES)]
-    _check(config, app, codec, records, events, ops, "event")
+    ops += [("update", k) for k in range(66, SAMPLES)]   # 90 comes 21 ms after 89: a timeout,
+    _check(config, app, codec, records, events, ops, "event")     # but nothing was lost
     counters = app.counters()
     assert counters["REPEATED_COUNTER"] == 1 and counters["LATE_COUNTER"] == 1
     assert counters["JUMPED_COUNTER"] == 1 and counters["restarts"] == 1
-    assert counters["predicted"] == 5
+    assert counters["predicted"] == 5 and counters["timeouts"] == 1
 
 
 def test_periodic_mode_uses_each_sample_once_whatever_its_timing(setup) -> None:
@@ -144,6 +144,7 @@ def test_periodic_mode_uses_each_sample_once_whatever_its_timing(setup) -> None:
     arrival.update({30: 31_100})                             # a period without one
     arrival.update({40: 42_700})                             # after its prediction
     arrival.update({61: 60_400, 60: 60_600})                 # 61 before 60
+    arrival.update({k: 97_310 + 10 * (k - 92) for k in range(92, 98)})   # 92..96 held up
     for k in (41, 42, 70, 71, 72, 73, 74):                    # lost
         del arrival[k]
     events = [(t, k) for k, t in arrival.items()]
@@ -158,9 +159,14 @@ def test_periodic_mode_uses_each_sample_once_whatever_its_timing(setup) -> None:
     ops += [("update", k) for k in range(62, 70)]
     ops += [("predict", 70), ("predict", 71), ("predict", 72)]   # at 72, 73, 74 ms; no more
     ops += [("restart", 76)]          # 75 is a jump of 6 from 69 (rejected); 76 restarts
-    ops += [("update", k) for k in range(77, SAMPLES)]
+    ops += [("update", k) for k in range(77, 92)]
+    # 92..97 held up 5 ms (no timeout): 92..94 predicted at 94, 95, 96 ms, none at 97 ms
+    # (3 in a row); at 98 ms 92..94 are late and 95..97 updates
+    ops += [("predict", 92), ("predict", 93), ("predict", 94)]
+    ops += [("update", k) for k in range(95, SAMPLES)]
     _check(config, app, codec, records, events, ops, "periodic")
     counters = app.counters()
     assert counters["REPEATED_COUNTER"] == 1 and counters["LATE_COUNTER"] == 1
-    assert counters["late_samples"] == 1 and counters["JUMPED_COUNTER"] == 1
-    assert counters["predicted"] == 7 and counters["restarts"] == 1
+    assert counters["late_samples"] == 4 and counters["JUMPED_COUNTER"] == 1
+    assert counters["predicted"] == 10 and counters["restarts"] == 1
+    assert counters["timeouts"] == 0

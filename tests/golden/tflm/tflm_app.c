@@ -595,20 +595,6 @@ static void tflm_app_bridge(tflm_app_t *app, const tflm_app_sample_t *s, uint8_t
     }
 }
 
-/* The first sample after a timeout or a jumped counter: it goes on with the observer when
- * its counter is the expected one (nothing lost, as far as the counter can tell), else
- * the observer restarts at it. */
-static void tflm_app_resume(tflm_app_t *app, const tflm_app_sample_t *s,
-                               uint8_t gap)
-{
-    if (gap == 0u) {
-        app->restart_pending = false;
-        tflm_app_bridge(app, s, 0u);
-    } else {
-        tflm_app_restart(app, s);
-    }
-}
-
 /* Use sample s in counter order (see tflm_app.h, Samples). */
 static void tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
 {
@@ -620,14 +606,17 @@ static void tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
         tflm_app_bridge(app, s, 0u);
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        if (app->restart_pending) {
-            tflm_app_resume(app, s, gap);
-        } else if (gap >= (16u - TFLM_APP_LATE_WINDOW)) {
+        if (gap >= (16u - TFLM_APP_LATE_WINDOW)) {
             tflm_app_count(&app->late_samples);
+        } else if (app->restart_pending && (gap > 0u)) {
+            /* ahead of the expected sample after a timeout or a jumped counter: how many
+             * are missing is unknown */
+            tflm_app_restart(app, s);
         } else if (gap > TFLM_APP_MAX_GAP) {
             tflm_app_degrade(app, TFLM_APP_CAUSE_LOST_SAMPLES);
             tflm_app_restart(app, s);
         } else {
+            app->restart_pending = false;
             tflm_app_bridge(app, s, gap);
         }
     }
@@ -671,8 +660,8 @@ static void tflm_app_predict_if_overdue(tflm_app_t *app, uint32_t now_us)
     }
 }
 
-/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample resumes
- * it or restarts the observer (tflm_app_resume). */
+/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample that is
+ * not late resumes it or restarts the observer (tflm_app_use). */
 static void tflm_app_lose_sequence(tflm_app_t *app)
 {
     tflm_app_clear(&app->queue);
