@@ -468,6 +468,8 @@ def measure(variant: Variant) -> tuple[Cost, Cost]:
         instructions=gen_count, host_ns=gen_ns, text=_flash(gen_objects),
         step_text=_flash(gen_objects, skip=(f".text.{name}_estimate",
                                             f".text.{name}_casadi_output",
+                                            f".text.{name}_predict",
+                                            f".text.{name}_casadi_predict",
                                             f".rodata.{name}_points")),
         stack=_stack(gen_objects, (f"{name}_step", f"{name}_casadi_step")),
         states=gen_states,

@@ -52,6 +52,8 @@ Hooks for fault injection (tests/vcan/test_hil_faults.py):
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import itertools
 import threading
 import time
@@ -424,8 +426,9 @@ class PlantNode(can.Listener):
         granted in full) nothing is read during the loop at all: inside UML every system
         call costs 15-130 µs and reading three frames per sample as they come takes more
         than the guest's one CPU has at 1 kHz. Otherwise the loop reads while it waits for
-        the next send. ``status_listeners`` hear the status frames after the loop, in
-        order. After the last frame the node reads until the bus
+        the next send. The cyclic garbage collector is paused during the loop.
+        ``status_listeners`` hear the status frames after the loop, in order. After the last
+        frame the node reads until the bus
         has been quiet for 4 sample times, so the last answers (due 2 T after their sample
         in periodic mode) are in.
         """
@@ -451,18 +454,19 @@ class PlantNode(can.Listener):
         log.plan_time = start - lead - planned
         reported = 0
         try:
-            for send in schedule:
-                due = start + send.time
-                now = wait(due)
-                self.send(send.frame)
-                k = send.sample
-                if self._is_sensor(send.frame):
-                    sensor_sends.append(k)
-                if log.lateness[k] == 0.0:
-                    log.lateness[k] = max(now - due, 1e-9)
-                if progress is not None and (k + 1) // every > reported:
-                    reported = (k + 1) // every
-                    progress(k + 1, steps)
+            with _collector_paused():
+                for send in schedule:
+                    due = start + send.time
+                    now = wait(due)
+                    self.send(send.frame)
+                    k = send.sample
+                    if self._is_sensor(send.frame):
+                        sensor_sends.append(k)
+                    if log.lateness[k] == 0.0:
+                        log.lateness[k] = max(now - due, 1e-9)
+                    if progress is not None and (k + 1) // every > reported:
+                        reported = (k + 1) // every
+                        progress(k + 1, steps)
             log.elapsed = time.perf_counter() - start
             self._drain(4 * T, limit=max(2.0, 2.0 * log.elapsed))
         finally:
@@ -605,6 +609,20 @@ class PlantNode(can.Listener):
         log.status = list(self.status)
         self._log = None
         return log
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """No cyclic garbage collection in the block (the paced loop): a full collection of a
+    process holding casadi, scipy and cantools took 50 ms, fifty sample periods, in the
+    middle of a realtime run; the loop itself allocates a few objects per frame."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _counter(msg: can.Message) -> int:
