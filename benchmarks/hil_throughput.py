@@ -49,6 +49,7 @@ from pathlib import Path
 import can
 import numpy as np
 from floor_frames import answer_frames, sensor_frames
+from inside_uml import measure_inside_uml
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.emit.pipeline import generate
@@ -369,13 +370,11 @@ def main() -> int:
         if uml.kernel_has_vcan(CHANNEL):
             results["vcan"] = measure_lane("vcan", work, args.repeats)
         else:
-            inner = uml.run_in_uml([sys.executable, str(Path(__file__).resolve()), "--inside",
-                                    "--work", str(work), "--repeats", str(args.repeats)],
-                                   cwd=ROOT, timeout=900)
-            if inner.returncode != 0:
-                print(inner.stdout, inner.stderr, file=sys.stderr)
+            inner = measure_inside_uml(__file__, ["--work", str(work), "--repeats",
+                                                  str(args.repeats)], cwd=ROOT, timeout=900)
+            if inner is None:
                 return 2
-            results["uml"] = json.loads(inner.stdout.strip().splitlines()[-1])
+            results["uml"] = inner
     print(f"medians of {args.repeats} interleaved repeats; scenario: "
           f"{ClosedLoop(load_config(EXAMPLE)).steps} samples of the shipped example\n")
     return 0 if report(results) else 1

@@ -33,6 +33,8 @@ import json
 import sys
 from pathlib import Path
 
+from inside_uml import measure_inside_uml
+
 from tflm_codegen.firmware_sim.hil import uml
 from tflm_codegen.firmware_sim.hil.bus_model import BusModel
 from tflm_codegen.firmware_sim.hil.run import run_hil
@@ -117,13 +119,11 @@ def main() -> int:
     if "uml" in lanes and uml.kernel_has_vcan(CHANNEL):
         results["vcan"] = measure_lane("vcan", args.runs, args.scheduling)
     elif "uml" in lanes:
-        inner = uml.run_in_uml([sys.executable, str(Path(__file__).resolve()), "--inside",
-                                "--runs", str(args.runs), "--scheduling", args.scheduling],
-                               cwd=ROOT, timeout=1800)
-        if inner.returncode != 0:
-            print(inner.stdout, inner.stderr, file=sys.stderr)
+        inner = measure_inside_uml(__file__, ["--runs", str(args.runs), "--scheduling",
+                                              args.scheduling], cwd=ROOT, timeout=1800)
+        if inner is None:
             return 2
-        results["uml"] = json.loads(inner.stdout.strip().splitlines()[-1])
+        results["uml"] = inner
     print(f"shipped example ({EXAMPLE.name}), {args.runs} realtime runs per lane, "
           f"{args.scheduling} scheduling\n")
     return 0 if report(results) else 1
