@@ -21,8 +21,9 @@ knows what the firmware's status frames must report (:meth:`FaultInjector.expect
 whether the firmware answers sample k when its frame comes (:attr:`FaultInjector.answered`)
 and which samples it answers at all (:attr:`FaultInjector.answered_samples`, predictions
 included). A lockstep node waits for the estimate frames of a sample answered at once
-only; an unanswered sample is paced in real time at the sample period
-(:class:`FaultyBus`), as the plant would send it on a real bus.
+only; the sensor frames go out no faster than the sample period (:class:`FaultyBus`), as
+the plant would send them on a real bus, so the firmware's timers (status cycle, timeout)
+see the real time of a fault window however fast the host answers.
 """
 
 from __future__ import annotations
@@ -475,29 +476,26 @@ class FaultyBus(can.BusABC):
     injector : FaultInjector
         Rewrites every sent frame.
     pace_s : float
-        A sample the firmware will not answer is held for this long (the sample time; a run
-        of them on an absolute schedule), so that faults take real time as on the machine.
+        Sensor frames go out at least this far apart, s (the sample time; on an absolute
+        schedule while the plant keeps up), so that faults take real time as on the
+        machine, and a fault-free stretch as many status cycles as it would there.
     """
 
     def __init__(self, bus: can.BusABC, injector: FaultInjector, pace_s: float = 0.001) -> None:
         self.bus, self.injector, self.pace_s = bus, injector, pace_s
-        self._next_unanswered = 0.0
+        self._next_sensor = 0.0
         super().__init__(channel=getattr(bus, "channel_info", "faulty"))
         self.channel_info = f"faults over {bus.channel_info}"
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        """Send the injector's frames for ``msg``; pace an unanswered sample."""
-        start = time.perf_counter()
-        sensor = msg.arbitration_id == self.injector.sensor_id and not msg.is_extended_id
+        """Send the injector's frames for ``msg``, a sensor frame not before its slot."""
+        if msg.arbitration_id == self.injector.sensor_id and not msg.is_extended_id:
+            start = time.perf_counter()
+            while (left := self._next_sensor - time.perf_counter()) > 0:
+                time.sleep(left)
+            self._next_sensor = max(self._next_sensor, start) + self.pace_s
         for frame in self.injector(msg):
             self.bus.send(frame, timeout)
-        if sensor and not self.injector.answered:
-            target = max(self._next_unanswered, start) + self.pace_s
-            while (left := target - time.perf_counter()) > 0:
-                time.sleep(left)
-            self._next_unanswered = target
-        elif sensor:
-            self._next_unanswered = 0.0
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.bus.recv(timeout), False

@@ -21,13 +21,14 @@ injected by :class:`helpers.faults.FaultInjector` between the plant node and the
 * the estimate error against the FE truth is back within :data:`RECOVERY_BOUND`
   :data:`RECOVERY_SAMPLES` samples after each window (and meets it without faults).
 
-A sample that the firmware will not answer is not waited for; the fault injector holds it
-for one sample time instead (:class:`helpers.faults.FaultyBus`), so a window takes
-the real time it would take on the machine. The firmware is built from the paper's example
-with ``can.timeout_ms: 200`` (default 10): a window of 12 to 15 rejected frames (12-15 ms,
-more on a loaded host, where every unanswered sample takes at least one sample time) then
-outlasts the 10 ms status cycle, so a status frame reports it as DEGRADED, without being a
-timeout, and the outage (250 ms) outlasts the timeout. (With so long a timeout a
+A sample that the firmware will not answer is not waited for, and no sensor frame goes
+out sooner than one sample time after the previous one (:class:`helpers.faults.FaultyBus`),
+so a window takes the real time it would take on the machine and the 80 samples between
+the outage and the restart span the 7-page status cycle (70 ms) however fast the host. The
+firmware is built from the paper's example with ``can.timeout_ms: 200`` (default 10): a
+window of 12 to 15 rejected frames (12-15 ms, more on a loaded host) then outlasts the
+10 ms status cycle, so a status frame reports it as DEGRADED, without being a timeout,
+and the outage (250 ms) outlasts the timeout. (With so long a timeout a
 window of 12 or more rejected frames lets the 4-bit alive counter wrap: the sample after
 it is taken for the one the observer expects, 16 samples earlier, or as late; the default
 10 ms ends such a window with a timeout and a restart instead.)
@@ -401,3 +402,4 @@ def test_fault_free_stretch_is_within_the_bound(run: FaultRun) -> None:
         values = errors[signal][FAULT_FREE_FROM: first - 1]
         print(f"fault-free: max |{signal} error| {values.max():.3e} m")
         assert np.isfinite(values).all() and values.max() <= bound
+
