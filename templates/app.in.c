@@ -514,38 +514,42 @@ static void ${name}_app_bridge(${name}_app_t *app, const ${name}_app_sample_t *s
     }
 }
 
-/* Use sample s in counter order (see ${name}_app.h, Samples). */
-static void ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
+/* Use sample s in counter order (see ${name}_app.h, Samples); whether the observer
+ * stepped (false for a late sample or a latched FAULT). */
+static bool ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
     uint8_t gap;
+    bool stepped = false;
     if (app->state == ${NAME}_APP_FAULT) {
         /* latched: no step until a reset */
     } else if (!app->sequence_started) {
         app->sequence_started = true;           /* the first sample after init or a reset */
         ${name}_app_bridge(app, s, 0u);
+        stepped = true;
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        if (gap >= (16u - ${NAME}_APP_LATE_WINDOW)) {
+        stepped = gap < (16u - ${NAME}_APP_LATE_WINDOW);
+        if (!stepped) {
             ${name}_app_count(&app->late_samples);
-        } else if (app->restart_pending && (gap > 0u)) {
-            /* ahead of the expected sample after a timeout or a jumped counter: how many
-             * are missing is unknown */
-            ${name}_app_restart(app, s);
-        } else if (gap > ${NAME}_APP_MAX_GAP) {
-            ${name}_app_degrade(app, ${NAME}_APP_CAUSE_LOST_SAMPLES);
+        } else if ((app->restart_pending && (gap > 0u)) || (gap > ${NAME}_APP_MAX_GAP)) {
+            /* ahead of the expected sample after a timeout or a jumped counter (how many
+             * are missing is unknown), or more missing than predictions bridge */
             ${name}_app_restart(app, s);
         } else {
             app->restart_pending = false;
             ${name}_app_bridge(app, s, gap);
         }
     }
+    return stepped;
 }
 
 /* Use the queued samples that may go now: all of them, except that in EVENT mode a sample
- * without its own force waits for a force frame (or for the next sample). */
-static void ${name}_app_use_queue(${name}_app_t *app)
+ * without its own force waits for a force frame (or for the next sample); whether the
+ * observer stepped. */
+static bool ${name}_app_use_queue(${name}_app_t *app)
 {
     bool go = true;
+    bool stepped = false;
     while ((app->queue.count > 0u) && go) {
         const ${name}_app_sample_t *s = ${name}_app_oldest(&app->queue);
         if (s->has_force) {
@@ -559,10 +563,11 @@ static void ${name}_app_use_queue(${name}_app_t *app)
         }
         if (go) {
             app->force_fresh = false;
-            ${name}_app_use(app, s);
+            stepped = ${name}_app_use(app, s) || stepped;
             ${name}_app_pop(&app->queue);
         }
     }
+    return stepped;
 }
 
 /* PERIODIC, a deadline without a sample: predict the expected one once it is overdue. */
@@ -755,9 +760,7 @@ void ${name}_app_process(${name}_app_t *app, uint32_t now_us)
     ${name}_app_take(app, &in, &samples);
     ${name}_app_apply(app, &in, &samples);
     if (${name}_app_step_due(app, now_us)) {
-        uint32_t steps = app->steps;
-        ${name}_app_use_queue(app);
-        if ((app->mode == ${NAME}_APP_PERIODIC) && (app->steps == steps)) {
+        if (!${name}_app_use_queue(app) && (app->mode == ${NAME}_APP_PERIODIC)) {
             ${name}_app_predict_if_overdue(app, now_us);
         }
     }

@@ -595,38 +595,42 @@ static void tflm_app_bridge(tflm_app_t *app, const tflm_app_sample_t *s, uint8_t
     }
 }
 
-/* Use sample s in counter order (see tflm_app.h, Samples). */
-static void tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
+/* Use sample s in counter order (see tflm_app.h, Samples); whether the observer
+ * stepped (false for a late sample or a latched FAULT). */
+static bool tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
 {
     uint8_t gap;
+    bool stepped = false;
     if (app->state == TFLM_APP_FAULT) {
         /* latched: no step until a reset */
     } else if (!app->sequence_started) {
         app->sequence_started = true;           /* the first sample after init or a reset */
         tflm_app_bridge(app, s, 0u);
+        stepped = true;
     } else {
         gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        if (gap >= (16u - TFLM_APP_LATE_WINDOW)) {
+        stepped = gap < (16u - TFLM_APP_LATE_WINDOW);
+        if (!stepped) {
             tflm_app_count(&app->late_samples);
-        } else if (app->restart_pending && (gap > 0u)) {
-            /* ahead of the expected sample after a timeout or a jumped counter: how many
-             * are missing is unknown */
-            tflm_app_restart(app, s);
-        } else if (gap > TFLM_APP_MAX_GAP) {
-            tflm_app_degrade(app, TFLM_APP_CAUSE_LOST_SAMPLES);
+        } else if ((app->restart_pending && (gap > 0u)) || (gap > TFLM_APP_MAX_GAP)) {
+            /* ahead of the expected sample after a timeout or a jumped counter (how many
+             * are missing is unknown), or more missing than predictions bridge */
             tflm_app_restart(app, s);
         } else {
             app->restart_pending = false;
             tflm_app_bridge(app, s, gap);
         }
     }
+    return stepped;
 }
 
 /* Use the queued samples that may go now: all of them, except that in EVENT mode a sample
- * without its own force waits for a force frame (or for the next sample). */
-static void tflm_app_use_queue(tflm_app_t *app)
+ * without its own force waits for a force frame (or for the next sample); whether the
+ * observer stepped. */
+static bool tflm_app_use_queue(tflm_app_t *app)
 {
     bool go = true;
+    bool stepped = false;
     while ((app->queue.count > 0u) && go) {
         const tflm_app_sample_t *s = tflm_app_oldest(&app->queue);
         if (s->has_force) {
@@ -640,10 +644,11 @@ static void tflm_app_use_queue(tflm_app_t *app)
         }
         if (go) {
             app->force_fresh = false;
-            tflm_app_use(app, s);
+            stepped = tflm_app_use(app, s) || stepped;
             tflm_app_pop(&app->queue);
         }
     }
+    return stepped;
 }
 
 /* PERIODIC, a deadline without a sample: predict the expected one once it is overdue. */
@@ -836,9 +841,7 @@ void tflm_app_process(tflm_app_t *app, uint32_t now_us)
     tflm_app_take(app, &in, &samples);
     tflm_app_apply(app, &in, &samples);
     if (tflm_app_step_due(app, now_us)) {
-        uint32_t steps = app->steps;
-        tflm_app_use_queue(app);
-        if ((app->mode == TFLM_APP_PERIODIC) && (app->steps == steps)) {
+        if (!tflm_app_use_queue(app) && (app->mode == TFLM_APP_PERIODIC)) {
             tflm_app_predict_if_overdue(app, now_us);
         }
     }
