@@ -63,8 +63,6 @@ from tflm_codegen.errors import ConfigError
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
 _LANES = ("vcan", "uml", "inproc", "pil")
-_MODES = ("lockstep", "realtime")
-_SCHEDULINGS = ("periodic", "event")
 _BUS_OPTIONS = (("--drift-ppm", "drift_ppm", "relative drift of the sensor node's clock, ppm "
                  "(positive: its samples come further apart)"),
                 ("--jitter-us", "jitter_us", "half-width of the uniform send jitter, µs"),
@@ -132,21 +130,21 @@ def default_folder(name: str) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from tflm_codegen.firmware_sim.hil.run import log_suffix_ok
+    from tflm_codegen.firmware_sim.hil.run import MODES, log_suffix_ok
     from tflm_codegen.firmware_sim.hil.uml import choose_lane
 
     check_generator_versions()
-    mode = choice_option("--mode", args.mode, _MODES)
+    mode = choice_option("--mode", args.mode, tuple(MODES))
     lane = choice_option("--lane", args.lane, _LANES) if args.lane is not None else None
     steps = integer_option("--steps", args.steps) if args.steps is not None else None
     if not log_suffix_ok(args.log):
         raise ConfigError("--log", f"{args.log!r} is not a log file name",
                           "a plain file name ending in .log, .asc, .blf, .csv, .trc or .db is "
                           "allowed")
-    scheduling = (choice_option("--scheduling", args.scheduling, _SCHEDULINGS)
+    scheduling = (choice_option("--scheduling", args.scheduling, MODES["realtime"])
                   if args.scheduling is not None else None)
     bus = _bus_model(args, mode)
-    if mode == "lockstep" and scheduling not in (None, "event"):
+    if scheduling not in (None, *MODES[mode]):
         raise ConfigError("--scheduling", f"{scheduling} is not a scheduling of lockstep runs",
                           "event (the default of --mode lockstep) is allowed; periodic runs "
                           "with --mode realtime")

@@ -4,7 +4,7 @@ The firmware's estimate frames carry, as their alive counter, the ``SensorCounte
 sample they answer (x̂[k+1] after sample k; see :mod:`tflm_codegen.can.layout`), and every
 frame of one set carries the same counter. :class:`AnswerBook` assembles the frames of a
 set (they go out back to back) and maps its 4-bit counter to a sample index by the sensor
-frames that went on the bus: the answer lies within 8 samples before or after the latest
+frames that went on the bus: the answer lies at most 8 samples after or 7 before the latest
 sample on the bus (a prediction for a sample that never came can run ahead of it), so
 
     k = j + d  if d <= 8,  else  j - (16 - d),    d = (counter - counter_j) mod 16,

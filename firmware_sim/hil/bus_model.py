@@ -21,11 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import can
-import numpy as np
+from typing import TYPE_CHECKING
 
 from tflm_codegen.errors import ConfigError
+
+if TYPE_CHECKING:   # numpy is imported by schedule: the CLI reads the defaults without it
+    import can
 
 __all__ = ["DEFAULT_BUS", "BusModel", "ScheduledFrame"]
 
@@ -40,8 +41,6 @@ class ScheduledFrame:
     time: float
     sample: int
     frame: can.Message
-    nominal: float
-    """The sample's nominal send time before jitter and reordering, s."""
 
 
 @dataclass(frozen=True)
@@ -81,12 +80,6 @@ class BusModel:
             if not 0.0 <= value <= limit:
                 raise ConfigError(option, f"{value:g} is out of range", f"{allowed} is allowed")
 
-    @property
-    def is_ideal(self) -> bool:
-        """No drift, jitter, loss, duplicates or reordering."""
-        return not any((self.drift_ppm, self.jitter_us, self.loss, self.duplicates,
-                        self.reorder))
-
     def describe(self) -> str:
         """One line for the summary, e.g. ``drift +100 ppm, jitter ±300 µs, loss 1 %``."""
         return (f"drift {self.drift_ppm:+g} ppm, jitter ±{self.jitter_us:g} µs, loss "
@@ -103,6 +96,8 @@ class BusModel:
             Sorted by ``time`` (ties keep the order of sample and frame); lost frames are
             absent, duplicated ones appear twice.
         """
+        import numpy as np
+
         rng = np.random.default_rng(self.seed)
         steps = len(frames)
         nominal = np.arange(steps) * sample_time * (1.0 + self.drift_ppm * 1e-6)
@@ -115,10 +110,9 @@ class BusModel:
             for frame in sample_frames:
                 if rng.random() < self.loss:
                     continue
-                sends.append(ScheduledFrame(float(times[k]), k, frame, float(nominal[k])))
+                sends.append(ScheduledFrame(float(times[k]), k, frame))
                 if rng.random() < self.duplicates:
-                    sends.append(ScheduledFrame(float(times[k]) + sample_time / 4, k, frame,
-                                                float(nominal[k])))
+                    sends.append(ScheduledFrame(float(times[k]) + sample_time / 4, k, frame))
         return sorted(sends, key=lambda send: send.time)
 
 

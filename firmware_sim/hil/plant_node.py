@@ -44,8 +44,8 @@ Hooks for fault injection (tests/vcan/test_hil_faults.py):
   it to drop, corrupt, delay or duplicate frames, or to send foreign identifiers;
   ``node.listeners`` get every frame that went on the bus, including the node's own;
 * ``node.status_listeners``: callables ``f(t, frame)`` called with each accepted
-  ``Status`` frame as it is received (``t`` its bus timestamp, s); ``node.status`` keeps
-  them all;
+  ``Status`` frame (``t`` its bus timestamp, s), in lockstep as it is received, in
+  realtime after the paced loop, in order; ``node.status`` keeps them all;
 * the lane's ``firmware`` can be killed and restarted while a run goes on: unanswered
   samples are counted and the run continues (keep ``answer_timeout`` short for that).
 """
@@ -132,7 +132,8 @@ class PlantLog:
         went out.
     lateness : ndarray (N,)
         Realtime: send time of sample k's first frame minus its time in the schedule
-        (``time.perf_counter``), s; 0 in lockstep.
+        (``time.perf_counter``), s (NaN: every frame of the sample was lost); 0 in
+        lockstep.
     latency : ndarray (N,)
         Bus timestamps: sample k's sensor frame to the frame completing its answer (the
         kernel's receive time on vcan), s; NaN: no answer, or the sample never went out.
@@ -338,11 +339,9 @@ class PlantNode(can.Listener):
         if done.rejected:
             self._counts["invalid"] += 1
             return
-        values: dict[str, float] = {}
-        for part in done.parts:
-            values.update(part or {})
-        log.estimates[k + 1] = self._row([values])
-        log.steps_kind[k] = int(values[STEP_SIGNAL])
+        log.estimates[k + 1] = self._row(done.parts)
+        log.steps_kind[k] = int(next(part[STEP_SIGNAL] for part in done.parts
+                                     if part is not None and STEP_SIGNAL in part))
         log.latency[k] = done.stamp - log.send_time[k]
 
     def _dispatch(self, msg: can.Message) -> None:
@@ -443,7 +442,7 @@ class PlantNode(can.Listener):
         for sample_no, (sample, frames) in enumerate(source):
             log.truth.store(sample_no, sample)
             log.sent.append(frames)
-        schedule = bus_model.schedule([frames for _, frames in source], T)
+        schedule = bus_model.schedule(log.sent, T)
         self._count_bus_model(log, schedule)
         hold = bool(getattr(self.bus, "holds_frames", False))
         wait = self._sleep_until if hold else self._pump_until
@@ -452,6 +451,7 @@ class PlantNode(can.Listener):
         self._wall_offset = time.time() - time.perf_counter()
         start = time.perf_counter() + lead
         log.plan_time = start - lead - planned
+        log.lateness[:] = np.nan
         reported = 0
         try:
             with _collector_paused():
@@ -462,8 +462,8 @@ class PlantNode(can.Listener):
                     k = send.sample
                     if self._is_sensor(send.frame):
                         sensor_sends.append(k)
-                    if log.lateness[k] == 0.0:
-                        log.lateness[k] = max(now - due, 1e-9)
+                    if np.isnan(log.lateness[k]):
+                        log.lateness[k] = max(now - due, 0.0)
                     if progress is not None and (k + 1) // every > reported:
                         reported = (k + 1) // every
                         progress(k + 1, steps)
