@@ -7,6 +7,9 @@
   frames, every sample is answered once, every row is the answer to its sample (the
   firmware's realtime estimates equal its own lockstep estimates row by row where both
   updated with the same measurements) and the error stays within 1.2x the lockstep run's.
+  Being real time, this needs a host that keeps the schedule to a few ms: on the two
+  cores loaded by three busy loops besides, one run in three restarted once (2 samples
+  lost, the plant's sends up to 8 ms late), as the firmware must after such a silence.
 * The verdict and the exit status: a clean realtime run prints "beats static and CO" and
   exits 0; the same run of a firmware sabotaged to reuse the previous measurement for a
   missing sample (what a scheduler that steps with "the latest valid sample" does) exits
