@@ -57,6 +57,9 @@ class DaskExecutor:
         cluster of ``workers`` single-threaded processes.
     workers : int, optional
         Local workers (default: the number of CPUs). Ignored with ``address``.
+
+    A local cluster listens on the loopback interface only, its (unauthenticated)
+    dashboard included, on free ports.
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None) -> None:
@@ -66,7 +69,7 @@ class DaskExecutor:
         if address is None:
             self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                          threads_per_worker=1, processes=True,
-                                         dashboard_address=":0")
+                                         dashboard_address="127.0.0.1:0")
             self._client = Client(self._cluster)
         else:
             self._client = Client(address)
