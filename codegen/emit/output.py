@@ -11,7 +11,8 @@ checks them). It decides what a later run may touch:
   folder belongs to), and a generated file changed since it was written (it drops out of
   the manifest and is the user's from then on);
 * a new file whose path is held by a file left alone (or by a folder) is refused, with
-  one ``error:`` line naming it, and nothing is written.
+  one ``error:`` line naming it, and nothing is written; so is a file name that a
+  manifest line cannot hold (a line break or other control character, leading space).
 
 :func:`write_folder` writes one command's whole output (the set it owns in the folder
 becomes exactly the new files); :func:`write_files` writes single files (their entries
@@ -107,6 +108,16 @@ def _owned(folder: Path, manifest: Mapping[str, str]) -> dict[str, str]:
     return owned
 
 
+def _check_listable(paths: Iterable[str], option: str) -> None:
+    """Refuse a path that a manifest line cannot hold (a line break, a control character,
+    leading white space): it would corrupt the manifest, or inject lines into it."""
+    for relative in paths:
+        if not relative.isprintable() or relative[:1].isspace():
+            raise ConfigError(option, f"the file name {relative!r} has a line break, a control "
+                              "character or leading white space",
+                              "a name of printable characters is allowed")
+
+
 def _check_paths(folder: Path, owned: Mapping[str, str], paths: Iterable[str],
                  option: str) -> None:
     """Refuse when a path to write is held by something that is not an owned file."""
@@ -150,6 +161,8 @@ def check_output(out: Path, paths: Iterable[str], option: str = "-o") -> None:
         On ``option``, naming the file in the way.
     """
     out = Path(out)
+    paths = list(paths)
+    _check_listable(paths, option)
     if _existing_folder(out, option):
         _check_paths(out, _owned(out, read_manifest(out, option)), paths, option)
 
@@ -205,6 +218,8 @@ def write_files(files: Mapping[Path, bytes], option: str = "-o", record: bool = 
         groups.setdefault(path.parent, {})[path.name] = content
     merged: dict[Path, dict[str, bytes]] = {}
     for folder, group in groups.items():
+        if record:
+            _check_listable(group, option)
         if record and _existing_folder(folder, option):
             owned = _owned(folder, read_manifest(folder, option))
             _check_paths(folder, owned, group, option)

@@ -8,7 +8,8 @@ The input document (as parsed, key order kept; YAML comments are not kept) gets,
   (exactly one of the two is allowed, and explicit values reproduce the design exactly),
 
 and for ``search: kalman`` the tuned weights in ``observer.kalman``; and a leading comment
-block. Floats are written with ``repr`` precision, so loading the file gives bit for bit
+block (its non-printable characters escaped: a line break in a path would otherwise end a
+comment and add a live key). Floats are written with ``repr`` precision, so loading the file gives bit for bit
 the same gains.
 """
 
@@ -55,8 +56,15 @@ def tuned_yaml(raw: dict[str, Any], result: TuningResult, comments: Sequence[str
     """YAML text of :func:`tuned_document` preceded by ``comments`` as ``#`` lines."""
     body = yaml.dump(tuned_document(raw, result), Dumper=_Dumper, sort_keys=False,
                      default_flow_style=False, allow_unicode=True, width=100)
-    header = "".join(f"# {line}".rstrip() + "\n" for line in comments)
+    header = "".join(f"# {_one_line(line)}".rstrip() + "\n" for line in comments)
     return header + body
+
+
+def _one_line(text: str) -> str:
+    """``text`` with every non-printable character (a line break above all, which would
+    end the comment and start a live key) written as its Python escape, e.g. ``\\n``."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
 
 
 class _Dumper(yaml.SafeDumper):

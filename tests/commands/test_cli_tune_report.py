@@ -135,6 +135,9 @@ def test_tune_is_reproducible(tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                    "did not write"),
     (["-o", "{folder}/mine.tuned.yaml"], "error: -o: {folder}/mine.tuned.convergence.png is a "
                                          "file that tflm-codegen did not write"),
+    # a line break would end the manifest's line (and, before, the header's comment)
+    (["-o", "{folder}/x\ncan:\n  timeout_ms: 60000\n.yaml"],
+     "error: -o: the file name 'x\\ncan:\\n  timeout_ms: 60000\\n.yaml' has a line break"),
 ])
 def test_tune_bad_arguments_are_one_line_and_write_nothing(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
@@ -147,6 +150,24 @@ def test_tune_bad_arguments_are_one_line_and_write_nothing(
     status, stdout, stderr = _run(capsys, "tune", str(config), *args)
     _assert_refused(status, stdout, stderr, expected.replace("{folder}", str(tmp_path)))
     assert _listing(tmp_path) == before
+
+
+def test_paths_in_the_header_cannot_add_keys(tmp_path: Path) -> None:
+    """Folder names with line breaks (legal on POSIX) in the config's and the output's
+    path stay inside the header's comments, escaped; the document is the tuned config."""
+    source = tmp_path / "in\ncan:\n  timeout_ms: 60000"
+    source.mkdir()
+    config = _write_config(source)
+    out = tmp_path / "out\u2028can: {max_counter_delta: 14}\r#" / "t.yaml"
+    assert main(["tune", str(config), "-o", str(out)]) == 0
+    text = out.read_text()
+    header = text[:text.index("\nname:") + 1]
+    assert all(line.startswith("#") for line in header.split("\n")[:-1]), header
+    assert "in\\ncan:\\n  timeout_ms: 60000" in header and "\\u2028" in header
+    assert "\\r#" in header
+    written, original = yaml.safe_load(text), yaml.safe_load(config.read_text())
+    assert "can" not in written and written.keys() == original.keys()
+    assert load_config(out).can == load_config(config).can
 
 
 @pytest.mark.parametrize(("tuning", "expected"), [

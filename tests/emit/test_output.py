@@ -141,6 +141,19 @@ def test_single_files_join_the_folder_manifest(tmp_path: Path) -> None:
     assert "gains.yaml" not in read_manifest(tmp_path)
 
 
+@pytest.mark.parametrize("name", ["x\n0000  y.yaml", "x\r.yaml", "x\u2028.yaml", " x.yaml"])
+def test_a_name_no_manifest_line_can_hold_is_refused(tmp_path: Path, name: str) -> None:
+    """A line break would add a line to the manifest (an entry naming any file); leading
+    white space would not read back."""
+    write_files({tmp_path / "a.yaml": b"1"})
+    before = _tree(tmp_path)
+    for refuse in (lambda: write_files({tmp_path / name: b"2"}),
+                   lambda: output.check_output(tmp_path, [name])):
+        with pytest.raises(ConfigError, match="has a line break, a control character"):
+            refuse()
+    assert _tree(tmp_path) == before
+
+
 def test_a_new_folder_appears_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     def full(*_: object) -> None:
         raise OSError(28, "No space left on device")
