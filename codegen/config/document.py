@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tflm_codegen.can.settings import CanConfig
 from tflm_codegen.config.can import CAN_KEYS, parse_can
+from tflm_codegen.config.name import check_name
 from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
 from tflm_codegen.config.pil import PIL_KEYS, PilConfig, parse_pil
 from tflm_codegen.config.plant import (
@@ -36,9 +36,6 @@ from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["Config", "load_config", "parse_config"]
-
-_NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
-
 
 @dataclass(frozen=True)
 class Config:
@@ -93,9 +90,7 @@ def parse_config(raw: Any) -> Config:
     top = Section(raw, "", {"name", "plant", "model", "observer", "scenario", "tuning",
                                "can", "pil"})
     name = top.string("name", "tflm")
-    if not _NAME_PATTERN.fullmatch(name):
-        raise ConfigError("name", f"{name!r} is not a C identifier prefix",
-                          "[a-z][a-z0-9_]* is allowed")
+    check_name(name)
     plant = parse_plant(top.section("plant", set(PlantConfig.__dataclass_fields__)))
     model = parse_model(top.section("model", MODEL_KEYS))
     observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)

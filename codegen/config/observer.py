@@ -115,9 +115,11 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
         raise ConfigError(sec.path("points"), f"has {len(points)} entries",
                           "1 to 16 positions in m are allowed")
     for i, x in enumerate(points):
-        if not 0.0 <= x <= plant.length:
-            raise ConfigError(sec.path(f"points[{i}]"), f"{x} m is outside the beam",
-                              f"0 <= x_l <= plant.length = {plant.length} m is allowed")
+        if not 0.0 < x <= plant.length:
+            what = ("is the clamp, where the deflection is 0 by construction" if x == 0.0
+                    else "is outside the beam")
+            raise ConfigError(sec.path(f"points[{i}]"), f"{x} m {what}",
+                              f"0 < x_l <= plant.length = {plant.length} m is allowed")
     routes = [key for key in ("K_e", "riccati", "kalman") if sec.has(key)]
     if len(routes) != 1:
         raise ConfigError(sec.path(routes[1] if routes else "K_e"),

@@ -9,8 +9,8 @@ The input document (as parsed, key order kept; YAML comments are not kept) gets,
 
 and for ``search: kalman`` the tuned weights in ``observer.kalman``; and a leading comment
 block (its non-printable characters escaped: a line break in a path would otherwise end a
-comment and add a live key). Floats are written with ``repr`` precision, so loading the file gives bit for bit
-the same gains.
+comment and add a live key). Floats are written with ``repr`` precision, so loading the
+file gives bit for bit the same gains.
 """
 
 from __future__ import annotations
