@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 __all__ = [
     "DEFAULT_FRAMES",
+    "FLOAT32_MAX",
     "MAX_11BIT_ID",
     "MAX_29BIT_ID",
     "MAX_SIGNAL_BITS",
@@ -28,6 +29,9 @@ MAX_SIGNAL_BITS = 24
 
 MAX_11BIT_ID, MAX_29BIT_ID = 0x7FF, 0x1FFF_FFFF
 """Largest standard (11-bit) and extended (29-bit) CAN identifier."""
+
+FLOAT32_MAX = 3.4028234663852886e38
+"""Largest finite float32 (FLT_MAX), as a Python float: the bound of a float constant."""
 
 
 @dataclass(frozen=True)

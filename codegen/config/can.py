@@ -12,6 +12,7 @@ import math
 from tflm_codegen.can.layout import FrameLayout, frame_layout
 from tflm_codegen.can.settings import (
     DEFAULT_FRAMES,
+    FLOAT32_MAX,
     MAX_11BIT_ID,
     MAX_29BIT_ID,
     MAX_SIGNAL_BITS,
@@ -79,8 +80,24 @@ def parse_can(sec: Section, points: tuple[float, ...], sample_time: float) -> Ca
         fault=_parse_fault(sec.section("fault", set(FaultConfig.__dataclass_fields__))),
     )
     layout = frame_layout(config, points, sample_time, prefix=sec.path(""))
+    _check_fits(layout, sec.path(""))
     _check_unique(layout, sec.path(""))
     return config
+
+
+def _check_fits(layout: tuple[FrameLayout, ...], prefix: str) -> None:
+    """The consecutive identifiers and data IDs of a role's frames (Estimate1, Estimate2
+    …: ``id + k``, ``data_id + k``) fit their fields."""
+    for frame in layout:
+        top = MAX_29BIT_ID if frame.extended else MAX_11BIT_ID
+        for value, key, limit, what in ((frame.frame_id, "id", top, "identifier"),
+                                        (frame.data_id, "data_id", 0xFFFF, "E2E data ID")):
+            if value > limit:
+                count = sum(other.role == frame.role for other in layout)
+                raise ConfigError(f"{prefix}frames.{frame.role}.{key}", f"{frame.name} gets "
+                                  f"0x{value:X}, past the largest {what} 0x{limit:X}",
+                                  f"{key} <= 0x{limit - count + 1:X} (room for the role's "
+                                  f"{count} consecutive frames) is allowed")
 
 
 def default_cycles_ms(sample_time: float) -> tuple[int, int]:
@@ -160,14 +177,15 @@ def _parse_signals(sec: Section) -> dict[str, SignalRange]:
 
 
 def _parse_fault(sec: Section) -> FaultConfig:
+    """The innovation thresholds are float32 constants of the firmware: at most FLOAT32_MAX."""
     d = FaultConfig()
     return FaultConfig(
         innovation_slider_position=sec.number("innovation_slider_position",
                                               d.innovation_slider_position, minimum=0.0,
-                                              strict=True),
+                                              strict=True, maximum=FLOAT32_MAX),
         innovation_tip_deflection=sec.number("innovation_tip_deflection",
                                              d.innovation_tip_deflection, minimum=0.0,
-                                             strict=True),
+                                             strict=True, maximum=FLOAT32_MAX),
         samples=sec.integer("samples", d.samples, 1, 65_535),
     )
 

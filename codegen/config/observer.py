@@ -152,20 +152,25 @@ def _parse_noise(sec: Section) -> SensorNoise:
                          for key in ("slider_position", "tip_deflection")))
 
 
+KALMAN_MAX = 1e30
+"""Largest process-noise weight: its square (the density) stays far from overflow."""
+
+
 def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
     modes = sec.vector("modes", None, length=model.modes)
     for i, value in enumerate(modes):
-        if value <= 0.0:
+        if not 0.0 < value <= KALMAN_MAX:
             raise ConfigError(sec.path(f"modes[{i}]"), f"{value:g} is out of range",
-                              "a number > 0 (m s^-3/2) is allowed")
+                              f"a number 0 < x <= {KALMAN_MAX:g} (m s^-3/2) is allowed")
     if sec.has("force_drift") != model.force_disturbance:
         raise ConfigError(sec.path("force_drift"),
                           "is given without model.force_disturbance" if sec.has("force_drift")
                           else "is missing although model.force_disturbance is true",
                           "force_drift exactly when model.force_disturbance is true is allowed")
-    drift = sec.number("force_drift", None, minimum=0.0, strict=True) \
+    drift = sec.number("force_drift", None, minimum=0.0, strict=True, maximum=KALMAN_MAX) \
         if model.force_disturbance else None
-    return KalmanConfig(force=sec.number("force", None, minimum=0.0, strict=True),
+    return KalmanConfig(force=sec.number("force", None, minimum=0.0, strict=True,
+                                         maximum=KALMAN_MAX),
                         modes=modes, force_drift=drift)
 
 

@@ -104,7 +104,11 @@ class Section:
                   strict: bool = False, maximum: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(path, f"is a {type_name(value)}", "a number is allowed")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:                           # an integer of hundreds of digits
+            raise ConfigError(path, "is too large for a float", "a finite number is "
+                              "allowed") from None
         if not math.isfinite(value):
             raise ConfigError(path, f"{value} is not finite", "a finite number is allowed")
         if minimum is not None and (value <= minimum if strict else value < minimum):

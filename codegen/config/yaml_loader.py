@@ -34,6 +34,10 @@ _StrictLoader.add_implicit_resolver(
 def _construct_unique_mapping(loader: _StrictLoader, node: yaml.MappingNode) -> dict[Any, Any]:
     seen: set[Any] = set()
     for key_node, _ in node.value:
+        if not isinstance(key_node, yaml.ScalarNode):
+            raise yaml.constructor.ConstructorError(
+                None, None, "a key is a list or a mapping (keys are names)", key_node.start_mark
+            )
         key = loader.construct_object(key_node)
         if key in seen:
             mark = key_node.start_mark
@@ -47,6 +51,19 @@ def _construct_unique_mapping(loader: _StrictLoader, node: yaml.MappingNode) -> 
 _StrictLoader.add_constructor(
     yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping
 )
+
+
+def _construct_checked_float(loader: _StrictLoader, node: yaml.ScalarNode) -> float:
+    """``!!float`` of a text that is no number (``!!float abc``): an error at its place."""
+    try:
+        return loader.construct_yaml_float(node)
+    except ValueError:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"{node.value!r} is not a float", node.start_mark
+        ) from None
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_checked_float)
 
 
 def load_yaml(path: str | Path) -> Any:
@@ -68,6 +85,9 @@ def load_yaml(path: str | Path) -> Any:
                           "a readable UTF-8 YAML file is allowed") from None
     try:
         raw = yaml.load(text, Loader=_StrictLoader)
+    except RecursionError:
+        raise ConfigError(str(path), "nests lists or mappings too deeply to be read",
+                          "a gains.yaml nested a few levels deep is allowed") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -33,6 +33,7 @@ from tflm_codegen.can.layout import frame_layout
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.discretize import DiscreteObserver
 from tflm_codegen.design.observer import ObserverDesign
+from tflm_codegen.errors import DesignError
 
 __all__ = ["OperationBound", "design_bound", "estimate_names", "input_bounds",
            "operation_bound", "output_map"]
@@ -104,11 +105,15 @@ def input_bounds(config: Config) -> tuple[np.ndarray, float]:
 
 
 def _modes(Phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Φ = V diag(λ) V⁻¹; refused when V is too ill-conditioned for the tail bound."""
+    """Φ = V diag(λ) V⁻¹; a :class:`DesignError` when V is too ill-conditioned for the tail
+    bound (or Φ is not stable)."""
     lam, V = np.linalg.eig(Phi)
     if np.linalg.cond(V) > _MAX_MODE_CONDITION or np.max(np.abs(lam)) >= 1.0:
-        raise ValueError("Phi is not diagonalizable with a well-conditioned basis, or not "
-                         "stable: no tail bound")
+        raise DesignError("the observer's error dynamics Phi are not stable or have no "
+                          f"well-conditioned modal basis (cond(V) > {_MAX_MODE_CONDITION:g}), "
+                          "so no bound on its states for unlimited operation (MISRA C Dir "
+                          "4.1) can be given; other gains or observer.kalman weights are "
+                          "required")
     return lam, V, np.linalg.inv(V)
 
 

@@ -45,6 +45,7 @@ difference between two BLAS builds) moved the result by 3e-8; through Cholesky b
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,11 +118,16 @@ def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: S
         The Riccati equation has no stabilizing solution.
     """
     A_d, B_d = zoh(model.A, model.B[:, None], sample_time)
-    Qd = discrete_process_noise(model.A, process_noise_density(model, kalman), sample_time)
     sigma = np.array([noise.slider_position, noise.tip_deflection])[measured]
     R = np.diag(sigma**2)
     Cm = C[measured]
-    P = _riccati(A_d, Cm, Qd, sigma)
+    # extreme weights overflow on the way (expm, the Riccati solver): the solution is
+    # checked and refused as a DesignError, so the numerical warnings would only be noise
+    # before that one-line error
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        Qd = discrete_process_noise(model.A, process_noise_density(model, kalman), sample_time)
+        P = _riccati(A_d, Cm, Qd, sigma)
     L = np.zeros((model.state_dim, C.shape[0]))
     L[:, measured] = A_d @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R)
     return KalmanGain(A_d=A_d, B_d=B_d[:, 0], P=P, L=L)

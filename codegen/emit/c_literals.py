@@ -6,10 +6,9 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["FLOAT32_MAX", "format_float32"]
+from tflm_codegen.can.settings import FLOAT32_MAX
 
-FLOAT32_MAX = float(np.finfo(np.float32).max)
-"""Largest finite float32, as a Python float."""
+__all__ = ["FLOAT32_MAX", "format_float32"]
 
 
 def format_float32(value: float) -> str:

@@ -19,6 +19,7 @@ import numpy as np
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign
+from tflm_codegen.errors import ConfigError
 from tflm_codegen.model.fe_plant import FEPlant
 
 __all__ = [
@@ -215,12 +216,26 @@ class ClosedLoop:
 
 
 def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
-    """Run the whole scenario (:class:`ClosedLoop`) and return its trajectory."""
+    """Run the whole scenario (:class:`ClosedLoop`) and return its trajectory.
+
+    Raises
+    ------
+    ConfigError
+        On ``scenario.controller`` when the closed loop diverges (the PD gains are too
+        high for the loop sampled at ``observer.sample_time``): a measurement overflows.
+    """
     loop = ClosedLoop(config, plant)
     truth = Trajectory.unfilled(loop.steps, len(config.observer.points))
-    for k in range(loop.steps):
-        truth.store(k, loop.sample())
-        loop.advance()
+    with np.errstate(over="ignore", invalid="ignore"):      # checked at every sample
+        for k in range(loop.steps):
+            sample = loop.sample()
+            if not np.isfinite(sample.measurements).all():
+                raise ConfigError("scenario.controller", f"the simulated closed loop diverges "
+                                  f"(non-finite at t = {sample.time:g} s)", "a stiffness and "
+                                  "damping that the PD loop, sampled at observer.sample_time, "
+                                  "holds stable are allowed")
+            truth.store(k, sample)
+            loop.advance()
     return truth
 
 

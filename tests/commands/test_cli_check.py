@@ -120,6 +120,34 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
     (EXAMPLE.read_text().replace("sample_time: 0.001 ", "sample_time: 0.02 "),
      "error: observer design refused: mode 2 of the model (49.0538 Hz) lies above the "
      "Nyquist frequency 25 Hz"),
+    # inputs that gave a traceback (or numpy warnings before the error) before
+    (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 2.5e296 "),
+     "error: observer.kalman.force: 2.5e+296 is out of range; a number <= 1e+30 is allowed"),
+    (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 1.0e13 "),
+     "error: observer.kalman: the discrete Riccati equation has no accurate stabilizing "
+     "solution"),
+    (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 1.0e6 "),
+     "error: the observer's error dynamics Phi are not stable or have no well-conditioned "
+     "modal basis"),
+    (EXAMPLE.read_text().replace("stiffness: 400.0 ", "stiffness: 4e8 "),
+     "error: scenario.controller: the simulated closed loop diverges (non-finite at t = "),
+    (EXAMPLE.read_text() + "can:\n  frames:\n    estimate: {id: 0x7FF}\n",
+     "error: can.frames.estimate.id: Estimate2 gets 0x800, past the largest identifier 0x7FF; "
+     "id <= 0x7FE (room for the role's 2 consecutive frames) is allowed"),
+    (EXAMPLE.read_text() + "can:\n  frames:\n    estimate: {data_id: 0xFFFF}\n",
+     "error: can.frames.estimate.data_id: Estimate2 gets 0x10000, past the largest E2E data "
+     "ID 0xFFFF"),
+    (EXAMPLE.read_text() + "can:\n  fault: {innovation_slider_position: 3.5e38}\n",
+     "error: can.fault.innovation_slider_position: 3.5e+38 is out of range; a number <= "
+     "3.40282e+38 is allowed"),
+    (EXAMPLE.read_text().replace("length: 0.635 ", f"length: {'9' * 400} "),
+     "error: plant.length: is too large for a float; a finite number is allowed"),
+    (EXAMPLE.read_text().replace("length: 0.635 ", "length: !!float abc "),
+     "at line 26, column 11: 'abc' is not a float"),
+    (EXAMPLE.read_text() + "? [1, 2]\n: 3\n",
+     "a key is a list or a mapping (keys are names)"),
+    (EXAMPLE.read_text() + "deep: " + "[" * 1200 + "]" * 1200 + "\n",
+     "nests lists or mappings too deeply to be read"),
 ])
 def test_config_errors_are_one_line_without_traceback(tmp_path: Path, text: str,
                                                       expected: str) -> None:
