@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from importlib.metadata import EntryPoint, entry_points
 
 from tflm_codegen import __version__
-from tflm_codegen.errors import TflmError
+from tflm_codegen.errors import TflmError, one_line
 
 __all__ = ["ENTRY_POINT_GROUP", "main"]
 
@@ -90,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TflmError as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return 2
 
 

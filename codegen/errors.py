@@ -4,7 +4,7 @@ Every error a user can cause ends as one line on stderr (``error: ...``) and exi
 status 2; the classes subclass built-ins so callers can also catch them generically.
 """
 
-__all__ = ["ConfigError", "DesignError", "TflmError"]
+__all__ = ["ConfigError", "DesignError", "TflmError", "one_line"]
 
 
 class TflmError(Exception):
@@ -33,3 +33,10 @@ class ConfigError(TflmError, ValueError):
 
 class DesignError(TflmError, ArithmeticError):
     """The observer design is unusable (unobservable or unstable); no code may be emitted."""
+
+
+def one_line(text: str) -> str:
+    """``text`` with every non-printable character (a line break above all) written as its
+    Python escape, e.g. ``\\n``: a message or comment built from user input stays one line."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)

@@ -147,30 +147,31 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
                           K_p=K_p, kalman=kalman, noise=noise)
 
 
+WEIGHT_MAX = 1e30
+"""Largest noise σ, of a process-noise weight or a sensor: its square stays far from
+overflow."""
+
+
 def _parse_noise(sec: Section) -> SensorNoise:
-    return SensorNoise(*(sec.number(key, None, minimum=0.0, strict=True)
+    return SensorNoise(*(sec.number(key, None, minimum=0.0, strict=True, maximum=WEIGHT_MAX)
                          for key in ("slider_position", "tip_deflection")))
-
-
-KALMAN_MAX = 1e30
-"""Largest process-noise weight: its square (the density) stays far from overflow."""
 
 
 def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
     modes = sec.vector("modes", None, length=model.modes)
     for i, value in enumerate(modes):
-        if not 0.0 < value <= KALMAN_MAX:
+        if not 0.0 < value <= WEIGHT_MAX:
             raise ConfigError(sec.path(f"modes[{i}]"), f"{value:g} is out of range",
-                              f"a number 0 < x <= {KALMAN_MAX:g} (m s^-3/2) is allowed")
+                              f"a number 0 < x <= {WEIGHT_MAX:g} (m s^-3/2) is allowed")
     if sec.has("force_drift") != model.force_disturbance:
         raise ConfigError(sec.path("force_drift"),
                           "is given without model.force_disturbance" if sec.has("force_drift")
                           else "is missing although model.force_disturbance is true",
                           "force_drift exactly when model.force_disturbance is true is allowed")
-    drift = sec.number("force_drift", None, minimum=0.0, strict=True, maximum=KALMAN_MAX) \
+    drift = sec.number("force_drift", None, minimum=0.0, strict=True, maximum=WEIGHT_MAX) \
         if model.force_disturbance else None
     return KalmanConfig(force=sec.number("force", None, minimum=0.0, strict=True,
-                                         maximum=KALMAN_MAX),
+                                         maximum=WEIGHT_MAX),
                         modes=modes, force_drift=drift)
 
 

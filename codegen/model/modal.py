@@ -56,12 +56,14 @@ random walk so that the observer tracks it from the slider position.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from tflm_codegen.errors import DesignError
 from tflm_codegen.model.mode_shapes import ModeShapes, mode_shapes
 
 __all__ = ["ModalModel", "build_model", "state_order"]
@@ -178,9 +180,31 @@ def build_model(plant: PlantConfig, model: ModelConfig) -> ModalModel:
     ValueError
         ``paper`` formulation with a basis other than ``cantilever`` (eq. 11 is written
         for the cantilever shapes; the config refuses it first).
+    DesignError
+        The model of these plant values is singular or not finite.
     """
     if model.formulation == "paper" and model.basis != "cantilever":
         raise ValueError("the paper formulation (eq. 11) needs the cantilever basis")
+    # values far outside any physical scale (a beam of 1e-37 kg/m) make the shapes or the
+    # mass matrix singular: checked below, so the numerical warnings on the way are noise
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            built = _assemble(plant, model)
+        except np.linalg.LinAlgError:
+            built = None
+    if built is None or not all(np.isfinite(a).all() for a in (built.A, built.B, built.M,
+                                                               built.tip_values)):
+        raise DesignError(f"the assumed-modes model (eq. 11-12) of plant is singular or not "
+                          f"finite (rho A = {plant.mass_per_length:g} kg/m, EI = "
+                          f"{plant.bending_stiffness:g} N m^2, payload {plant.payload_mass:g} "
+                          f"kg, slider {plant.slider_mass:g} kg); plant values of a physical "
+                          "scale are required")
+    return built
+
+
+def _assemble(plant: PlantConfig, model: ModelConfig) -> ModalModel:
+    """The matrices of :func:`build_model` (not checked)."""
     n = model.modes
     rho_a = plant.mass_per_length
     shapes = mode_shapes(model.basis, n, plant.length, rho_a, plant.payload_mass)

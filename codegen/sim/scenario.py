@@ -222,7 +222,8 @@ def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
     ------
     ConfigError
         On ``scenario.controller`` when the closed loop diverges (the PD gains are too
-        high for the loop sampled at ``observer.sample_time``): a measurement overflows.
+        high for the loop sampled at ``observer.sample_time``, or the plant is far outside
+        a physical scale): a measurement overflows.
     """
     loop = ClosedLoop(config, plant)
     truth = Trajectory.unfilled(loop.steps, len(config.observer.points))
@@ -230,10 +231,11 @@ def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
         for k in range(loop.steps):
             sample = loop.sample()
             if not np.isfinite(sample.measurements).all():
-                raise ConfigError("scenario.controller", f"the simulated closed loop diverges "
-                                  f"(non-finite at t = {sample.time:g} s)", "a stiffness and "
-                                  "damping that the PD loop, sampled at observer.sample_time, "
-                                  "holds stable are allowed")
+                raise ConfigError("scenario.controller", f"the simulated closed loop of the FE "
+                                  f"plant diverges (non-finite at t = {sample.time:g} s)",
+                                  "a stiffness and damping that the PD loop, sampled at "
+                                  "observer.sample_time, holds stable (and plant values of a "
+                                  "physical scale) are required")
             truth.store(k, sample)
             loop.advance()
     return truth

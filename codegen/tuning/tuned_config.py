@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from tflm_codegen.errors import one_line
 from tflm_codegen.tuning.tune import TuningResult
 
 __all__ = ["tuned_document", "tuned_yaml"]
@@ -56,15 +57,9 @@ def tuned_yaml(raw: dict[str, Any], result: TuningResult, comments: Sequence[str
     """YAML text of :func:`tuned_document` preceded by ``comments`` as ``#`` lines."""
     body = yaml.dump(tuned_document(raw, result), Dumper=_Dumper, sort_keys=False,
                      default_flow_style=False, allow_unicode=True, width=100)
-    header = "".join(f"# {_one_line(line)}".rstrip() + "\n" for line in comments)
+    header = "".join(f"# {one_line(line)}".rstrip() + "\n" for line in comments)
     return header + body
 
-
-def _one_line(text: str) -> str:
-    """``text`` with every non-printable character (a line break above all, which would
-    end the comment and start a live key) written as its Python escape, e.g. ``\\n``."""
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
-                   for c in text)
 
 
 class _Dumper(yaml.SafeDumper):

@@ -130,7 +130,11 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
      "error: the observer's error dynamics Phi are not stable or have no well-conditioned "
      "modal basis"),
     (EXAMPLE.read_text().replace("stiffness: 400.0 ", "stiffness: 4e8 "),
-     "error: scenario.controller: the simulated closed loop diverges (non-finite at t = "),
+     "error: scenario.controller: the simulated closed loop of the FE plant diverges "
+     "(non-finite at t = "),
+    (EXAMPLE.read_text().replace("area: 2.83e-5 ", "area: 2.83e-41 "),
+     "error: the assumed-modes model (eq. 11-12) of plant is singular or not finite (rho A = "
+     "2.22155e-37 kg/m"),
     (EXAMPLE.read_text() + "can:\n  frames:\n    estimate: {id: 0x7FF}\n",
      "error: can.frames.estimate.id: Estimate2 gets 0x800, past the largest identifier 0x7FF; "
      "id <= 0x7FE (room for the role's 2 consecutive frames) is allowed"),
