@@ -20,21 +20,33 @@ join the folder's manifest, other entries are kept). :func:`check_output` runs t
 checks before a long computation, so a command refuses before it starts.
 
 Atomic: a new folder is built as a temporary sibling and renamed into place. In an
-existing folder, every new file is first written into a temporary folder inside it; then
-the files to replace or remove are moved aside, the new ones moved in, the manifest last;
-a failure moves everything back. Only then is the temporary folder deleted. On a refusal
-or a failure nothing is changed.
+existing folder, every new file is first written into a staging folder inside it
+(``.tflm-codegen-XXXX``) with a journal of the renames to come; then the files to replace
+or remove are moved aside, the new ones moved in, the manifest last; a failure moves
+everything back. Only then is the staging folder deleted. A run killed on the way (power
+loss, SIGKILL) leaves its staging folder: the next write into the folder reads its journal
+and finishes the commit when the manifest was moved in, else moves everything back, so the
+folder holds the old or the new output, never a mix. On a refusal or a failure nothing is
+changed.
+
+Safe: a path is never written, replaced or removed through a symbolic link inside the
+folder (a link where the output needs a folder or a file is refused); one run at a time
+writes a folder (a lock on its parent; a second run is refused with one line); files and
+folders get the modes the umask allows.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import glob
 import hashlib
+import json
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path, PurePosixPath
 
 from tflm_codegen.errors import ConfigError, TflmError
@@ -47,6 +59,12 @@ MANIFEST = ".tflm-codegen-manifest"
 _HEADER = (f"# Files written by tflm-codegen (SHA-256, path). It replaces or removes only "
            f"these, while unchanged. Check: sha256sum -c {MANIFEST}\n")
 _LINE = re.compile(r"([0-9a-f]{64})  (\S.*)")
+_STAGING = ".tflm-codegen-"
+"""Prefix of the staging folder of a commit inside an existing folder."""
+_JOURNAL = "journal"
+"""The staging folder's list of the commit's renames (JSON), written before the first."""
+_STAGED = re.compile(r"(?:new|old|stale)[0-9]+|journal(?:\.tmp)?")
+"""Names a staging folder holds (anything else: not a staging folder of ours)."""
 
 
 def _digest(content: bytes) -> str:
@@ -103,9 +121,20 @@ def _owned(folder: Path, manifest: Mapping[str, str]) -> dict[str, str]:
     for relative, digest in manifest.items():
         path = folder / relative
         with contextlib.suppress(OSError):  # unreadable: not provably unchanged, left alone
-            if not path.is_symlink() and path.is_file() and _digest(path.read_bytes()) == digest:
+            if (_link_on_the_way(folder, relative) is None and path.is_file()
+                    and _digest(path.read_bytes()) == digest):
                 owned[relative] = digest
     return owned
+
+
+def _link_on_the_way(folder: Path, relative: str) -> Path | None:
+    """The first symbolic link among ``folder/relative`` and its folders below ``folder``."""
+    path = folder
+    for part in PurePosixPath(relative).parts:
+        path = path / part
+        if path.is_symlink():
+            return path
+    return None
 
 
 def _check_listable(paths: Iterable[str], option: str) -> None:
@@ -124,6 +153,11 @@ def _check_paths(folder: Path, owned: Mapping[str, str], paths: Iterable[str],
     allowed = ("a folder where the output's paths are free or hold tflm-codegen's unchanged "
                "files is allowed (move that one away, or choose another folder)")
     for relative in paths:
+        link = _link_on_the_way(folder, relative)
+        if link is not None:
+            raise ConfigError(option, f"{link} is a symbolic link where the output needs a "
+                              "folder or a file (tflm-codegen writes through no link)",
+                              "a folder without links on the output's paths is allowed")
         parts = PurePosixPath(relative).parts
         for depth in range(1, len(parts)):
             parent = folder.joinpath(*parts[:depth])
@@ -177,8 +211,9 @@ def write_folder(out: Path, files: Mapping[str, bytes], option: str = "-o") -> N
     Raises
     ------
     ConfigError
-        On ``option``: ``out`` is a file, its manifest is unreadable, or a path of
-        ``files`` is held by a file tflm-codegen did not write.
+        On ``option``: ``out`` is a file, its manifest is unreadable, a path of ``files``
+        is held by a file tflm-codegen did not write or by a link, or another run is
+        writing ``out``.
     TflmError
         The folder cannot be written.
     """
@@ -186,13 +221,15 @@ def write_folder(out: Path, files: Mapping[str, bytes], option: str = "-o") -> N
     _check_names(files)
     manifest = {relative: _digest(content) for relative, content in files.items()}
     content = {**files, MANIFEST: _manifest_bytes(manifest)}
-    if not _existing_folder(out, option):
-        _write_new_folder(out, content)
-        return
-    owned = _owned(out, read_manifest(out, option))
-    _check_paths(out, owned, files, option)
-    stale = sorted(set(owned) - set(files))
-    _commit(out, content, stale)
+    with _locked(out, option):
+        if not _existing_folder(out, option):
+            _write_new_folder(out, content)
+            return
+        _recover(out)
+        owned = _owned(out, read_manifest(out, option))
+        _check_paths(out, owned, files, option)
+        stale = sorted(set(owned) - set(files))
+        _commit(out, content, stale)
 
 
 def write_files(files: Mapping[Path, bytes], option: str = "-o", record: bool = True) -> None:
@@ -208,7 +245,8 @@ def write_files(files: Mapping[Path, bytes], option: str = "-o", record: bool = 
     Raises
     ------
     ConfigError
-        On ``option`` (``record``): a path is held by a file tflm-codegen did not write.
+        On ``option`` (``record``): a path is held by a file tflm-codegen did not write;
+        (always) a link is on a path, or another run is writing the folder.
     TflmError
         A destination cannot be written.
     """
@@ -216,26 +254,29 @@ def write_files(files: Mapping[Path, bytes], option: str = "-o", record: bool = 
     for path, content in files.items():
         path = Path(path)
         groups.setdefault(path.parent, {})[path.name] = content
-    merged: dict[Path, dict[str, bytes]] = {}
     for folder, group in groups.items():
         if record:
             _check_listable(group, option)
-        if record and _existing_folder(folder, option):
-            owned = _owned(folder, read_manifest(folder, option))
-            _check_paths(folder, owned, group, option)
-            manifest = {**owned, **{name: _digest(c) for name, c in group.items()}}
-            group = {**group, MANIFEST: _manifest_bytes(manifest)}
-        elif record:
-            group = {**group, MANIFEST: _manifest_bytes(
-                {name: _digest(c) for name, c in group.items()})}
-        merged[folder] = group
-    for folder, group in merged.items():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a writable folder "
-                            "is allowed") from None
-        _commit(folder, group, [])
+        with _locked(folder, option):
+            if not _existing_folder(folder, option):
+                try:
+                    folder.mkdir()
+                except OSError as exc:
+                    raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a "
+                                    "writable folder is allowed") from None
+            _recover(folder)
+            owned = _owned(folder, read_manifest(folder, option)) if record else {}
+            if record:
+                _check_paths(folder, owned, group, option)
+                manifest = {**owned, **{name: _digest(c) for name, c in group.items()}}
+                group = {**group, MANIFEST: _manifest_bytes(manifest)}
+            else:
+                for name in group:
+                    if (folder / name).is_symlink():
+                        raise ConfigError(option, f"{folder / name} is a symbolic link "
+                                          "(tflm-codegen writes through no link)",
+                                          "a path that is no link is allowed")
+            _commit(folder, group, [])
 
 
 def _check_names(files: Mapping[str, bytes]) -> None:
@@ -244,20 +285,57 @@ def _check_names(files: Mapping[str, bytes]) -> None:
             raise ValueError(f"not a plain relative output path: {relative!r}")
 
 
+def _modes() -> tuple[int, int]:
+    """(file, folder) modes the process's umask allows of 0o666 and 0o777."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask, 0o777 & ~mask
+
+
+@contextlib.contextmanager
+def _locked(folder: Path, option: str) -> Iterator[None]:
+    """Hold the lock of writes into ``folder``: an exclusive ``flock`` on its parent (which
+    exists, or is created), so a run that creates the folder and one that writes into it
+    exclude each other. Another holder: a :class:`ConfigError` on ``option``."""
+    parent = Path(os.path.abspath(folder)).parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(parent, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a writable folder "
+                        "is allowed") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(option, f"{folder} is being written by another tflm-codegen run",
+                              "one run at a time per folder is allowed (run again when it "
+                              "has finished)") from None
+        yield
+    finally:
+        os.close(fd)
+
+
 def _write_new_folder(out: Path, files: Mapping[str, bytes]) -> None:
     """Build ``out`` as a temporary sibling and rename it into place."""
+    file_mode, folder_mode = _modes()
+    prefix = f".{out.name}{_STAGING}new-"
+    for stale in out.parent.glob(f"{glob.escape(prefix)}*"):
+        # a run killed before its rename (the lock excludes a live one): never visible as out
+        if stale.is_dir() and not stale.is_symlink():
+            shutil.rmtree(stale, ignore_errors=True)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        staging = Path(tempfile.mkdtemp(prefix=prefix, dir=out.parent))
     except OSError as exc:
         raise TflmError(f"{out}: cannot be created ({exc.strerror}); a writable folder "
                         "is allowed") from None
     try:
         for relative, content in files.items():
             path = staging / relative
-            path.parent.mkdir(parents=True, exist_ok=True)
+            _make_parents(path.parent, staging, [], folder_mode)
             path.write_bytes(content)
-        staging.chmod(0o755)
+            path.chmod(file_mode)
+        staging.chmod(folder_mode)
         os.rename(staging, out)
     except OSError as exc:
         raise TflmError(f"{out}: cannot be written ({exc.strerror}); a writable folder "
@@ -269,12 +347,14 @@ def _write_new_folder(out: Path, files: Mapping[str, bytes]) -> None:
 def _commit(folder: Path, files: Mapping[str, bytes], remove: Iterable[str]) -> None:
     """Put ``files`` into the existing ``folder`` and take ``remove`` out, all or nothing.
 
-    Every new file is written into a temporary folder inside ``folder`` first; then each
-    file to replace or remove is renamed aside into it and each new one renamed into place
-    (the manifest, last in ``files``, last). A failure renames everything back.
+    Every new file is written into a staging folder inside ``folder`` first, then the
+    journal of the renames; then each file to replace or remove is renamed aside into it
+    and each new one renamed into place (the manifest, last in ``files``, last). A failure
+    renames everything back; a kill leaves the staging folder to :func:`_recover`.
     """
+    file_mode, folder_mode = _modes()
     try:
-        staging = Path(tempfile.mkdtemp(prefix=".tflm-codegen-", dir=folder))
+        staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=folder))
     except OSError as exc:
         raise TflmError(f"{folder}: cannot be written ({exc.strerror}); a writable folder "
                         "is allowed") from None
@@ -286,13 +366,15 @@ def _commit(folder: Path, files: Mapping[str, bytes], remove: Iterable[str]) -> 
         for index, (relative, content) in enumerate(files.items()):
             new[relative] = staging / f"new{index}"
             new[relative].write_bytes(content)
-            new[relative].chmod(0o644)
+            new[relative].chmod(file_mode)
+        _write_journal(staging, [*(["stale", i, r] for i, r in enumerate(remove)),
+                                 *(["new", i, r] for i, r in enumerate(files))])
         for index, path in enumerate(removed):
             _rename(path, staging / f"stale{index}", done)
         for index, (relative, staged) in enumerate(new.items()):
             target = folder / relative
-            _make_parents(target.parent, folder, created)
-            if target.exists():
+            _make_parents(target.parent, folder, created, folder_mode)
+            if target.exists() or target.is_symlink():
                 _rename(target, staging / f"old{index}", done)
             _rename(staged, target, done)
     except BaseException as exc:
@@ -304,6 +386,57 @@ def _commit(folder: Path, files: Mapping[str, bytes], remove: Iterable[str]) -> 
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     _prune(folder, removed)
+
+
+def _write_journal(staging: Path, plan: list[list]) -> None:
+    """The plan of renames, on disk before the first rename (written whole, then renamed)."""
+    draft = staging / f"{_JOURNAL}.tmp"
+    with open(draft, "w", encoding="utf-8") as stream:
+        json.dump(plan, stream)
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.rename(draft, staging / _JOURNAL)
+
+
+def _recover(folder: Path) -> None:
+    """Finish or undo the commit of a killed run from each staging folder it left.
+
+    Without a journal nothing was renamed yet: the staging folder goes. With one, the
+    commit is finished when its last staged file (the manifest) was moved in, else each
+    rename is undone in reverse; either way the staging folder goes. A folder whose name
+    looks like ours but holds other names is not ours and stays.
+    """
+    for staging in sorted(folder.glob(f"{glob.escape(_STAGING)}*")):
+        try:
+            if (staging.is_symlink() or not staging.is_dir()
+                    or not all(_STAGED.fullmatch(p.name) for p in staging.iterdir())):
+                continue
+            journal = staging / _JOURNAL
+            plan = json.loads(journal.read_text(encoding="utf-8")) if journal.is_file() else []
+            news = [index for kind, index, _ in plan if kind == "new"]
+            if news and (staging / f"new{news[-1]}").exists():
+                _roll_back(folder, staging, plan)
+        except (OSError, ValueError) as exc:
+            raise TflmError(f"{staging}: the staging folder of an interrupted run cannot be "
+                            f"recovered ({exc}); moving it out of {folder} is required"
+                            ) from None
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _roll_back(folder: Path, staging: Path, plan: list[list]) -> None:
+    """Undo the renames of ``plan`` that happened (the files' presence says which)."""
+    for kind, index, relative in reversed(plan):
+        if _relative(relative) != relative or _link_on_the_way(folder, relative) is not None:
+            raise ValueError(f"its journal names {relative!r}, not a path inside the folder")
+        target = folder / relative
+        if kind == "new":
+            staged, old = staging / f"new{index}", staging / f"old{index}"
+            if not staged.exists() and (target.exists() or target.is_symlink()):
+                os.rename(target, staged)                    # the new file goes back out
+            if old.exists() or old.is_symlink():
+                os.rename(old, target)
+        elif (stale := staging / f"stale{index}").exists() or stale.is_symlink():
+            os.rename(stale, target)
 
 
 def _undo(done: list[tuple[Path, Path]], created: list[Path]) -> None:
@@ -321,21 +454,24 @@ def _rename(source: Path, target: Path, done: list[tuple[Path, Path]]) -> None:
     done.append((source, target))
 
 
-def _make_parents(parent: Path, folder: Path, created: list[Path]) -> None:
-    """Create the missing folders from ``folder`` down to ``parent``, noting each one."""
+def _make_parents(parent: Path, folder: Path, created: list[Path], mode: int) -> None:
+    """Create the missing folders from ``folder`` down to ``parent`` with ``mode``,
+    noting each one."""
     missing = []
     while parent != folder and not parent.is_dir():
         missing.append(parent)
         parent = parent.parent
     for path in reversed(missing):
         path.mkdir()
+        path.chmod(mode)
         created.append(path)
 
 
 def _prune(folder: Path, removed: Iterable[Path]) -> None:
-    """Remove the folders that removing stale files left empty (up to ``folder``)."""
+    """Remove the folders that removing files left empty (up to ``folder``; no link)."""
     for path in removed:
         parent = path.parent
-        while parent != folder and parent.is_dir() and not any(parent.iterdir()):
+        while (parent != folder and parent.is_dir() and not parent.is_symlink()
+               and not any(parent.iterdir())):
             parent.rmdir()
             parent = parent.parent

@@ -162,3 +162,151 @@ def test_a_new_folder_appears_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     with pytest.raises(Exception, match="cannot be written"):
         write_folder(tmp_path / "new", {"a.txt": b"a"})
     assert list(tmp_path.iterdir()) == []
+
+
+OLD = {"a.txt": b"old a", "stale.txt": b"old stale", "sub/b.txt": b"old b"}
+NEW = {"a.txt": b"new a", "sub/b.txt": b"new b", "deep/er/c.txt": b"new c"}
+
+_KILL_AFTER = """
+import os, signal, sys
+from pathlib import Path
+from tflm_codegen.emit import output
+
+limit, count = int(sys.argv[2]), [0]
+rename = os.rename
+
+def rename_then_die(source, target):
+    if count[0] == limit:
+        os.kill(os.getpid(), signal.SIGKILL)
+    rename(source, target)
+    count[0] += 1
+
+output.os.rename = rename_then_die
+output.write_folder(Path(sys.argv[1]), {"a.txt": b"new a", "sub/b.txt": b"new b",
+                                        "deep/er/c.txt": b"new c"})
+"""
+
+
+def _staging(folder: Path) -> list[Path]:
+    return [p for p in folder.glob(".tflm-codegen-*") if p.is_dir()]
+
+
+def _owned_tree(folder: Path) -> dict[str, bytes]:
+    return {k: v for k, v in _tree(folder).items() if k not in (MANIFEST, "mine.txt")}
+
+
+def test_a_commit_killed_at_any_rename_recovers_old_or_new(tmp_path: Path) -> None:
+    """SIGKILL before each rename of a commit (9 here: the journal into place, the stale
+    file aside, the replaced ones aside, the new ones in, the manifest last) and none:
+    the next write finds the old or the new output, never a mix, the user's file
+    untouched."""
+    import signal
+    import sys
+
+    outcomes = []
+    for limit in range(10):
+        out = tmp_path / f"out{limit}"
+        write_folder(out, OLD)
+        (out / "mine.txt").write_text("the user's")
+        child = subprocess.run([sys.executable, "-c", _KILL_AFTER, str(out), str(limit)],
+                               capture_output=True, text=True)
+        outcomes.append(child.returncode)
+        with output._locked(out, "-o"):
+            output._recover(out)
+        seen = _owned_tree(out)
+        assert seen in (OLD, NEW), (limit, seen)
+        assert (out / "mine.txt").read_text() == "the user's"
+        assert set(read_manifest(out)) == set(seen)
+        assert not _staging(out), limit
+        write_folder(out, NEW)
+        assert _owned_tree(out) == NEW and (out / "mine.txt").read_text() == "the user's"
+    assert outcomes[:9] == [-signal.SIGKILL] * 9 and outcomes[9] == 0, outcomes
+
+
+def test_a_kill_leaves_nothing_the_next_run_refuses(tmp_path: Path) -> None:
+    """The half-committed folder of a killed generate is recovered by the next generate."""
+    import sys
+
+    out = tmp_path / "out"
+    write_folder(out, OLD)
+    subprocess.run([sys.executable, "-c", _KILL_AFTER, str(out), "4"], capture_output=True)
+    assert _staging(out)                                 # the killed run's staging folder
+    write_folder(out, {"x.txt": b"x"})
+    assert _owned_tree(out) == {"x.txt": b"x"} and not _staging(out)
+
+
+def test_links_inside_the_folder_are_never_followed(tmp_path: Path) -> None:
+    elsewhere, victim = tmp_path / "elsewhere", tmp_path / "victim"
+    elsewhere.mkdir()
+    victim.mkdir()
+    (victim / "secret.txt").write_bytes(b"secret")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sub").symlink_to(elsewhere)
+    with pytest.raises(ConfigError, match=r"out/sub is a symbolic link where the output needs"):
+        write_folder(out, OLD)
+    with pytest.raises(ConfigError, match="is a symbolic link"):
+        output.check_output(out, list(OLD))
+    assert list(elsewhere.iterdir()) == []
+    # a manifest entry behind a link (with the right hash) is not the folder's own file
+    (out / "sub").unlink()
+    write_folder(out, {"a.txt": b"a"})
+    (out / "v").symlink_to(victim)
+    digest = output._digest(b"secret")
+    manifest = (out / MANIFEST).read_text() + f"{digest}  v/secret.txt\n"
+    (out / MANIFEST).write_text(manifest)
+    write_folder(out, {"a.txt": b"a2"})
+    assert (victim / "secret.txt").read_bytes() == b"secret"
+
+
+def test_a_second_writer_is_refused_while_one_writes(tmp_path: Path) -> None:
+    import fcntl
+    import os
+
+    out = tmp_path / "out"
+    fd = os.open(tmp_path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)            # what a run writing out holds
+        for attempt in (lambda: write_folder(out, OLD),
+                        lambda: write_files({out / "t.yaml": b"t"})):
+            with pytest.raises(ConfigError, match=r"out is being written by another "
+                                                  r"tflm-codegen run; one run at a time"):
+                attempt()
+    finally:
+        os.close(fd)
+    assert not out.exists()
+    write_folder(out, OLD)
+    assert _owned_tree(out) == OLD
+
+
+def test_the_umask_is_honoured(tmp_path: Path) -> None:
+    import os
+    import stat
+
+    previous = os.umask(0o077)
+    try:
+        write_folder(tmp_path / "out", OLD)
+        write_folder(tmp_path / "out", NEW)
+    finally:
+        os.umask(previous)
+    out = tmp_path / "out"
+    for path in [out, *out.rglob("*")]:
+        mode = stat.S_IMODE(path.stat().st_mode)
+        assert mode == (0o700 if path.is_dir() else 0o600), (path, oct(mode))
+
+
+def test_staging_folders_of_killed_runs_are_cleaned_and_others_kept(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    write_folder(out, OLD)
+    ours, not_ours = out / ".tflm-codegen-k1ll3d", out / ".tflm-codegen-notes"
+    ours.mkdir()
+    (ours / "new0").write_bytes(b"half written")
+    not_ours.mkdir()
+    (not_ours / "todo.txt").write_text("mine")
+    sibling = tmp_path / ".out2.tflm-codegen-new-k1ll3d"
+    sibling.mkdir()
+    (sibling / "a.txt").write_bytes(b"half")
+    write_folder(out, NEW)
+    write_folder(tmp_path / "out2", NEW)
+    assert not ours.exists() and not sibling.exists()
+    assert (not_ours / "todo.txt").read_text() == "mine"
