@@ -199,6 +199,21 @@ def check_output(out: Path, paths: Iterable[str], option: str = "-o") -> None:
     _check_listable(paths, option)
     if _existing_folder(out, option):
         _check_paths(out, _owned(out, read_manifest(out, option)), paths, option)
+    else:
+        _check_creatable(out)
+
+
+def _check_creatable(out: Path) -> None:
+    """Refuse now a folder that cannot be created: a probe folder is made (and removed) in
+    its nearest existing parent."""
+    ancestor = Path(os.path.abspath(out)).parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f"{_STAGING}probe-", dir=ancestor))
+    except OSError as exc:
+        raise TflmError(f"{out}: cannot be created ({exc.strerror} in {ancestor}); a "
+                        "writable folder is allowed") from None
 
 
 def write_folder(out: Path, files: Mapping[str, bytes], option: str = "-o") -> None:

@@ -285,11 +285,13 @@ def scored_rows(time: np.ndarray, metrics_start: float, sample_time: float) -> n
 def error_metrics(error: np.ndarray, sample_time: float,
                   truth: np.ndarray | None = None) -> dict[str, float]:
     """RMS, max |e| and ∫|e| dt (rectangle rule over the samples) of an error signal, and
-    with ``truth`` the normalized RMS ``nrms`` = RMS(e) / RMS(truth)."""
+    with ``truth`` the normalized RMS ``nrms`` = RMS(e) / RMS(truth) (NaN when the truth is
+    0 over the rows: nothing to normalize by, e.g. a run of one sample at rest)."""
     magnitude = np.abs(error)
     rms = float(np.sqrt(np.mean(error**2)))
     metrics = {"rms": rms, "max": float(magnitude.max()),
                "iae": float(magnitude.sum() * sample_time)}
     if truth is not None:
-        metrics["nrms"] = rms / float(np.sqrt(np.mean(truth**2)))
+        truth_rms = float(np.sqrt(np.mean(truth**2)))
+        metrics["nrms"] = rms / truth_rms if truth_rms > 0.0 else float("nan")
     return metrics

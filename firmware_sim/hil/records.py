@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -189,6 +190,9 @@ def verdict(metrics: dict[str, Any], points: tuple[float, ...],
         rows.append({"x": x, **nrms, "beats": beats})
         if not nrms:
             reasons.append(f"w({x:g} m): no valid firmware estimate")
+        elif any(math.isnan(value) for value in nrms.values()):
+            reasons.append(f"w({x:g} m): the truth is 0 over the scored rows, nothing to "
+                           "score (a run of more samples is required)")
         elif not beats:
             worse = [f"{name} {100 * nrms[name]:.3g} %" for name in ("static", "CO")
                      if nrms["ILO"] >= nrms[name]]

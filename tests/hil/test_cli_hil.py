@@ -113,6 +113,23 @@ def test_bad_hil_arguments_are_one_line_errors(capsys, tmp_path: Path, extra: li
     assert not out.exists()
 
 
+def test_an_uncreatable_folder_is_refused_before_the_run(capsys) -> None:
+    line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "50",
+                           "--out", "/proc/tflm-hil"])
+    assert line.startswith("error: /proc/tflm-hil: cannot be created ("), line
+
+
+def test_a_run_of_one_sample_at_rest_says_it_has_nothing_to_score(capsys,
+                                                                  tmp_path: Path) -> None:
+    """The truth is 0 at the first sample: the verdict says so (a ZeroDivisionError before)."""
+    status = main(["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "1",
+                   "--out", str(tmp_path / "hil")])
+    out = capsys.readouterr().out
+    assert status == 1
+    assert ("verdict:   FAILED: w(0.4 m): the truth is 0 over the scored rows, nothing to "
+            "score") in out
+
+
 def test_the_pil_lane_runs_lockstep_only(capsys, tmp_path: Path) -> None:
     out = tmp_path / "hil"
     line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "pil", "--mode", "realtime",
