@@ -31,13 +31,15 @@ changed.
 
 Safe: a path is never written, replaced or removed through a symbolic link inside the
 folder (a link where the output needs a folder or a file is refused); one run at a time
-writes a folder (a lock on its parent; a second run is refused with one line); files and
-folders get the modes the umask allows.
+writes a folder (a ``flock`` on it; a second run is refused with one line, as is a run
+whose new folder another run created meanwhile); files and folders get the modes the
+umask allows.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import glob
 import hashlib
@@ -236,10 +238,10 @@ def write_folder(out: Path, files: Mapping[str, bytes], option: str = "-o") -> N
     _check_names(files)
     manifest = {relative: _digest(content) for relative, content in files.items()}
     content = {**files, MANIFEST: _manifest_bytes(manifest)}
+    if not _existing_folder(out, option):
+        _write_new_folder(out, content, option)
+        return
     with _locked(out, option):
-        if not _existing_folder(out, option):
-            _write_new_folder(out, content)
-            return
         _recover(out)
         owned = _owned(out, read_manifest(out, option))
         _check_paths(out, owned, files, option)
@@ -272,13 +274,13 @@ def write_files(files: Mapping[Path, bytes], option: str = "-o", record: bool = 
     for folder, group in groups.items():
         if record:
             _check_listable(group, option)
+        if not _existing_folder(folder, option):
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a writable "
+                                "folder is allowed") from None
         with _locked(folder, option):
-            if not _existing_folder(folder, option):
-                try:
-                    folder.mkdir()
-                except OSError as exc:
-                    raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a "
-                                    "writable folder is allowed") from None
             _recover(folder)
             owned = _owned(folder, read_manifest(folder, option)) if record else {}
             if record:
@@ -307,40 +309,54 @@ def _modes() -> tuple[int, int]:
     return 0o666 & ~mask, 0o777 & ~mask
 
 
+_ONE_RUN = "one run at a time per folder is allowed (run again when it has finished)"
+
+
 @contextlib.contextmanager
 def _locked(folder: Path, option: str) -> Iterator[None]:
-    """Hold the lock of writes into ``folder``: an exclusive ``flock`` on its parent (which
-    exists, or is created), so a run that creates the folder and one that writes into it
-    exclude each other. Another holder: a :class:`ConfigError` on ``option``."""
-    parent = Path(os.path.abspath(folder)).parent
+    """Hold the lock of writes into the existing ``folder`` (an exclusive ``flock`` on
+    it); another holder: a :class:`ConfigError` on ``option``. (Two runs creating the
+    same new folder meet at its final rename, :func:`_write_new_folder`.)"""
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(parent, os.O_RDONLY | os.O_DIRECTORY)
+        fd = _flock(folder)
     except OSError as exc:
-        raise TflmError(f"{folder}: cannot be created ({exc.strerror}); a writable folder "
+        raise TflmError(f"{folder}: cannot be written ({exc.strerror}); a writable folder "
                         "is allowed") from None
+    if fd is None:
+        raise ConfigError(option, f"{folder} is being written by another tflm-codegen run",
+                          _ONE_RUN)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ConfigError(option, f"{folder} is being written by another tflm-codegen run",
-                              "one run at a time per folder is allowed (run again when it "
-                              "has finished)") from None
         yield
     finally:
         os.close(fd)
 
 
-def _write_new_folder(out: Path, files: Mapping[str, bytes]) -> None:
-    """Build ``out`` as a temporary sibling and rename it into place."""
+def _flock(folder: Path) -> int | None:
+    """An exclusive ``flock`` on the existing ``folder``: its descriptor, or None while
+    another process holds it."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _write_new_folder(out: Path, files: Mapping[str, bytes], option: str) -> None:
+    """Build ``out`` as a temporary sibling and rename it into place (refused when another
+    run created ``out`` meanwhile). The sibling is locked while it is built, so the
+    siblings of killed runs (no lock) are told from a live run's and removed."""
     file_mode, folder_mode = _modes()
     prefix = f".{out.name}{_STAGING}new-"
-    for stale in out.parent.glob(f"{glob.escape(prefix)}*"):
-        # a run killed before its rename (the lock excludes a live one): never visible as out
-        if stale.is_dir() and not stale.is_symlink():
-            shutil.rmtree(stale, ignore_errors=True)
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        for stale in out.parent.glob(f"{glob.escape(prefix)}*"):
+            if stale.is_dir() and not stale.is_symlink() and (fd := _flock(stale)) is not None:
+                shutil.rmtree(stale, ignore_errors=True)
+                os.close(fd)
         staging = Path(tempfile.mkdtemp(prefix=prefix, dir=out.parent))
+        lock = _flock(staging)
     except OSError as exc:
         raise TflmError(f"{out}: cannot be created ({exc.strerror}); a writable folder "
                         "is allowed") from None
@@ -353,10 +369,15 @@ def _write_new_folder(out: Path, files: Mapping[str, bytes]) -> None:
         staging.chmod(folder_mode)
         os.rename(staging, out)
     except OSError as exc:
+        if exc.errno in (errno.EEXIST, errno.ENOTEMPTY) and out.is_dir():
+            raise ConfigError(option, f"{out} was created by another tflm-codegen run "
+                              "meanwhile", _ONE_RUN) from None
         raise TflmError(f"{out}: cannot be written ({exc.strerror}); a writable folder "
                         "is allowed") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        if lock is not None:
+            os.close(lock)
 
 
 def _commit(folder: Path, files: Mapping[str, bytes], remove: Iterable[str]) -> None:

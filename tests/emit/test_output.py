@@ -259,24 +259,39 @@ def test_links_inside_the_folder_are_never_followed(tmp_path: Path) -> None:
     assert (victim / "secret.txt").read_bytes() == b"secret"
 
 
-def test_a_second_writer_is_refused_while_one_writes(tmp_path: Path) -> None:
+def test_a_second_writer_is_refused_while_one_writes(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     import fcntl
     import os
 
     out = tmp_path / "out"
-    fd = os.open(tmp_path, os.O_RDONLY)
+    write_folder(out, OLD)
+    fd = os.open(out, os.O_RDONLY)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)            # what a run writing out holds
-        for attempt in (lambda: write_folder(out, OLD),
+        for attempt in (lambda: write_folder(out, NEW),
                         lambda: write_files({out / "t.yaml": b"t"})):
             with pytest.raises(ConfigError, match=r"out is being written by another "
                                                   r"tflm-codegen run; one run at a time"):
                 attempt()
     finally:
         os.close(fd)
-    assert not out.exists()
-    write_folder(out, OLD)
     assert _owned_tree(out) == OLD
+    # two runs creating one new folder: the one whose rename comes second is refused
+    rename, fresh, raced = os.rename, tmp_path / "fresh", []
+
+    def another_run_first(source: object, target: object) -> None:
+        if Path(target) == fresh and not raced:
+            raced.append(True)
+            write_folder(fresh, {"theirs.txt": b"theirs"})
+        rename(source, target)
+
+    monkeypatch.setattr(output.os, "rename", another_run_first)
+    with pytest.raises(ConfigError, match=r"fresh was created by another tflm-codegen run "
+                                          r"meanwhile; one run at a time"):
+        write_folder(fresh, OLD)
+    assert _owned_tree(fresh) == {"theirs.txt": b"theirs"}
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
 def test_the_umask_is_honoured(tmp_path: Path) -> None:
@@ -296,6 +311,9 @@ def test_the_umask_is_honoured(tmp_path: Path) -> None:
 
 
 def test_staging_folders_of_killed_runs_are_cleaned_and_others_kept(tmp_path: Path) -> None:
+    import fcntl
+    import os
+
     out = tmp_path / "out"
     write_folder(out, OLD)
     ours, not_ours = out / ".tflm-codegen-k1ll3d", out / ".tflm-codegen-notes"
@@ -304,9 +322,16 @@ def test_staging_folders_of_killed_runs_are_cleaned_and_others_kept(tmp_path: Pa
     not_ours.mkdir()
     (not_ours / "todo.txt").write_text("mine")
     sibling = tmp_path / ".out2.tflm-codegen-new-k1ll3d"
-    sibling.mkdir()
-    (sibling / "a.txt").write_bytes(b"half")
-    write_folder(out, NEW)
-    write_folder(tmp_path / "out2", NEW)
-    assert not ours.exists() and not sibling.exists()
+    live = tmp_path / ".out2.tflm-codegen-new-l1ve"
+    for staging in (sibling, live):
+        staging.mkdir()
+        (staging / "a.txt").write_bytes(b"half")
+    fd = os.open(live, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)                  # a run still building its new folder
+    try:
+        write_folder(out, NEW)
+        write_folder(tmp_path / "out2", NEW)
+    finally:
+        os.close(fd)
+    assert not ours.exists() and not sibling.exists() and live.exists()
     assert (not_ours / "todo.txt").read_text() == "mine"
