@@ -16,7 +16,6 @@ Exit 0; 2 on bad input (nothing written).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from tflm_codegen.commands.helpers import choice_option
@@ -69,9 +68,11 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _check_firmware(folder: Path) -> None:
+    from tflm_codegen.firmware_sim.toolchain.programs import folder_name
+
     try:
-        json.loads((folder / "report.json").read_text())["name"]
+        folder_name(folder)
     except (OSError, ValueError, KeyError, TypeError):
         raise ConfigError("OUT", f"{folder} is not a generated firmware folder (no readable "
-                          "report.json)", "a folder written by tflm-codegen (e.g. "
-                          "<hil DIR>/firmware) is allowed") from None
+                          "report.json with a name tflm-codegen writes)", "a folder written "
+                          "by tflm-codegen (e.g. <hil DIR>/firmware) is allowed") from None

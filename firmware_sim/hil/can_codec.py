@@ -17,7 +17,6 @@ Example
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from os import PathLike
@@ -29,6 +28,7 @@ from cantools.database.can import Database, Message
 from tflm_codegen.can.dbc import load_dbc
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc, next_counter
 from tflm_codegen.can.layout import counter_signal, crc_signal
+from tflm_codegen.firmware_sim.toolchain.programs import folder_name
 
 __all__ = ["CanCodec", "DecodedFrame", "E2EError", "E2EReceiver", "E2ESender"]
 
@@ -77,8 +77,7 @@ class CanCodec:
     @classmethod
     def from_folder(cls, out: str | PathLike[str]) -> CanCodec:
         """The codec of a generated folder (its ``report.json`` names the DBC)."""
-        name = json.loads((Path(out) / "report.json").read_text())["name"]
-        return cls(Path(out) / f"{name}.dbc")
+        return cls(Path(out) / f"{folder_name(Path(out))}.dbc")
 
     def message(self, name: str) -> Message:
         """The DBC message ``name`` (e.g. ``Sensor``, ``Estimate1``, ``Status``)."""

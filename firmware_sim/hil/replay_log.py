@@ -26,13 +26,17 @@ complete estimate set: time, the counter of the sample it answers, how it was ma
 from __future__ import annotations
 
 import io
+import math
+import sqlite3
 import struct
 import subprocess
 import tempfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import can
+from can.io.blf import BLFParseError
 
 from tflm_codegen.can.layout import STEP_CHOICES, STEP_SIGNAL
 from tflm_codegen.errors import TflmError
@@ -94,15 +98,39 @@ def input_frames(codec: CanCodec, path: Path) -> list[can.Message]:
         frames = [msg for msg in can.LogReader(path)
                   if not msg.is_error_frame and not msg.is_remote_frame
                   and msg.arbitration_id not in observer]
+    except NotImplementedError as exc:             # a format whose optional reader is absent
+        raise ReplayError(f"{path}: cannot be read here ({exc}); a candump -L .log or "
+                          "another format python-can reads without extras (.asc, .blf, .csv, "
+                          ".trc, .db) is allowed") from None
     except (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, struct.error,
-            can.CanError) as exc:                  # what python-can's readers raise on junk
+            zlib.error, sqlite3.Error, BLFParseError, can.CanError) as exc:
+        # what python-can's readers raise on junk
         raise ReplayError(f"{path}: cannot be read as a bus log ({exc}); a candump -L .log "
                           "or another python-can log format (.asc, .blf, .csv, .trc, .db) is "
                           "allowed") from None
     if not frames:
         raise ReplayError(f"{path}: holds no frame for the observer; a log with sensor "
                           "(and force) frames is allowed")
+    _check_times(frames, path)
     return frames
+
+
+MAX_SPAN_S = 600.0
+"""Longest log a replay takes, s: its ticks (one per status or sample period) and the
+firmware's answers are held in memory (a 1 h log took 340 MB), and the firmware's µs clock
+compares differences below 2^31 µs (36 min) only."""
+
+
+def _check_times(frames: list[can.Message], path: Path) -> None:
+    """Finite timestamps spanning at most :data:`MAX_SPAN_S`."""
+    for number, msg in enumerate(frames, 1):
+        if not math.isfinite(msg.timestamp):
+            raise ReplayError(f"{path}: frame {number} has the timestamp {msg.timestamp}; "
+                              "finite timestamps (s) are allowed")
+    span = max(msg.timestamp for msg in frames) - frames[0].timestamp
+    if span > MAX_SPAN_S:
+        raise ReplayError(f"{path}: spans {span:.6g} s from its first frame; a log of at "
+                          f"most {MAX_SPAN_S:g} s is allowed (cut it into pieces)")
 
 
 def _events(frames: list[can.Message], period_us: int) -> list[Event]:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
+from tflm_codegen.config.name import check_name
 from tflm_codegen.firmware_sim.toolchain import qemu, toolchain
 
 __all__ = [
@@ -35,8 +36,19 @@ __all__ = [
 
 
 def folder_name(out: Path) -> str:
-    """The observer name of a generated folder (from its ``report.json``)."""
-    return str(json.loads((Path(out) / "report.json").read_text())["name"])
+    """The observer name of a generated folder (from its ``report.json``).
+
+    Raises
+    ------
+    OSError, ValueError, KeyError
+        No readable ``report.json``, or a name tflm-codegen does not write (a damaged or
+        hostile folder: the name becomes file paths, ``../../x`` would leave the folder).
+    """
+    name = json.loads((Path(out) / "report.json").read_text())["name"]
+    if not isinstance(name, str):
+        raise ValueError(f"report.json: name {name!r} is not a string")
+    check_name(name)
+    return name
 
 
 def core_sources(out: Path) -> list[Path]:

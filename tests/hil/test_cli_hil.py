@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -212,6 +214,50 @@ def test_bad_replay_arguments_are_one_line_errors(capsys, hil_folder, tmp_path: 
                            "--mode", "sometimes"])
     assert line.startswith("error: --mode: 'sometimes' is not allowed")
     assert not (tmp_path / "estimates_only-replay").exists()
+
+
+def _with_first_stamp(log: Path, stamp: str, at: int) -> str:
+    """The log's lines with the timestamp of its sensor frame ``at`` (0: the first) replaced
+    by ``stamp`` (the observer's own frames are not replayed)."""
+    lines = log.read_text().splitlines(keepends=True)
+    line = [i for i, text in enumerate(lines) if " 100#" in text][at]
+    lines[line] = f"({stamp})" + lines[line].split(")", 1)[1]
+    return "".join(lines)
+
+
+@pytest.mark.parametrize(("name", "content", "message"), [
+    # (a traceback before each)
+    ("nan.log", lambda log: _with_first_stamp(log, "nan", 0),
+     "frame 1 has the timestamp nan; finite timestamps (s) are allowed"),
+    ("inf.log", lambda log: _with_first_stamp(log, "inf", 3), "has the timestamp inf;"),
+    # (a 1e300 s gap took 24 GB of memory and was killed; a 1 h one 340 MB)
+    ("far.log", lambda log: _with_first_stamp(log, "1e300", 5),
+     "spans 1e+300 s from its first frame; a log of at most 600 s is allowed"),
+    ("garbage.db", lambda log: b"SQLite format 3\x00" + bytes(1000),
+     "cannot be read as a bus log (file is not a database)"),
+    ("record.mf4", lambda log: b"not mdf", "cannot be read here (The asammdf package was not "
+                                           "found"),
+])
+def test_hostile_logs_are_one_line_errors(capsys, hil_folder, tmp_path: Path, name: str,
+                                          content, message: str) -> None:
+    out, _ = hil_folder
+    log = tmp_path / name
+    data = content(out / "bus.log")
+    log.write_bytes(data if isinstance(data, bytes) else data.encode())
+    line = _error(capsys, ["replay", str(out / "firmware"), str(log)])
+    assert message in line, line
+    assert list(tmp_path.iterdir()) == [log]
+
+
+def test_a_damaged_firmware_folder_is_refused(capsys, hil_folder, tmp_path: Path) -> None:
+    """Its report.json name becomes file paths: ``../../x`` would leave the folder."""
+    out, _ = hil_folder
+    damaged = tmp_path / "firmware"
+    shutil.copytree(out / "firmware", damaged)
+    report = json.loads((damaged / "report.json").read_text())
+    (damaged / "report.json").write_text(json.dumps({**report, "name": "../../x"}))
+    line = _error(capsys, ["replay", str(damaged), str(out / "bus.log")])
+    assert "is not a generated firmware folder (no readable report.json with a name" in line
 
 
 def test_uml_lane_reruns_the_command_inside_uml(monkeypatch, tmp_path: Path) -> None:
