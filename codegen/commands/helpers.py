@@ -32,7 +32,14 @@ def executor_option(args: argparse.Namespace) -> Executor:
     """The executor of :func:`add_executor_options` (close it when done)."""
     workers = integer_option("--workers", args.workers, (1, 256)) \
         if args.workers is not None else None
-    return open_executor(args.scheduler, workers)
+    try:
+        return open_executor(args.scheduler, workers)
+    except (OSError, ValueError) as exc:        # no scheduler there, or no address at all
+        if args.scheduler is None:
+            raise
+        raise ConfigError("--scheduler", f"{args.scheduler}: no Dask scheduler answered "
+                          f"({exc})", "the address of a running scheduler "
+                          "(tcp://host:8786) is allowed") from None
 
 
 def choice_option(option: str, value: str, allowed: Sequence[str]) -> str:

@@ -47,6 +47,10 @@ class InProcess:
         return None
 
 
+CONNECT_TIMEOUT_S = 10.0
+"""How long a connection to a given scheduler may take, s (an OSError after that)."""
+
+
 class DaskExecutor:
     """Runs calls on ``dask.distributed`` workers.
 
@@ -72,7 +76,7 @@ class DaskExecutor:
                                          dashboard_address="127.0.0.1:0")
             self._client = Client(self._cluster)
         else:
-            self._client = Client(address)
+            self._client = Client(address, timeout=CONNECT_TIMEOUT_S)
         self.workers = max(1, len(self._client.scheduler_info()["workers"]))
 
     def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> list[Any]:

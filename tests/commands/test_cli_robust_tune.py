@@ -63,3 +63,17 @@ def test_a_bad_worker_count_is_one_line(tmp_path: Path,
     assert main(["tune", str(_config(tmp_path)), "--workers", "0"]) == 2
     assert capsys.readouterr().err.strip() == (
         "error: --workers: 0 is out of range; an integer 1..256 is allowed")
+
+
+@pytest.mark.parametrize(("address", "reason"), [
+    # a closed port: 54 lines of traceback after 30 s before
+    ("tcp://127.0.0.1:9", "(Timed out trying to connect to tcp://127.0.0.1:9 after 10 s)"),
+    ("foo:bar:baz", "(invalid address 'foo:bar:baz'"),
+])
+def test_an_unreachable_scheduler_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                              address: str, reason: str) -> None:
+    assert main(["tune", str(_config(tmp_path)), "--scheduler", address,
+                 "-o", str(tmp_path / "t.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: --scheduler: {address}: no Dask scheduler answered {reason}")
+    assert len(err.splitlines()) == 1 and not (tmp_path / "t.yaml").exists()
