@@ -15,6 +15,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from importlib.metadata import EntryPoint, entry_points
+from typing import NoReturn
 
 from tflm_codegen import __version__
 from tflm_codegen.errors import TflmError, one_line
@@ -42,8 +43,16 @@ def _commands() -> list[EntryPoint]:
     return sorted(found.values(), key=lambda ep: (rank.get(ep.name, len(_ORDER)), ep.name))
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, whose usage errors are one ``error:`` line (usage stays with ``--help``);
+    the subcommands' parsers are of this class too."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {one_line(message)}; see {self.prog} --help\n")
+
+
 def _parser(commands: Sequence[EntryPoint]) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="tflm-codegen",
         description="Generate, check and verify the TFLM vibration observer firmware. "
                     "Subcommands: " + ", ".join(ep.name for ep in commands) + ".",
@@ -82,8 +91,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args = parser.parse_args(_default_to_generate(args_list, [ep.name for ep in commands]))
     if args.command is None:
-        parser.print_usage(sys.stderr)
-        print("error: a COMMAND is required", file=sys.stderr)
+        print("error: a COMMAND is required; one of "
+              f"{', '.join(ep.name for ep in commands)} (see tflm-codegen --help)",
+              file=sys.stderr)
         return 2
     try:
         return args.func(args)
