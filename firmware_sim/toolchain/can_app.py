@@ -259,7 +259,7 @@ class CanApp:
         frame.id = msg.arbitration_id
         frame.flags = (FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_FD if msg.is_fd
                                                                      else 0)
-        frame.len = len(msg.data)
+        frame.len = _frame_len(msg)
         for i, byte in enumerate(bytes(msg.data)[:self.max_len]):
             frame.data[i] = byte
         return VERDICTS[self._rx(self._app, ctypes.byref(frame), now_us & 0xFFFF_FFFF)]
@@ -322,6 +322,13 @@ class Event:
     msg: can.Message | None = None
 
 
+def _frame_len(msg: can.Message) -> int:
+    """The frame's length for the C frame's ``uint8_t len``: a longer payload than 255
+    bytes (no bus carries one; a log or a test can) is 255, still a wrong length that rx
+    rejects, not its length modulo 256 (264 bytes would pass as 8)."""
+    return min(len(msg.data), 0xFF)
+
+
 def write_events(path: Path, events: Iterable[Event]) -> Path:
     """Write the binary event file the replay programs read (:data:`EVENT_RECORD`)."""
     records = []
@@ -331,7 +338,7 @@ def write_events(path: Path, events: Iterable[Event]) -> Path:
             continue
         msg = event.msg
         flags = (FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_FD if msg.is_fd else 0)
-        records.append(EVENT_RECORD.pack(event.time_us, 0, flags, len(msg.data), 0,
+        records.append(EVENT_RECORD.pack(event.time_us, 0, flags, _frame_len(msg), 0,
                                          msg.arbitration_id, bytes(msg.data)))
     Path(path).write_bytes(b"".join(records))
     return Path(path)

@@ -226,6 +226,17 @@ def test_bad_dlc_is_rejected(built: Built) -> None:
     _assert_rejected(built, wrong_format, "BAD_DLC", 5000)
 
 
+def test_an_overlong_payload_is_a_bad_length_not_its_length_modulo_256(built: Built) -> None:
+    plant = _prime(built)
+    msg = _next_sensor(built, plant)
+    for size in (264, 256 + len(msg.data)):
+        overlong = can.Message(arbitration_id=msg.arbitration_id, is_extended_id=False,
+                               is_fd=msg.is_fd, data=bytes(msg.data) * 40)
+        overlong.data = overlong.data[:size]
+        overlong.dlc = size
+        _assert_rejected(built, overlong, "BAD_DLC", 5000)
+
+
 def test_bad_crc_is_rejected(built: Built) -> None:
     plant = _prime(built)
     msg = _next_sensor(built, plant)
