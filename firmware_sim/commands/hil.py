@@ -84,7 +84,7 @@ def hil_entries() -> tuple[str, ...]:
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("hil", help="hardware-in-the-loop run over CAN (vcan, uml, "
-                                   "inproc)", description=__doc__,
+                                   "inproc, pil)", description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", help="gains.yaml")
     parser.add_argument("--lane", default=None,

@@ -213,13 +213,18 @@ def _stats(values: np.ndarray) -> dict[str, float] | None:
     return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(finite.max())}
 
 
+def _latency_measured(run_info: dict[str, Any], log: PlantLog) -> bool:
+    """False for the inproc lane in lockstep: it answers in simulated time (latency 0)."""
+    return not (run_info.get("lane") == "inproc" and log.mode == "lockstep")
+
+
 def _summary(log: PlantLog, run_info: dict[str, Any], metrics: dict[str, Any],
              valid_rows: int) -> dict[str, Any]:
     return {**run_info, "steps": log.steps, "sample_time_s": log.sample_time,
             "elapsed_s": log.elapsed, "plan_time_s": log.plan_time,
             "steps_per_s": log.steps / log.elapsed if log.elapsed > 0 else None,
             "counts": dict(sorted(log.counts.items())), "valid_rows": valid_rows,
-            "latency": _stats(log.latency),
+            "latency": _stats(log.latency) if _latency_measured(run_info, log) else None,
             "lateness": _stats(log.lateness) if log.mode == "realtime" else None,
             "metrics": metrics}
 
@@ -303,6 +308,9 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
         lines.append(f"latency:   p50 {lat['p50_us']:.0f} µs, p99 {lat['p99_us']:.0f} µs, "
                      f"max {lat['max_us']:.0f} µs (sensor frame to estimate set, bus "
                      "timestamps)")
+    elif summary["lane"] == "inproc" and summary["mode"] == "lockstep":
+        lines.append("latency:   not measured (the inproc lane in lockstep runs in simulated "
+                     "time)")
     if summary["mode"] == "realtime":
         late = summary["lateness"]
         lines.append(f"bus:       {summary['bus']}; the bus model lost {counts['bus_lost']}, "

@@ -59,6 +59,10 @@ def test_hil_writes_the_folder_and_prints_the_summary(hil_folder) -> None:
     assert lines[0].startswith("hil run: tflm  lane inproc")
     assert "400 in" in lines[1] and "steps/s" in lines[1]
     assert lines[2].startswith("frames:    sent 400, received 840, rejected 0")
+    # simulated time: no latency figure that looks measured (it printed "p50 0 µs")
+    assert lines[3] == ("latency:   not measured (the inproc lane in lockstep runs in "
+                        "simulated time)")
+    assert json.loads((out / "summary.json").read_text())["latency"] is None
     assert any(line.startswith("  w(0.4 m)") for line in lines)
     assert lines[-1].startswith(f"wrote {out}")
     assert len(list(csv.DictReader((out / "hil.csv").open()))) == 400
