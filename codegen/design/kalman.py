@@ -45,7 +45,6 @@ difference between two BLAS builds) moved the result by 3e-8; through Cholesky b
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +54,7 @@ from tflm_codegen.config.observer import KalmanConfig, SensorNoise
 from tflm_codegen.design.discretize import zoh
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel
+from tflm_codegen.model.numerics import checked_numerics
 
 __all__ = ["RICCATI_RESIDUAL", "KalmanGain", "discrete_process_noise", "kalman_gain",
            "lyapunov_decrease", "process_noise_density"]
@@ -122,10 +122,8 @@ def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: S
     R = np.diag(sigma**2)
     Cm = C[measured]
     # extreme weights overflow on the way (expm, the Riccati solver): the solution is
-    # checked and refused as a DesignError, so the numerical warnings would only be noise
-    # before that one-line error
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)
+    # checked and refused as a DesignError
+    with checked_numerics():
         Qd = discrete_process_noise(model.A, process_noise_density(model, kalman), sample_time)
         P = _riccati(A_d, Cm, Qd, sigma)
     L = np.zeros((model.state_dim, C.shape[0]))

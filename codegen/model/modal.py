@@ -56,7 +56,6 @@ random walk so that the observer tracks it from the slider position.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -65,6 +64,7 @@ import numpy as np
 from tflm_codegen.config.plant import ModelConfig, PlantConfig
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.mode_shapes import ModeShapes, mode_shapes
+from tflm_codegen.model.numerics import checked_numerics
 
 __all__ = ["ModalModel", "build_model", "state_order"]
 
@@ -186,9 +186,8 @@ def build_model(plant: PlantConfig, model: ModelConfig) -> ModalModel:
     if model.formulation == "paper" and model.basis != "cantilever":
         raise ValueError("the paper formulation (eq. 11) needs the cantilever basis")
     # values far outside any physical scale (a beam of 1e-37 kg/m) make the shapes or the
-    # mass matrix singular: checked below, so the numerical warnings on the way are noise
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)
+    # mass matrix singular: checked below
+    with checked_numerics():
         try:
             built = _assemble(plant, model)
         except np.linalg.LinAlgError:
