@@ -213,9 +213,9 @@ def _stats(values: np.ndarray) -> dict[str, float] | None:
     return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(finite.max())}
 
 
-def _latency_measured(run_info: dict[str, Any], log: PlantLog) -> bool:
-    """False for the inproc lane in lockstep: it answers in simulated time (latency 0)."""
-    return not (run_info.get("lane") == "inproc" and log.mode == "lockstep")
+def _simulated_time(lane: str, mode: str) -> bool:
+    """The inproc lane in lockstep answers in simulated time: its latency is 0, unmeasured."""
+    return lane == "inproc" and mode == "lockstep"
 
 
 def _summary(log: PlantLog, run_info: dict[str, Any], metrics: dict[str, Any],
@@ -224,7 +224,8 @@ def _summary(log: PlantLog, run_info: dict[str, Any], metrics: dict[str, Any],
             "elapsed_s": log.elapsed, "plan_time_s": log.plan_time,
             "steps_per_s": log.steps / log.elapsed if log.elapsed > 0 else None,
             "counts": dict(sorted(log.counts.items())), "valid_rows": valid_rows,
-            "latency": _stats(log.latency) if _latency_measured(run_info, log) else None,
+            "latency": (None if _simulated_time(run_info["lane"], log.mode)
+                        else _stats(log.latency)),
             "lateness": _stats(log.lateness) if log.mode == "realtime" else None,
             "metrics": metrics}
 
@@ -308,7 +309,7 @@ def summary_lines(summary: dict[str, Any], points: tuple[float, ...]) -> list[st
         lines.append(f"latency:   p50 {lat['p50_us']:.0f} µs, p99 {lat['p99_us']:.0f} µs, "
                      f"max {lat['max_us']:.0f} µs (sensor frame to estimate set, bus "
                      "timestamps)")
-    elif summary["lane"] == "inproc" and summary["mode"] == "lockstep":
+    elif _simulated_time(summary["lane"], summary["mode"]):
         lines.append("latency:   not measured (the inproc lane in lockstep runs in simulated "
                      "time)")
     if summary["mode"] == "realtime":
