@@ -28,6 +28,8 @@
  *   |xhat|      <= ${bound_state}
  *   |estimate|  <= ${bound_estimate}  (slider_pos, slider_vel, tip, deflection[])
  *
+${error_bars}
+ *
  * Units are SI (m, m/s, N) in float32. No heap, no libm, no static mutable state:
  * every function works on the caller's objects and is reentrant.
  */

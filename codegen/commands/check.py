@@ -1,7 +1,9 @@
 """``tflm-codegen check CONFIG [--json]``: validate, design and print the design report.
 
 The report gives every error mode's frequency and damping ratio (a nearly undamped one,
-damping ratio < 0.02, is also warned about on stderr) and the scenario errors of the
+damping ratio < 0.02, is also warned about on stderr), the error bar of every estimate
+(its predicted steady-state standard deviation and the noise gain of each sensor; needs
+``observer.noise``) and the scenario errors of the
 design (ILO) next to the conventional observer (CO, started as the scenario says and at
 the measured position) and the static mode-shape estimate.
 Exit status 0 when the design is usable, 2 when it is refused (reason on stderr).
@@ -101,6 +103,27 @@ def format_report(report: dict[str, Any]) -> str:
          if report["route"] == "kalman" else f"eq. 22 min eig:   {_eq22_text(report)}"),
         f"verdict:          {report['verdict']}",
     ]
+    if report["error_bars"]:
+        lines += _error_bar_table(report["error_bars"])
     if report["metrics"]:
         lines += _error_table(report)
     return "\n".join(lines)
+
+
+def _error_bar_table(bars: dict[str, Any]) -> list[str]:
+    """The predicted σ of every estimate, its parts and the noise gain of each sensor."""
+    process = "from_process_noise" in next(iter(bars["estimates"].values()))
+    lines = [f"error bars (predicted steady-state sigma of the estimate error; "
+             f"{bars['sources']}):",
+             f"  {'estimate':<17} {'sigma':<12}{'from Z':<12}{'from w(L)':<12}"
+             + (f"{'process':<12}" if process else "")
+             + f"{'gain Z':<11}gain w(L)"]
+    for name, bar in bars["estimates"].items():
+        parts = [bar["sigma"], *bar["from_sensor"].values()]
+        if process:
+            parts.append(bar["from_process_noise"])
+        lines.append((f"  {name:<17} " + "".join(f"{v:<12.4g}" for v in parts)
+                      + "".join(f"{g:<11.4g}" for g in bar["noise_gain"].values())).rstrip())
+    lines.append("  (units of the estimate: m, slider_velocity m/s; gain = part per unit "
+                 "sensor sigma; model errors are not in the bars)")
+    return lines

@@ -21,6 +21,7 @@ import numpy as np
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.bound import design_bound, output_map
+from tflm_codegen.design.error_bars import error_bars
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
@@ -91,6 +92,26 @@ def _lyapunov_text(design: ObserverDesign) -> str:
     return f"eq. 22 min eig {value:.6g} ({'holds' if value >= 0 else 'does not hold'})"
 
 
+def _error_bar_text(config: Config, design: ObserverDesign) -> str:
+    """The header's error-bar block (:mod:`tflm_codegen.design.error_bars`)."""
+    bars = error_bars(config, design)
+    if bars is None:
+        return (" * Error bars: none (the config states no sensor noise; observer.noise "
+                "gives them).")
+    sources = ("sensor and process noise" if bars.process_part is not None
+               else "sensor noise only")
+    encoder, tip = (f"{label} ({sigma:g} m) x" for label, sigma in
+                    zip(("slider encoder", "tip sensor"), bars.sensor_sigma, strict=True))
+    return "\n".join((
+        f" * Error bars ({sources}; report.json \"error_bars\"): predicted steady-state",
+        " * standard deviation of the estimate error (slider_pos, slider_vel, tip,",
+        " * deflection[]; m, m/s), and the share of each sensor's noise per unit sigma",
+        f" *   {'sigma':<28}{_bound_vector(bars.sigma)}",
+        f" *   {encoder:<28}{_bound_vector(bars.noise_gain[:, 0])}",
+        f" *   {tip:<28}{_bound_vector(bars.noise_gain[:, 1])}",
+        " * The bars hold no model error (an arm off the nominal plant, friction)."))
+
+
 def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
     """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
     name = config.name
@@ -129,6 +150,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "bound_z0": f"{bound.initial:g}",
         "bound_state": _bound_vector(bound.state),
         "bound_estimate": _bound_vector(bound.estimate),
+        "error_bars": _error_bar_text(config, design),
     }
     return dict(sorted(context.items()))
 

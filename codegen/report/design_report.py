@@ -43,6 +43,14 @@ Keys (units SI; frequencies in Hz, eigenvalues in 1/s as [real, imag]):
     state: [...] (state order), estimate: {slider_position, slider_velocity,
     tip_deflection, w(x m)...}, terms, contraction, tail}``; bounds on |x̂| and |estimate|
     for every input sequence inside the DBC ranges (``null`` for a refused design).
+``error_bars``
+    the predicted steady-state standard deviation of every estimate's error
+    (tflm_codegen.design.error_bars): ``{sources, sensor_sigma: {slider_position,
+    tip_deflection}, estimates: {slider_position, slider_velocity, tip_deflection,
+    w(x m)...: {sigma, from_sensor: {...}, noise_gain: {...}, from_process_noise}}}``;
+    ``from_sensor`` is each sensor's part (the estimate's unit), ``noise_gain`` that part
+    per unit σ of the sensor; ``from_process_noise`` only on the ``kalman`` route
+    (``null`` for a refused design or a config without ``observer.noise``).
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ import numpy as np
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.bound import design_bound, estimate_names
+from tflm_codegen.design.error_bars import error_bars
 from tflm_codegen.design.observer import (
     STABILITY_MARGIN,
     ObserverDesign,
@@ -145,7 +154,7 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
     obs = design.observability
     lyapunov = design.lyapunov_min_eig
     holds = lyapunov is not None and (lyapunov > 0 if design.route == "kalman" else lyapunov >= 0)
-    return {
+    report: dict[str, Any] = {
         "name": config.name,
         "config_hash": config.config_hash,
         "generator": f"tflm-codegen {__version__}",
@@ -175,9 +184,12 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         "usable": refusal is None,
         "verdict": refusal or "usable",
         "metrics": metrics,
-        "bound": None if refusal else design_bound(config, design).report(
-            estimate_names(config.observer.points)),
     }
+    report["bound"] = None if refusal else design_bound(config, design).report(
+        estimate_names(config.observer.points))
+    bars = None if refusal else error_bars(config, design)
+    report["error_bars"] = None if bars is None else bars.report()
+    return report
 
 
 def _modes(modes: list[tuple[float, float]]) -> list[dict[str, float]]:

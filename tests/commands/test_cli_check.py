@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers.table1 import PLANT_YAML
@@ -35,8 +36,14 @@ def test_json_report_has_the_documented_keys(report: dict) -> None:
     for key in ("model_frequencies_hz", "plant_frequencies_hz", "observable", "spectral_radius",
                 "lyapunov_min_eig", "stable", "metrics", "K_e", "K_p", "error_eigenvalues",
                 "error_modes", "undamped_error_modes", "route", "gain_units",
-                "observability", "verdict", "config_hash"):
+                "observability", "verdict", "config_hash", "error_bars"):
         assert key in report
+    bars = report["error_bars"]["estimates"]
+    assert list(bars) == ["slider_position", "slider_velocity", "tip_deflection",
+                          "w(0.4 m)", "w(0.5 m)"]
+    for bar in bars.values():
+        parts = [*bar["from_sensor"].values(), bar["from_process_noise"]]
+        assert bar["sigma"] == pytest.approx(float(np.sqrt(np.sum(np.square(parts)))))
     assert report["observable"] is True and report["stable"] is True
     assert report["verdict"] == "usable"
     assert report["route"] == "kalman"
@@ -68,6 +75,7 @@ def test_text_report_lists_every_section() -> None:
                       lyapunov, "verdict:", "w(0.4 m)", "w(0.5 m)", "ILO rms", "CO rms",
                       "CO meas. rms", "static rms"):
             assert label in result.stdout
+        assert ("error bars (predicted" in result.stdout) == (config == EXAMPLE)
 
 
 def test_nearly_undamped_error_modes_are_reported_and_warned(tmp_path: Path) -> None:

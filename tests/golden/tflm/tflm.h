@@ -28,6 +28,14 @@
  *   |xhat|      <= [3.876, 6.963, 18.08, 2102, 1431, 4020, 1.38e+05]
  *   |estimate|  <= [3.876, 2102, 3.499, 35.71, 26.51]  (slider_pos, slider_vel, tip, deflection[])
  *
+ * Error bars (sensor and process noise; report.json "error_bars"): predicted steady-state
+ * standard deviation of the estimate error (slider_pos, slider_vel, tip,
+ * deflection[]; m, m/s), and the share of each sensor's noise per unit sigma
+ *   sigma                       [1.301e-06, 0.0007223, 7.825e-05, 4.14e-05, 5.537e-05]
+ *   slider encoder (1e-06 m) x  [1.128, 498.1, 0.7089, 7.152, 5.38]
+ *   tip sensor (0.0001 m) x     [0.0003133, 0.2717, 0.6466, 0.3017, 0.4419]
+ * The bars hold no model error (an arm off the nominal plant, friction).
+ *
  * Units are SI (m, m/s, N) in float32. No heap, no libm, no static mutable state:
  * every function works on the caller's objects and is reentrant.
  */
