@@ -5,10 +5,14 @@ vcan0 type vcan`` is refused) cannot host the vcan tests. Debian's ``user-mode-l
 package ships a Linux kernel that runs as an ordinary host process, with CAN, vcan and
 CAN raw/BCM as modules. This module sets it up and runs commands inside it:
 
-* :func:`ensure_uml` downloads the package with ``apt-get download`` (no install), unpacks
-  it with ``dpkg-deb -x`` into a cache folder (``$TFLM_UML_DIR``, default
-  ``~/.cache/tflm-codegen/uml``) and adds the ``lib/modules/<release>`` tree that
-  ``modprobe -d`` expects. Idempotent: later calls only check the cache.
+* :func:`ensure_uml` downloads the package with ``apt-get download`` (no install), pinned
+  by version and SHA-256 (:data:`PACKAGE_VERSION`, :data:`PACKAGE_SHA256`), unpacks it with
+  ``dpkg-deb -x`` into a cache folder (``$TFLM_UML_DIR``, default
+  ``~/.cache/tflm-codegen/uml``), adds the ``lib/modules/<release>`` tree that
+  ``modprobe -d`` expects and writes a manifest of every file's SHA-256. Later calls
+  check the cache against the manifest (about 0.8 s for its 116 MB) and refuse a cache
+  folder that another user could write: the kernel it holds runs with the caller's rights
+  and the host's root file system.
 * :func:`run_in_uml` boots the kernel with the host's ``/`` as its root file system
   (hostfs), an init script that mounts ``/proc``, ``/sys``, ``/dev``, ``/dev/pts`` and
   ``/dev/shm``, brings up ``lo``, loads the CAN modules, creates ``vcan0`` (up), then runs
@@ -34,12 +38,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import fcntl
+import hashlib
+import json
 import os
 import re
 import shlex
 import shutil
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import tempfile
@@ -55,6 +62,8 @@ __all__ = [
     "DEFAULT_INTERFACES",
     "DEFAULT_MODULES",
     "PACKAGE",
+    "PACKAGE_SHA256",
+    "PACKAGE_VERSION",
     "UmlError",
     "UmlInstall",
     "UmlResult",
@@ -74,6 +83,12 @@ StrPath = str | PathLike[str]
 
 PACKAGE = "user-mode-linux"
 """Debian package that provides ``linux.uml`` and its modules."""
+
+PACKAGE_VERSION = "6.1um4+b13"
+"""The package version the lane runs (Debian 12's; ``apt-get download PACKAGE=VERSION``)."""
+
+PACKAGE_SHA256 = "0ce700f835c385ab09860ad33137817402403a29e424177510244bd75a81c687"
+"""SHA-256 of ``user-mode-linux_6.1um4+b13_amd64.deb`` as the Debian archive lists it."""
 
 CACHE_ENV = "TFLM_UML_DIR"
 """Environment variable overriding the cache folder of :func:`ensure_uml`."""
@@ -212,7 +227,7 @@ def setup_notice(cache_dir: StrPath | None = None) -> str | None:
     /root/.cache/tflm-codegen/uml (about 120 MB; $TFLM_UML_DIR moves it)``.
     """
     cache = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    if (cache.absolute() / "root" / _MARKER).is_file():
+    if _manifest(cache.absolute() / "root") is not None:
         return None
     return (f"fetches Debian's {PACKAGE} package (apt-get download; apt-get update first, as "
             f"root, if apt has no list of it) and unpacks it into {cache.absolute()} (about "
@@ -236,20 +251,80 @@ def ensure_uml(cache_dir: StrPath | None = None) -> UmlInstall:
     Raises
     ------
     UmlSetupError
-        If apt-get or dpkg-deb is missing, the package cannot be downloaded (even after
-        ``apt-get update`` when running as root), or ``modprobe``/``ip`` are missing on the
-        host (packages ``kmod``, ``iproute2``), which the guest runs from the shared root.
+        If apt-get or dpkg-deb is missing, the pinned package cannot be downloaded (even
+        after ``apt-get update`` when running as root) or its SHA-256 is not the pinned one,
+        a file of the cache no longer matches its manifest, the cache folder is writable
+        by another user, or ``modprobe``/``ip`` are missing on the host (packages ``kmod``,
+        ``iproute2``), which the guest runs from the shared root.
     """
     cache = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
     cache = cache.absolute()
     _check_not_shadowed(cache, "UML cache folder")
     _require_guest_tools()
-    cache.mkdir(parents=True, exist_ok=True)
+    cache.mkdir(mode=0o700, parents=True, exist_ok=True)
+    _check_private(cache)
     root = cache / "root"
     with _locked(cache / ".lock"):
-        if not (root / _MARKER).is_file():
+        manifest = _manifest(root)
+        if manifest is None:
             _install(cache, root)
+        else:
+            _verify(root, manifest)
     return _install_of(cache, root)
+
+
+def _check_private(folder: Path) -> None:
+    """Refuse a cache folder (or one of its parents) that another user may write to.
+
+    A parent with the sticky bit (``/tmp``) is fine: others cannot rename what is ours.
+    """
+    for path in (folder, *folder.parents):
+        info = path.lstat()
+        sticky = bool(info.st_mode & stat.S_ISVTX)
+        foreign = info.st_uid not in (0, os.geteuid())
+        writable = bool(info.st_mode & (stat.S_IWGRP | stat.S_IWOTH))
+        if foreign or (writable and not (sticky and path != folder)):
+            raise UmlSetupError(
+                f"UML cache folder {folder}: {path} is "
+                + ("owned by another user" if foreign else "writable by other users")
+                + "; the kernel it holds runs with your rights, so a folder only you (or "
+                f"root) can write is required (chmod go-w, or another ${CACHE_ENV})")
+
+
+def _manifest(root: Path) -> dict[str, str] | None:
+    """The file → SHA-256 manifest of a complete install, None when there is none (also
+    for a cache of an earlier version of this module, whose marker held no manifest)."""
+    try:
+        record = json.loads((root / _MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("sha256") != PACKAGE_SHA256:
+        return None
+    files = record.get("files")
+    return files if isinstance(files, dict) and files else None
+
+
+def _tree_hashes(root: Path) -> dict[str, str]:
+    """SHA-256 of every regular file under ``root`` (relative POSIX paths; the marker and
+    the relative links of :func:`_link_module_tree` left out)."""
+    hashes = {}
+    for path in sorted(root.rglob("*")):
+        if path.is_file() and not path.is_symlink() and path.name != _MARKER:
+            with path.open("rb") as handle:
+                hashes[path.relative_to(root).as_posix()] = hashlib.file_digest(
+                    handle, "sha256").hexdigest()
+    return hashes
+
+
+def _verify(root: Path, manifest: dict[str, str]) -> None:
+    found = _tree_hashes(root)
+    changed = sorted(set(manifest) ^ set(found)
+                     | {name for name in manifest if found.get(name) != manifest[name]})
+    if changed:
+        raise UmlSetupError(
+            f"the UML cache {root} no longer matches the manifest of {PACKAGE} "
+            f"{PACKAGE_VERSION} ({len(changed)} file(s) differ, e.g. {changed[0]}); delete "
+            f"{root} to fetch it again")
 
 
 def _check_not_shadowed(path: Path, what: str) -> None:
@@ -291,18 +366,27 @@ def _install(cache: Path, root: Path) -> None:
                 f"create {root / _MARKER} yourself)")
     with tempfile.TemporaryDirectory(prefix="download-", dir=cache) as tmp:
         deb = _download(Path(tmp))
+        with deb.open("rb") as handle:
+            digest = hashlib.file_digest(handle, "sha256").hexdigest()
+        if digest != PACKAGE_SHA256:
+            raise UmlSetupError(f"{deb.name} has SHA-256 {digest}, not the pinned "
+                                f"{PACKAGE_SHA256} of {PACKAGE} {PACKAGE_VERSION}; refusing "
+                                "to run it")
         staging = Path(tmp) / "root"
         _run(["dpkg-deb", "-x", str(deb), str(staging)], f"unpacking {deb.name}")
         _link_module_tree(staging)
-        (staging / _MARKER).write_text(deb.name + "\n")
+        record = {"package": PACKAGE, "version": PACKAGE_VERSION, "sha256": digest,
+                  "files": _tree_hashes(staging)}
+        (staging / _MARKER).write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
         if root.exists():
             shutil.rmtree(root)
         staging.rename(root)
 
 
 def _download(folder: Path) -> Path:
-    """``apt-get download`` the package into ``folder``; one ``apt-get update`` if needed."""
-    cmd = ["apt-get", "download", "-q", PACKAGE]
+    """``apt-get download`` the pinned version into ``folder``; one ``apt-get update`` if
+    needed."""
+    cmd = ["apt-get", "download", "-q", f"{PACKAGE}={PACKAGE_VERSION}"]
     first = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
     if first.returncode != 0:
         if os.geteuid() != 0:
@@ -311,8 +395,8 @@ def _download(folder: Path) -> Path:
                 f"tried); run `apt-get update` as root, or install {PACKAGE}:\n"
                 f"{first.stderr.strip()}")
         _run(["apt-get", "update", "-q"], "apt-get update")
-        _run(cmd, f"apt-get download {PACKAGE} (is it in your apt sources? Debian/Ubuntu "
-                  f"ship it for amd64)", cwd=folder)
+        _run(cmd, f"apt-get download {PACKAGE}={PACKAGE_VERSION} (is that version in your "
+                  f"apt sources? Debian 12 ships it for amd64)", cwd=folder)
     debs = sorted(folder.glob(f"{PACKAGE}_*.deb"))
     if not debs:
         raise UmlSetupError(f"apt-get download {PACKAGE} left no .deb in {folder}")

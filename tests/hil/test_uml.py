@@ -117,6 +117,58 @@ def test_ensure_uml_names_the_missing_tool(tmp_path: Path,
         uml.ensure_uml(tmp_path / "cache")
 
 
+def _fake_cache(cache: Path) -> Path:
+    """A complete-looking install (kernel, a vcan module, a manifest) without apt."""
+    root = cache / "root"
+    modules = root / "usr/lib/uml/modules/6.1.0"
+    (modules / "kernel").mkdir(parents=True)
+    (modules / "modules.dep").write_text("")
+    (modules / "kernel" / "vcan.ko").write_bytes(b"module")
+    kernel = root / "usr/bin/linux.uml"
+    kernel.parent.mkdir(parents=True)
+    kernel.write_text("#!/bin/sh\n")
+    kernel.chmod(0o755)
+    record = {"sha256": uml.PACKAGE_SHA256, "files": uml._tree_hashes(root)}
+    (root / uml._MARKER).write_text(json.dumps(record))
+    return root
+
+
+def test_a_changed_cache_file_is_refused(tmp_path: Path) -> None:
+    """The cache is checked against its manifest on every use, not trusted by a marker."""
+    root = _fake_cache(tmp_path / "cache")
+    assert uml.ensure_uml(tmp_path / "cache").release == "6.1.0"
+    (root / "usr/bin/linux.uml").write_text("#!/bin/sh\necho owned\n")
+    with pytest.raises(uml.UmlSetupError, match=r"no longer matches the manifest.*linux\.uml"):
+        uml.ensure_uml(tmp_path / "cache")
+
+
+def test_a_cache_folder_others_can_write_is_refused(tmp_path: Path) -> None:
+    _fake_cache(tmp_path / "cache")
+    (tmp_path / "cache").chmod(0o777)
+    with pytest.raises(uml.UmlSetupError, match="writable by other users"):
+        uml.ensure_uml(tmp_path / "cache")
+
+
+def test_a_package_of_another_checksum_is_refused(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """The download is pinned by version, and the .deb it gives must have the pinned SHA-256
+    before anything of it is unpacked."""
+    commands = []
+
+    def fake_run(cmd: list[str], **kwargs: object) -> subprocess.CompletedProcess[str]:
+        commands.append(cmd)
+        if cmd[:2] == ["apt-get", "download"]:
+            Path(kwargs["cwd"], f"{uml.PACKAGE}_6.1um4+b13_amd64.deb").write_bytes(b"tampered")
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    with pytest.raises(uml.UmlSetupError, match=f"not the pinned {uml.PACKAGE_SHA256}"):
+        uml.ensure_uml(tmp_path / "cache")
+    assert commands == [["apt-get", "download", "-q",
+                         f"{uml.PACKAGE}={uml.PACKAGE_VERSION}"]]
+    assert not (tmp_path / "cache" / "root").exists()
+
+
 def test_cache_under_dev_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(uml.CACHE_ENV, "/dev/shm/tflm-uml")
     with pytest.raises(uml.UmlSetupError, match="UML mounts afresh"):
