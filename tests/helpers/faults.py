@@ -105,10 +105,11 @@ class RxModel:
         self.predicted = self.late = self.restarts = 0
 
     def resync(self) -> None:
-        """A timeout: sensor and force streams accept any counter next; the next sample
-        resumes the sequence or restarts the observer."""
+        """A sensor timeout: sensor and force streams accept any counter next; the next
+        sample resumes the sequence or restarts the observer. A separate force stream that
+        kept coming stays fresh (the application clears a stream's freshness only when that
+        stream itself times out, and no fault here silences the force)."""
         self._last.update({name: None for name in self._last if name != "Command"})
-        self._force_fresh = False
         self._lose_sequence()
 
     def _lose_sequence(self) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from helpers.can_plant import Plant
+from helpers.faults import RxModel
 from tflm_codegen.can.e2e import frame_crc
 from tflm_codegen.can.layout import STATUS_PAGES, STEP_SIGNAL
 from tflm_codegen.config.document import Config, load_config
@@ -434,3 +435,38 @@ def test_dropped_frames_count_as_tx_failed_and_keep_the_alive_counter(built: Bui
     for k in range(2, 30):
         for msg in _step_one(built, plant, (1.0, 0.0, 0.0), k * 1000):
             receiver.receive(msg)
+
+
+def test_the_fault_suites_model_follows_the_app_through_a_sensor_outage(built: Built) -> None:
+    """``helpers.faults.RxModel`` (what the fault suites expect of the firmware) takes the
+    same steps as the C application, frame by frame, across a sensor outage longer than the
+    timeout while the force stream goes on, and the first sample after it arrives before
+    its force frame: the force is still fresh, so the sample restarts the observer at once
+    (the model cleared both streams' freshness there and waited for a force)."""
+    plant = Plant(built.codec)
+    model = RxModel(built.codec)
+    app = built.app
+    app.init("event", 0.0)
+    timeout_samples = built.config.can.timeout_ms * 1000 // PERIOD_US
+
+    def deliver(msg: can.Message, k: int) -> None:
+        steps_before = app.counters()["steps"]
+        verdict, steps = model.classify(msg)
+        assert app.rx(msg, k * PERIOD_US) == verdict
+        assert app.counters()["steps"] - steps_before == len(steps), (k, verdict, steps)
+
+    # past the timeout, and a counter gap (mod 16) past the bound but not in the late window
+    outage = range(5, 5 + max(timeout_samples + 1, 22))
+    for k in range(outage.stop + 3):
+        frames = plant.frames(2.0, 0.001 * k, 1e-4)
+        if k in outage:
+            frames = frames[:-1]                 # the sensor is silent, a force frame goes on
+        elif k == outage.stop:
+            model.resync()                       # as faults.Outage.end does
+            frames = frames[::-1]                # this sample's sensor before its force
+        for msg in frames:
+            deliver(msg, k)
+        app.process(k * PERIOD_US)
+        app.sent()
+    counters = app.counters()
+    assert counters["timeouts"] == 1 and counters["restarts"] == model.restarts == 1
