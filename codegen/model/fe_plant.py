@@ -8,7 +8,10 @@ paper's eq. 1–5:
 
 * kinetic energy  T = 1/2 m_b Ż² + 1/2 ∫ ρA (Ż + ẇ)² dx + 1/2 m_t (Ż + ẇ(L))²,
 * potential energy U = 1/2 ∫ EI (w'')² dx (no gravity),
-* virtual work  F δZ − v_c Ż δZ − F_c sign(Ż) δZ − μ_s ∫ ẇ δw dx.
+* virtual work  F δZ − v_c Ż δZ − F_c sign(Ż) δZ − μ_s ∫ ẇ δw dx + P δ(Z + w(L)),
+
+with P an external force on the tip (a hammer blow; 0 unless given), along the guide like
+F: it acts on the payload's absolute position, so on both Z and w(L).
 
 w is discretized by ``elements`` equal Hermite cubic elements (nodal DOFs w, w'), with the
 consistent mass matrix and node 0 clamped. The DOF vector is
@@ -16,11 +19,13 @@ q = [Z, w_1, θ_1, ..., w_ne, θ_ne] and the state s = [q, q̇] (SI: m, rad, m/s
 
 Time stepping
 -------------
-The force is held constant over each sample (zero-order hold) and the linear dynamics are
-advanced by the exact ZOH discretization ``expm([[A, B], [0, 0]] dt)`` (computed on the
-diagonally balanced augmented matrix), which is stable and accurate however stiff the
-element modes are. Without Coulomb friction (F_c == 0) one step per sample is a single
-matrix–vector product with matrices computed once at construction.
+The forces are held constant over each sample (zero-order hold) and the linear dynamics are
+advanced by the exact ZOH discretization ``expm([[A, b], [0, 0]] dt)`` of each input column
+b (computed on the diagonally balanced augmented matrix), which is stable and accurate
+however stiff the element modes are. Without Coulomb friction (F_c == 0) one step per
+sample is a single matrix–vector product with matrices computed once at construction; the
+tip input's column is computed when a tip force is first applied, and a step without one
+is the drive force's alone (the same arithmetic, bit for bit, as before the tip input).
 
 With Coulomb friction (F_c > 0), sign(Ż) is regularized as tanh(Ż / V_EPS) and the friction
 force is treated as an extra input added to F, evaluated explicitly at the start of each
@@ -36,13 +41,16 @@ both
   (measured: spectral radius up to 1 + 1e-4 per sub-step).
 
 Together they keep the friction loop linearized about Ż = 0 stable (spectral radius <= 1;
-checked over meshes of 4–40 elements, 0.01–10 N and 0.1–1 ms samples).
+checked over meshes of 4–40 elements, 0.01–10 N and 0.1–1 ms samples). A tip force is an
+open-loop input like F: held over every sub-step of its sample (with its ZOH column over
+the sub-step), it changes neither rule.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -110,7 +118,7 @@ class FEPlant:
         self._force_input = np.zeros(n)
         self._force_input[0] = 1.0
         self._substeps = self._friction_substeps() if plant.coulomb_friction > 0.0 else 1
-        self._phi, self._gamma = self._zoh(sample_time / self._substeps)
+        self._phi, self._gamma = self._zoh(sample_time / self._substeps, self._force_input)
 
     @property
     def n_dof(self) -> int:
@@ -153,8 +161,8 @@ class FEPlant:
         state[0] = slider_position
         return state
 
-    def step(self, state: np.ndarray, force: float) -> np.ndarray:
-        """Advance ``state`` by one sample time with the drive force ``force`` (N) held.
+    def step(self, state: np.ndarray, force: float, tip_force: float = 0.0) -> np.ndarray:
+        """Advance ``state`` by one sample time with the forces held.
 
         Parameters
         ----------
@@ -162,6 +170,9 @@ class FEPlant:
             s = [q, q̇], shape (2 n_dof,).
         force : float
             Drive force F on the slider in N.
+        tip_force : float, optional
+            External force P on the tip (payload) in N, along the guide (module doc);
+            0: the drive force alone, computed exactly as without this input.
 
         Returns
         -------
@@ -172,12 +183,27 @@ class FEPlant:
         if state.shape != (2 * self.n_dof,):
             raise ValueError(f"state must have shape ({2 * self.n_dof},), got {state.shape}")
         if self._plant.coulomb_friction == 0.0:
-            return self._phi @ state + self._gamma * force
+            return self._advance(state, force, tip_force)
         slider_velocity = self.n_dof
         for _ in range(self._substeps):
             friction = self._plant.coulomb_friction * math.tanh(state[slider_velocity] / V_EPS)
-            state = self._phi @ state + self._gamma * (force - friction)
+            state = self._advance(state, force - friction, tip_force)
         return state
+
+    def _advance(self, state: np.ndarray, force: float, tip_force: float) -> np.ndarray:
+        """One (sub-)step Φ s + Γ F, plus Γ_P P only when a tip force acts."""
+        advanced = self._phi @ state + self._gamma * force
+        if tip_force:
+            advanced += self._tip_gamma * tip_force
+        return advanced
+
+    @cached_property
+    def _tip_gamma(self) -> np.ndarray:
+        """ZOH column of the tip force over one (sub-)step: the generalized force of P is
+        on Z and on w(L) (δ(Z + w(L)))."""
+        tip_input = np.zeros(self.n_dof)
+        tip_input[0] = tip_input[self.n_dof - 2] = 1.0
+        return self._zoh(self._sample_time / self._substeps, tip_input)[1]
 
     def deflection_row(self, x: float | Sequence[float]) -> np.ndarray:
         """Rows mapping q to the relative deflection w(x) by Hermite interpolation.
@@ -280,12 +306,13 @@ class FEPlant:
         return max(1, math.ceil(self._sample_time / gain_limit),
                    math.ceil(omega_max * self._sample_time / math.pi))
 
-    def _zoh(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Exact ZOH transition matrix and force input column over ``dt`` seconds."""
+    def _zoh(self, dt: float, generalized_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact ZOH transition matrix and input column over ``dt`` seconds of the input
+        whose generalized force (per N) is ``generalized_force`` (n_dof,)."""
         n = self.n_dof
         solved = np.linalg.solve(self._mass,
                                  np.column_stack([self._stiffness, self._damping,
-                                                  self._force_input]))
+                                                  generalized_force]))
         augmented = np.zeros((2 * n + 1, 2 * n + 1))
         augmented[:n, n:2 * n] = np.eye(n)
         augmented[n:2 * n, :n] = -solved[:, :n]

@@ -306,3 +306,85 @@ def test_invalid_arguments():
     fe = FEPlant(PLANT, DT, elements=3)
     with pytest.raises(ValueError):
         fe.step(np.zeros(5), 0.0)
+
+
+def _zoh_before_the_tip_input(fe: FEPlant, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ, Γ) over ``dt`` as FEPlant computed them before it had a tip input (17d210b)."""
+    n = fe.n_dof
+    force_input = np.zeros(n)
+    force_input[0] = 1.0
+    solved = np.linalg.solve(fe.mass_matrix, np.column_stack([fe.stiffness_matrix,
+                                                              fe.damping_matrix, force_input]))
+    augmented = np.zeros((2 * n + 1, 2 * n + 1))
+    augmented[:n, n:2 * n] = np.eye(n)
+    augmented[n:2 * n, :n] = -solved[:, :n]
+    augmented[n:2 * n, n:2 * n] = -solved[:, n:2 * n]
+    augmented[n:2 * n, 2 * n] = solved[:, 2 * n]
+    balanced, similarity = scipy.linalg.matrix_balance(augmented * dt, permute=False)
+    scale = np.diag(similarity)
+    discrete = scipy.linalg.expm(balanced) * scale[:, None] / scale[None, :]
+    return discrete[:2 * n, :2 * n], discrete[:2 * n, 2 * n].copy()
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_a_step_without_tip_force_is_the_step_before_the_tip_input_bit_for_bit(
+        friction: float) -> None:
+    """Golden files and tuned gains depend on the drive-force-only step: not one bit moves,
+    also after a tip force has been applied once."""
+    fe = FEPlant(dataclasses.replace(PLANT, coulomb_friction=friction), DT, elements=8)
+    phi, gamma = _zoh_before_the_tip_input(fe, DT / fe.substeps)
+    rng = np.random.default_rng(5)
+    state = rng.standard_normal(2 * fe.n_dof) * 1e-3
+    fe.step(state, 1.0, 2.0)
+    for _ in range(50):
+        force = float(rng.standard_normal())
+        expected = state
+        for _ in range(fe.substeps):
+            drag = friction * math.tanh(expected[fe.n_dof] / V_EPS)
+            expected = phi @ expected + gamma * (force - drag)
+        stepped = fe.step(state, force)
+        assert np.array_equal(stepped, expected)
+        assert np.array_equal(fe.step(state, force, 0.0), expected)
+        state = stepped
+
+
+def test_a_tip_impulse_gives_its_momentum_and_rings_at_the_beams_frequency() -> None:
+    """Hammer blow on the free undamped arm: the momentum ∂T/∂Ż = M[0] q̇ jumps by the
+    impulse; the tip deflection rings at the first flexible frequency (slider free)."""
+    fe = FEPlant(UNDAMPED, DT, elements=10)
+    n, impulse, width = fe.n_dof, 0.01, 2
+    state = fe.initial_state(0.0)
+    tip = []
+    for k in range(5000):
+        state = fe.step(state, 0.0, impulse / (width * DT) if k < width else 0.0)
+        tip.append(fe.outputs(state, [PLANT.length]).deflection[0])
+    assert fe.mass_matrix[0] @ state[n:] == pytest.approx(impulse, rel=1e-9)
+    w = np.array(tip)
+    assert np.abs(w).max() > 1e-4
+    crossings = np.flatnonzero(np.diff(np.signbit(w[width:])))
+    frequency = 0.5 * (crossings.size - 1) / ((crossings[-1] - crossings[0]) * DT)
+    assert frequency == pytest.approx(fe.natural_frequencies_hz(1)[0], rel=2e-3)
+
+
+def test_a_held_tip_force_deflects_the_clamped_beam_statically() -> None:
+    """Slider held by its mass, beam damped: w(L) settles at P L³ / (3 EI)."""
+    plant = dataclasses.replace(PLANT, slider_mass=1e9, structural_damping=20.0)
+    fe = FEPlant(plant, DT, elements=10)
+    state = fe.initial_state(0.0)
+    for _ in range(4000):
+        state = fe.step(state, 0.0, 0.5)
+    static = 0.5 * PLANT.length**3 / (3.0 * PLANT.bending_stiffness)
+    assert fe.outputs(state, [PLANT.length]).deflection[0] == pytest.approx(static, rel=1e-6)
+
+
+def test_sub_steps_hold_the_tip_force_with_the_sub_step_column() -> None:
+    """With (negligible) Coulomb friction a sample is many sub-steps; a tap gives the
+    same response as on the friction-free plant of one step per sample."""
+    sub_stepped = FEPlant(dataclasses.replace(UNDAMPED, coulomb_friction=1e-9), DT, elements=8)
+    single = FEPlant(UNDAMPED, DT, elements=8)
+    assert sub_stepped.substeps > 1 and single.substeps == 1
+    a = b = single.initial_state(0.0)
+    for k in range(300):
+        tip_force = 5.0 if k < 2 else 0.0
+        a, b = sub_stepped.step(a, 0.0, tip_force), single.step(b, 0.0, tip_force)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * np.abs(b).max())
