@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from tflm_codegen.config.document import load_config
-from tflm_codegen.config.scenario import MoveConfig
+from tflm_codegen.config.motion import MoveConfig
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.toolchain import programs

@@ -2,6 +2,7 @@
 
 :mod:`~.document` (the whole :class:`~.document.Config`, :func:`~.document.load_config`),
 one module per section (:mod:`~.plant`, :mod:`~.observer`, :mod:`~.scenario`,
-:mod:`~.tuning`, :mod:`~.can`), the strict YAML reader (:mod:`~.yaml_loader`) and the typed
+:mod:`~.tuning`, :mod:`~.can`), the motions of the scenario and its set (:mod:`~.motion`),
+the strict YAML reader (:mod:`~.yaml_loader`) and the typed
 accessor every section parser reads through (:mod:`~.section`).
 """

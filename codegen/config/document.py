@@ -19,6 +19,7 @@ from typing import Any
 
 from tflm_codegen.can.settings import CanConfig
 from tflm_codegen.config.can import CAN_KEYS, parse_can
+from tflm_codegen.config.motion import motion_values
 from tflm_codegen.config.name import check_name
 from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
 from tflm_codegen.config.pil import PIL_KEYS, PilConfig, parse_pil
@@ -56,8 +57,19 @@ class Config:
         return self.model.state_dim
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict of every value (tuples as lists), sorted by key when dumped."""
-        return json.loads(json.dumps(asdict(self)))
+        """Plain nested dict of every value (tuples as lists), sorted by key when dumped.
+
+        Motions (``scenario.move``, ``tuning.scenarios.moves``) are their YAML mappings
+        without the keys at their defaults (:func:`~tflm_codegen.config.motion.motion_values`):
+        a plain trapezoid move keeps the config hash it had before the newer keys.
+        """
+        values = asdict(self)
+        if self.scenario.move is not None:
+            values["scenario"]["move"] = motion_values(self.scenario.move)
+        scenarios = self.tuning.scenarios
+        if scenarios is not None and scenarios.moves is not None:
+            values["tuning"]["scenarios"]["moves"] = [motion_values(m) for m in scenarios.moves]
+        return json.loads(json.dumps(values))
 
     @property
     def config_hash(self) -> str:
@@ -94,7 +106,7 @@ def parse_config(raw: Any) -> Config:
     plant = parse_plant(top.section("plant", set(PlantConfig.__dataclass_fields__)))
     model = parse_model(top.section("model", MODEL_KEYS))
     observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)
-    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS))
+    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS), observer.sample_time)
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")

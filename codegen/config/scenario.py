@@ -1,34 +1,24 @@
 """The ``scenario:`` section: the closed-loop simulation observers are judged on.
 
-Two move profiles: the paper's section 4 (``acceleration`` for ``acceleration_time``, then
-constant velocity) and a point-to-point trapezoid (``move: {distance, velocity,
-acceleration}``: accelerate, cruise, decelerate, rest).
+Two ways to give the motion: the paper's section 4 (``acceleration`` for
+``acceleration_time``, then constant velocity), or ``move``: a motion of
+:mod:`tflm_codegen.config.motion` (a point-to-point move, a scan or a tap).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tflm_codegen.config.motion import Motion, parse_motion
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "MoveConfig", "NoiseConfig", "ScenarioConfig",
-           "parse_move", "parse_scenario"]
+__all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "NoiseConfig", "ScenarioConfig",
+           "parse_scenario"]
 
 OBSERVER_STARTS = ("measured", "zero")
 SCENARIO_KEYS = {"duration", "initial_offset", "acceleration", "acceleration_time", "move",
                  "controller", "noise", "observer_start", "metrics_start"}
-
-
-@dataclass(frozen=True)
-class MoveConfig:
-    """A trapezoidal point-to-point move: ``distance`` m (signed), peak ``velocity`` m/s
-    and ``acceleration`` m/s² (both > 0); triangular when the distance is too short to
-    reach the velocity."""
-
-    distance: float
-    velocity: float
-    acceleration: float
 
 
 @dataclass(frozen=True)
@@ -42,16 +32,16 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """The closed-loop simulation (paper section 4, or a trapezoid move).
+    """The closed-loop simulation (paper section 4, or a motion of its own).
 
     The plant starts at rest with the slider at ``initial_offset`` (m). The observers start
     at x̂ = [first measured Z, 0, ...] (``observer_start: measured``, as firmware would) or
     at x̂ = 0 (``zero``, the paper's initial disturbance). A PD position controller
     (``controller_stiffness`` N/m, ``controller_damping`` N s/m, plus rigid-body and
-    friction feed-forward) tracks the move from the start position: the ``move`` trapezoid
-    when given, else a uniform-acceleration phase (``acceleration`` m/s^2 for
-    ``acceleration_time`` s) followed by constant velocity, until ``duration`` s. Errors
-    are scored from ``metrics_start`` s on.
+    friction feed-forward) tracks the move from the start position: the ``move`` motion
+    when given (point-to-point, scan or tap), else a uniform-acceleration phase
+    (``acceleration`` m/s^2 for ``acceleration_time`` s) followed by constant velocity,
+    until ``duration`` s. Errors are scored from ``metrics_start`` s on.
     """
 
     duration: float = 2.5
@@ -61,34 +51,26 @@ class ScenarioConfig:
     controller_stiffness: float = 400.0
     controller_damping: float = 40.0
     noise: NoiseConfig = field(default_factory=NoiseConfig)
-    move: MoveConfig | None = None
+    move: Motion | None = None
     observer_start: str = "measured"
     metrics_start: float = 0.0
 
 
-def parse_move(sec: Section) -> MoveConfig:
-    """``{distance, velocity, acceleration}`` of a trapezoid move."""
-    distance = sec.number("distance", None)
-    if distance == 0.0:
-        raise ConfigError(sec.path("distance"), "is 0", "a non-zero distance in m is allowed")
-    return MoveConfig(distance=distance,
-                      velocity=sec.number("velocity", None, minimum=0.0, strict=True),
-                      acceleration=sec.number("acceleration", None, minimum=0.0, strict=True))
-
-
-def parse_scenario(sec: Section) -> ScenarioConfig:
+def parse_scenario(sec: Section, sample_time: float) -> ScenarioConfig:
+    """The ``scenario:`` section; ``sample_time`` (``observer.sample_time``, s) bounds a
+    scan's frequencies."""
     d = ScenarioConfig()
     ctrl = sec.section("controller", {"stiffness", "damping"})
     noise = sec.section("noise", {"slider_position", "tip_deflection", "seed"})
+    duration = sec.number("duration", d.duration, minimum=0.0, strict=True, maximum=60.0)
     move = None
     if sec.has("move"):
         for key in ("acceleration", "acceleration_time"):
             if sec.has(key):
                 raise ConfigError(sec.path(key), "is given with move",
-                                  "either move {distance, velocity, acceleration} or the "
+                                  "either move (a point_to_point, scan or tap motion) or the "
                                   "paper's acceleration and acceleration_time is allowed")
-        move = parse_move(sec.section("move", {"distance", "velocity", "acceleration"}))
-    duration = sec.number("duration", d.duration, minimum=0.0, strict=True, maximum=60.0)
+        move = parse_motion(sec.require("move"), sec.path("move"), duration, sample_time)
     metrics_start = sec.number("metrics_start", d.metrics_start, minimum=0.0)
     if metrics_start >= duration:
         raise ConfigError(sec.path("metrics_start"), f"{metrics_start:g} s is not before the "

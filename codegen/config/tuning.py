@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tflm_codegen.config.motion import Motion, parse_motion
 from tflm_codegen.config.observer import ObserverConfig
 from tflm_codegen.config.plant import PlantConfig
-from tflm_codegen.config.scenario import MoveConfig, ScenarioConfig, parse_move
+from tflm_codegen.config.scenario import ScenarioConfig
 from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
 
@@ -129,8 +130,9 @@ class ScenarioSetConfig:
         Coulomb slider friction of the truth plant, N.
     tip_noise : tuple of float
         σ of the tip-deflection sensor noise, m (each scenario has its own seed).
-    moves : tuple of MoveConfig, or None
-        Trapezoid moves; None: the scenario's own move.
+    moves : tuple of Motion, or None
+        Motions (point-to-point moves, scans, taps; :mod:`tflm_codegen.config.motion`);
+        None: the scenario's own move.
     fe_elements : int
         Beam elements of the set's truth plants (a numerical setting).
     """
@@ -140,7 +142,7 @@ class ScenarioSetConfig:
     structural_damping: tuple[float, ...]
     coulomb_friction: tuple[float, ...]
     tip_noise: tuple[float, ...]
-    moves: tuple[MoveConfig, ...] | None
+    moves: tuple[Motion, ...] | None
     fe_elements: int
 
     @property
@@ -211,7 +213,7 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
                           "route", "search: kalman with observer.kalman, search: K_p with "
                           "observer.K_e or observer.riccati is allowed")
     scenarios = _parse_scenario_set(sec.section("scenarios", SCENARIO_SET_KEYS), plant,
-                                    scenario) if sec.has("scenarios") else None
+                                    scenario, sample_time) if sec.has("scenarios") else None
     default_aggregate = "relative" if scenarios and objective == "points" else d.aggregate
     aggregate = sec.choice("aggregate", default_aggregate, AGGREGATES, "an aggregate")
     if aggregate == "relative" and objective != "points":
@@ -247,8 +249,8 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
                         aggregate=aggregate, error_limit=error_limit)
 
 
-def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConfig
-                        ) -> ScenarioSetConfig:
+def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConfig,
+                        sample_time: float) -> ScenarioSetConfig:
     def levels(key: str, nominal: float, minimum: float, strict: bool) -> tuple[float, ...]:
         values = sec.vector(key, (nominal,))
         if not values:
@@ -263,10 +265,9 @@ def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConf
         raw = sec.require("moves")
         if not isinstance(raw, list) or not raw:
             raise ConfigError(sec.path("moves"), "is not a non-empty list",
-                              "a list of {distance, velocity, acceleration} is allowed")
-        moves = tuple(parse_move(Section(item, sec.path(f"moves[{i}]"),
-                                         {"distance", "velocity", "acceleration"}))
-                      for i, item in enumerate(raw))
+                              "a list of motions (point_to_point, scan or tap) is allowed")
+        moves = tuple(parse_motion(item, sec.path(f"moves[{i}]"), scenario.duration,
+                                   sample_time) for i, item in enumerate(raw))
     return ScenarioSetConfig(
         payload_mass=levels("payload_mass", plant.payload_mass, 0.0, False),
         youngs_modulus_scale=levels("youngs_modulus_scale", 1.0, 0.0, True),

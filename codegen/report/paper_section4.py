@@ -17,8 +17,8 @@ Paper figures and their files:
 * Fig. 7 — vibration w(x_l) at each configured point: truth (VS), CO, ILO
   (``fig7_vibration.png``);
 * Fig. 8 — their tracking errors (``fig8_vibration_error.png``);
-* robustness — error against payload, stiffness, tip noise and move acceleration
-  (``robustness.png``).
+* robustness — error against payload, stiffness, tip noise and move acceleration (and the
+  scan amplitude and tap impulse of a scenario set that has them; ``robustness.png``).
 """
 
 from __future__ import annotations
@@ -179,8 +179,7 @@ def markdown(run: Section4, config_label: str) -> str:
 def _move(cfg: Config) -> str:
     sc = cfg.scenario
     if sc.move is not None:
-        return (f"trapezoid move of {sc.move.distance:g} m at {sc.move.velocity:g} m/s, "
-                f"{sc.move.acceleration:g} m/s²")
+        return sc.move.label()
     return (f"move at {sc.acceleration:g} m/s² for {sc.acceleration_time:g} s, then constant "
             "velocity")
 

@@ -1,11 +1,13 @@
 """Robustness maps: the error of ILO, CO and the static estimate off the nominal arm.
 
-Four sweeps, one parameter at a time around the config's scenario (everything else
-nominal): payload mass, Young's modulus (stiffness tolerance), tip-sensor noise and move
-aggressiveness (trapezoid moves of increasing acceleration). The levels span the
-envelope of ``tuning.scenarios`` when the config has one (:data:`LEVELS` points between
-its smallest and largest level; its own moves), else a default envelope around the
-nominal arm: payload ×0.5–×2, E ±10 %, σ_w up to 1e-4 m, 2–100 m/s².
+Four sweeps (six with scans and taps), one parameter at a time around the config's
+scenario (everything else nominal): payload mass, Young's modulus (stiffness tolerance),
+tip-sensor noise and move aggressiveness (point-to-point moves of increasing
+acceleration). The levels span the envelope of ``tuning.scenarios`` when the config has
+one (:data:`LEVELS` points between its smallest and largest level; its own point-to-point
+moves), else a default envelope around the nominal arm: payload ×0.5–×2, E ±10 %, σ_w up
+to 1e-4 m, 2–100 m/s². The set's scans and taps, when it has any, are a sweep each: by
+amplitude and by impulse.
 
 Every level is one closed-loop run of the FE truth (a map over the executor); the score
 is the normalized RMS error RMS(e)/RMS(w) from ``scenario.metrics_start`` on, averaged
@@ -21,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tflm_codegen.config.document import Config
-from tflm_codegen.config.scenario import MoveConfig
+from tflm_codegen.config.motion import Motion, MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import Executor
@@ -72,8 +74,6 @@ def _cases(config: Config) -> list[tuple[str, str, float, ScenarioCase]]:
                         seed=seed)
     noise_top = max(spec.tip_noise) if spec and max(spec.tip_noise) > 0 else (
         config.observer.noise.tip_deflection if config.observer.noise else 1e-4)
-    moves = sorted(spec.moves, key=lambda m: m.acceleration) if spec and spec.moves \
-        else _DEFAULT_MOVES
     runs = []
     for m in _span(spec.payload_mass if spec else None,
                    plant.payload_mass * np.array([0.5, 0.75, 1.0, 1.5, 2.0])):
@@ -86,14 +86,30 @@ def _cases(config: Config) -> list[tuple[str, str, float, ScenarioCase]]:
     for i, sigma in enumerate(np.linspace(0.0, noise_top, LEVELS)):
         runs.append(("tip-sensor noise", "m", float(sigma),
                      replace(base, tip_noise=float(sigma), seed=seed + i)))
-    for move in moves:
-        runs.append(("move acceleration", "m/s²", move.acceleration, replace(base, move=move)))
+    for name, unit, level, move in _motion_levels(spec.moves if spec else None):
+        runs.append((name, unit, level, replace(base, move=move)))
     return runs
+
+
+def _motion_levels(moves: tuple[Motion, ...] | None) -> list[tuple[str, str, float, Motion]]:
+    """(sweep, unit, level, motion) of the motion sweeps: point-to-point moves by
+    acceleration (default :data:`_DEFAULT_MOVES`), scans by amplitude, taps by impulse."""
+    moves = moves or ()
+    point_to_point = [m for m in moves if isinstance(m, MoveConfig)] or list(_DEFAULT_MOVES)
+    levels = [("move acceleration", "m/s²", m.acceleration, m)
+              for m in sorted(point_to_point, key=lambda m: m.acceleration)]
+    levels += [("scan amplitude", "m", m.amplitude, m)
+               for m in sorted((m for m in moves if isinstance(m, ScanConfig)),
+                               key=lambda m: m.amplitude)]
+    levels += [("tap impulse", "N s", m.impulse, m)
+               for m in sorted((m for m in moves if isinstance(m, TapConfig)),
+                               key=lambda m: m.impulse)]
+    return levels
 
 
 def run_sweeps(config: Config, design: ObserverDesign,
                executor: Executor | None = None) -> list[Sweep]:
-    """Simulate every level of the four sweeps and score ILO, CO and the static estimate."""
+    """Simulate every level of the sweeps and score ILO, CO and the static estimate."""
     runs = _cases(config)
     trajectories = simulate_cases(config, [case for *_, case in runs], executor)
     conventional = conventional_design(config, design)
@@ -138,7 +154,7 @@ def robustness_markdown(sweeps: list[Sweep]) -> list[str]:
 
 
 def robustness_png(sweeps: list[Sweep], caption: str) -> bytes:
-    """The four sweeps side by side, normalized error on a log axis."""
+    """The sweeps side by side, normalized error on a log axis."""
     from tflm_codegen.report.figures import figure, png
 
     fig, axes = figure(len(sweeps), caption, columns=2)

@@ -21,6 +21,7 @@ from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.model.fe_plant import FEPlant
+from tflm_codegen.sim.motion import motion_profile, tip_force
 
 __all__ = [
     "ClosedLoop",
@@ -33,7 +34,6 @@ __all__ = [
     "reference_motion",
     "scored_rows",
     "simulate_truth",
-    "trapezoid",
 ]
 
 
@@ -101,40 +101,18 @@ class Estimates:
     deflection: np.ndarray
 
 
-def trapezoid(t: np.ndarray, distance: float, velocity: float, acceleration: float
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position (m, from 0), velocity (m/s) and acceleration (m/s²) of a trapezoid move.
-
-    Accelerate at ``acceleration`` to ``velocity``, cruise, decelerate, rest at
-    ``distance`` (signed); a triangle when the distance does not allow the velocity.
-    """
-    sign, d = np.sign(distance), abs(distance)
-    ramp = min(velocity / acceleration, np.sqrt(d / acceleration))
-    peak = acceleration * ramp
-    cruise = d / peak - ramp
-    t1, t2, t3 = ramp, ramp + cruise, 2.0 * ramp + cruise
-    a = np.select([t < t1, t < t2, t < t3], [acceleration, 0.0, -acceleration], 0.0)
-    before = np.clip(t, 0.0, t1)
-    during = np.clip(t - t1, 0.0, cruise)
-    braking = np.clip(t - t2, 0.0, ramp)
-    position = (0.5 * acceleration * before**2 + peak * during
-                + peak * braking - 0.5 * acceleration * braking**2)
-    v = acceleration * before - acceleration * braking
-    return sign * position, sign * v, sign * a
-
-
 def reference_motion(config: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                                                               np.ndarray]:
     """Reference position (m), velocity (m/s) and acceleration (m/s^2) of the move.
 
-    ``scenario.move``: the :func:`trapezoid`; otherwise the paper's profile, uniform
-    acceleration a for t < t_a, then constant velocity a t_a. Both start at the plant's
-    initial slider position ``initial_offset``.
+    ``scenario.move``: its profile (:func:`tflm_codegen.sim.motion.motion_profile`; a tap's
+    reference rests); otherwise the paper's profile, uniform acceleration a for t < t_a,
+    then constant velocity a t_a. Both start at the plant's initial slider position
+    ``initial_offset``.
     """
     sc = config.scenario
     if sc.move is not None:
-        position, velocity, acceleration = trapezoid(t, sc.move.distance, sc.move.velocity,
-                                                     sc.move.acceleration)
+        position, velocity, acceleration = motion_profile(sc.move, t, sc.duration)
         return sc.initial_offset + position, velocity, acceleration
     a, ta, z0 = sc.acceleration, sc.acceleration_time, sc.initial_offset
     accelerating = t < ta
@@ -166,8 +144,10 @@ class ClosedLoop:
     config's (nominal) plant even when ``plant`` is another arm (a scenario set's
     off-nominal plant: the controller does not know it). :meth:`sample` reads
     sample k (truth, measurements and the force computed from them); :meth:`advance` holds
-    that force over [t_k, t_k+1). The hardware-in-the-loop plant node and
-    :func:`simulate_truth` both run this loop.
+    that force over [t_k, t_k+1), and with a tap the sample's tip force
+    (:func:`tflm_codegen.sim.motion.tip_force`; neither the controller nor the observers
+    see it). The hardware-in-the-loop plant node and :func:`simulate_truth` both run this
+    loop.
     """
 
     def __init__(self, config: Config, plant: FEPlant | None = None) -> None:
@@ -178,6 +158,7 @@ class ClosedLoop:
         self._gains = (sc.controller_stiffness, sc.controller_damping)
         time = np.arange(self.steps) * self.sample_time
         self._z_ref, self._v_ref, a_ref = reference_motion(config, time)
+        self._tip_force = tip_force(sc.move, time, self.sample_time)
         self._feed_forward = (config.plant.total_mass * a_ref
                               + config.plant.guide_friction * self._v_ref)
         self._rows = self.plant.deflection_row([*config.observer.points, config.plant.length])
@@ -207,10 +188,10 @@ class ClosedLoop:
         return self._current
 
     def advance(self) -> None:
-        """Hold sample k's force over one sample time; move on to sample k + 1."""
+        """Hold sample k's forces over one sample time; move on to sample k + 1."""
         current = self.sample()
         self._z_meas_prev = current.measurements[0]
-        self._state = self.plant.step(self._state, current.force)
+        self._state = self.plant.step(self._state, current.force, self._tip_force[self.k])
         self._current = None
         self.k += 1
 

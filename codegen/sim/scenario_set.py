@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tflm_codegen.config.document import Config
+from tflm_codegen.config.motion import Motion
 from tflm_codegen.config.plant import PlantConfig
-from tflm_codegen.config.scenario import MoveConfig
 from tflm_codegen.config.tuning import ScenarioSetConfig
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.sim.executor import Executor, InProcess
@@ -39,8 +39,8 @@ class ScenarioCase:
     ----------
     plant : PlantConfig
         The truth plant.
-    move : MoveConfig or None
-        The trapezoid move (None: the config's move).
+    move : Motion or None
+        The motion: a point-to-point move, a scan or a tap (None: the config's move).
     tip_noise : float
         σ of the tip-deflection sensor, m.
     seed : int
@@ -48,12 +48,13 @@ class ScenarioCase:
     """
 
     plant: PlantConfig
-    move: MoveConfig | None
+    move: Motion | None
     tip_noise: float
     seed: int
 
     def label(self, nominal: PlantConfig) -> str:
-        """Short description, e.g. ``m_t 0.1 kg, E x1.1, F_c 0.6 N, σ_w 1e-4 m, a 100``."""
+        """Short description, e.g. ``m_t 0.1 kg, E x1.1, F_c 0.6 N, sigma_w 0.0001 m, scan 1 mm
+        0.5-30 Hz`` (the motion's :meth:`label`)."""
         parts = [f"m_t {self.plant.payload_mass:g} kg",
                  f"E x{self.plant.youngs_modulus / nominal.youngs_modulus:.3g}"]
         if self.plant.structural_damping != nominal.structural_damping:
@@ -62,15 +63,14 @@ class ScenarioCase:
             parts.append(f"F_c {self.plant.coulomb_friction:g} N")
         parts.append(f"sigma_w {self.tip_noise:g} m")
         if self.move is not None:
-            parts.append(f"move {self.move.distance:g} m at {self.move.velocity:g} m/s, "
-                         f"{self.move.acceleration:g} m/s2")
+            parts.append(self.move.label())
         return ", ".join(parts)
 
 
 def expand(config: Config, spec: ScenarioSetConfig) -> list[ScenarioCase]:
     """The cases of ``spec`` (product order: payload, E, damping, friction, noise, move)."""
     nominal = config.plant
-    moves: Sequence[MoveConfig | None] = spec.moves or (None,)
+    moves: Sequence[Motion | None] = spec.moves or (None,)
     cases = []
     for index, (payload, e_scale, damping, friction, noise, move) in enumerate(
             itertools.product(spec.payload_mass, spec.youngs_modulus_scale,

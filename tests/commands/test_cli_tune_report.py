@@ -6,6 +6,7 @@ import copy
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -13,9 +14,11 @@ from helpers.table1 import PLANT_YAML
 from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.output import MANIFEST
 from tflm_codegen.report.design_report import ESTIMATORS, build_report
 from tflm_codegen.report.paper_section4 import FIGURES, ROBUSTNESS_FIGURE
+from tflm_codegen.report.robustness import run_sweeps
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_section4.yaml"
 """The paper's route (K_p tuned with K_e fixed) on one scenario; the Kalman search over a
@@ -255,6 +258,27 @@ def test_report_robustness_sweeps_meet_the_design_report_at_the_nominal_arm(
     for column, name in ((2, "ILO"), (3, "CO"), (4, "static")):
         mean = sum(p["nrms"] for p in metrics[name]["points"]) / 2
         assert float(cells[column]) == pytest.approx(100 * mean, rel=5e-3)
+
+
+def test_robustness_sweeps_order_point_to_point_moves_scans_and_taps_apart(
+        tmp_path: Path) -> None:
+    """Point-to-point moves (trapezoids, S-curves, reversing) by acceleration; the set's
+    scans by amplitude and taps by impulse, each a sweep of its own."""
+    moves = [{"distance": 0.2, "velocity": 1.0, "acceleration": 30.0, "legs": 2},
+             {"kind": "tap", "impulse": 0.01, "time": 0.2},
+             {"kind": "scan", "amplitude": 2e-3, "start_frequency": 2, "end_frequency": 30},
+             {"distance": 0.1, "velocity": 0.5, "acceleration": 2.0, "jerk": 50.0},
+             {"kind": "tap", "impulse": -0.005, "time": 0.1},
+             {"kind": "scan", "amplitude": 1e-3, "start_frequency": 1, "end_frequency": 20}]
+    config = load_config(_write_config(tmp_path, tuning={"scenarios": {"moves": moves}}))
+    sweeps = run_sweeps(config, design_observer(config))
+    assert [(s.name, s.unit) for s in sweeps] == [
+        ("payload mass", "kg"), ("Young's modulus", "x nominal"), ("tip-sensor noise", "m"),
+        ("move acceleration", "m/s²"), ("scan amplitude", "m"), ("tap impulse", "N s")]
+    assert [s.levels.tolist() for s in sweeps[3:]] == [[2.0, 30.0], [1e-3, 2e-3],
+                                                       [-0.005, 0.01]]
+    for sweep in sweeps:
+        assert all(np.isfinite(e).all() and (e > 0).all() for e in sweep.errors.values())
 
 
 def test_report_default_folder_and_rerun(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

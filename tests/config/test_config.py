@@ -9,6 +9,7 @@ import pytest
 
 from helpers.table1 import PLANT, PLANT_YAML
 from tflm_codegen.config.document import load_config, parse_config
+from tflm_codegen.config.motion import MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.errors import ConfigError
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
@@ -168,6 +169,54 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
     (_with("tuning.scenarios", {"moves": []}),
      "tuning.scenarios.moves: is not a non-empty list"),
     (_with("tuning.scenarios", {"wind": [1]}), "tuning.scenarios.wind: unknown key"),
+    (_with("scenario.move", {"kind": "ramp"}),
+     "scenario.move.kind: 'ramp' is not a motion kind; point_to_point or scan or tap is "
+     "allowed"),
+    (_with("scenario.move", [0.5, 1.0, 2.0]),
+     "scenario.move: is a list; a mapping of keys is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": 1, "acceleration": 2, "jerk": 0}),
+     "scenario.move.jerk: 0 is out of range; a number > 0 is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": 1, "acceleration": 2, "legs": 0}),
+     "scenario.move.legs: 0 is out of range; an integer 1..1000 is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": 1, "acceleration": 2, "legs": 1.5}),
+     "scenario.move.legs: is a float; an integer 1..1000 is allowed"),
+    (_with("scenario.move", {"distance": 0.5, "velocity": 1, "acceleration": 2, "dwell": -1}),
+     "scenario.move.dwell: -1 is out of range; a number >= 0 is allowed"),
+    (_with("scenario.move", {"kind": "scan", "amplitude": 1e-3, "start_frequency": 1,
+                             "end_frequency": 30, "distance": 0.5}),
+     "scenario.move.distance: unknown key; keys allowed here: amplitude, end_frequency, kind, "
+     "start_frequency"),
+    (_with("scenario.move", {"kind": "scan", "amplitude": 1e-3, "start_frequency": 1,
+                             "end_frequency": 500}),
+     "scenario.move.end_frequency: 500 Hz is out of range; start_frequency = 1 Hz < "
+     "end_frequency < 500 Hz (the Nyquist frequency of observer.sample_time) is allowed"),
+    (_with("scenario.move", {"kind": "scan", "amplitude": 1e-3, "start_frequency": 30,
+                             "end_frequency": 20}),
+     "scenario.move.end_frequency: 20 Hz is out of range; start_frequency = 30 Hz <"),
+    (_with("scenario.move", {"kind": "scan", "amplitude": 0, "start_frequency": 1,
+                             "end_frequency": 20}),
+     "scenario.move.amplitude: 0 is out of range; a number > 0 is allowed"),
+    (_with("scenario.move", {"kind": "scan", "start_frequency": 1, "end_frequency": 20}),
+     "scenario.move.amplitude: is missing"),
+    (_with("scenario.move", {"kind": "tap", "impulse": 0, "time": 1.0}),
+     "scenario.move.impulse: is 0; a non-zero impulse in N s is allowed"),
+    (_with("scenario.move", {"kind": "tap", "impulse": 0.01, "time": 2.499}),
+     "scenario.move.time: 2.499 s is not within the scenario; 0 <= time <= "
+     "scenario.duration - width = 2.498 s is allowed"),
+    (_with("scenario.move", {"kind": "tap", "impulse": 0.01, "time": 1.0, "width": 0}),
+     "scenario.move.width: 0 is out of range; a number > 0 is allowed"),
+    (_with("scenario.move", {"kind": "tap", "impulse": 0.01, "time": 1.0, "jerk": 5}),
+     "scenario.move.jerk: unknown key; keys allowed here: impulse, kind, time, width"),
+    (_with("tuning.scenarios", {"moves": [
+        {"distance": 0.5, "velocity": 1, "acceleration": 2},
+        {"kind": "tap", "impulse": 0.01, "time": 1.0},
+        {"distance": 0.5, "velocity": 1, "acceleration": 2, "amplitude": 1e-3}]}),
+     "tuning.scenarios.moves[2].amplitude: unknown key; keys allowed here: acceleration, "
+     "distance, dwell, jerk, kind, legs, velocity"),
+    (_with("tuning.scenarios", {"moves": [{"kind": "tap", "impulse": 0.01, "time": -0.1}]}),
+     "tuning.scenarios.moves[0].time: -0.1 s is not within the scenario"),
+    (_with("tuning.scenarios", {"moves": [{"kind": "sweep"}]}),
+     "tuning.scenarios.moves[0].kind: 'sweep' is not a motion kind"),
     (_with("observer.riccati", {"Q": [1, 1, 0, 1], "R": 1}),
      "observer.riccati.Q: is not positive definite (smallest eigenvalue 0); a positive definite"),
     (_with("observer.riccati", {"Q": [[1, 2, 0, 0], [2, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
@@ -335,3 +384,40 @@ def test_pil_section_defaults_errors_and_hash() -> None:
                                 "pil.load_warning"), ("clock", 1, "pil.clock")):
         with pytest.raises(ConfigError, match=message):
             parse_config(_with(f"pil.{key}", value))
+
+
+def test_motions_of_every_kind_parse_with_their_defaults() -> None:
+    moves = [{"distance": -0.5, "velocity": 1, "acceleration": 30, "jerk": 2000, "legs": 2,
+              "dwell": 0.1},
+             {"kind": "point_to_point", "distance": 0.5, "velocity": 1, "acceleration": 30},
+             {"kind": "scan", "amplitude": 1e-3, "start_frequency": 0.5, "end_frequency": 30},
+             {"kind": "tap", "impulse": -0.01, "time": 0.8}]
+    cfg = parse_config(_with("tuning.scenarios", {"moves": moves}))
+    assert cfg.tuning.scenarios.moves == (
+        MoveConfig(-0.5, 1.0, 30.0, jerk=2000.0, legs=2, dwell=0.1),
+        MoveConfig(0.5, 1.0, 30.0, jerk=None, legs=1, dwell=0.0),
+        ScanConfig(amplitude=1e-3, start_frequency=0.5, end_frequency=30.0),
+        TapConfig(impulse=-0.01, time=0.8, width=0.002))
+    assert cfg.tuning.scenarios.size == 4
+    scan = parse_config(_with("scenario.move", moves[2])).scenario.move
+    assert scan == cfg.tuning.scenarios.moves[2]
+
+
+def test_a_plain_move_keeps_its_config_hash_and_the_new_keys_change_it() -> None:
+    plain = {"distance": 0.5, "velocity": 1, "acceleration": 30}
+    base = parse_config(_with("scenario.move", plain))
+    # the canonical values of a plain move are the three keys it always had
+    assert base.to_dict()["scenario"]["move"] == {"distance": 0.5, "velocity": 1.0,
+                                                  "acceleration": 30.0}
+    spelled_out = plain | {"kind": "point_to_point", "legs": 1, "dwell": 0}
+    assert parse_config(_with("scenario.move", spelled_out)).config_hash == base.config_hash
+    hashes = {base.config_hash}
+    for extra in ({"jerk": 2000}, {"legs": 2}, {"legs": 2, "dwell": 0.1}):
+        hashes.add(parse_config(_with("scenario.move", plain | extra)).config_hash)
+    for other in ({"kind": "scan", "amplitude": 1e-3, "start_frequency": 1, "end_frequency": 30},
+                  {"kind": "tap", "impulse": 0.01, "time": 1.0},
+                  {"kind": "tap", "impulse": 0.01, "time": 1.0, "width": 0.001}):
+        cfg = parse_config(_with("scenario.move", other))
+        assert cfg.to_dict()["scenario"]["move"]["kind"] == other["kind"]
+        hashes.add(cfg.config_hash)
+    assert len(hashes) == 7

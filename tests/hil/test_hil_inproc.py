@@ -34,7 +34,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import build_firmware, open_lane
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode
 from tflm_codegen.firmware_sim.hil.run import HilRun, run_hil
-from tflm_codegen.sim.scenario import estimate
+from tflm_codegen.sim.scenario import estimate, simulate_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
@@ -217,6 +217,26 @@ def test_can_fd_with_a_separate_force_frame(tmp_path: Path) -> None:
     co, ilo = run.records.metrics["CO"], run.records.metrics["ILO"]
     for c, i in zip(co["points"], ilo["points"], strict=True):
         assert c["rms"] / i["rms"] >= MIN_RATIO
+
+
+def test_a_tap_reaches_the_plant_node(tmp_path: Path) -> None:
+    """The plant node runs the scenario's ClosedLoop: a tap's tip force acts in the loop
+    (the truth is the simulated one, ringing from the blow) and the firmware follows it."""
+    config = tmp_path / "tap.yaml"
+    config.write_text(EXAMPLE.read_text().replace(
+        "scenario:\n", "scenario:\n  move: {kind: tap, impulse: 0.01, time: 0.3}\n", 1)
+        .replace("  acceleration:", "  # acceleration:")
+        .replace("  acceleration_time:", "  # acceleration_time:"))
+    run = run_hil(config, "inproc", "lockstep", steps=600)
+    truth = run.records.truth
+    expected = simulate_truth(load_config(config))
+    assert np.array_equal(truth.tip_deflection, expected.tip_deflection[:600])
+    assert np.abs(truth.tip_deflection[truth.time > 0.3]).max() > 1e-3
+    assert np.abs(truth.tip_deflection[truth.time <= 0.3]).max() < 1e-6
+    assert run.records.summary["counts"]["unanswered"] == 0
+    after = truth.time > 0.4
+    tip = run.records.estimates["ILO"].tip_deflection[after]
+    assert np.corrcoef(tip, truth.tip_deflection[after])[0, 1] > 0.9
 
 
 SHIPPED = ROOT / "examples" / "paper_table1.yaml"

@@ -1,4 +1,5 @@
-"""The closed-loop scenario: the paper's section 4 (CO vs ILO) and the trapezoid move."""
+"""The closed-loop scenario: the paper's section 4 (CO vs ILO), the trapezoid move, and the
+other motions (S-curve, reversing, scan, tap) in the loop."""
 
 from __future__ import annotations
 
@@ -9,15 +10,17 @@ import numpy as np
 import pytest
 
 from tflm_codegen.config.document import load_config
+from tflm_codegen.config.motion import MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.design.observer import design_observer
+from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.report.design_report import scenario_metrics
+from tflm_codegen.sim.motion import trapezoid
 from tflm_codegen.sim.scenario import (
     error_metrics,
     estimate,
     initial_estimate,
     reference_motion,
     simulate_truth,
-    trapezoid,
 )
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -115,3 +118,67 @@ def test_shipped_scenario_is_a_trapezoid_from_rest_observed_from_the_measured_st
     x0 = initial_estimate(7, truth.measurements[0], "measured")
     assert x0[0] == truth.measurements[0, 0] and not x0[1:].any()
     assert not initial_estimate(7, truth.measurements[0], "zero").any()
+
+
+def _with_move(config, move):
+    return replace(config, scenario=replace(config.scenario, move=move))
+
+
+def test_a_trapezoid_scenario_reference_is_the_trapezoid_bit_for_bit() -> None:
+    """The shipped scenario's reference, hence its closed loop (the plant step without a
+    tip force is unchanged too: tests/model), is what it was before the other motions."""
+    config = load_config(EXAMPLES / "paper_table1.yaml")
+    move = config.scenario.move
+    assert move == MoveConfig(0.5, 0.5, 2.0)              # jerk None, one leg, no dwell
+    offset = _with_move(config, move)
+    offset = replace(offset, scenario=replace(offset.scenario, initial_offset=0.3))
+    t = np.arange(2000) * config.observer.sample_time
+    z, v, a = trapezoid(t, move.distance, move.velocity, move.acceleration)
+    z_ref, v_ref, a_ref = reference_motion(offset, t)
+    assert np.array_equal(z_ref, 0.3 + z) and np.array_equal(v_ref, v)
+    assert np.array_equal(a_ref, a)
+
+
+@pytest.mark.parametrize("move", [
+    MoveConfig(0.3, 1.0, 30.0, jerk=2000.0, legs=3, dwell=0.1),
+    ScanConfig(amplitude=1e-3, start_frequency=1.0, end_frequency=30.0)])
+def test_the_slider_tracks_s_curves_reversing_moves_and_scans(move) -> None:
+    config = _with_move(load_config(EXAMPLES / "paper_table1.yaml"), move)
+    truth = simulate_truth(config)
+    z_ref, v_ref, _ = reference_motion(config, truth.time)
+    error = np.abs(truth.slider_position - z_ref)
+    assert np.abs(truth.tip_deflection).max() > 1e-4
+    if isinstance(move, MoveConfig):
+        assert error.max() < 0.05 * move.distance
+        assert z_ref[-1] == pytest.approx(move.distance)       # three legs end away
+        assert np.count_nonzero(np.diff(np.sign(v_ref[np.abs(v_ref) > 1e-9]))) == 2
+    else:
+        # the rigid PD loop follows the slow start (below 2 Hz); through the beam's
+        # resonance and above, the slider stays within the amplitude's order
+        assert error[truth.time < 0.45].max() < 0.1 * move.amplitude
+        assert np.abs(truth.slider_position).max() < 2.0 * move.amplitude
+
+
+def test_a_tap_rings_the_held_beam_and_only_the_plant_feels_it() -> None:
+    config = load_config(EXAMPLES / "paper_table1.yaml")
+    tapped = _with_move(config, TapConfig(impulse=0.01, time=0.8))
+    later = _with_move(config, TapConfig(impulse=0.01, time=1.5))
+    truth, other = simulate_truth(tapped), simulate_truth(later)
+    z_ref, v_ref, a_ref = reference_motion(tapped, truth.time)
+    assert np.all(z_ref == config.scenario.initial_offset) and not v_ref.any()
+    assert not a_ref.any()
+    before = truth.time < 0.8
+    for name in ("force", "slider_position", "tip_deflection", "measurements"):
+        assert np.array_equal(getattr(truth, name)[before], getattr(other, name)[before])
+    assert np.abs(truth.tip_deflection[before]).max() < 1e-5
+    ringing = truth.tip_deflection[(truth.time > 0.8) & (truth.time < 1.5)]
+    assert np.abs(ringing).max() > 1e-3
+    # the frequency lies between the slider-free and slider-locked first modes (PD-held)
+    crossings = np.flatnonzero(np.diff(np.signbit(ringing)))
+    frequency = 0.5 * (crossings.size - 1) / ((crossings[-1] - crossings[0]) * 1e-3)
+    plant = FEPlant(config.plant, config.observer.sample_time)
+    free, locked = (plant.natural_frequencies_hz(1, held)[0] for held in (False, True))
+    assert min(free, locked) * 0.98 < frequency < max(free, locked) * 1.02
+    # sample 800 (t = 0.8 s) is the first to hold the pulse: the truth differs from 0.801 s
+    changed = np.flatnonzero(truth.tip_deflection != other.tip_deflection)
+    assert truth.time[changed[0]] == pytest.approx(0.801)

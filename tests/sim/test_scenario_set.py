@@ -10,11 +10,19 @@ import pytest
 import scipy.linalg
 
 from tflm_codegen.config.document import load_config
+from tflm_codegen.config.motion import MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.sim.baselines import static_deflection, static_ratio
 from tflm_codegen.sim.executor import DaskExecutor, InProcess
 from tflm_codegen.sim.scenario import simulate_truth
-from tflm_codegen.sim.scenario_set import case_config, expand, simulate_case, simulate_cases, stack
+from tflm_codegen.sim.scenario_set import (
+    ScenarioCase,
+    case_config,
+    expand,
+    simulate_case,
+    simulate_cases,
+    stack,
+)
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 
@@ -78,3 +86,32 @@ def test_static_ratio_is_the_fe_plants_first_slider_locked_mode(config) -> None:
     truth = simulate_truth(config)
     assert static_deflection(config, truth) == pytest.approx(
         truth.measurements[:, 1:2] * (w[:-1] / w[-1]), rel=1e-6)
+
+
+def test_case_labels_name_the_motion(config) -> None:
+    plant = config.plant
+    labels = {move: ScenarioCase(plant, move, 0.0, 0).label(plant) for move in (
+        MoveConfig(0.5, 1.0, 30.0, jerk=2000.0, legs=2),
+        MoveConfig(-0.3, 0.5, 2.0, legs=3, dwell=0.1),
+        ScanConfig(amplitude=1e-3, start_frequency=0.5, end_frequency=30.0),
+        TapConfig(impulse=0.01, time=0.8), TapConfig(impulse=-0.004, time=1.0, width=0.001))}
+    assert list(labels.values()) == [
+        "m_t 0.2 kg, E x1, sigma_w 0 m, move 0.5 m at 1 m/s, 30 m/s2, j 2000, x2 legs",
+        "m_t 0.2 kg, E x1, sigma_w 0 m, move -0.3 m at 0.5 m/s, 2 m/s2, x3 legs, dwell 0.1 s",
+        "m_t 0.2 kg, E x1, sigma_w 0 m, scan 1 mm 0.5-30 Hz",
+        "m_t 0.2 kg, E x1, sigma_w 0 m, tap 0.01 N s at 0.8 s",
+        "m_t 0.2 kg, E x1, sigma_w 0 m, tap -0.004 N s at 1 s, 1 ms"]
+
+
+def test_a_tap_in_a_set_hits_the_cases_own_plant(config) -> None:
+    """The tip force goes through the case's (off-nominal, friction) truth plant."""
+    tap = TapConfig(impulse=0.01, time=0.8)
+    nominal = ScenarioCase(config.plant, tap, 0.0, 0)
+    sticky = replace(nominal, plant=replace(config.plant, coulomb_friction=0.6))
+    for case in (nominal, sticky):
+        truth = simulate_case(config, case)
+        after = truth.time > 0.8
+        assert np.abs(truth.tip_deflection[after]).max() > 1e-3
+        assert np.abs(truth.tip_deflection[~after]).max() < 1e-5
+    held = simulate_case(config, sticky)
+    assert np.ptp(held.slider_position) < np.ptp(simulate_case(config, nominal).slider_position)
