@@ -18,6 +18,7 @@ shipped gains do when the arm is not the one they were designed for.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,10 @@ LEVELS = 5
 _DEFAULT_MOVES = tuple(MoveConfig(distance=0.5, velocity=v, acceleration=a)
                        for v, a in ((0.5, 2.0), (1.0, 10.0), (1.0, 30.0), (1.0, 60.0),
                                     (1.0, 100.0)))
+_MOTION_SWEEPS = ((MoveConfig, "move acceleration", "m/s²", "acceleration"),
+                  (ScanConfig, "scan amplitude", "m", "amplitude"),
+                  (TapConfig, "tap impulse", "N s", "impulse"))
+"""(motion type, sweep, unit, the level's field) of the motion sweeps."""
 ESTIMATORS = ("ILO", "CO", "static")
 
 
@@ -94,16 +99,12 @@ def _cases(config: Config) -> list[tuple[str, str, float, ScenarioCase]]:
 def _motion_levels(moves: tuple[Motion, ...] | None) -> list[tuple[str, str, float, Motion]]:
     """(sweep, unit, level, motion) of the motion sweeps: point-to-point moves by
     acceleration (default :data:`_DEFAULT_MOVES`), scans by amplitude, taps by impulse."""
-    moves = moves or ()
-    point_to_point = [m for m in moves if isinstance(m, MoveConfig)] or list(_DEFAULT_MOVES)
-    levels = [("move acceleration", "m/s²", m.acceleration, m)
-              for m in sorted(point_to_point, key=lambda m: m.acceleration)]
-    levels += [("scan amplitude", "m", m.amplitude, m)
-               for m in sorted((m for m in moves if isinstance(m, ScanConfig)),
-                               key=lambda m: m.amplitude)]
-    levels += [("tap impulse", "N s", m.impulse, m)
-               for m in sorted((m for m in moves if isinstance(m, TapConfig)),
-                               key=lambda m: m.impulse)]
+    levels = []
+    for kind, name, unit, key in _MOTION_SWEEPS:
+        picked = [m for m in moves or () if isinstance(m, kind)]
+        if kind is MoveConfig and not picked:
+            picked = list(_DEFAULT_MOVES)
+        levels += [(name, unit, getattr(m, key), m) for m in sorted(picked, key=attrgetter(key))]
     return levels
 
 
