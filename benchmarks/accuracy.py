@@ -9,11 +9,20 @@ trapezoid moves of 0.3–0.6 m (either way) at 0.5–1 m/s and 2–100 m/s², Co
 mesh (the tuning used 10) and new noise seeds; plus the cases of the issue's table
 (nominal, noise 5e-5 / 1e-4 m, payload 0.12 kg, moves at 60 and 100 m/s²).
 
+The motions a drive makes besides (issue 20), on arms drawn the same way and with their
+own generator, so the draws above stay what they were (:func:`motion_cases`):
+jerk-limited S-curves (point-to-point), reversing moves (2–4 legs, some with dwell, some
+S-curves), scans (0.05–3 mm, 0.5–2 Hz up to 20–40 Hz, Coulomb friction 0.01–0.6 N) and
+taps on the held slider (0.002–0.02 N s, some with 0.3–0.6 N of Coulomb friction); scan
+amplitudes and tap impulses are log-uniform within equal log-strata of their ranges, so
+the few draws span them. None of these is in the example's tuning set.
+
 Each estimator's score is the normalized RMS error RMS(ŵ − w)/RMS(w) at 0.4 and 0.5 m
 after t = 0.5 s (:mod:`tflm_codegen.firmware_sim.toolchain.accuracy`). It prints one row per
 case, the geometric-mean ratios against the static estimate and the conventional
-observer measured in the same run, PASS/FAIL against the targets of the issue, and exits
-with status 1 when one is missed.
+observer measured in the same run, overall and per class of motion (point_to_point,
+reversing, scan, tap), PASS/FAIL of the overall figures against the targets of issue 9,
+and exits with status 1 when one is missed.
 
 A second table (reported, not scored) shows where a normalized error stops being a
 property of the estimator: gentle moves (0.5–1 m/s², 0.05–0.3 m) with the tip sensor at
@@ -21,7 +30,7 @@ its 1e-4 m limit, where the vibration is a few sensor σ. Its last column is the
 RMS vibration over σ_w; the static estimate's error there is about σ_w / RMS(w(L)) and
 the ILO's a fixed share of it.
 
-Run: ``python3 benchmarks/accuracy.py [--cases N] [--workers W]`` (~1 min for 40 cases).
+Run: ``python3 benchmarks/accuracy.py [--cases N] [--workers W]`` (~1 min for 68 cases on 2 cores).
 """
 
 from __future__ import annotations
@@ -35,12 +44,13 @@ from pathlib import Path
 import numpy as np
 
 from tflm_codegen.config.document import load_config
-from tflm_codegen.config.motion import MoveConfig
+from tflm_codegen.config.motion import Motion, MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.toolchain import programs
 from tflm_codegen.firmware_sim.toolchain.accuracy import score_case, summarize
 from tflm_codegen.sim.executor import open_executor
+from tflm_codegen.sim.motion import move_duration
 from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,6 +61,10 @@ TARGETS = {"gmean_ilo_static": 0.6, "worst_ilo_static": 1.1, "gmean_ilo_co": 0.5
 the largest ILO error (normalized RMS)."""
 SEED = 20261216
 TRUTH_ELEMENTS = 30
+CLASSES = ("point_to_point", "reversing", "scan", "tap")
+"""Classes of motion of the per-class summary (:func:`motion_class`)."""
+MOTION_COUNTS = {"s_curve": 6, "reversing": 10, "scan": 8, "tap": 4}
+"""Cases of each kind drawn by :func:`motion_cases`."""
 
 
 def issue_cases(config) -> list[tuple[str, ScenarioCase]]:
@@ -68,24 +82,101 @@ def issue_cases(config) -> list[tuple[str, ScenarioCase]]:
     ]
 
 
+def _plant(rng: np.random.Generator, nominal, coulomb: tuple[float, float] | None):
+    """An arm drawn inside the envelope; Coulomb friction uniform in ``coulomb`` (N) or 0."""
+    return replace(nominal, payload_mass=rng.uniform(0.1, 0.4),
+                   youngs_modulus=nominal.youngs_modulus * rng.uniform(0.9, 1.1),
+                   structural_damping=rng.uniform(0.005, 0.05),
+                   coulomb_friction=rng.uniform(*coulomb) if coulomb else 0.0,
+                   fe_elements=TRUTH_ELEMENTS)
+
+
+def _tip_noise(rng: np.random.Generator) -> float:
+    """σ_w of a drawn case: 0, uniform up to 1e-4 m, or 1e-4 m."""
+    return float(rng.choice([0.0, rng.uniform(0.0, 1e-4), 1e-4]))
+
+
+def _log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    return float(np.exp(rng.uniform(np.log(low), np.log(high))))
+
+
+def _log_stratum(rng: np.random.Generator, low: float, high: float, i: int, n: int) -> float:
+    """Log-uniform in the i-th of n equal log-strata of [low, high] (n draws span it)."""
+    ratio = high / low
+    return _log_uniform(rng, low * ratio ** (i / n), low * ratio ** ((i + 1) / n))
+
+
 def drawn_cases(config, count: int) -> list[tuple[str, ScenarioCase]]:
     """``count`` cases drawn uniformly (log-uniform acceleration) inside the envelope."""
     rng = np.random.default_rng(SEED)
     nominal = config.plant
     cases = []
     for i in range(count):
-        plant = replace(nominal, payload_mass=rng.uniform(0.1, 0.4),
-                        youngs_modulus=nominal.youngs_modulus * rng.uniform(0.9, 1.1),
-                        structural_damping=rng.uniform(0.005, 0.05),
-                        coulomb_friction=rng.uniform(0.0, 0.6) if i % 2 else 0.0,
-                        fe_elements=TRUTH_ELEMENTS)
+        plant = _plant(rng, nominal, (0.0, 0.6) if i % 2 else None)
         move = MoveConfig(distance=rng.uniform(0.3, 0.6) * rng.choice([-1.0, 1.0]),
                           velocity=rng.uniform(0.5, 1.0),
-                          acceleration=float(np.exp(rng.uniform(np.log(2.0), np.log(100.0)))))
-        noise = float(rng.choice([0.0, rng.uniform(0.0, 1e-4), 1e-4]))
-        case = ScenarioCase(plant, move, noise, SEED + 100 + i)
+                          acceleration=_log_uniform(rng, 2.0, 100.0))
+        case = ScenarioCase(plant, move, _tip_noise(rng), SEED + 100 + i)
         cases.append((case.label(nominal), case))
     return cases
+
+
+def _short(value: float) -> float:
+    """``value`` to 3 significant digits (readable labels)."""
+    return float(f"{value:.3g}")
+
+
+def _point_to_point(rng: np.random.Generator, distance: tuple[float, float], jerk: bool,
+                    legs: int, dwell: float, duration: float) -> MoveConfig:
+    """A move at 0.5–1 m/s and 5–100 m/s² (jerk: ramps of 5–50 ms), either way; its
+    distance halved until all legs end 0.2 s before ``duration``."""
+    velocity, acceleration = _short(rng.uniform(0.5, 1.0)), _short(_log_uniform(rng, 5.0, 100.0))
+    move = MoveConfig(distance=_short(rng.uniform(*distance) * rng.choice([-1.0, 1.0])),
+                      velocity=velocity, acceleration=acceleration,
+                      jerk=_short(acceleration / rng.uniform(0.005, 0.05)) if jerk else None,
+                      legs=legs, dwell=dwell)
+    while move_duration(move) > duration - 0.2:
+        move = replace(move, distance=_short(move.distance / 2.0))
+    return move
+
+
+def motion_cases(config) -> list[tuple[str, ScenarioCase]]:
+    """The motions besides trapezoids (:data:`MOTION_COUNTS`), on drawn arms."""
+    rng = np.random.default_rng(SEED + 20)
+    nominal, duration = config.plant, config.scenario.duration
+    drawn: list[tuple[Motion, tuple[float, float] | None]] = []
+    for _ in range(MOTION_COUNTS["s_curve"]):
+        drawn.append((_point_to_point(rng, (0.3, 0.6), True, 1, 0.0, duration), None))
+    for i in range(MOTION_COUNTS["reversing"]):
+        dwell = _short(rng.uniform(0.05, 0.2)) if i % 2 else 0.0
+        move = _point_to_point(rng, (0.1, 0.3), i % 3 == 0, int(rng.integers(2, 5)), dwell,
+                               duration)
+        drawn.append((move, (0.0, 0.6) if i % 4 == 1 else None))
+    for i in range(MOTION_COUNTS["scan"]):
+        scan = ScanConfig(amplitude=_short(_log_stratum(rng, 0.05e-3, 3e-3, i,
+                                                        MOTION_COUNTS["scan"])),
+                          start_frequency=_short(rng.uniform(0.5, 2.0)),
+                          end_frequency=_short(rng.uniform(20.0, 40.0)))
+        drawn.append((scan, (0.01, 0.6)))
+    for i in range(MOTION_COUNTS["tap"]):
+        impulse = _log_stratum(rng, 0.002, 0.02, i, MOTION_COUNTS["tap"])
+        tap = TapConfig(impulse=_short(impulse * rng.choice([-1.0, 1.0])),
+                        time=_short(rng.uniform(0.6, 1.2)))
+        drawn.append((tap, (0.3, 0.6) if i % 2 else None))
+    cases = []
+    for i, (motion, coulomb) in enumerate(drawn):
+        case = ScenarioCase(_plant(rng, nominal, coulomb), motion, _tip_noise(rng),
+                            SEED + 1000 + i)
+        cases.append((case.label(nominal), case))
+    return cases
+
+
+def motion_class(case: ScenarioCase) -> str:
+    """``point_to_point`` (one leg), ``reversing`` (more), ``scan`` or ``tap``."""
+    move = case.move
+    if isinstance(move, MoveConfig):
+        return "reversing" if move.legs > 1 else "point_to_point"
+    return move.kind
 
 
 def gentle_cases(config) -> list[tuple[str, ScenarioCase]]:
@@ -108,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     config = load_config(EXAMPLE)
     design = design_observer(config)
-    cases = issue_cases(config) + drawn_cases(config, args.cases)
+    cases = issue_cases(config) + drawn_cases(config, args.cases) + motion_cases(config)
     gentle = gentle_cases(config)
     executor = open_executor(None, args.workers)
     try:
@@ -133,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
           f"ILO/static {summary['gmean_ilo_static']:.3f}, worst {summary['worst_ilo_static']:.3f}; "
           f"geometric mean ILO/CO {summary['gmean_ilo_co']:.3f}; largest ILO error "
           f"{100 * summary['max_ilo']:.2f} % (static: {100 * summary['max_static']:.2f} %)")
+    _print_classes(cases, scores)
     print("\nlow excitation at the tip sensor's noise limit (not scored: outside the spread)")
     print("| case | ILO % | CO % | static % | ILO / static | RMS w(L) / sigma_w |\n"
           "|---|---:|---:|---:|---:|---:|")
@@ -148,6 +240,21 @@ def main(argv: list[str] | None = None) -> int:
         missed += not ok
         print(f"{'PASS' if ok else 'FAIL'}: {key} = {summary[key]:.4g} (target <= {limit:g})")
     return 1 if missed else 0
+
+
+def _print_classes(cases: list[tuple[str, ScenarioCase]], scores: list) -> None:
+    """The summary of each class of motion (:data:`CLASSES`) that has cases."""
+    print("\nper class of motion (the targets above are of all cases)")
+    print("| class | cases | geometric mean ILO / static | worst ILO / static | geometric mean "
+          "ILO / CO | largest ILO % | largest static % |\n|---|---:|---:|---:|---:|---:|---:|")
+    for name in CLASSES:
+        picked = [s for (_, case), s in zip(cases, scores, strict=True)
+                  if motion_class(case) == name]
+        if picked:
+            part = summarize(picked)
+            print(f"| {name} | {len(picked)} | {part['gmean_ilo_static']:.3f} | "
+                  f"{part['worst_ilo_static']:.3f} | {part['gmean_ilo_co']:.3f} | "
+                  f"{100 * part['max_ilo']:.2f} | {100 * part['max_static']:.2f} |")
 
 
 def _pair(values: np.ndarray) -> str:
