@@ -21,8 +21,10 @@ Each estimator's score is the normalized RMS error RMS(ŵ − w)/RMS(w) at 0.4 a
 after t = 0.5 s (:mod:`tflm_codegen.firmware_sim.toolchain.accuracy`). It prints one row per
 case, the geometric-mean ratios against the static estimate and the conventional
 observer measured in the same run, overall and per class of motion (point_to_point,
-reversing, scan, tap), PASS/FAIL of the overall figures against the targets of issue 9,
-and exits with status 1 when one is missed.
+reversing, scan, tap), the calibration of the error bars (measured RMS error against the
+predicted σ of each case, :func:`_print_calibration`), PASS/FAIL against the targets of
+issue 20 (:data:`TARGETS`, :data:`CLASS_LIMITS`), and exits with status 1 when one is
+missed.
 
 A second table (reported, not scored) shows where a normalized error stops being a
 property of the estimator: gentle moves (0.5–1 m/s², 0.05–0.3 m) with the tip sensor at
@@ -45,6 +47,7 @@ import numpy as np
 
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.motion import Motion, MoveConfig, ScanConfig, TapConfig
+from tflm_codegen.design.error_bars import error_bars
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.toolchain import programs
@@ -55,10 +58,13 @@ from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
-TARGETS = {"gmean_ilo_static": 0.6, "worst_ilo_static": 1.1, "gmean_ilo_co": 0.5,
-           "max_ilo": 0.10}
-"""Upper limits (issue 9): geometric mean and worst ILO/static, geometric mean ILO/CO, and
-the largest ILO error (normalized RMS)."""
+TARGETS = {"gmean_ilo_static": 0.5, "worst_ilo_static": 1.0, "gmean_ilo_co": 0.5}
+"""Upper limits over every case (issue 20; the CO's from issue 9): geometric mean and worst
+ILO/static, geometric mean ILO/CO."""
+CLASS_LIMITS = {"point_to_point": 0.05, "reversing": 0.05, "scan": 0.15, "tap": 0.15}
+"""Largest ILO error (normalized RMS) allowed in each class of motion (issue 20)."""
+CALIBRATION_FACTOR = 2.0
+"""An error bar is calibrated on a case when measured / predicted lies within this factor."""
 SEED = 20261216
 TRUTH_ELEMENTS = 30
 CLASSES = ("point_to_point", "reversing", "scan", "tap")
@@ -194,10 +200,13 @@ def gentle_cases(config) -> list[tuple[str, ScenarioCase]]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=34, help="drawn cases (default 34)")
+    parser.add_argument("--config", type=Path, default=EXAMPLE,
+                        help="the config whose generated C is scored (default the shipped "
+                             "example; the cases are drawn around its plant)")
     parser.add_argument("--workers", type=int, default=None,
                         help="Dask workers for the truth runs (default one per CPU)")
     args = parser.parse_args(argv)
-    config = load_config(EXAMPLE)
+    config = load_config(args.config)
     design = design_observer(config)
     cases = issue_cases(config) + drawn_cases(config, args.cases) + motion_cases(config)
     gentle = gentle_cases(config)
@@ -209,11 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         out = work / "out"
-        generate(EXAMPLE, out)
+        generate(args.config, out)
         executable = programs.build_host(programs.OBSERVER_REPLAY, out, work / "host")
         every = [score_case(config, design, executable, work, truth, 0.5) for truth in truths]
     scores, gentle_scores = every[:len(cases)], every[len(cases):]
-    print(f"accuracy of {EXAMPLE.name}'s generated C (host build), normalized RMS error at "
+    print(f"accuracy of {args.config.name}'s generated C (host build), normalized RMS error at "
           f"{', '.join(f'{x:g}' for x in config.observer.points)} m after t = 0.5 s")
     print("| case | ILO % | CO % | static % | ILO / static |\n|---|---:|---:|---:|---:|")
     for (label, _), s in zip(cases, scores, strict=True):
@@ -224,7 +233,8 @@ def main(argv: list[str] | None = None) -> int:
           f"ILO/static {summary['gmean_ilo_static']:.3f}, worst {summary['worst_ilo_static']:.3f}; "
           f"geometric mean ILO/CO {summary['gmean_ilo_co']:.3f}; largest ILO error "
           f"{100 * summary['max_ilo']:.2f} % (static: {100 * summary['max_static']:.2f} %)")
-    _print_classes(cases, scores)
+    classes = _print_classes(cases, scores)
+    _print_calibration(config, design, cases, scores)
     print("\nlow excitation at the tip sensor's noise limit (not scored: outside the spread)")
     print("| case | ILO % | CO % | static % | ILO / static | RMS w(L) / sigma_w |\n"
           "|---|---:|---:|---:|---:|---:|")
@@ -235,26 +245,78 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {label} | {_pair(s.ilo)} | {_pair(s.co)} | {_pair(s.static)} | "
               f"{' / '.join(f'{r:.2f}' for r in s.ilo / s.static)} | {snr:.1f} |")
     missed = 0
-    for key, limit in TARGETS.items():
-        ok = summary[key] <= limit
+    checks = [(key, summary[key], limit) for key, limit in TARGETS.items()]
+    checks += [(f"max_ilo[{name}]", classes[name]["max_ilo"], CLASS_LIMITS[name])
+               for name in CLASSES if name in classes]
+    for key, value, limit in checks:
+        ok = value <= limit
         missed += not ok
-        print(f"{'PASS' if ok else 'FAIL'}: {key} = {summary[key]:.4g} (target <= {limit:g})")
+        print(f"{'PASS' if ok else 'FAIL'}: {key} = {value:.4g} (target <= {limit:g})")
     return 1 if missed else 0
 
 
-def _print_classes(cases: list[tuple[str, ScenarioCase]], scores: list) -> None:
-    """The summary of each class of motion (:data:`CLASSES`) that has cases."""
+def _print_calibration(config, design, cases: list[tuple[str, ScenarioCase]],
+                       scores: list) -> None:
+    """Measured RMS error of the ILO at each point against its error bar on that case.
+
+    The predicted σ of a case is the sensor-noise part of the error bar
+    (:mod:`tflm_codegen.design.error_bars`) at the case's own sensor noise: the design's
+    noise gains times the scenario's σ_Z and the case's σ_w, root sum of squares. Cases
+    outside :data:`CALIBRATION_FACTOR` are listed: above it the model's error (an
+    off-nominal arm, friction, a motion or blow the model does not know) dominates the
+    noise, which no error bar of the design holds.
+    """
+    bars = error_bars(config, design)
+    gains = bars.noise_gain[3:]                        # the rows of the points
+    sigma_z = config.scenario.noise.slider_position
+    print(f"\nerror bars: the design's sigma at its sensor specs "
+          f"({bars.sensor_sigma[0]:g} / {bars.sensor_sigma[1]:g} m): "
+          f"{' / '.join(f'{1e6 * v:.1f}' for v in bars.sigma[3:])} um; per case, the measured "
+          f"RMS error against the sensor part at the case's noise (sigma_Z {sigma_z:g} m, "
+          "its sigma_w)")
+    print(f"| class | cases x points | within x{CALIBRATION_FACTOR:g} | above (model error) | "
+          "below | median measured / predicted |\n|---|---:|---:|---:|---:|---:|")
+    outside = []
+    for name in CLASSES:
+        ratios = []
+        for (label, case), score in zip(cases, scores, strict=True):
+            if motion_class(case) != name:
+                continue
+            predicted = np.hypot(gains[:, 0] * sigma_z, gains[:, 1] * case.tip_noise)
+            ratio = score.ilo_rms / predicted
+            ratios.append(ratio)
+            if np.any(np.abs(np.log(ratio)) > np.log(CALIBRATION_FACTOR)):
+                outside.append((label, score.ilo_rms, predicted))
+        if ratios:
+            r = np.concatenate(ratios)
+            within = int(np.count_nonzero(np.abs(np.log(r)) <= np.log(CALIBRATION_FACTOR)))
+            print(f"| {name} | {r.size} | {within} | "
+                  f"{int(np.count_nonzero(r > CALIBRATION_FACTOR))} | "
+                  f"{int(np.count_nonzero(r < 1 / CALIBRATION_FACTOR))} | {np.median(r):.2f} |")
+    print(f"\ncases outside x{CALIBRATION_FACTOR:g} (RMS error measured / predicted, um, "
+          "per point)")
+    for label, measured, predicted in outside:
+        print(f"  {label}: " + ", ".join(f"{1e6 * m:.3g} / {1e6 * p:.3g}"
+                                          for m, p in zip(measured, predicted, strict=True)))
+
+
+def _print_classes(cases: list[tuple[str, ScenarioCase]],
+                   scores: list) -> dict[str, dict[str, float]]:
+    """Print the summary of each class of motion (:data:`CLASSES`) that has cases; return
+    them by class (:func:`summarize`)."""
     print("\nper class of motion (the targets above are of all cases)")
     print("| class | cases | geometric mean ILO / static | worst ILO / static | geometric mean "
           "ILO / CO | largest ILO % | largest static % |\n|---|---:|---:|---:|---:|---:|---:|")
+    classes = {}
     for name in CLASSES:
         picked = [s for (_, case), s in zip(cases, scores, strict=True)
                   if motion_class(case) == name]
         if picked:
-            part = summarize(picked)
+            part = classes[name] = summarize(picked)
             print(f"| {name} | {len(picked)} | {part['gmean_ilo_static']:.3f} | "
                   f"{part['worst_ilo_static']:.3f} | {part['gmean_ilo_co']:.3f} | "
                   f"{100 * part['max_ilo']:.2f} | {100 * part['max_static']:.2f} |")
+    return classes
 
 
 def _pair(values: np.ndarray) -> str:

@@ -7,10 +7,15 @@
 #   payload 0.1-0.4 kg; Young's modulus +-10 %; Coulomb guide friction up to 0.6 N;
 #   point-to-point moves up to a = 100 m/s^2, v = 1 m/s;
 #   the observer started at the measured slider position (<name>_init(s, Z measured)).
-#   Its normalized errors hold where the move excites the beam above the tip sensor's
-#   noise: below a tip RMS vibration of about 6.5 sigma_w (very short or gentle moves at
-#   the 1e-4 m sensor) they pass 10 %, at about 0.65 of the static estimate's
-#   (python3 benchmarks/accuracy.py, second table; docs/benchmarks.md).
+#   Checked, not tuned, on the motions a drive makes besides (python3
+#   benchmarks/accuracy.py: S-curves, reversing moves, scans of 0.05-3 mm and tip taps,
+#   with Coulomb friction): reversing moves hold like point-to-point ones; scans and taps
+#   are the weakest class (a 0.056 mm scan 1.44x the static estimate's error, a tap 1.30x;
+#   docs/benchmarks.md).
+#   Every estimate's error bar (check; the header tflm.h) is its noise floor: the 1 um
+#   encoder alone gives 7.2 / 5.4 um at 0.4 / 0.5 m, the tip sensor 0.30 / 0.44 of its
+#   sigma; a motion whose deflection is not well above that floor is not estimated to a
+#   small normalized error (nor by the static estimate when sigma_w is large).
 # Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
 # two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:

@@ -30,11 +30,13 @@ __all__ = ["CaseScore", "score_case", "summarize"]
 
 @dataclass(frozen=True)
 class CaseScore:
-    """Normalized RMS errors (one value per point) of the three estimators on one run."""
+    """Normalized RMS errors (one value per point) of the three estimators on one run, and
+    the ILO's RMS error itself (m per point: what an error bar predicts)."""
 
     ilo: np.ndarray
     co: np.ndarray
     static: np.ndarray
+    ilo_rms: np.ndarray
 
 
 def _nrms(estimated: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -55,8 +57,10 @@ def score_case(config: Config, design: ObserverDesign, executable: Path, work: P
     true = truth.deflection[scored]
     co = estimate(conventional_design(config, design), truth, config.observer.points,
                   "measured").deflection
+    ilo_error = ilo[first - 1:] - true
     return CaseScore(ilo=_nrms(ilo[first - 1:], true), co=_nrms(co[scored], true),
-                     static=_nrms(static_deflection(config, truth)[scored], true))
+                     static=_nrms(static_deflection(config, truth)[scored], true),
+                     ilo_rms=np.sqrt(np.mean(ilo_error**2, axis=0)))
 
 
 def summarize(scores: list[CaseScore]) -> dict[str, float]:

@@ -155,7 +155,8 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
     (EXAMPLE.read_text().replace("length: 0.635 ", f"length: {'9' * 400} "),
      "error: plant.length: is too large for a float; a finite number is allowed"),
     (EXAMPLE.read_text().replace("length: 0.635 ", "length: !!float abc "),
-     "at line 26, column 11: 'abc' is not a float"),
+     f"at line {EXAMPLE.read_text().splitlines().index('  length: 0.635             # L_b m') + 1}"
+     ", column 11: 'abc' is not a float"),
     (EXAMPLE.read_text() + "? [1, 2]\n: 3\n",
      "a key is a list or a mapping (keys are names)"),
     (EXAMPLE.read_text() + "deep: " + "[" * 1200 + "]" * 1200 + "\n",

@@ -1,0 +1,159 @@
+"""Designs for stick-slip and taps (issue 20 item 2), on the accuracy benchmark's cases.
+
+Each candidate observer runs (the float64 reference, which gives the generated C's
+figures to the printed digits) on the 68 truth runs of ``benchmarks/accuracy.py``
+(point-to-point, reversing, scan and tap classes; FE truth of 30 elements, none of them
+in any candidate's tuning set). Printed per class: geometric mean and worst ILO/static,
+largest ILO error, each next to the shipped design measured in the same run.
+
+Candidates (the weights are the results stated; the shipped example's model and noise):
+
+* ``shipped``: ``examples/paper_table1.yaml`` as it is;
+* ``drift x8`` / ``drift x24``: its force-disturbance random walk at 10 and 30 N/s/√Hz;
+* ``retuned``: the weights ``tflm-codegen tune`` found (J 0.510, 39 s) with the example's
+  ``tuning.scenarios.moves`` extended by ``{distance: 0.2, velocity: 0.6, acceleration:
+  20, jerk: 1000, legs: 3}``, scans ``{kind: scan, amplitude: 1e-4 / 1e-3,
+  start_frequency: 1, end_frequency: 30}`` and ``{kind: tap, impulse: 0.005, time: 0.8}``
+  (112 cases) and ``error_limit: 100`` (at 0.1 mm every estimator passes 100 %, and the
+  soft limit then decides alone);
+* ``kinematic``: the slider as a kinematic chain (Z̈ = a, a a random walk of 2.5e4 m/s³/√Hz,
+  the beam driven by a through its inertial coupling, the force not used), mode weights
+  0.82 and 0.069 (Nelder–Mead on every fourth case of that set);
+* ``scheduled``: the shipped gains while |dẐ/dt| ≥ 0.02 m/s, the ``retuned`` gains below
+  (the gain set chosen each sample from the estimate before the step).
+
+Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~2 min on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import accuracy
+
+from tflm_codegen.config.document import Config, load_config
+from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.model.modal import ModalModel, build_model
+from tflm_codegen.sim.baselines import static_deflection
+from tflm_codegen.sim.executor import open_executor
+from tflm_codegen.sim.scenario import Trajectory, estimate, initial_estimate
+from tflm_codegen.sim.scenario_set import simulate_cases
+
+RETUNED = KalmanConfig(force=0.006498283936654323,
+                       modes=(0.28778095539915344, 0.004919769869301236),
+                       force_drift=2.4633542839702867)
+KINEMATIC = KalmanConfig(force=1e-9, modes=(10**-0.0837, 10**-1.1591), force_drift=10**4.3936)
+SWITCH_VELOCITY = 0.02
+"""|dẐ/dt| in m/s below which the scheduled observer uses the retuned gains."""
+
+Estimator = Callable[[Trajectory], np.ndarray]
+"""A candidate: the deflection estimates (N, n_points) of a truth run."""
+
+
+def kinematic_model(config: Config) -> ModalModel:
+    """The example's model with the slider as a kinematic chain: Z̈ = a (the last state,
+    in the place of the force disturbance), q̈ = M_qq⁻¹ (K q + N q̇ − b a); no force input."""
+    model = build_model(config.plant, config.model)
+    n = model.modes
+    Mqq, coupling = model.M[1:, 1:], model.M[1:, 0]
+    A = np.zeros_like(model.A)
+    A[:n + 1, n + 1:2 * n + 2] = np.eye(n + 1)
+    A[n + 1, -1] = 1.0
+    beam = slice(n + 2, 2 * n + 2)
+    A[beam, 1:n + 1] = np.linalg.solve(Mqq, model.K[1:, 1:])
+    A[beam, beam] = np.linalg.solve(Mqq, model.N[1:, 1:])
+    A[beam, -1] = -np.linalg.solve(Mqq, coupling)
+    return replace(model, A=A, B=np.zeros_like(model.B))
+
+
+def fixed(config: Config, design: ObserverDesign) -> Estimator:
+    return lambda truth: estimate(design, truth, config.observer.points, "measured").deflection
+
+
+def scheduled(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Estimator:
+    """The gains of ``slow`` while |dẐ/dt| of the estimate is below :data:`SWITCH_VELOCITY`."""
+    model = moving.model
+    rows = model.deflection_rows(config.observer.points)
+
+    def run(truth: Trajectory) -> np.ndarray:
+        x = initial_estimate(model.state_dim, truth.measurements[0], "measured")
+        out = np.empty((truth.steps, rows.shape[0]))
+        for k in range(truth.steps):
+            out[k] = rows @ x
+            d = slow.discrete if abs(model.velocity_row @ x) < SWITCH_VELOCITY \
+                else moving.discrete
+            x = d.Phi @ x + d.Gamma_u * truth.force[k] + d.Gamma_y @ truth.measurements[k]
+        return out
+    return run
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=None,
+                        help="Dask workers for the truth runs (default one per CPU)")
+    args = parser.parse_args(argv)
+    config = load_config(accuracy.EXAMPLE)
+    shipped = design_observer(config)
+    retuned = design_observer(config, kalman=RETUNED)
+    drift = {f"drift x{round(v / config.observer.kalman.force_drift)}": design_observer(
+        config, kalman=replace(config.observer.kalman, force_drift=v)) for v in (10.0, 30.0)}
+    candidates: dict[str, Estimator] = {
+        "shipped": fixed(config, shipped),
+        **{name: fixed(config, d) for name, d in drift.items()},
+        "retuned": fixed(config, retuned),
+        "kinematic": fixed(config, design_observer(config, model=kinematic_model(config),
+                                                   kalman=KINEMATIC)),
+        "scheduled": scheduled(config, shipped, retuned),
+    }
+    cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
+             + accuracy.motion_cases(config))
+    executor = open_executor(None, args.workers)
+    try:
+        truths = simulate_cases(config, [case for _, case in cases], executor)
+    finally:
+        executor.close()
+    classes = [accuracy.motion_class(case) for _, case in cases]
+    rows = [t.time >= 0.5 for t in truths]
+    static = [_nrms(static_deflection(config, t), t, r) for t, r in zip(truths, rows,
+                                                                       strict=True)]
+    results = {}
+    for name, run in candidates.items():
+        ilo = [_nrms(run(t), t, r) for t, r in zip(truths, rows, strict=True)]
+        results[name] = {c: _summary([i for i, k in zip(ilo, classes, strict=True) if k == c],
+                                     [s for s, k in zip(static, classes, strict=True) if k == c])
+                         for c in accuracy.CLASSES}
+    print(f"{len(cases)} cases x {len(config.observer.points)} points; per class: geometric "
+          "mean ILO/static, worst ILO/static, largest ILO %; (x: ratio of the gmean to the "
+          "shipped design's, same run)")
+    print("| design | " + " | ".join(accuracy.CLASSES) + " |\n|---|" + "---|" * len(
+        accuracy.CLASSES))
+    for name, by_class in results.items():
+        cells = [f"{g:.3f} / {w:.3f} / {100 * m:.2f} % (x{g / results['shipped'][c][0]:.2f})"
+                 for c, (g, w, m) in by_class.items()]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    return 0
+
+
+def _nrms(estimated: np.ndarray, truth: Trajectory, rows: np.ndarray) -> np.ndarray:
+    true = truth.deflection[rows]
+    return (np.sqrt(np.mean((estimated[rows] - true) ** 2, axis=0))
+            / np.sqrt(np.mean(true**2, axis=0)))
+
+
+def _summary(ilo: list[np.ndarray], static: list[np.ndarray]) -> tuple[float, float, float]:
+    """Geometric mean and worst ILO/static, largest ILO error, over cases and points."""
+    ratio = np.concatenate(ilo) / np.concatenate(static)
+    return float(np.exp(np.mean(np.log(ratio)))), float(ratio.max()), float(
+        np.concatenate(ilo).max())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
