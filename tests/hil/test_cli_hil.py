@@ -292,7 +292,8 @@ def test_the_uml_lane_says_what_it_does_first(capsys, tmp_path: Path,
     monkeypatch.setenv(uml.CACHE_ENV, str(tmp_path / "cache"))
     if set_up:
         (tmp_path / "cache" / "root").mkdir(parents=True)
-        (tmp_path / "cache" / "root" / ".tflm-uml-complete").write_text("x.deb\n")
+        manifest = {"sha256": uml.PACKAGE_SHA256, "files": {"usr/bin/linux.uml": "0" * 64}}
+        (tmp_path / "cache" / "root" / ".tflm-uml-complete").write_text(json.dumps(manifest))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "cfg.yaml").write_text(EXAMPLE.read_text())
     argv = ["hil", "cfg.yaml", "--steps", "5", *(["--lane", lane] if lane else [])]
