@@ -1,9 +1,13 @@
-"""Wall time of `tflm-codegen check --json` and `tflm-codegen CONFIG` on the shipped example.
+"""Wall time of the CLI's start, of refusing a bad config, and of the shipped example's runs.
 
-Baseline, measured in the same run and interleaved with the commands: a bare interpreter
-start that imports the numeric stack every command needs (numpy, scipy.linalg). Prints
-medians over the repeats, the ratio to the baseline, and PASS/FAIL against the 3 s targets
-(exit status 1 on a miss).
+Measured interleaved, in the same run: two baselines, a bare interpreter (``python -c
+pass``) and one that imports the numeric stack every design needs (numpy, scipy.linalg);
+``tflm-codegen --version`` and ``--help`` (target 0.25 s each: the subcommands import
+their machinery when they run, not to register); each subcommand refusing a config that
+does not parse (target 0.4 s: refused before SciPy, CasADi and the rest are imported);
+``check --json`` and ``CONFIG -o OUT`` on the shipped example (target 3 s). Prints the
+median over the repeats, the ratio to ``python -c pass`` and PASS/FAIL (exit status 1 on
+a miss).
 
 Run: python3 benchmarks/cli_latency.py [--repeats 5]
 """
@@ -20,12 +24,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
-TARGET_S = 3.0
+START_S = 0.25
+REFUSAL_S = 0.4
+RUN_S = 3.0
 
 
 def _seconds(command: list[str], cwd: Path) -> float:
+    """Wall time of ``command``; a refusal (exit status 2) is what some are timed for."""
     start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True, cwd=cwd)
+    status = subprocess.run(command, capture_output=True, cwd=cwd, check=False).returncode
+    if status not in (0, 2):
+        raise RuntimeError(f"{' '.join(command)} exited with {status}")
     return time.perf_counter() - start
 
 
@@ -36,29 +45,35 @@ def main() -> int:
     python = [sys.executable]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        commands = {
-            "baseline (import numpy, scipy.linalg)":
-                [*python, "-c", "import numpy, scipy.linalg"],
-            "tflm-codegen check --json": [*python, "-m", "tflm_codegen.cli", "check", str(EXAMPLE),
-                                          "--json"],
-            "tflm-codegen CONFIG -o OUT": [*python, "-m", "tflm_codegen.cli", str(EXAMPLE), "-o",
-                                           str(work / "out")],
+        (work / "bad.yaml").write_text("plant: [\n")
+        cli = [*python, "-m", "tflm_codegen.cli"]
+        commands: dict[str, tuple[list[str], float | None]] = {
+            "python -c pass": ([*python, "-c", "pass"], None),
+            "python -c 'import numpy, scipy.linalg'": (
+                [*python, "-c", "import numpy, scipy.linalg"], None),
+            "tflm-codegen --version": ([*cli, "--version"], START_S),
+            "tflm-codegen --help": ([*cli, "--help"], START_S),
+            **{f"tflm-codegen {name} BAD.yaml": ([*cli, name, "bad.yaml"], REFUSAL_S)
+               for name in ("generate", "check", "tune", "report", "hil")},
+            "tflm-codegen check --json": ([*cli, "check", str(EXAMPLE), "--json"], RUN_S),
+            "tflm-codegen CONFIG -o OUT": ([*cli, str(EXAMPLE), "-o", str(work / "out")], RUN_S),
         }
         samples: dict[str, list[float]] = {name: [] for name in commands}
         for _ in range(args.repeats):
-            for name, command in commands.items():
+            for name, (command, _) in commands.items():
                 samples[name].append(_seconds(command, work))
     medians = {name: statistics.median(values) for name, values in samples.items()}
-    baseline = next(iter(medians.values()))
+    baseline = medians["python -c pass"]
     failed = False
-    print(f"{'command':<40} {'median s':>9} {'x baseline':>11}  target")
+    print(f"{'command':<42} {'median s':>9} {'x python -c pass':>17}  target")
     for name, median in medians.items():
+        target = commands[name][1]
         verdict = ""
-        if name.startswith("tflm-codegen"):
-            ok = median < TARGET_S
+        if target is not None:
+            ok = median <= target
             failed |= not ok
-            verdict = f"< {TARGET_S:g} s {'PASS' if ok else 'FAIL'}"
-        print(f"{name:<40} {median:>9.3f} {median / baseline:>11.2f}  {verdict}")
+            verdict = f"<= {target:g} s {'PASS' if ok else 'FAIL'}"
+        print(f"{name:<42} {median:>9.3f} {median / baseline:>17.2f}  {verdict}")
     return 1 if failed else 0
 
 

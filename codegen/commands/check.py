@@ -16,9 +16,7 @@ import json
 import sys
 from typing import Any
 
-from tflm_codegen.config.document import load_config
 from tflm_codegen.errors import DesignError
-from tflm_codegen.report.design_report import build_report
 
 __all__ = ["add_subparser", "format_report"]
 
@@ -32,7 +30,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    report = build_report(load_config(args.config))
+    from tflm_codegen.config.document import load_config
+
+    config = load_config(args.config)
+    from tflm_codegen.report.design_report import build_report  # heavy: after the config
+
+    report = build_report(config)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))
     else:

@@ -9,8 +9,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tflm_codegen.emit.pipeline import generate
-
 __all__ = ["add_subparser"]
 
 
@@ -25,6 +23,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    out = generate(args.config, args.out)
+    from tflm_codegen.config.document import load_config
+
+    config = load_config(args.config)
+    from tflm_codegen.emit.pipeline import generate_config  # heavy (CasADi, SciPy)
+
+    out = generate_config(config, args.out)
     print(f"wrote {out}")
     return 0

@@ -20,19 +20,15 @@ import argparse
 from pathlib import Path
 
 from tflm_codegen.commands.helpers import add_executor_options, executor_option
-from tflm_codegen.config.document import load_config
 from tflm_codegen.emit.output import check_output, write_folder
-from tflm_codegen.report.paper_section4 import (
-    FIGURES,
-    ROBUSTNESS_FIGURE,
-    report_files,
-    run_section4,
-)
 
-__all__ = ["REPORT_FILES", "add_subparser", "default_folder"]
+__all__ = ["add_subparser", "default_folder", "report_entries"]
 
-REPORT_FILES = ("report.md", *FIGURES, ROBUSTNESS_FIGURE)
-"""Every file of a report folder."""
+
+def report_entries() -> tuple[str, ...]:
+    """Every file of a report folder."""
+    from tflm_codegen.report.paper_section4 import FIGURES, ROBUSTNESS_FIGURE
+    return ("report.md", *FIGURES, ROBUSTNESS_FIGURE)
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -51,9 +47,13 @@ def default_folder(name: str) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from tflm_codegen.config.document import load_config
+
     config = load_config(args.config)
+    from tflm_codegen.report.paper_section4 import report_files, run_section4  # heavy
+
     out = Path(args.out) if args.out is not None else default_folder(config.name)
-    check_output(out, REPORT_FILES, "-o")
+    check_output(out, report_entries(), "-o")
     executor = executor_option(args)
     try:
         run = run_section4(config, executor)

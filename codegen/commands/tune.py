@@ -24,16 +24,19 @@ the run (:mod:`tflm_codegen.emit.output`).
 A progress bar goes to stderr, the summary (with the spread of the best J across seeds,
 the distance of the optimum to each bound and a warning when it lies on one) to stdout.
 Exit 0; 2 on bad input or when no stable candidate exists in the box (nothing written).
+
+The tuner, the design and the plotting are imported inside the functions that use them, so
+that ``tflm-codegen --help`` and a refused config do not pay for NumPy, SciPy and
+Matplotlib.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
-from typing import Any, TextIO
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, TextIO
 
 from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import (
@@ -42,14 +45,14 @@ from tflm_codegen.commands.helpers import (
     executor_option,
     integer_option,
 )
-from tflm_codegen.config.document import Config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
-from tflm_codegen.report.paper_section4 import convergence_png
 from tflm_codegen.sim.executor import Executor, InProcess
-from tflm_codegen.tuning.tune import BOUND_MARGIN, TuningResult, prepare_fitness, spread, tune
-from tflm_codegen.tuning.tuned_config import tuned_yaml
+
+if TYPE_CHECKING:
+    from tflm_codegen.config.document import Config
+    from tflm_codegen.tuning.tune import TuningResult
 
 __all__ = ["add_subparser", "default_output", "run_tuning"]
 
@@ -89,6 +92,8 @@ def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | Non
     tflm_codegen.tuning.mpga.InfeasibleError
         No candidate in the box gives a stable observer.
     """
+    from tflm_codegen.tuning.tune import prepare_fitness, tune
+
     first = config.tuning.mpga.seed if seed is None else seed
     if first + runs - 1 > _MAX_SEED:
         raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
@@ -109,6 +114,8 @@ def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | Non
 
 
 def _run(args: argparse.Namespace) -> int:
+    from tflm_codegen.config.document import parse_config
+
     config_path = Path(args.config)
     seed = integer_option("--seed", args.seed, (0, _MAX_SEED)) if args.seed is not None else None
     runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
@@ -118,6 +125,9 @@ def _run(args: argparse.Namespace) -> int:
     check_output(out.parent, [out.name, plot.name], "-o")
     raw = load_yaml(config_path)
     config = parse_config(raw)
+    from tflm_codegen.report.paper_section4 import convergence_png  # heavy: after the config
+    from tflm_codegen.tuning.tuned_config import tuned_yaml
+
     executor = executor_option(args) if config.tuning.scenarios is not None else InProcess()
     try:
         results = run_tuning(config, seed, runs, sys.stderr, executor)
@@ -212,6 +222,8 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
         *(f"  {line}" for line in _bound_lines(best)),
     ]
     if len(results) > 1:
+        from tflm_codegen.tuning.tune import spread
+
         s = spread([r.J for r in results])
         lines += [f"Best J over seeds {seeds}:",
                   f"  min {s['min']:.6e}, median {s['median']:.6e}, max {s['max']:.6e} m s "
@@ -225,13 +237,15 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
 
 def _bound_lines(best: TuningResult) -> list[str]:
     """Distance of each optimum element to its bounds, and a warning for those on one."""
+    from tflm_codegen.tuning.tune import BOUND_MARGIN
+
     space = "log10 decades" if best.search == "kalman" else "1/s per m"
     distances = best.bound_distances()
     width = best.upper - best.lower
     lines = [f"distance to the bounds ({space}; share of the box): " + ", ".join(
         f"[{i}] {low * w:.3g} / {high * w:.3g} ({min(low, high):.0%})"
         for i, ((low, high), w) in enumerate(zip(distances, width, strict=True))
-        if np.isfinite(low))]
+        if math.isfinite(low))]
     on = best.on_bounds()
     if on:
         lines.append(f"warning: the optimum lies on (within {BOUND_MARGIN:.0%} of) a bound "
@@ -244,6 +258,8 @@ def _summary(results: list[TuningResult], best: TuningResult) -> list[str]:
     lines = []
     unit = _unit(best)
     if len(results) > 1:
+        from tflm_codegen.tuning.tune import spread
+
         s = spread([r.J for r in results])
         verdict = "consistent" if s["relative"] < 1e-3 else "not consistent"
         lines.append(f"best J over seeds {results[0].seed}..{results[-1].seed}: "
@@ -268,6 +284,8 @@ def _box(best: TuningResult) -> str:
 
 
 def _vector(values: Any) -> str:
+    import numpy as np
+
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + "]"
 
 
@@ -290,7 +308,7 @@ class _StallProgress:
     def __call__(self, generation: int, best: float) -> None:
         if best < self._best:
             self._stall = 0
-        elif np.isfinite(best):
+        elif math.isfinite(best):
             self._stall += 1
         self._generation, self._best = generation, best
         self._line.redraw(self._text())

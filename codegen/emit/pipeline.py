@@ -32,7 +32,7 @@ from tflm_codegen.emit.resources import template_dir
 from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.report.design_report import build_report
 
-__all__ = ["TEMPLATES", "emit_files", "generate", "output_map", "render_context",
+__all__ = ["TEMPLATES", "emit_files", "generate", "generate_config", "output_map", "render_context",
            "without_roundoff"]
 
 TEMPLATES: tuple[tuple[str, str], ...] = (
@@ -203,8 +203,13 @@ def generate(config_path: str | Path, out: Path | None = None) -> Path:
         refused design, a file in the way of the output, or a folder
         that cannot be written.
     """
+    return generate_config(load_config(config_path), out)
+
+
+def generate_config(config: Config, out: Path | None = None) -> Path:
+    """:func:`generate` of a validated config (the CLI validates it before it imports
+    this module, so that a config error comes without the start-up cost of CasADi)."""
     check_generator_versions()
-    config = load_config(config_path)
     design = design_observer(config)
     design.require_usable()
     files = emit_files(config, design, build_report(config, design))

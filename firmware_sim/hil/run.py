@@ -39,17 +39,12 @@ from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.hil.bus_model import DEFAULT_BUS, BusModel
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
+from tflm_codegen.firmware_sim.hil.modes import LOG_SUFFIXES, MODES, log_suffix_ok
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode, Progress
 from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
 
 __all__ = ["FIRMWARE_FOLDER", "LOG_SUFFIXES", "MODES", "TRANSPORTS", "HilRun",
            "log_suffix_ok", "run_hil", "run_in_uml_lane", "uml_lane_command"]
-
-MODES = {"lockstep": ("event",), "realtime": ("periodic", "event")}
-"""Run mode -> the firmware scheduling modes it allows, the default first. A realtime run
-defaults to ``periodic``: an observer node on a real bus publishes its estimate frames
-cyclically on its own timer (their DBC ``GenMsgCycleTime``), not in step with the sensor
-node's clock; ``event`` (stepping on each sensor frame) is the alternative."""
 
 TRANSPORTS = {"vcan": "kernel SocketCAN, firmware process",
               "inproc": "python-can virtual, firmware library in-process",
@@ -66,16 +61,6 @@ class HilRun:
     config: Config
     records: HilRecords
     files: dict[str, bytes]
-
-
-LOG_SUFFIXES = (".log", ".asc", ".blf", ".csv", ".trc", ".db")
-"""Bus log formats python-can both writes (:class:`can.Logger`) and reads back
-(:class:`can.LogReader`, used by ``tflm-codegen replay``); ``.log`` is candump ``-L``."""
-
-
-def log_suffix_ok(name: str) -> bool:
-    """Whether ``name`` ends in one of :data:`LOG_SUFFIXES` (case-insensitive)."""
-    return Path(name).suffix.lower() in LOG_SUFFIXES and Path(name).name == name
 
 
 def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0",

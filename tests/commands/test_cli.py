@@ -56,3 +56,46 @@ def test_usage_errors_are_one_line(capsys: pytest.CaptureFixture[str], argv: lis
     captured = capsys.readouterr()
     assert status == 2 and captured.out == ""
     assert captured.err.splitlines() == [expected]
+
+
+HEAVY = ("numpy", "scipy", "casadi", "matplotlib", "dask", "cantools")
+"""Packages whose import costs tenths of a second each (casadi, scipy: most of a second)."""
+
+_PROBE = """
+import contextlib, io, sys
+from tflm_codegen.cli import main
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    try:
+        status = main(sys.argv[1:])
+    except SystemExit as exc:
+        status = exc.code
+print(status, ' '.join(sorted({m.split('.')[0] for m in sys.modules} & set(%r))))
+"""
+
+
+def _imports(tmp_path, *argv: str) -> tuple[int, set[str]]:
+    """Exit status and the heavy packages imported by ``tflm-codegen ARGV``, in a fresh
+    interpreter of this environment (the console script's)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _PROBE % (HEAVY,), *argv], cwd=tmp_path,
+                          capture_output=True, text=True, check=True)
+    status, *loaded = proc.stdout.split()
+    return int(status), set(loaded)
+
+
+def test_help_and_version_import_no_heavy_package(tmp_path) -> None:
+    """The subcommands import their machinery when they run, not to register (issue 17)."""
+    for argv in (["--version"], ["--help"], ["check", "--help"], ["hil", "--help"]):
+        assert _imports(tmp_path, *argv) == (0, set()), argv
+
+
+@pytest.mark.parametrize("command", ["generate", "check", "tune", "report", "hil"])
+def test_a_refused_config_costs_no_design_machinery(tmp_path, command: str) -> None:
+    """A config that does not parse is refused after the config reader (NumPy, YAML) alone:
+    no SciPy, CasADi, Matplotlib, Dask or cantools."""
+    (tmp_path / "bad.yaml").write_text("plant: [\n")
+    status, loaded = _imports(tmp_path, command, "bad.yaml")
+    assert status == 2
+    assert loaded <= {"numpy"}, loaded
