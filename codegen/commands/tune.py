@@ -12,8 +12,9 @@ single scenario runs in this process.
 Writes, atomically:
 
 * ``TUNED.yaml`` (default ``<CONFIG without .yaml>.tuned.yaml`` beside CONFIG): the input
-  config with the tuned gains (``search: K_p``: K_p and the K_e used, explicit,
-  ``riccati`` left out) and a comment block with J, generations, seed and objective.
+  config (comments, layout and number spellings kept) with the tuned gains (``search:
+  K_p``: K_p and the K_e used, explicit, in ``riccati``'s place) and a comment block with
+  J, generations, seed and objective (an earlier tune's block is replaced).
   ``tflm-codegen check`` and ``tflm-codegen`` accept it as it is.
 * ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
 
@@ -135,7 +136,7 @@ def _run(args: argparse.Namespace) -> int:
         executor.close()
     best = min(results, key=lambda r: r.J)
     comments = _comments(_command(args, seed, runs), config_path, config, results, best)
-    text = tuned_yaml(raw, best, comments)
+    text = tuned_yaml(config_path.read_text(encoding="utf-8"), raw, best, comments)
     png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
                           f"MPGA convergence (paper Fig. 4): objective {best.objective}, "
                           f"aggregate {best.aggregate}, {best.scenarios} scenario(s), "

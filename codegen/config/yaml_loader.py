@@ -10,7 +10,7 @@ import yaml
 
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["load_yaml"]
+__all__ = ["compose_yaml", "load_yaml", "parse_yaml"]
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -66,6 +66,19 @@ def _construct_checked_float(loader: _StrictLoader, node: yaml.ScalarNode) -> fl
 _StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_checked_float)
 
 
+def parse_yaml(text: str) -> Any:
+    """The plain Python values of a YAML text, read as :func:`load_yaml` reads a file
+    (yaml.YAMLError for text that is not valid YAML)."""
+    return yaml.load(text, Loader=_StrictLoader)
+
+
+def compose_yaml(text: str) -> yaml.Node:
+    """The node tree of a YAML text as :func:`load_yaml` reads it: every node with its
+    place in the text (``start_mark.index``, ``end_mark.index``), for an editor that changes
+    some values and keeps the rest of the text as it is."""
+    return yaml.compose(text, Loader=_StrictLoader)
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a ``gains.yaml`` file into plain Python values, not yet validated.
 
@@ -84,7 +97,7 @@ def load_yaml(path: str | Path) -> Any:
         raise ConfigError(str(path), f"cannot be read ({exc.__class__.__name__})",
                           "a readable UTF-8 YAML file is allowed") from None
     try:
-        raw = yaml.load(text, Loader=_StrictLoader)
+        raw = parse_yaml(text)
     except RecursionError:
         raise ConfigError(str(path), "nests lists or mappings too deeply to be read",
                           "a gains.yaml nested a few levels deep is allowed") from None

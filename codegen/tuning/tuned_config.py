@@ -1,7 +1,6 @@
 """The gains file written by ``tflm-codegen tune``: the input config with the tuned gains.
 
-The input document (as parsed, key order kept; YAML comments are not kept) gets, for
-``search: K_p``,
+The input document gets, for ``search: K_p``,
 
 * ``observer.K_p``: the tuned values,
 * ``observer.K_e``: the K_e the tuning used, explicit, in place of ``observer.riccati``
@@ -9,8 +8,15 @@ The input document (as parsed, key order kept; YAML comments are not kept) gets,
 
 and for ``search: kalman`` the tuned weights in ``observer.kalman``; and a leading comment
 block (its non-printable characters escaped: a line break in a path would otherwise end a
-comment and add a live key). Floats are written with ``repr`` precision, so loading the
-file gives bit for bit the same gains.
+comment and add a live key) followed by an empty line. Floats are written with ``repr``
+precision, so loading the file gives bit for bit the same gains.
+
+The values are spliced into the user's text at their places (the YAML node tree gives
+them): every comment, the key order, the layout and the spelling of every other number
+(``197e9``) stay as the user wrote them, so the tuned file differs from its input only in
+the tuned values and the comment block. A comment block of an earlier tune at the top is
+replaced, not stacked. :func:`tuned_yaml` reads its result back and requires it to be
+:func:`tuned_document`.
 """
 
 from __future__ import annotations
@@ -21,10 +27,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from tflm_codegen.config.yaml_loader import compose_yaml, parse_yaml
 from tflm_codegen.errors import one_line
 from tflm_codegen.tuning.tune import TuningResult
 
-__all__ = ["tuned_document", "tuned_yaml"]
+__all__ = ["HEADER_START", "tuned_document", "tuned_yaml"]
 
 
 def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
@@ -53,24 +60,106 @@ def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
     return {key: observer if key == "observer" else value for key, value in raw.items()}
 
 
-def tuned_yaml(raw: dict[str, Any], result: TuningResult, comments: Sequence[str]) -> str:
-    """YAML text of :func:`tuned_document` preceded by ``comments`` as ``#`` lines."""
-    body = yaml.dump(tuned_document(raw, result), Dumper=_Dumper, sort_keys=False,
-                     default_flow_style=False, allow_unicode=True, width=100)
+HEADER_START = "# Tuned gains written by tflm-codegen"
+"""First characters of the comment block :func:`tuned_yaml` writes (``comments[0]``)."""
+
+
+def tuned_yaml(text: str, raw: dict[str, Any], result: TuningResult,
+               comments: Sequence[str]) -> str:
+    """The input config's ``text`` (parsed: ``raw``) with the tuned gains of ``result``,
+    preceded by ``comments`` as ``#`` lines and an empty line (module doc).
+
+    Raises
+    ------
+    RuntimeError
+        The spliced text does not read back as :func:`tuned_document` (a bug, never a
+        user error: nothing is written then).
+    """
+    edits = sorted(_edits(text, result), reverse=True)
+    body = text
+    for start, end, replacement in edits:
+        body = body[:start] + replacement + body[end:]
     header = "".join(f"# {one_line(line)}".rstrip() + "\n" for line in comments)
-    return header + body
+    tuned = header + "\n" + _without_tuning_block(body)
+    if parse_yaml(tuned) != tuned_document(raw, result):
+        raise RuntimeError("the tuned gains file does not read back as the tuned document")
+    return tuned
 
 
+def _edits(text: str, result: TuningResult) -> list[tuple[int, int, str]]:
+    """(start, end, new text) of every change in ``text``: the tuned values' places."""
+    observer = _value(compose_yaml(text), "observer")
+    entries = {key.value: (key, value) for key, value in observer.value}
+    edits = []
+    if result.kalman is not None:
+        tuned = _kalman(parse_yaml(text)["observer"]["kalman"], result)
+        for key, value in entries["kalman"][1].value:
+            edits.append(_replacement(key, value, _flow(tuned[key.value])))
+        return edits
+    gains = {"K_e": result.K_e, "K_p": result.K_p}
+    for name, (key, value) in entries.items():
+        if name == "riccati":              # the K_e the tuning used, in riccati's place
+            end = _end(value) if observer.flow_style else _line_end(text, _end(value))
+            edits.append((key.start_mark.index, end, f"K_e: {_flow(result.K_e)}"))
+        elif name in gains and gains[name] is not None:
+            edits.append(_replacement(key, value, _flow(gains[name])))
+    if "K_p" not in entries:
+        column = observer.value[0][0].start_mark.column
+        where = _end(observer.value[-1][1])
+        if observer.flow_style:
+            edits.append((where, where, f", K_p: {_flow(result.K_p)}"))
+        else:                              # a line of its own after the last entry's line
+            where = _line_end(text, where)
+            edits.append((where, where, "\n" + " " * column + f"K_p: {_flow(result.K_p)}"))
+    return edits
 
-class _Dumper(yaml.SafeDumper):
-    """Block-style mappings, flow-style lists (``K_p: [-2000.0, 2000.0, ...]``)."""
+
+def _replacement(key: yaml.Node, value: yaml.Node, new: str) -> tuple[int, int, str]:
+    """The edit that gives ``key`` the value text ``new``: in the value's place, or for a
+    block collection (its items on lines of their own, maybe at the key's indentation) from
+    the key's end, so the flow value lands on the key's line."""
+    if isinstance(value, yaml.ScalarNode) or value.flow_style:
+        return value.start_mark.index, _end(value), new
+    return key.end_mark.index, _end(value), f": {new}"
 
 
-def _represent_list(dumper: yaml.SafeDumper, data: list[Any]) -> yaml.Node:
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+def _line_end(text: str, index: int) -> int:
+    """The end of the line of ``index`` (before its line break): past a trailing comment."""
+    end = text.find("\n", index)
+    return len(text) if end < 0 else end
 
 
-_Dumper.add_representer(list, _represent_list)
+def _value(mapping: yaml.MappingNode, name: str) -> yaml.Node:
+    return next(value for key, value in mapping.value if key.value == name)
+
+
+def _end(node: yaml.Node) -> int:
+    """Where ``node``'s own text ends: a block collection's ``end_mark`` lies at the next
+    token, past the comments after it, so it ends where its last item does."""
+    if isinstance(node, yaml.ScalarNode) or node.flow_style or not node.value:
+        return node.end_mark.index
+    last = node.value[-1]
+    return _end(last[1] if isinstance(node, yaml.MappingNode) else last)
+
+
+def _flow(value: Any) -> str:
+    """A tuned value as YAML text: ``repr`` floats, lists in flow style, ``null``."""
+    if value is None:
+        return "null"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def _without_tuning_block(text: str) -> str:
+    """``text`` without the comment block (and its empty line) of an earlier tune."""
+    if not text.startswith(HEADER_START):
+        return text
+    lines = text.splitlines(keepends=True)
+    end = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
+    if end < len(lines) and not lines[end].strip():
+        end += 1
+    return "".join(lines[end:])
 
 
 def _floats(values: Sequence[float] | np.ndarray) -> list[float]:

@@ -164,7 +164,7 @@ def test_paths_in_the_header_cannot_add_keys(tmp_path: Path) -> None:
     out = tmp_path / "out\u2028can: {max_counter_delta: 14}\r#" / "t.yaml"
     assert main(["tune", str(config), "-o", str(out)]) == 0
     text = out.read_text()
-    header = text[:text.index("\nname:") + 1]
+    header = text[:text.index("\n\n") + 1]              # the block ends at an empty line
     assert all(line.startswith("#") for line in header.split("\n")[:-1]), header
     assert "in\\ncan:\\n  timeout_ms: 60000" in header and "\\u2028" in header
     assert "\\r#" in header
