@@ -53,7 +53,8 @@ from pathlib import Path, PurePosixPath
 
 from tflm_codegen.errors import ConfigError, TflmError
 
-__all__ = ["MANIFEST", "check_output", "read_manifest", "write_files", "write_folder"]
+__all__ = ["MANIFEST", "check_output", "read_manifest", "settle_folder", "write_files",
+           "write_folder"]
 
 MANIFEST = ".tflm-codegen-manifest"
 """File name of the manifest in every folder tflm-codegen writes into."""
@@ -432,6 +433,26 @@ def _write_journal(staging: Path, plan: list[list]) -> None:
         stream.flush()
         os.fsync(stream.fileno())
     os.rename(draft, staging / _JOURNAL)
+
+
+def settle_folder(folder: Path, option: str) -> None:
+    """Before a command reads a folder tflm-codegen wrote (``replay``'s firmware folder,
+    ``hil --firmware``): finish or undo the commit of a run killed while writing it, under
+    the folder's lock, so the reader sees the old output or the new one, never a mix.
+
+    Raises
+    ------
+    ConfigError
+        On ``option``: another run is writing the folder.
+    TflmError
+        The interrupted commit cannot be recovered here (e.g. a folder the reader may not
+        write); the message says what to do.
+    """
+    folder = Path(folder)
+    if not folder.is_dir() or not any(folder.glob(f"{glob.escape(_STAGING)}*")):
+        return
+    with _locked(folder, option):
+        _recover(folder)
 
 
 def _recover(folder: Path) -> None:

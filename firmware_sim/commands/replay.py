@@ -68,8 +68,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _check_firmware(folder: Path) -> None:
+    from tflm_codegen.emit.output import settle_folder
     from tflm_codegen.firmware_sim.toolchain.programs import folder_name
 
+    settle_folder(folder, "OUT")                # a generate killed while writing it
     try:
         folder_name(folder)
     except (OSError, ValueError, KeyError, TypeError):

@@ -211,8 +211,7 @@ def test_a_commit_killed_at_any_rename_recovers_old_or_new(tmp_path: Path) -> No
         child = subprocess.run([sys.executable, "-c", _KILL_AFTER, str(out), str(limit)],
                                capture_output=True, text=True)
         outcomes.append(child.returncode)
-        with output._locked(out, "-o"):
-            output._recover(out)
+        output.settle_folder(out, "-o")            # what a reader does first
         seen = _owned_tree(out)
         assert seen in (OLD, NEW), (limit, seen)
         assert (out / "mine.txt").read_text() == "the user's"
@@ -221,6 +220,31 @@ def test_a_commit_killed_at_any_rename_recovers_old_or_new(tmp_path: Path) -> No
         write_folder(out, NEW)
         assert _owned_tree(out) == NEW and (out / "mine.txt").read_text() == "the user's"
     assert outcomes[:9] == [-signal.SIGKILL] * 9 and outcomes[9] == 0, outcomes
+
+
+_KILL_REPORT = _KILL_AFTER.replace(
+    '{"a.txt": b"new a", "sub/b.txt": b"new b",\n                                        '
+    '"deep/er/c.txt": b"new c"}', """{"report.json": b'{"name": "arm"}'}""")
+
+
+def test_replay_reads_the_old_or_the_new_firmware_folder_of_a_killed_generate(
+        tmp_path: Path) -> None:
+    """A generate killed at each rename of its commit (report.json moved aside, the new one
+    in, the manifest): ``replay``'s firmware check settles the folder first and finds a
+    report.json, the old one or the new one."""
+    import sys
+
+    from tflm_codegen.firmware_sim.commands.replay import _check_firmware
+    from tflm_codegen.firmware_sim.toolchain.programs import folder_name
+
+    assert "report.json" in _KILL_REPORT
+    for limit in range(4):
+        out = tmp_path / f"fw{limit}"
+        write_folder(out, {"report.json": b'{"name": "tflm"}'})
+        subprocess.run([sys.executable, "-c", _KILL_REPORT, str(out), str(limit)],
+                       capture_output=True, check=False)
+        _check_firmware(out)
+        assert folder_name(out) in ("tflm", "arm") and not _staging(out), limit
 
 
 def test_a_kill_leaves_nothing_the_next_run_refuses(tmp_path: Path) -> None:
