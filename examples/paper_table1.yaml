@@ -1,6 +1,8 @@
 # The arm of the paper's Table 1 (Ju et al., JVE 2015, section 4: a 6 mm round steel rod on
 # a linear guide, 0.2 kg payload) with the recommended observer for it. SI units.
 #
+# Paths named below (examples/, benchmarks/, docs/) are in the tflm-codegen source
+# repository, not in an installed package.
 # Envelope (the design is tuned over it, tuning.scenarios below, and checked on other
 # cases inside it by the tests and benchmarks/accuracy.py):
 #   slider encoder sigma 1 um; tip-deflection sensor sigma up to 1e-4 m;
@@ -19,8 +21,8 @@
 # Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
 # two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
-#   tflm-codegen tune examples/paper_table1.yaml -o paper_table1.tuned.yaml
-# writes a copy with the tuned observer.kalman; the weights below are its result on the
+#   tflm-codegen tune THIS.yaml -o THIS.tuned.yaml
+# writes a copy with the tuned observer.kalman (comments kept); the weights below are its result on the
 # machine that tuned them (J 0.3507). The search follows the last digits of the BLAS
 # build, so elsewhere it can end at other weights of about the same J (0.3466-0.3471 on
 # four CPU kernels of another machine).
