@@ -293,9 +293,12 @@ def test_every_estimate_frame_passes_its_check_and_is_finite(run: FaultRun) -> N
     assert len(estimates) == 2 * np.count_nonzero(_expected_answers(run))
     for seen in estimates:
         assert all(math.isfinite(v) for v in seen.frame.signals.values()), seen
-    # the plant node's own E2E check (not reset at the restart) drops at most the first
-    # status frame after the restart, whose counter starts over
-    assert run.node_rejected <= 1 and run.log.counts["answered_twice"] == 0
+    # the plant node's own E2E check (not reset at the restart) drops the status frames of
+    # the restart, whose counter starts over at 0 (max delta 1): the first one (a jump, or
+    # a repeat when the last counter was 0; none after 15), and the second one too when
+    # the last counter before the kill was 1 (0 is late, then 1 a repeat); the kill's
+    # timing against the 10 ms status cycle decides which, so up to 2 and never more
+    assert run.node_rejected <= 2 and run.log.counts["answered_twice"] == 0
 
 
 def test_firmware_answers_exactly_the_samples_the_rx_model_answers(run: FaultRun) -> None:
