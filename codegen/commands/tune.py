@@ -196,6 +196,8 @@ def _gains(result: TuningResult) -> str:
 
 def _comments(command: str, config_path: Path, config: Config, results: list[TuningResult],
               best: TuningResult) -> list[str]:
+    from tflm_codegen.tuning.tuned_config import HEADER
+
     t = config.tuning
     integrand = "|w~(L, t)|" if best.objective == "tip" else "sum_l |w~(x_l, t)|"
     seeds = ", ".join(str(r.seed) for r in results)
@@ -207,7 +209,7 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
         criterion = (f"J = {best.aggregate} over the scenarios of integral {integrand} dt "
                      f"(objective {best.objective}, eq. 23)")
     lines = [
-        f"Tuned gains written by tflm-codegen {__version__}:",
+        f"{HEADER} {__version__}:",
         f"  {command}",
         f"from {config_path} (config hash {config.config_hash[:16]}).",
         f"{_what(best)} minimize {criterion},",

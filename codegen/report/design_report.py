@@ -185,6 +185,8 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         "verdict": refusal or "usable",
         "metrics": metrics,
     }
+    # the bound first: it refuses error dynamics without a well-conditioned modal basis
+    # with its own message, before the error bars' Lyapunov solve meets them
     report["bound"] = None if refusal else design_bound(config, design).report(
         estimate_names(config.observer.points))
     bars = None if refusal else error_bars(config, design)

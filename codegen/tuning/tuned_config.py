@@ -31,7 +31,7 @@ from tflm_codegen.config.yaml_loader import compose_yaml, parse_yaml
 from tflm_codegen.errors import one_line
 from tflm_codegen.tuning.tune import TuningResult
 
-__all__ = ["HEADER_START", "tuned_document", "tuned_yaml"]
+__all__ = ["HEADER", "tuned_document", "tuned_yaml"]
 
 
 def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
@@ -60,8 +60,9 @@ def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
     return {key: observer if key == "observer" else value for key, value in raw.items()}
 
 
-HEADER_START = "# Tuned gains written by tflm-codegen"
-"""First characters of the comment block :func:`tuned_yaml` writes (``comments[0]``)."""
+HEADER = "Tuned gains written by tflm-codegen"
+"""How the first of the ``comments`` of :func:`tuned_yaml` starts (``tune`` writes it so):
+the mark by which a later tune finds and replaces the block."""
 
 
 def tuned_yaml(text: str, raw: dict[str, Any], result: TuningResult,
@@ -75,7 +76,7 @@ def tuned_yaml(text: str, raw: dict[str, Any], result: TuningResult,
         The spliced text does not read back as :func:`tuned_document` (a bug, never a
         user error: nothing is written then).
     """
-    edits = sorted(_edits(text, result), reverse=True)
+    edits = sorted(_edits(text, raw, result), reverse=True)
     body = text
     for start, end, replacement in edits:
         body = body[:start] + replacement + body[end:]
@@ -86,13 +87,15 @@ def tuned_yaml(text: str, raw: dict[str, Any], result: TuningResult,
     return tuned
 
 
-def _edits(text: str, result: TuningResult) -> list[tuple[int, int, str]]:
-    """(start, end, new text) of every change in ``text``: the tuned values' places."""
+def _edits(text: str, raw: dict[str, Any], result: TuningResult
+           ) -> list[tuple[int, int, str]]:
+    """(start, end, new text) of every change in ``text`` (parsed: ``raw``): the tuned
+    values' places."""
     observer = _value(compose_yaml(text), "observer")
     entries = {key.value: (key, value) for key, value in observer.value}
     edits = []
     if result.kalman is not None:
-        tuned = _kalman(parse_yaml(text)["observer"]["kalman"], result)
+        tuned = _kalman(raw["observer"]["kalman"], result)
         for key, value in entries["kalman"][1].value:
             edits.append(_replacement(key, value, _flow(tuned[key.value])))
         return edits
@@ -153,7 +156,7 @@ def _flow(value: Any) -> str:
 
 def _without_tuning_block(text: str) -> str:
     """``text`` without the comment block (and its empty line) of an earlier tune."""
-    if not text.startswith(HEADER_START):
+    if not text.startswith(f"# {HEADER}"):
         return text
     lines = text.splitlines(keepends=True)
     end = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
