@@ -54,7 +54,7 @@ def main() -> int:
             "tflm-codegen --version": ([*cli, "--version"], START_S),
             "tflm-codegen --help": ([*cli, "--help"], START_S),
             **{f"tflm-codegen {name} BAD.yaml": ([*cli, name, "bad.yaml"], REFUSAL_S)
-               for name in ("generate", "check", "tune", "report", "hil")},
+               for name in ("generate", "check", "tune", "report", "hil", "identify")},
             "tflm-codegen check --json": ([*cli, "check", str(EXAMPLE), "--json"], RUN_S),
             "tflm-codegen CONFIG -o OUT": ([*cli, str(EXAMPLE), "-o", str(work / "out")], RUN_S),
         }

@@ -25,6 +25,7 @@ from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_ob
 from tflm_codegen.config.pil import PIL_KEYS, PilConfig, parse_pil
 from tflm_codegen.config.plant import (
     MODEL_KEYS,
+    PLANT_KEYS,
     ModelConfig,
     PlantConfig,
     parse_model,
@@ -52,6 +53,12 @@ class Config:
     pil: PilConfig = field(default_factory=PilConfig)
 
     @property
+    def truth_plant(self) -> PlantConfig:
+        """The arm the scenario simulates (the FE truth plant): ``scenario.truth`` when
+        given, else ``plant`` (the arm the observer is designed for)."""
+        return self.scenario.truth or self.plant
+
+    @property
     def state_dim(self) -> int:
         """Observer state dimension nx (see :attr:`ModelConfig.state_dim`)."""
         return self.model.state_dim
@@ -76,11 +83,13 @@ class Config:
         """SHA-256 (hex) of the canonical JSON of the validated values.
 
         Formatting and comments of the YAML do not change it; any value does, except the
-        ``tuning`` settings (they say how K_p was searched, not what the observer is) and
-        the ``pil`` settings (what the processor-in-the-loop profile is judged against).
+        ``tuning`` settings (they say how K_p was searched, not what the observer is), the
+        ``pil`` settings (what the processor-in-the-loop profile is judged against) and
+        ``scenario.truth`` (the simulated arm, not what the firmware is: a log recorded
+        with ``hil`` from a truth override carries the hash of the config without it).
         """
         values = self.to_dict()
-        del values["tuning"], values["pil"]
+        del values["tuning"], values["pil"], values["scenario"]["truth"]
         canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
 
@@ -103,15 +112,26 @@ def parse_config(raw: Any) -> Config:
                                "can", "pil"})
     name = top.string("name", "tflm")
     check_name(name)
-    plant = parse_plant(top.section("plant", set(PlantConfig.__dataclass_fields__)))
+    plant = parse_plant(top.section("plant", set(PLANT_KEYS)))
     model = parse_model(top.section("model", MODEL_KEYS))
     observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)
-    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS), observer.sample_time)
+    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS), plant,
+                              observer.sample_time)
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")
+    _check_truth_length(scenario, observer)
     tuning = parse_tuning(top.section("tuning", TUNING_KEYS), plant, observer, scenario,
                           model.state_dim)
     can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
                   tuning=tuning, can=can, pil=parse_pil(top.section("pil", PIL_KEYS)))
+
+
+def _check_truth_length(scenario: ScenarioConfig, observer: ObserverConfig) -> None:
+    """Every ``observer.points`` x_l (m) must lie on the simulated arm (``scenario.truth``)."""
+    farthest = max(observer.points)
+    if scenario.truth is not None and scenario.truth.length < farthest:
+        raise ConfigError("scenario.truth.length", f"{scenario.truth.length:g} m does not "
+                          "reach every observer.points x_l", f"a length >= {farthest:g} m "
+                          "(the farthest point) is allowed")

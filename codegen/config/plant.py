@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "MODEL_KEYS", "PHYSICAL_KEYS", "ModelConfig",
-           "PlantConfig",
-           "parse_model", "parse_plant"]
+__all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "MODEL_KEYS", "PHYSICAL_KEYS", "PLANT_KEYS",
+           "ModelConfig", "PlantConfig", "parse_model", "parse_plant", "parse_plant_override"]
 
 MAX_MODES = 6
 FORMULATIONS = ("consistent", "paper")
@@ -30,6 +29,10 @@ PHYSICAL_KEYS: dict[str, str] = {
 }
 """The arm's physical parameters: required in ``plant:`` (no defaults: a forgotten key must
 not give the observer of another arm), with what each one is."""
+
+_POSITIVE = frozenset({"length", "density", "area", "youngs_modulus", "second_moment",
+                       "slider_mass"})
+"""The physical parameters that must be > 0 (the others may be 0)."""
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,11 @@ class PlantConfig:
         return self.slider_mass + self.mass_per_length * self.length + self.payload_mass
 
 
+PLANT_KEYS = tuple(PlantConfig.__dataclass_fields__)
+"""The keys of ``plant:`` and of ``scenario.truth``: the fields of :class:`PlantConfig`, in
+their order."""
+
+
 @dataclass(frozen=True)
 class ModelConfig:
     """Assumed-modes model settings (:mod:`tflm_codegen.model.modal`).
@@ -137,12 +145,35 @@ def parse_plant(sec: Section) -> PlantConfig:
         raise ConfigError(sec.path(missing[0]), "is missing",
                           f"{PHYSICAL_KEYS[missing[0]]} is required (no defaults for the arm"
                           f"{also}; tflm-codegen init writes a complete config)")
-    positive = ("length", "density", "area", "youngs_modulus", "second_moment", "slider_mass")
-    values: dict[str, Any] = {k: sec.number(k, None, minimum=0.0, strict=k in positive)
-                              for k in PHYSICAL_KEYS}
-    values["coulomb_friction"] = sec.number("coulomb_friction", PlantConfig.coulomb_friction,
-                                            minimum=0.0)
-    values["fe_elements"] = sec.integer("fe_elements", PlantConfig.fe_elements, 2, 200)
+    return _read_plant(sec, {**dict.fromkeys(PHYSICAL_KEYS),
+                             "coulomb_friction": PlantConfig.coulomb_friction,
+                             "fe_elements": PlantConfig.fe_elements})
+
+
+def parse_plant_override(sec: Section, plant: PlantConfig) -> PlantConfig:
+    """Validate a mapping of :data:`PLANT_KEYS` that overrides ``plant`` (``scenario.truth``).
+
+    Every key is optional (a missing one keeps ``plant``'s value) and is validated as in
+    ``plant:`` (:func:`parse_plant`), in the same units.
+
+    Raises
+    ------
+    ConfigError
+        E.g. ``scenario.truth.payload_mass: -0.1 is out of range; a number >= 0 is allowed``.
+    """
+    return _read_plant(sec, asdict(plant))
+
+
+def _read_plant(sec: Section, defaults: dict[str, Any]) -> PlantConfig:
+    """The :class:`PlantConfig` of ``sec`` under the one set of rules of the arm's values.
+
+    Every value is a finite number >= 0 (> 0 for :data:`_POSITIVE`), ``fe_elements`` an
+    integer 2..200. A key ``sec`` does not give takes ``defaults[key]`` (SI; None: the key
+    is required).
+    """
+    values: dict[str, Any] = {k: sec.number(k, defaults[k], minimum=0.0, strict=k in _POSITIVE)
+                              for k in PLANT_KEYS if k != "fe_elements"}
+    values["fe_elements"] = sec.integer("fe_elements", defaults["fe_elements"], 2, 200)
     return PlantConfig(**values)
 
 

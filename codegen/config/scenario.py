@@ -2,7 +2,8 @@
 
 Two ways to give the motion: the paper's section 4 (``acceleration`` for
 ``acceleration_time``, then constant velocity), or ``move``: a motion of
-:mod:`tflm_codegen.config.motion` (a point-to-point move, a scan or a tap).
+:mod:`tflm_codegen.config.motion` (a point-to-point move, a scan or a tap). ``truth``
+overrides ``plant:`` values for the simulated arm only.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from tflm_codegen.config.motion import Motion, parse_motion
+from tflm_codegen.config.plant import PLANT_KEYS, PlantConfig, parse_plant_override
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
@@ -18,7 +20,7 @@ __all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "NoiseConfig", "ScenarioConfig",
 
 OBSERVER_STARTS = ("measured", "zero")
 SCENARIO_KEYS = {"duration", "initial_offset", "acceleration", "acceleration_time", "move",
-                 "controller", "noise", "observer_start", "metrics_start"}
+                 "controller", "noise", "observer_start", "metrics_start", "truth"}
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,11 @@ class ScenarioConfig:
     when given (point-to-point, scan or tap), else a uniform-acceleration phase
     (``acceleration`` m/s^2 for ``acceleration_time`` s) followed by constant velocity,
     until ``duration`` s. Errors are scored from ``metrics_start`` s on.
+
+    ``truth`` is the simulated arm (the FE truth plant) when it differs from ``plant:``,
+    the arm the observer and the controller's feed-forward are designed for (e.g. a log
+    recorded with ``hil`` from an arm carrying another payload); None: the simulated arm is
+    ``plant:``.
     """
 
     duration: float = 2.5
@@ -54,11 +61,12 @@ class ScenarioConfig:
     move: Motion | None = None
     observer_start: str = "measured"
     metrics_start: float = 0.0
+    truth: PlantConfig | None = None
 
 
-def parse_scenario(sec: Section, sample_time: float) -> ScenarioConfig:
-    """The ``scenario:`` section; ``sample_time`` (``observer.sample_time``, s) bounds a
-    scan's frequencies."""
+def parse_scenario(sec: Section, plant: PlantConfig, sample_time: float) -> ScenarioConfig:
+    """The ``scenario:`` section; ``plant`` (``plant:``) gives the values ``truth`` does not
+    override, ``sample_time`` (``observer.sample_time``, s) bounds a scan's frequencies."""
     d = ScenarioConfig()
     ctrl = sec.section("controller", {"stiffness", "damping"})
     noise = sec.section("noise", {"slider_position", "tip_deflection", "seed"})
@@ -81,6 +89,8 @@ def parse_scenario(sec: Section, sample_time: float) -> ScenarioConfig:
         observer_start=sec.choice("observer_start", d.observer_start, OBSERVER_STARTS,
                                   "an observer start"),
         metrics_start=metrics_start,
+        truth=(parse_plant_override(sec.section("truth", set(PLANT_KEYS)), plant)
+               if sec.has("truth") else None),
         initial_offset=sec.number("initial_offset", d.initial_offset),
         acceleration=sec.number("acceleration", d.acceleration),
         acceleration_time=sec.number("acceleration_time", d.acceleration_time, minimum=0.0),

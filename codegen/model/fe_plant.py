@@ -58,7 +58,7 @@ import scipy.linalg
 
 from tflm_codegen.config.plant import PlantConfig
 
-__all__ = ["V_EPS", "FEPlant", "PlantOutputs"]
+__all__ = ["V_EPS", "FEPlant", "PlantOutputs", "fe_matrices"]
 
 V_EPS = 1e-4
 """Velocity scale in m/s of the tanh regularization of sign(Ż) in the Coulomb friction."""
@@ -113,7 +113,7 @@ class FEPlant:
         self._elements = ne
         self._sample_time = float(sample_time)
         self._h = plant.length / ne
-        self._mass, self._stiffness, self._damping = _assemble(plant, ne)
+        self._mass, self._stiffness, self._damping = fe_matrices(plant, ne)
         n = self.n_dof
         self._force_input = np.zeros(n)
         self._force_input[0] = 1.0
@@ -342,8 +342,9 @@ def _element_dofs(element: int) -> tuple[int, int, int, int]:
     return (left, left + 1 if element > 0 else -1, 2 * element + 1, 2 * element + 2)
 
 
-def _assemble(plant: PlantConfig, ne: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Global mass, stiffness and damping matrices over q = [Z, w_1, θ_1, ..., w_ne, θ_ne]."""
+def fe_matrices(plant: PlantConfig, ne: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Global mass (kg), stiffness (N/m) and damping (N s/m) matrices of ``ne`` elements over
+    q = [Z, w_1, θ_1, ..., w_ne, θ_ne] (node ne is the tip: w(L) = q[-2])."""
     h = plant.length / ne
     rho_a = plant.mass_per_length
     mass_e = rho_a * h / 420.0 * np.array([

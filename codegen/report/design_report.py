@@ -145,7 +145,7 @@ def baseline_estimates(config: Config, design: ObserverDesign, truth: Trajectory
 def build_report(config: Config, design: ObserverDesign | None = None) -> dict[str, Any]:
     """Design, check and simulate ``config``; return the report dict (see module doc)."""
     design = design or design_observer(config)
-    plant = FEPlant(config.plant, config.observer.sample_time)
+    plant = FEPlant(config.truth_plant, config.observer.sample_time)
     refusal = design.refusal()
     metrics = None
     if refusal is None:

@@ -105,7 +105,7 @@ def run_section4(config: Config, executor: Executor | None = None) -> Section4:
     """
     design = design_observer(config)
     design.require_usable()
-    plant = FEPlant(config.plant, config.observer.sample_time)
+    plant = FEPlant(config.truth_plant, config.observer.sample_time)
     truth, estimates = scenario_estimates(config, design, plant)
     return Section4(
         config=config, design=design, plant_frequencies_hz=plant.natural_frequencies_hz(3),
@@ -145,7 +145,7 @@ def markdown(run: Section4, config_label: str) -> str:
         "## What was run",
         "",
         f"- config `{config_label}`, hash `{cfg.config_hash}`",
-        f"- truth plant: FE beam with {cfg.plant.fe_elements} Hermite elements, flexible "
+        f"- truth plant: FE beam with {cfg.truth_plant.fe_elements} Hermite elements, flexible "
         f"frequencies {_hz(run.plant_frequencies_hz)} Hz (slider free)",
         f"- observer model: {cfg.model.modes} assumed mode(s), `{cfg.model.basis}` basis, "
         f"`{cfg.model.formulation}` formulation"

@@ -7,7 +7,8 @@ before it consumes sample k (what ``<name>_estimate`` returns before ``<name>_st
 The observer starts at x̂[0] = [first measured Z, 0, ...] or at 0
 (``scenario.observer_start``).
 
-The truth plant (FE model) is simulated once; observers only read its force and
+The truth plant (FE model of :attr:`~tflm_codegen.config.document.Config.truth_plant`:
+``scenario.truth`` over ``plant:``) is simulated once; observers only read its force and
 measurements, so any number of them can be run on the same trajectory.
 """
 
@@ -139,10 +140,13 @@ class Sample:
 class ClosedLoop:
     """The FE truth plant under the scenario's PD position controller, sample by sample.
 
-    The controller sees the measured slider position and its backward difference; it adds
-    rigid-body and viscous-friction feed-forward of the reference, computed from the
-    config's (nominal) plant even when ``plant`` is another arm (a scenario set's
-    off-nominal plant: the controller does not know it). :meth:`sample` reads
+    ``plant`` defaults to the FE plant of the arm the scenario simulates
+    (:attr:`~tflm_codegen.config.document.Config.truth_plant`); the tip sensor reads its
+    w(L) at that arm's length, which an explicit ``plant`` must have too. The controller
+    sees the measured slider position and its backward difference; it adds rigid-body and
+    viscous-friction feed-forward of the reference, computed from the config's (nominal)
+    ``plant:`` even when the simulated arm is another one (``scenario.truth`` or a
+    scenario set's off-nominal plant: the controller does not know it). :meth:`sample` reads
     sample k (truth, measurements and the force computed from them); :meth:`advance` holds
     that force over [t_k, t_k+1), and with a tap the sample's tip force
     (:func:`tflm_codegen.sim.motion.tip_force`; neither the controller nor the observers
@@ -151,9 +155,9 @@ class ClosedLoop:
     """
 
     def __init__(self, config: Config, plant: FEPlant | None = None) -> None:
-        sc = config.scenario
+        sc, truth = config.scenario, config.truth_plant
         self.sample_time = config.observer.sample_time
-        self.plant = plant or FEPlant(config.plant, self.sample_time)
+        self.plant = plant or FEPlant(truth, self.sample_time)
         self.steps = round(sc.duration / self.sample_time)
         self._gains = (sc.controller_stiffness, sc.controller_damping)
         time = np.arange(self.steps) * self.sample_time
@@ -161,7 +165,7 @@ class ClosedLoop:
         self._tip_force = tip_force(sc.move, time, self.sample_time)
         self._feed_forward = (config.plant.total_mass * a_ref
                               + config.plant.guide_friction * self._v_ref)
-        self._rows = self.plant.deflection_row([*config.observer.points, config.plant.length])
+        self._rows = self.plant.deflection_row([*config.observer.points, truth.length])
         rng = np.random.default_rng(sc.noise.seed)
         self._noise = rng.standard_normal((self.steps, 2)) * [sc.noise.slider_position,
                                                               sc.noise.tip_deflection]

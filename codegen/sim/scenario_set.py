@@ -86,11 +86,12 @@ def expand(config: Config, spec: ScenarioSetConfig) -> list[ScenarioCase]:
 
 
 def case_config(config: Config, case: ScenarioCase) -> Config:
-    """The config whose scenario runs ``case`` (plant and observer stay nominal)."""
+    """The config whose scenario runs ``case`` (plant and observer stay nominal; the case's
+    plant is the arm simulated, so a ``scenario.truth`` of the config does not apply)."""
     sc = config.scenario
     noise = replace(sc.noise, tip_deflection=case.tip_noise, seed=case.seed)
     move = case.move if case.move is not None else sc.move
-    return replace(config, scenario=replace(sc, noise=noise, move=move))
+    return replace(config, scenario=replace(sc, noise=noise, move=move, truth=None))
 
 
 def simulate_case(config: Config, case: ScenarioCase) -> Trajectory:

@@ -25,10 +25,17 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import yaml
 
 from tflm_codegen.config.yaml_loader import compose_yaml, parse_yaml
-from tflm_codegen.errors import one_line
+from tflm_codegen.config.yaml_splice import (
+    comment_block,
+    flow_text,
+    line_end,
+    mapping_value,
+    node_end,
+    replacement,
+    without_block,
+)
 from tflm_codegen.tuning.tune import TuningResult
 
 __all__ = ["HEADER", "tuned_document", "tuned_yaml"]
@@ -78,10 +85,9 @@ def tuned_yaml(text: str, raw: dict[str, Any], result: TuningResult,
     """
     edits = sorted(_edits(text, raw, result), reverse=True)
     body = text
-    for start, end, replacement in edits:
-        body = body[:start] + replacement + body[end:]
-    header = "".join(f"# {one_line(line)}".rstrip() + "\n" for line in comments)
-    tuned = header + "\n" + _without_tuning_block(body)
+    for start, end, new in edits:
+        body = body[:start] + new + body[end:]
+    tuned = comment_block(comments) + "\n" + without_block(body, HEADER)
     if parse_yaml(tuned) != tuned_document(raw, result):
         raise RuntimeError("the tuned gains file does not read back as the tuned document")
     return tuned
@@ -91,78 +97,30 @@ def _edits(text: str, raw: dict[str, Any], result: TuningResult
            ) -> list[tuple[int, int, str]]:
     """(start, end, new text) of every change in ``text`` (parsed: ``raw``): the tuned
     values' places."""
-    observer = _value(compose_yaml(text), "observer")
+    observer = mapping_value(compose_yaml(text), "observer")
     entries = {key.value: (key, value) for key, value in observer.value}
     edits = []
     if result.kalman is not None:
         tuned = _kalman(raw["observer"]["kalman"], result)
         for key, value in entries["kalman"][1].value:
-            edits.append(_replacement(key, value, _flow(tuned[key.value])))
+            edits.append(replacement(key, value, flow_text(tuned[key.value])))
         return edits
     gains = {"K_e": result.K_e, "K_p": result.K_p}
     for name, (key, value) in entries.items():
         if name == "riccati":              # the K_e the tuning used, in riccati's place
-            end = _end(value) if observer.flow_style else _line_end(text, _end(value))
-            edits.append((key.start_mark.index, end, f"K_e: {_flow(result.K_e)}"))
+            end = node_end(value) if observer.flow_style else line_end(text, node_end(value))
+            edits.append((key.start_mark.index, end, f"K_e: {flow_text(result.K_e)}"))
         elif name in gains and gains[name] is not None:
-            edits.append(_replacement(key, value, _flow(gains[name])))
+            edits.append(replacement(key, value, flow_text(gains[name])))
     if "K_p" not in entries:
         column = observer.value[0][0].start_mark.column
-        where = _end(observer.value[-1][1])
+        where = node_end(observer.value[-1][1])
         if observer.flow_style:
-            edits.append((where, where, f", K_p: {_flow(result.K_p)}"))
+            edits.append((where, where, f", K_p: {flow_text(result.K_p)}"))
         else:                              # a line of its own after the last entry's line
-            where = _line_end(text, where)
-            edits.append((where, where, "\n" + " " * column + f"K_p: {_flow(result.K_p)}"))
+            where = line_end(text, where)
+            edits.append((where, where, "\n" + " " * column + f"K_p: {flow_text(result.K_p)}"))
     return edits
-
-
-def _replacement(key: yaml.Node, value: yaml.Node, new: str) -> tuple[int, int, str]:
-    """The edit that gives ``key`` the value text ``new``: in the value's place, or for a
-    block collection (its items on lines of their own, maybe at the key's indentation) from
-    the key's end, so the flow value lands on the key's line."""
-    if isinstance(value, yaml.ScalarNode) or value.flow_style:
-        return value.start_mark.index, _end(value), new
-    return key.end_mark.index, _end(value), f": {new}"
-
-
-def _line_end(text: str, index: int) -> int:
-    """The end of the line of ``index`` (before its line break): past a trailing comment."""
-    end = text.find("\n", index)
-    return len(text) if end < 0 else end
-
-
-def _value(mapping: yaml.MappingNode, name: str) -> yaml.Node:
-    return next(value for key, value in mapping.value if key.value == name)
-
-
-def _end(node: yaml.Node) -> int:
-    """Where ``node``'s own text ends: a block collection's ``end_mark`` lies at the next
-    token, past the comments after it, so it ends where its last item does."""
-    if isinstance(node, yaml.ScalarNode) or node.flow_style or not node.value:
-        return node.end_mark.index
-    last = node.value[-1]
-    return _end(last[1] if isinstance(node, yaml.MappingNode) else last)
-
-
-def _flow(value: Any) -> str:
-    """A tuned value as YAML text: ``repr`` floats, lists in flow style, ``null``."""
-    if value is None:
-        return "null"
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_flow(v) for v in value) + "]"
-    return repr(float(value))
-
-
-def _without_tuning_block(text: str) -> str:
-    """``text`` without the comment block (and its empty line) of an earlier tune."""
-    if not text.startswith(f"# {HEADER}"):
-        return text
-    lines = text.splitlines(keepends=True)
-    end = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
-    if end < len(lines) and not lines[end].strip():
-        end += 1
-    return "".join(lines[end:])
 
 
 def _floats(values: Sequence[float] | np.ndarray) -> list[float]:

@@ -51,7 +51,8 @@ from tflm_codegen.firmware_sim.toolchain.can_app import (
 from tflm_codegen.firmware_sim.toolchain.programs import CAN_REPLAY, build_host, run_host
 from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
-__all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames", "replay_log"]
+__all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames", "read_frames",
+           "replay_log"]
 
 REPLAY_FILES = ("replay.log", "estimates.csv")
 """Files :func:`replay_log` produces."""
@@ -85,19 +86,18 @@ class ReplayResult:
     files: dict[str, bytes]
 
 
-def input_frames(codec: CanCodec, path: Path) -> list[can.Message]:
-    """The frames of the log at ``path`` that the ``Observer`` node did not send.
+def read_frames(path: Path) -> list[can.Message]:
+    """Every data frame of the log at ``path`` (error and remote frames left out), with
+    finite timestamps spanning at most :data:`MAX_SPAN_S`.
 
     Raises
     ------
     ReplayError
-        Unreadable or unknown format, or no such frame in it.
+        Unreadable or unknown format, a non-finite timestamp, too long a span, no frame.
     """
-    observer = codec.frame_ids_from("Observer")
     try:
         frames = [msg for msg in can.LogReader(path)
-                  if not msg.is_error_frame and not msg.is_remote_frame
-                  and msg.arbitration_id not in observer]
+                  if not msg.is_error_frame and not msg.is_remote_frame]
     except NotImplementedError as exc:             # a format whose optional reader is absent
         raise ReplayError(f"{path}: cannot be read here ({exc}); a candump -L .log or "
                           "another format python-can reads without extras (.asc, .blf, .csv, "
@@ -108,10 +108,24 @@ def input_frames(codec: CanCodec, path: Path) -> list[can.Message]:
         raise ReplayError(f"{path}: cannot be read as a bus log ({exc}); a candump -L .log "
                           "or another python-can log format (.asc, .blf, .csv, .trc, .db) is "
                           "allowed") from None
+    if frames:
+        _check_times(frames, path)
+    return frames
+
+
+def input_frames(codec: CanCodec, path: Path) -> list[can.Message]:
+    """The frames of the log at ``path`` that the ``Observer`` node did not send.
+
+    Raises
+    ------
+    ReplayError
+        Unreadable or unknown format, bad timestamps, or no such frame in it.
+    """
+    observer = codec.frame_ids_from("Observer")
+    frames = [msg for msg in read_frames(path) if msg.arbitration_id not in observer]
     if not frames:
         raise ReplayError(f"{path}: holds no frame for the observer; a log with sensor "
                           "(and force) frames is allowed")
-    _check_times(frames, path)
     return frames
 
 

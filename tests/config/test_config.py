@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers.table1 import PLANT, PLANT_YAML
+from helpers.table1 import PLANT, PLANT_YAML, plant_config
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.config.motion import MoveConfig, ScanConfig, TapConfig
 from tflm_codegen.errors import ConfigError
@@ -278,6 +278,19 @@ def test_yaml_12_floats_without_a_dot(tmp_path: Path) -> None:
      "<= scenario.duration = 2.5 s is allowed"),
     (_with("tuning.final_time", 0.0005), "tuning.final_time: 0.0005 s is out of range"),
     (_with("tuning.final_time", 0), "tuning.final_time: 0 is out of range; a number > 0"),
+    (_with("scenario.truth", {"payload_mass": -0.1}),
+     "scenario.truth.payload_mass: -0.1 is out of range; a number >= 0 is allowed"),
+    (_with("scenario.truth", {"length": 0}),
+     "scenario.truth.length: 0 is out of range; a number > 0 is allowed"),
+    (_with("scenario.truth", {"fe_elements": 1}),
+     "scenario.truth.fe_elements: 1 is out of range; an integer 2..200 is allowed"),
+    (_with("scenario.truth", {"colour": 1}),
+     "scenario.truth.colour: unknown key; keys allowed here: area, coulomb_friction, density, "
+     "fe_elements, guide_friction, length, "),
+    (_with("scenario.truth", [0.35]), "scenario.truth: is a list; a mapping of keys is allowed"),
+    (_with("scenario.truth", {"length": 0.45}),
+     "scenario.truth.length: 0.45 m does not reach every observer.points x_l; a length >= 0.5 m "
+     "(the farthest point) is allowed"),
 ])
 def test_validation_errors(raw: dict, message: str) -> None:
     with pytest.raises(ConfigError) as info:
@@ -421,3 +434,20 @@ def test_a_plain_move_keeps_its_config_hash_and_the_new_keys_change_it() -> None
         assert cfg.to_dict()["scenario"]["move"]["kind"] == other["kind"]
         hashes.add(cfg.config_hash)
     assert len(hashes) == 7
+
+
+def test_a_truth_override_takes_its_values_and_the_rest_from_plant() -> None:
+    cfg = parse_config(_with("scenario.truth", {"payload_mass": 0.35, "fe_elements": 30}))
+    assert cfg.plant == plant_config()
+    assert cfg.scenario.truth == plant_config(payload_mass=0.35, fe_elements=30)
+    assert cfg.truth_plant == cfg.scenario.truth
+    nominal = parse_config(MINIMAL)
+    assert nominal.scenario.truth is None and nominal.truth_plant == nominal.plant
+    assert parse_config(_with("scenario.truth", {})).truth_plant == nominal.plant
+
+
+def test_the_truth_override_is_not_in_the_config_hash() -> None:
+    nominal = parse_config(MINIMAL).config_hash
+    for truth in ({"payload_mass": 0.35}, {"length": 0.7, "coulomb_friction": 0.5}):
+        assert parse_config(_with("scenario.truth", truth)).config_hash == nominal
+    assert parse_config(_with("plant.payload_mass", 0.35)).config_hash != nominal

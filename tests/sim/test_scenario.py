@@ -16,6 +16,7 @@ from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.report.design_report import scenario_metrics
 from tflm_codegen.sim.motion import trapezoid
 from tflm_codegen.sim.scenario import (
+    ClosedLoop,
     error_metrics,
     estimate,
     initial_estimate,
@@ -182,3 +183,17 @@ def test_a_tap_rings_the_held_beam_and_only_the_plant_feels_it() -> None:
     # sample 800 (t = 0.8 s) is the first to hold the pulse: the truth differs from 0.801 s
     changed = np.flatnonzero(truth.tip_deflection != other.tip_deflection)
     assert truth.time[changed[0]] == pytest.approx(0.801)
+
+
+def test_a_truth_override_is_the_simulated_arm_and_the_controller_stays_nominal(
+        config, truth) -> None:
+    heavy = replace(config.plant, payload_mass=0.35)
+    override = replace(config, scenario=replace(config.scenario, truth=heavy))
+    assert ClosedLoop(override).plant.mass_matrix[0, 0] == pytest.approx(heavy.total_mass)
+    run = simulate_truth(override)
+    assert np.abs(run.tip_deflection - truth.tip_deflection).max() > 1e-4
+    # the same as the nominal config's loop on the heavy arm: the feed-forward stays nominal
+    same = simulate_truth(config, FEPlant(heavy, config.observer.sample_time))
+    for name in ("force", "slider_position", "slider_velocity", "tip_deflection",
+                 "deflection", "measurements"):
+        assert np.array_equal(getattr(run, name), getattr(same, name)), name

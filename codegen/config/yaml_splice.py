@@ -1,0 +1,100 @@
+"""Edits of a YAML config's text that keep everything else as the user wrote it.
+
+The positions come from the node tree of :func:`tflm_codegen.config.yaml_loader.compose_yaml`;
+a new value is spliced into its place, so every comment, the key order, the layout and the
+spelling of every other number (``197e9``) stay. Used by the writers of ``tune`` and
+``identify``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tflm_codegen.config.yaml_loader import compose_yaml
+from tflm_codegen.errors import one_line
+
+__all__ = ["comment_block", "flow_text", "line_end", "mapping_value", "node_end",
+           "replacement", "set_values", "without_block"]
+
+
+def replacement(key: yaml.Node, value: yaml.Node, new: str) -> tuple[int, int, str]:
+    """The edit that gives ``key`` the value text ``new``: in the value's place, or for a
+    block collection (its items on lines of their own, maybe at the key's indentation) from
+    the key's end, so the flow value lands on the key's line."""
+    if isinstance(value, yaml.ScalarNode) or value.flow_style:
+        return value.start_mark.index, node_end(value), new
+    return key.end_mark.index, node_end(value), f": {new}"
+
+
+def line_end(text: str, index: int) -> int:
+    """The end of the line of ``index`` (before its line break): past a trailing comment."""
+    end = text.find("\n", index)
+    return len(text) if end < 0 else end
+
+
+def mapping_value(mapping: yaml.MappingNode, name: str) -> yaml.Node:
+    """The value node of the key ``name`` of ``mapping`` (which has it)."""
+    return next(value for key, value in mapping.value if key.value == name)
+
+
+def node_end(node: yaml.Node) -> int:
+    """Where ``node``'s own text ends: a block collection's ``end_mark`` lies at the next
+    token, past the comments after it, so it ends where its last item does."""
+    if isinstance(node, yaml.ScalarNode) or node.flow_style or not node.value:
+        return node.end_mark.index
+    last = node.value[-1]
+    return node_end(last[1] if isinstance(node, yaml.MappingNode) else last)
+
+
+def flow_text(value: Any) -> str:
+    """A value as YAML text: ``repr`` floats (read back bit for bit), lists in flow style,
+    ``null``."""
+    if value is None:
+        return "null"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(flow_text(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def set_values(text: str, section: str, values: Mapping[str, Any]) -> str:
+    """``text`` with the keys ``values`` of the top-level mapping ``section`` (which the
+    document has) set: in place where the key is, else appended after the last entry (on
+    a line of its own at the entries' indentation, or inside a flow mapping)."""
+    mapping = mapping_value(compose_yaml(text), section)
+    entries = {key.value: (key, value) for key, value in mapping.value}
+    edits = [replacement(*entries[name], flow_text(v)) for name, v in values.items()
+             if name in entries]
+    added = [f"{name}: {flow_text(v)}" for name, v in values.items() if name not in entries]
+    if added:
+        where = node_end(mapping.value[-1][1])
+        if mapping.flow_style:
+            edits.append((where, where, "".join(f", {a}" for a in added)))
+        else:
+            column = mapping.value[0][0].start_mark.column
+            where = line_end(text, where)
+            edits.append((where, where, "".join("\n" + " " * column + a for a in added)))
+    for start, end, new in sorted(edits, reverse=True):
+        text = text[:start] + new + text[end:]
+    return text
+
+
+def comment_block(lines: Sequence[str]) -> str:
+    """``lines`` as ``#`` comment lines, each made one printable line (a line break in a
+    path would otherwise end the comment and add a live key)."""
+    return "".join(f"# {one_line(line)}".rstrip() + "\n" for line in lines)
+
+
+def without_block(text: str, header: str) -> str:
+    """``text`` without a leading comment block that starts ``# <header>`` (and the empty
+    line after it): the block an earlier run of the same writer put there."""
+    if not text.startswith(f"# {header}"):
+        return text
+    lines = text.splitlines(keepends=True)
+    end = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
+    if end < len(lines) and not lines[end].strip():
+        end += 1
+    return "".join(lines[end:])
