@@ -83,14 +83,17 @@ def plan_config(folder: Path) -> Path:
     return path
 
 
-def observer_error(design_config: Config, truth: dict[str, float]) -> float:
+def observer_error(design_config: Config, truth: dict[str, float], noisy: bool) -> float:
     """Mean normalized RMS error (points, validation moves) of the observer designed from
-    ``design_config`` on the arm ``truth``."""
+    ``design_config`` on the arm ``truth``, with the example's sensor noise or without."""
     base = load_config(EXAMPLE)
     design = design_observer(design_config)
+    noise = base.scenario.noise if noisy else replace(base.scenario.noise, slider_position=0.0,
+                                                      tip_deflection=0.0)
     errors = []
     for move in VALIDATION_MOVES:
-        scenario = replace(base.scenario, move=move, truth=replace(base.plant, **truth))
+        scenario = replace(base.scenario, move=move, truth=replace(base.plant, **truth),
+                           noise=noise)
         run_config = replace(base, scenario=scenario)
         run = simulate_truth(run_config)
         est = estimate(design, run, base.observer.points, scenario.observer_start)
@@ -130,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     nominal = load_config(EXAMPLE)
     missed = 0
     print("| arm | payload kg | E / E_nom | f1 Hz (true) | f2 Hz (true) | identify s | "
-          "check s | observer error identified / nominal |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+          "check s | observer error % identified / nominal (ratio) | noise-free |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         plan = plan_config(work)
@@ -153,11 +156,15 @@ def main(argv: list[str] | None = None) -> int:
             arm = replace(nominal.plant, **truth)
             true_f = FEPlant(arm, 1e-3).natural_frequencies_hz(2)
             found_f = result["frequencies_hz"]["identified"]
-            ratio = observer_error(load_config(out), truth) / observer_error(nominal, truth)
+            errors = {noisy: (observer_error(load_config(out), truth, noisy),
+                              observer_error(nominal, truth, noisy)) for noisy in (True, False)}
+            ratio = errors[True][0] / errors[True][1]
+            cells = [f"{100 * a:.2f} / {100 * b:.2f} ({a / b:.3f})" for a, b in
+                     (errors[True], errors[False])]
             print(f"| {label} | {values['payload_mass']:.5f} ({arm.payload_mass:g}) | "
                   f"{values['youngs_modulus'] / E:.5f} ({arm.youngs_modulus / E:g}) | "
                   f"{found_f[0]:.4f} ({true_f[0]:.4f}) | {found_f[1]:.3f} ({true_f[1]:.3f}) | "
-                  f"{seconds:.2f} | {check_seconds:.2f} | {ratio:.3f} |")
+                  f"{seconds:.2f} | {check_seconds:.2f} | {cells[0]} | {cells[1]} |")
             for name, value, limit in (("identify s", seconds, TIME_TARGET_S),
                                        ("error ratio", ratio, ERROR_RATIO_TARGET)):
                 if value > limit:
