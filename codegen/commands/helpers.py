@@ -11,13 +11,14 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TextIO
 
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor, open_executor
 
-__all__ = ["ProgressLine", "add_executor_options", "choice_option", "executor_option",
-           "integer_option", "number_option"]
+__all__ = ["ProgressLine", "add_executor_options", "check_yaml_output", "choice_option",
+           "executor_option", "integer_option", "number_option"]
 
 
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
@@ -135,3 +136,16 @@ class ProgressLine:
             self._stream.write("\n")
             self._stream.flush()
             self._drawn = False
+
+
+def check_yaml_output(out: Path, config_path: Path) -> None:
+    """Refuse an output config path ``-o`` that is a folder, does not end in .yaml/.yml, or
+    is the input ``config_path`` itself (which stays as it is)."""
+    if out.is_dir():
+        raise ConfigError("-o", f"{out} is a folder", "a file path ending in .yaml is allowed")
+    if out.suffix not in (".yaml", ".yml"):
+        raise ConfigError("-o", f"{out} does not end in .yaml",
+                          "a file path ending in .yaml or .yml is allowed")
+    if out.exists() and config_path.exists() and out.samefile(config_path):
+        raise ConfigError("-o", f"{out} is the input config",
+                          "another file path (the input is kept as it is) is allowed")

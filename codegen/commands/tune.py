@@ -43,6 +43,7 @@ from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import (
     ProgressLine,
     add_executor_options,
+    check_yaml_output,
     executor_option,
     integer_option,
 )
@@ -122,7 +123,7 @@ def _run(args: argparse.Namespace) -> int:
     runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
     out = Path(args.out) if args.out is not None else default_output(config_path)
     plot = _plot_path(out)
-    _check_output(out, config_path)
+    check_yaml_output(out, config_path)
     check_output(out.parent, [out.name, plot.name], "-o")
     raw = load_yaml(config_path)
     config = parse_config(raw)
@@ -151,17 +152,6 @@ def _run(args: argparse.Namespace) -> int:
 def _plot_path(out: Path) -> Path:
     """``<TUNED without .yaml>.convergence.png`` beside the tuned config."""
     return out.with_name(f"{out.stem}.convergence.png")
-
-
-def _check_output(out: Path, config_path: Path) -> None:
-    if out.is_dir():
-        raise ConfigError("-o", f"{out} is a folder", "a file path ending in .yaml is allowed")
-    if out.suffix not in (".yaml", ".yml"):
-        raise ConfigError("-o", f"{out} does not end in .yaml",
-                          "a file path ending in .yaml or .yml is allowed")
-    if out.exists() and config_path.exists() and out.samefile(config_path):
-        raise ConfigError("-o", f"{out} is the input config",
-                          "another file path (the input is kept as it is) is allowed")
 
 
 def _command(args: argparse.Namespace, seed: int | None, runs: int) -> str:

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tflm_codegen import __version__
-from tflm_codegen.commands.helpers import ProgressLine
+from tflm_codegen.commands.helpers import ProgressLine, check_yaml_output
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
@@ -98,7 +98,7 @@ def _run(args: argparse.Namespace) -> int:
                           "value identify fits", f"one or more of {', '.join(FREE_PARAMETERS)}"
                           " (comma-separated) is allowed")
     out = Path(args.out) if args.out is not None else default_output(config_path)
-    _check_output_path(out, config_path)
+    check_yaml_output(out, config_path)
     pictures = _figure_paths(out)
     check_output(out.parent, [out.name, *(p.name for p in pictures)], "-o")
     record = _record(config, Path(args.log), "LOG")
@@ -163,17 +163,6 @@ def _is_table(path: Path) -> bool:
     with open(path, encoding="utf-8", errors="replace") as handle:
         header = handle.readline()
     return CSV_COLUMNS[0] in header.split(",")[0]
-
-
-def _check_output_path(out: Path, config_path: Path) -> None:
-    if out.is_dir():
-        raise ConfigError("-o", f"{out} is a folder", "a file path ending in .yaml is allowed")
-    if out.suffix not in (".yaml", ".yml"):
-        raise ConfigError("-o", f"{out} does not end in .yaml",
-                          "a file path ending in .yaml or .yml is allowed")
-    if out.exists() and config_path.exists() and out.samefile(config_path):
-        raise ConfigError("-o", f"{out} is the input config",
-                          "another file path (the input is kept as it is) is allowed")
 
 
 def _figure_paths(out: Path) -> tuple[Path, Path]:
