@@ -25,7 +25,7 @@ from tflm_codegen.identify.record import Record
 from tflm_codegen.model.fe_plant import FEPlant
 
 __all__ = ["DEFAULT_FREE", "FREE_PARAMETERS", "PARAMETERS", "RELATIVE_LIMIT", "Estimate",
-           "Identification", "fit_percent", "identify"]
+           "Identification", "fit_percent", "identify", "score"]
 
 PARAMETERS: dict[str, tuple[str, float]] = {
     "payload_mass": ("kg", 0.005),
