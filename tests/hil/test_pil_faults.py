@@ -149,8 +149,12 @@ def test_firmware_answers_exactly_the_samples_the_rx_model_answers(run: PilFault
     assert np.array_equal(answered_rows, expected), (np.flatnonzero(answered_rows != expected),
                                                      run.board)
     # the estimate frames name their sample: only the status frame's counter starts over
-    # after the reset (the plant's check takes the first one as a jump)
-    assert run.log.counts["rejected"] <= 1 and run.log.counts["answered_twice"] == 0
+    # at 0 after the reset, and the plant's own E2E check (not reset; max delta 1) drops
+    # the first status frame after it (a jump, or a repeat when the last counter was 0;
+    # none after 15) and the second one too when the last counter before the reset was 1
+    # (0 is late, then 1 a repeat): the reset's timing against the 10 ms status cycle
+    # decides which, as in tests/vcan/test_hil_faults.py (measured: 2 in one CI run)
+    assert run.log.counts["rejected"] <= 2 and run.log.counts["answered_twice"] == 0
 
 
 @pytest.mark.parametrize("name", ["drop", "crc", "frozen_counter", "outage", "restart"])
