@@ -99,7 +99,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="samples to run (default the whole scenario)")
     parser.add_argument("--log", default="bus.log",
                         help="bus log file name in DIR; its suffix picks the format: .log "
-                             "(candump -L, default), .asc, .blf, .csv, .trc, .db")
+                             "(candump -L, default), .asc, .blf, .csv, .trc, .db, .mf4 (needs "
+                             "asammdf); .log, .asc, .csv, .trc also as .gz (e.g. bus.log.gz)")
     parser.add_argument("--scheduling", default=None,
                         help="realtime: periodic (default: the firmware on its own timer) or "
                              "event (it steps on each sensor frame)")
@@ -129,7 +130,12 @@ def default_folder(name: str) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from tflm_codegen.firmware_sim.hil.modes import MODES, log_suffix_ok
+    from tflm_codegen.firmware_sim.hil.modes import (
+        MODES,
+        log_suffix_ok,
+        log_suffixes_text,
+        missing_log_package,
+    )
     from tflm_codegen.firmware_sim.hil.uml import choose_lane
 
     check_generator_versions()
@@ -138,8 +144,12 @@ def _run(args: argparse.Namespace) -> int:
     steps = integer_option("--steps", args.steps) if args.steps is not None else None
     if not log_suffix_ok(args.log):
         raise ConfigError("--log", f"{args.log!r} is not a log file name",
-                          "a plain file name ending in .log, .asc, .blf, .csv, .trc or .db is "
-                          "allowed")
+                          f"a plain file name ending in {log_suffixes_text()} is allowed")
+    package = missing_log_package(args.log)
+    if package is not None:
+        raise ConfigError("--log", f"writing {args.log} needs the optional package {package}, "
+                          f"which is not installed (pip install {package})",
+                          "another format (.log, .asc, .blf, .csv, .trc, .db) is allowed")
     scheduling = (choice_option("--scheduling", args.scheduling, MODES["realtime"])
                   if args.scheduling is not None else None)
     bus = _bus_model(args, mode)

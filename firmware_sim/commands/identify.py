@@ -1,14 +1,15 @@
 """``tflm-codegen identify CONFIG LOG [-o IDENTIFIED.yaml] [--free NAMES] [--validate LOG2]
-[--json]`` and ``tflm-codegen identify CONFIG --plan``: fit the arm's physical values to a
-recorded run.
+[--channel NAME] [--json]`` and ``tflm-codegen identify CONFIG --plan``: fit the arm's
+physical values to a recorded run.
 
 LOG: a bus log in any format python-can reads (candump ``-L`` ``.log``, ``.asc``, ``.blf``,
-``.trc``, ...), decoded with CONFIG's own CAN map (the Sensor frames: Z, w(L), force; a
-Status frame of firmware from another config is refused), or a ``.csv`` file with the
-columns ``t_s, slider_position_m, tip_deflection_m, force_N`` (SI; the force held from each
-sample to the next) for data that never went over CAN. The run must start with the arm at
-rest and hold no gap; ``--plan`` prints a run that excites what is fitted (record it with
-``tflm-codegen hil`` against a ``scenario.truth`` arm, or on the bench).
+``.trc``, ``.mf4`` with asammdf, ``.log.gz`` ...), decoded with CONFIG's own CAN map (the
+Sensor frames: Z, w(L), force; a Status frame of firmware from another config is refused;
+``--channel`` keeps the frames of one channel of a log of several buses), or a ``.csv`` file
+with the columns ``t_s, slider_position_m, tip_deflection_m, force_N`` (SI; the force held
+from each sample to the next) for data that never went over CAN. The run must start with the
+arm at rest and hold no gap; ``--plan`` prints a run that excites what is fitted (record it
+with ``tflm-codegen hil`` against a ``scenario.truth`` arm, or on the bench).
 
 ``--free`` (comma-separated; default payload_mass, youngs_modulus, structural_damping,
 guide_friction, coulomb_friction; slider_mass may be added) chooses the values fitted,
@@ -64,6 +65,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="comma-separated values to fit (default: see above)")
     parser.add_argument("--validate", default=None, metavar="LOG2",
                         help="a second run to score the identified model on")
+    parser.add_argument("--channel", default=None,
+                        help="only the frames of this channel of a bus log, as the log names "
+                             "it (e.g. vcan0; ASC, TRC and MF4 number them: 0, 1 ...)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--plan", action="store_true",
                         help="print the run to record for a good fit, and exit")
@@ -101,8 +105,8 @@ def _run(args: argparse.Namespace) -> int:
     check_yaml_output(out, config_path)
     pictures = _figure_paths(out)
     check_output(out.parent, [out.name, *(p.name for p in pictures)], "-o")
-    record = _record(config, Path(args.log), "LOG")
-    validation = _record(config, Path(args.validate), "--validate") \
+    record = _record(config, Path(args.log), "LOG", args.channel)
+    validation = _record(config, Path(args.validate), "--validate", args.channel) \
         if args.validate is not None else None
 
     from tflm_codegen.identify.identified_config import HEADER, identified_yaml
@@ -143,7 +147,7 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _record(config: Config, path: Path, option: str) -> Record:
+def _record(config: Config, path: Path, option: str, channel: str | None) -> Record:
     from tflm_codegen.identify.record import read_csv
 
     if not path.is_file():
@@ -153,7 +157,7 @@ def _record(config: Config, path: Path, option: str) -> Record:
         return read_csv(path, config.observer.sample_time)
     from tflm_codegen.firmware_sim.hil.sensor_log import sensor_record
 
-    return sensor_record(config, path)
+    return sensor_record(config, path, channel)
 
 
 def _is_table(path: Path) -> bool:
@@ -172,7 +176,7 @@ def _figure_paths(out: Path) -> tuple[Path, Path]:
 def _command(args: argparse.Namespace) -> str:
     words = ["tflm-codegen", "identify", str(args.config), str(args.log)]
     for option, value in (("-o", args.out), ("--free", args.free),
-                          ("--validate", args.validate)):
+                          ("--validate", args.validate), ("--channel", args.channel)):
         if value is not None:
             words += [option, str(value)]
     return " ".join(words)

@@ -1,16 +1,20 @@
-"""``tflm-codegen replay OUT LOGFILE [--out DIR]``: a recorded bus log through the firmware.
+"""``tflm-codegen replay OUT LOGFILE [--out DIR] [--mode M] [--channel NAME] [--any-config]``:
+a recorded bus log through the firmware.
 
 OUT is the generated folder the log was recorded with (``<hil DIR>/firmware``); LOGFILE a
-bus log in any format python-can reads (candump ``-L`` ``.log``, ``.asc``, ``.blf``, ...).
-The frames of the log that the observer does not send itself (sensor, force, command,
-foreign identifiers) run, at their recorded times, through the folder's host CAN replay
-port (``ports/host/<name>_can_replay.c``, built here with the strict flags): the same
-application C as the live firmware. Writes, atomically, into DIR (default
-``<LOGFILE without suffix>-replay`` beside it): ``replay.log`` (candump ``-L``: every frame
-the firmware sent) and ``estimates.csv`` (one row per estimate set). ``--mode event``
-(default; reproduces a lockstep run's estimate frames byte for byte) or ``periodic``
-(ticks every sample time from the first frame; an approximation of a realtime run).
-Exit 0; 2 on bad input (nothing written).
+bus log in any format python-can reads (candump ``-L`` ``.log``, ``.asc``, ``.blf``,
+``.mf4`` with asammdf, ``.log.gz`` ...). A log whose Status frames name another config than
+OUT's is refused (``--any-config`` replays it anyway); ``--channel`` keeps the frames of one
+channel of a log of several buses (as the log names it: ``vcan0`` in a candump log, ``0``,
+``1`` ... in ASC, TRC and MF4). The frames of the log that the observer does not send itself
+(sensor, force, command, foreign identifiers) run, at their recorded times, through the
+folder's host CAN replay port (``ports/host/<name>_can_replay.c``, built here with the
+strict flags): the same application C as the live firmware. Writes, atomically, into DIR
+(default ``<LOGFILE without suffix>-replay`` beside it): ``replay.log`` (candump ``-L``:
+every frame the firmware sent) and ``estimates.csv`` (one row per estimate set).
+``--mode event`` (default; reproduces a lockstep run's estimate frames byte for byte) or
+``periodic`` (ticks every sample time from the first frame; an approximation of a realtime
+run). Exit 0; 2 on bad input (nothing written).
 """
 
 from __future__ import annotations
@@ -35,6 +39,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", "-o", default=None,
                         help="output folder (default <LOGFILE without suffix>-replay)")
     parser.add_argument("--mode", default="event", help="event (default) or periodic")
+    parser.add_argument("--channel", default=None,
+                        help="only the frames of this channel, as the log names it")
+    parser.add_argument("--any-config", action="store_true",
+                        help="replay a log of firmware from another config (its Status "
+                             "frames' ConfigHash differs from OUT's)")
     parser.set_defaults(func=_run)
 
 
@@ -55,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
                           "allowed")
     out = Path(args.out) if args.out is not None else default_folder(logfile)
     check_output(out, REPLAY_FILES, "--out")
-    result = replay_log(folder, logfile, args.mode)
+    result = replay_log(folder, logfile, args.mode, args.channel, args.any_config)
     write_folder(out, result.files, "--out")
     verdicts = {v: result.replay.verdicts.count(v) for v in sorted(set(result.replay.verdicts))}
     sets = result.files["estimates.csv"].count(b"\n") - 1

@@ -26,20 +26,16 @@ complete estimate set: time, the counter of the sample it answers, how it was ma
 from __future__ import annotations
 
 import io
-import math
-import sqlite3
-import struct
 import subprocess
 import tempfile
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import can
-from can.io.blf import BLFParseError
 
 from tflm_codegen.can.layout import STEP_CHOICES, STEP_SIGNAL
 from tflm_codegen.errors import TflmError
+from tflm_codegen.firmware_sim.hil.bus_log import check_config_hash, log_writer, read_frames
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
 from tflm_codegen.firmware_sim.hil.plant_node import estimate_signals
 from tflm_codegen.firmware_sim.toolchain.can_app import (
@@ -48,10 +44,15 @@ from tflm_codegen.firmware_sim.toolchain.can_app import (
     parse_replay,
     write_events,
 )
-from tflm_codegen.firmware_sim.toolchain.programs import CAN_REPLAY, build_host, run_host
+from tflm_codegen.firmware_sim.toolchain.programs import (
+    CAN_REPLAY,
+    build_host,
+    folder_config_hash,
+    run_host,
+)
 from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
-__all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames", "read_frames",
+__all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames",
            "replay_log"]
 
 REPLAY_FILES = ("replay.log", "estimates.csv")
@@ -61,7 +62,7 @@ _US_WRAP = 1 << 32
 
 
 class ReplayError(TflmError):
-    """The log cannot be replayed (unreadable, no input frames, replay program failed)."""
+    """The log cannot be replayed (no input frame in it, or the replay program failed)."""
 
 
 @dataclass(frozen=True)
@@ -86,65 +87,39 @@ class ReplayResult:
     files: dict[str, bytes]
 
 
-def read_frames(path: Path) -> list[can.Message]:
-    """Every data frame of the log at ``path`` (error and remote frames left out), with
-    finite timestamps spanning at most :data:`MAX_SPAN_S`.
+def input_frames(codec: CanCodec, path: Path, channel: str | None = None,
+                 config_hash: str | None = None) -> list[can.Message]:
+    """The frames of the log at ``path`` (of ``channel`` when given) that the ``Observer``
+    node did not send.
+
+    Parameters
+    ----------
+    codec : CanCodec
+        The firmware's CAN map.
+    path : Path
+        The log.
+    channel : str, optional
+        Only the frames of this channel, as the log names it.
+    config_hash : str, optional
+        The firmware's config hash: a log whose Status frames carry another is refused.
 
     Raises
     ------
+    BusLogError
+        Unreadable or unknown format, bad timestamps, no frame of ``channel``, or Status
+        frames of another config.
     ReplayError
-        Unreadable or unknown format, a non-finite timestamp, too long a span, no frame.
-    """
-    try:
-        frames = [msg for msg in can.LogReader(path)
-                  if not msg.is_error_frame and not msg.is_remote_frame]
-    except NotImplementedError as exc:             # a format whose optional reader is absent
-        raise ReplayError(f"{path}: cannot be read here ({exc}); a candump -L .log or "
-                          "another format python-can reads without extras (.asc, .blf, .csv, "
-                          ".trc, .db) is allowed") from None
-    except (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, struct.error,
-            zlib.error, sqlite3.Error, BLFParseError, can.CanError) as exc:
-        # what python-can's readers raise on junk
-        raise ReplayError(f"{path}: cannot be read as a bus log ({exc}); a candump -L .log "
-                          "or another python-can log format (.asc, .blf, .csv, .trc, .db) is "
-                          "allowed") from None
-    if frames:
-        _check_times(frames, path)
-    return frames
-
-
-def input_frames(codec: CanCodec, path: Path) -> list[can.Message]:
-    """The frames of the log at ``path`` that the ``Observer`` node did not send.
-
-    Raises
-    ------
-    ReplayError
-        Unreadable or unknown format, bad timestamps, or no such frame in it.
+        No frame for the observer in it.
     """
     observer = codec.frame_ids_from("Observer")
-    frames = [msg for msg in read_frames(path) if msg.arbitration_id not in observer]
+    frames = read_frames(path, channel)
+    if config_hash is not None:
+        check_config_hash(codec, frames, config_hash, path)
+    frames = [msg for msg in frames if msg.arbitration_id not in observer]
     if not frames:
         raise ReplayError(f"{path}: holds no frame for the observer; a log with sensor "
                           "(and force) frames is allowed")
     return frames
-
-
-MAX_SPAN_S = 600.0
-"""Longest log a replay takes, s: its ticks (one per status or sample period) and the
-firmware's answers are held in memory (a 1 h log took 340 MB), and the firmware's µs clock
-compares differences below 2^31 µs (36 min) only."""
-
-
-def _check_times(frames: list[can.Message], path: Path) -> None:
-    """Finite timestamps spanning at most :data:`MAX_SPAN_S`."""
-    for number, msg in enumerate(frames, 1):
-        if not math.isfinite(msg.timestamp):
-            raise ReplayError(f"{path}: frame {number} has the timestamp {msg.timestamp}; "
-                              "finite timestamps (s) are allowed")
-    span = max(msg.timestamp for msg in frames) - frames[0].timestamp
-    if span > MAX_SPAN_S:
-        raise ReplayError(f"{path}: spans {span:.6g} s from its first frame; a log of at "
-                          f"most {MAX_SPAN_S:g} s is allowed (cut it into pieces)")
 
 
 def _events(frames: list[can.Message], period_us: int) -> list[Event]:
@@ -161,7 +136,8 @@ def _events(frames: list[can.Message], period_us: int) -> list[Event]:
     return events
 
 
-def replay_log(out: Path, path: Path, mode: str = "event") -> ReplayResult:
+def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None = None,
+               any_config: bool = False) -> ReplayResult:
     """Replay the log ``path`` through the host build of the folder ``out``.
 
     Parameters
@@ -172,6 +148,10 @@ def replay_log(out: Path, path: Path, mode: str = "event") -> ReplayResult:
         The bus log.
     mode : str
         ``event`` or ``periodic`` (see the module doc).
+    channel : str, optional
+        Replay only the frames of this channel (as the log names it).
+    any_config : bool
+        Replay a log whose Status frames carry another config hash than the folder's.
 
     Returns
     -------
@@ -179,11 +159,14 @@ def replay_log(out: Path, path: Path, mode: str = "event") -> ReplayResult:
 
     Raises
     ------
+    BusLogError
+        Bad log, no frame of ``channel``, or (unless ``any_config``) another config's log.
     ReplayError
-        Bad log, or the replay program failed.
+        No input frame, or the replay program failed.
     """
     codec = CanCodec.from_folder(out)
-    frames = input_frames(codec, Path(path))
+    frames = input_frames(codec, Path(path), channel,
+                          None if any_config else folder_config_hash(out))
     message = "Status" if mode == "event" else "Sensor"
     period_us = int(codec.message(message).cycle_time) * 1000
     with tempfile.TemporaryDirectory(prefix="tflm-replay-") as tmp:
@@ -208,10 +191,10 @@ def replay_log(out: Path, path: Path, mode: str = "event") -> ReplayResult:
 
 
 def _candump(frames: list[can.Message]) -> bytes:
-    """Frames as candump ``-L`` text (python-can's writer)."""
+    """Frames as candump ``-L`` text."""
     with tempfile.TemporaryDirectory(prefix="tflm-replay-log-") as tmp:
         target = Path(tmp) / "replay.log"
-        writer = can.Logger(target)
+        writer = log_writer(target)
         for msg in frames:
             writer.on_message_received(msg)
         writer.stop()

@@ -3,11 +3,14 @@
 :func:`run_hil` designs the observer, generates the firmware folder, builds it for the lane,
 opens the lane (:func:`tflm_codegen.firmware_sim.hil.lanes.open_lane`), runs the plant node
 (:mod:`tflm_codegen.firmware_sim.hil.plant_node`) in lockstep or real time with a
-:class:`can.Logger` recording the bus, and returns every output file
-(:mod:`tflm_codegen.firmware_sim.hil.records`), which the caller writes atomically:
+:func:`~tflm_codegen.firmware_sim.hil.bus_log.log_writer` recording the bus, and returns
+every output file (:mod:`tflm_codegen.firmware_sim.hil.records`), which the caller writes
+atomically:
 
-* ``bus.log`` (candump ``-L`` format; any python-can :class:`can.Logger` suffix works, e.g.
-  ``bus.asc``, ``bus.blf``): every frame on the bus, own frames marked ``T``;
+* ``bus.log`` (candump ``-L`` as can-utils writes it; any suffix of
+  :data:`~tflm_codegen.firmware_sim.hil.modes.LOG_SUFFIXES` works, e.g. ``bus.asc``,
+  ``bus.blf``, ``bus.log.gz``: :func:`~tflm_codegen.firmware_sim.hil.bus_log.log_writer`):
+  every frame on the bus, timestamps never stepping backwards;
 * ``hil.csv``, ``summary.json``, ``fig5..fig8*.png``;
 * ``firmware/``: the generated folder that ran (for ``tflm-codegen replay``).
 
@@ -31,11 +34,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
-
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate
+from tflm_codegen.firmware_sim.hil.bus_log import log_writer
 from tflm_codegen.firmware_sim.hil.bus_model import DEFAULT_BUS, BusModel
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
@@ -132,7 +134,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         with open_lane(lane, out, work / "build", channel, scheduling,
                        sample_time=config.observer.sample_time,
                        realtime=mode == "realtime") as (bus, running):
-            logger = can.Logger(log_path)
+            logger = log_writer(log_path)
             try:
                 node = PlantNode(config, codec, bus, [logger], answer_timeout=answer_timeout)
                 log = (node.run_lockstep(steps, progress) if mode == "lockstep"

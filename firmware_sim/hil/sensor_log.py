@@ -3,11 +3,12 @@
 
 The frames are decoded with the config's own CAN map (the DBC that ``tflm-codegen CONFIG``
 writes) and checked like the firmware checks them (format and E2E CRC; a frame that fails
-is left out and counted). Each Sensor frame is one sample at its timestamp: Z and w(L), and
-the force of that frame, or with a separate ``ForceCommand`` frame the last one before it.
-A repeated alive counter (a duplicate frame) is dropped. A ``Status`` frame of the observer
-carries the first 32 bits of the config hash of the firmware that sent it: a log whose
-firmware was generated from another config is refused.
+is left out and counted), of one channel when asked. Each Sensor frame is one sample at
+its timestamp: Z and w(L), and the force of that frame, or with a separate ``ForceCommand``
+frame the last one before it.
+A repeated alive counter (a duplicate frame) is dropped. A log whose ``Status`` frames name
+another config's firmware is refused
+(:func:`~tflm_codegen.firmware_sim.hil.bus_log.check_config_hash`).
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ import numpy as np
 from tflm_codegen.can.dbc import dbc_text
 from tflm_codegen.can.layout import frame_layout
 from tflm_codegen.config.document import Config
+from tflm_codegen.firmware_sim.hil.bus_log import check_config_hash, read_frames
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
-from tflm_codegen.firmware_sim.hil.replay_log import read_frames
 from tflm_codegen.identify.record import Record, RecordError
 
 __all__ = ["config_codec", "sensor_record"]
@@ -32,35 +33,32 @@ def config_codec(config: Config) -> CanCodec:
     return CanCodec(dbc_text(layout, config.name, config.can.max_counter_delta))
 
 
-def sensor_record(config: Config, path: Path) -> Record:
-    """The samples of the bus log ``path`` (module doc).
+def sensor_record(config: Config, path: Path, channel: str | None = None) -> Record:
+    """The samples of the bus log ``path`` (module doc), of ``channel`` when given (as the
+    log names it).
 
     Raises
     ------
     RecordError
-        No Sensor frame of this CAN map, a Status frame of another config, or a bad record
-        (:meth:`Record.from_times`).
-    tflm_codegen.firmware_sim.hil.replay_log.ReplayError
-        The log cannot be read.
+        No Sensor frame of this CAN map, or a bad record (:meth:`Record.from_times`).
+    tflm_codegen.firmware_sim.hil.bus_log.BusLogError
+        The log cannot be read, has no frame of ``channel``, or its Status frames name
+        another config.
     """
     codec = config_codec(config)
-    expected_hash = int(config.config_hash[:8], 16)
+    frames = read_frames(path, channel)
+    check_config_hash(codec, frames, config.config_hash, path)
     force: float | None = None
     last_counter: int | None = None
     times: list[float] = []
     rows: list[tuple[float, float, float]] = []
     rejected = 0
-    for msg in read_frames(path):
+    for msg in frames:
         try:
             frame = codec.decode(msg)
         except E2EError:
             rejected += 1
             continue
-        found = frame.signals.get("ConfigHash")
-        if frame.name == "Status" and found is not None and int(found) != expected_hash:
-            raise RecordError(f"{path}: its Status frames carry the config hash "
-                              f"{int(found):08x}, this config's is {expected_hash:08x}; a log "
-                              "of firmware generated from this config is allowed")
         if frame.name == "ForceCommand":
             force = float(frame.signals["Force"])
         elif frame.name == "Sensor" and frame.counter != last_counter:

@@ -29,6 +29,7 @@ __all__ = [
     "build_arm",
     "build_host",
     "core_sources",
+    "folder_config_hash",
     "folder_name",
     "run_arm",
     "run_host",
@@ -49,6 +50,22 @@ def folder_name(out: Path) -> str:
         raise ValueError(f"report.json: name {name!r} is not a string")
     check_name(name)
     return name
+
+
+def folder_config_hash(out: Path) -> str:
+    """The config hash (64 hex digits, SHA-256) a generated folder was made from (its
+    ``report.json``).
+
+    Raises
+    ------
+    OSError, ValueError, KeyError
+        No readable ``report.json``, or no hash tflm-codegen writes in it.
+    """
+    found = json.loads((Path(out) / "report.json").read_text())["config_hash"]
+    if not (isinstance(found, str) and len(found) == 64
+            and all(c in "0123456789abcdef" for c in found)):
+        raise ValueError(f"report.json: config_hash {found!r} is not a SHA-256 hex digest")
+    return found
 
 
 def core_sources(out: Path) -> list[Path]:

@@ -22,12 +22,14 @@ import pytest
 from tflm_codegen.cli import main
 from tflm_codegen.emit.output import MANIFEST
 from tflm_codegen.firmware_sim.hil import run as hil_run
+from tflm_codegen.firmware_sim.hil.modes import missing_log_package
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
 PAPER = ROOT / "examples" / "paper_section4.yaml"
 """The paper's scenario: constant velocity after 0.25 s, so a long run leaves the CAN range."""
 ESTIMATE_IDS = (0x200, 0x201)
+MF4_READY = missing_log_package("bus.mf4") is None
 
 
 def _estimate_frames(path: Path) -> list[tuple[int, bytes]]:
@@ -85,6 +87,77 @@ def test_replay_gives_the_same_estimate_frames(hil_folder, capsys) -> None:
     assert main(["replay", str(out / "firmware"), str(out / "bus.log"), "--mode",
                  "periodic", "--out", str(tmp := out.parent / "periodic")]) == 0
     assert (tmp / "replay.log").is_file()
+
+
+@pytest.mark.parametrize("name", ["bus.log.gz", "bus.asc", "bus.mf4"])
+def test_hil_writes_the_log_formats_replay_reads(hil_folder, capsys, tmp_path: Path,
+                                                 name: str) -> None:
+    """Each log format python-can has, recorded by hil and replayed: the same estimate
+    frames. Without asammdf, ``.mf4`` is refused before the run with one line."""
+    out, _ = hil_folder
+    argv = ["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "400", "--firmware",
+            str(out / "firmware"), "--out", str(tmp_path / "run"), "--log", name]
+    if name.endswith(".mf4") and missing_log_package(name) is not None:
+        line = _error(capsys, argv)
+        assert line == ("error: --log: writing bus.mf4 needs the optional package asammdf, "
+                        "which is not installed (pip install asammdf); another format (.log, "
+                        ".asc, .blf, .csv, .trc, .db) is allowed")
+        assert not (tmp_path / "run").exists()
+        return
+    assert main(argv) == 0
+    log = tmp_path / "run" / name
+    assert main(["replay", str(out / "firmware"), str(log), "--out", str(tmp_path / "r")]) == 0
+    assert _estimate_frames(tmp_path / "r" / "replay.log") == _estimate_frames(out / "bus.log")
+    assert "replayed 400 input frames (event mode): ACCEPTED 400" in capsys.readouterr().out
+
+
+def test_replay_refuses_another_configs_log_unless_asked(hil_folder, capsys,
+                                                         tmp_path: Path) -> None:
+    """The log's Status frames carry the first 32 bits of its firmware's config hash."""
+    out, _ = hil_folder
+    other = tmp_path / "other"
+    assert main([str(PAPER), "-o", str(other)]) == 0
+    capsys.readouterr()
+    line = _error(capsys, ["replay", str(other), str(out / "bus.log"), "--out",
+                           str(tmp_path / "r")])
+    own = json.loads((other / "report.json").read_text())["config_hash"][:8]
+    found = json.loads((out / "firmware" / "report.json").read_text())["config_hash"][:8]
+    assert line == (f"error: {out / 'bus.log'}: its Status frames carry the config hash "
+                    f"{found}, this config's is {own}; a log of firmware generated from this "
+                    "config is allowed")
+    assert not (tmp_path / "r").exists()
+    assert main(["replay", str(other), str(out / "bus.log"), "--out", str(tmp_path / "r"),
+                 "--any-config"]) == 0
+    assert (tmp_path / "r" / "estimates.csv").is_file()
+
+
+def test_replay_and_identify_keep_the_channel_asked(hil_folder, capsys,
+                                                    tmp_path: Path) -> None:
+    """A log of two buses: the second one's frames (bad CRCs, on vcan1) would be fed to the
+    firmware as rejected inputs; ``--channel vcan0`` keeps the observer's bus."""
+    out, _ = hil_folder
+    mixed = []
+    for line in (out / "bus.log").read_text().splitlines(keepends=True):
+        mixed.append(line)
+        if " 100#" in line:                        # a sensor frame, its CRC byte flipped
+            crc = line.index("#") + 1
+            mixed.append(line[:crc].replace(" vcan0 ", " vcan1 ")
+                         + f"{int(line[crc:crc + 2], 16) ^ 0xFF:02X}" + line[crc + 2:])
+    both = tmp_path / "two_buses.log"
+    both.write_text("".join(mixed))
+    assert main(["replay", str(out / "firmware"), str(both), "--out", str(tmp_path / "a")]) == 0
+    assert "replayed 800 input frames" in capsys.readouterr().out
+    assert main(["replay", str(out / "firmware"), str(both), "--out", str(tmp_path / "b"),
+                 "--channel", "vcan0"]) == 0
+    assert "replayed 400 input frames (event mode): ACCEPTED 400" in capsys.readouterr().out
+    line = _error(capsys, ["replay", str(out / "firmware"), str(both), "--out",
+                           str(tmp_path / "c"), "--channel", "can0"])
+    assert line == (f"error: {both}: holds no frame on channel 'can0'; its channels (vcan0, "
+                    "vcan1) are allowed")
+    line = _error(capsys, ["identify", str(EXAMPLE), str(both), "-o",
+                           str(tmp_path / "id.yaml"), "--channel", "can0"])
+    assert "holds no frame on channel 'can0'" in line
+    assert not (tmp_path / "c").exists() and not (tmp_path / "id.yaml").exists()
 
 
 def _error(capsys, argv: list[str], progress: bool = False) -> str:
@@ -239,8 +312,9 @@ def _with_first_stamp(log: Path, stamp: str, at: int) -> str:
      "spans 1e+300 s from its first frame; a log of at most 600 s is allowed"),
     ("garbage.db", lambda log: b"SQLite format 3\x00" + bytes(1000),
      "cannot be read as a bus log (file is not a database)"),
-    ("record.mf4", lambda log: b"not mdf", "cannot be read here (The asammdf package was not "
-                                           "found"),
+    ("record.mf4", lambda log: b"not mdf",
+     "cannot be read as a bus log" if MF4_READY else "reading a .mf4 log needs the optional "
+     "package asammdf, which is not installed (pip install asammdf)"),
 ])
 def test_hostile_logs_are_one_line_errors(capsys, hil_folder, tmp_path: Path, name: str,
                                           content, message: str) -> None:

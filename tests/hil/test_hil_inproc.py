@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from pathlib import Path
 
 import can
@@ -40,6 +41,8 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_section4.yaml"
 """The paper's design and scenario: the bounds below are its (CO vs ILO, 0.3 m offset)."""
 MIN_RATIO = 10.0
+CANDUMP_LINE = re.compile(r"\(\d+\.\d{6}\) vcan0 [0-9A-F]{3}#[0-9A-F]{0,16}")
+"""A classic frame of 11-bit id as can-utils' candump -L prints it."""
 REFERENCE_BOUND = {"slider_position": 2e-6, "slider_velocity": 2e-4, "tip_deflection": 1.1e-6,
                    "deflection": 1.1e-6}
 """|firmware − float64 ILO| per signal: m, m/s, m, m."""
@@ -114,8 +117,11 @@ def test_records_are_written(run: HilRun, tmp_path: Path) -> None:
     log.write_bytes(files["bus.log"])
     frames = list(can.LogReader(log))
     assert len(frames) == 2500 + 5250
-    assert sum(not m.is_rx for m in frames) == 2500          # the plant's own frames: T
     assert frames[0].timestamp == 0.0 and frames[-1].timestamp == pytest.approx(2.499)
+    # candump -L exactly as can-utils writes it (no python-can direction mark), in time order
+    assert all(CANDUMP_LINE.fullmatch(line) for line in files["bus.log"].decode().splitlines())
+    stamps = [m.timestamp for m in frames]
+    assert stamps == sorted(stamps)
 
 
 def _lockstep(built: tuple[Path, Path], steps: int, hook=None, listeners=()) -> tuple:
