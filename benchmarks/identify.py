@@ -5,18 +5,23 @@ structural damping x3; the shipped example's noise: tip 5e-5 m, encoder 1 µm):
 
 1. ``tflm-codegen hil`` (inproc lane) records the plan's run (``identify --plan``) against
    that arm (``scenario.truth``);
-2. ``tflm-codegen identify`` fits it; its wall time is shown next to one ``tflm-codegen
-   check`` of the same config (median of 3 each, side by side in the same run);
-3. the observer designed from the identified config and the one designed from the nominal
-   config run (float64 Python reference, the design's discrete observer) on that arm over
-   two validation moves it was not identified on (the example's 0.5 m at 2 m/s², and 0.3 m
-   at 1 m/s, 30 m/s² with an S-curve jerk of 3000 m/s³); the ratio of their normalized RMS
-   errors at the observer points after 0.5 s (target <= 0.7 per arm).
+2. ``tflm-codegen identify --envelope identified`` fits it; its wall time is shown next to
+   one ``tflm-codegen check`` of the same config (median of 3 each, side by side in the
+   same run); ``tflm-codegen tune`` then retunes the identified config's observer weights
+   over the narrowed envelope (its wall time shown);
+3. observers run (float64 Python reference, the design's discrete observer) on that arm
+   over two validation moves none was identified or tuned on (the example's 0.5 m at
+   2 m/s², and 0.3 m at 1 m/s, 30 m/s² with an S-curve jerk of 3000 m/s³): the nominal
+   config's; the identified config's with the nominal weights; the identified and retuned
+   one; and, the sceptic's control, the nominal config retuned over an envelope narrowed
+   to its own (data-sheet) arm, which is as confident as the retuned one but about the
+   wrong arm. Normalized RMS errors at the observer points after 0.5 s, with the example's
+   sensor noise and without; target: identified and retuned <= 0.7x the nominal per arm.
 
 Then the coverage of the 95 % intervals over more noise seeds (Python closed loop, the same
 plant node the hil lane runs): the share of true values outside their interval.
 
-    python3 benchmarks/identify.py [--seeds N]
+    python3 benchmarks/identify.py [--seeds N]      # about 8 min
 
 Prints a table per arm and PASS/FAIL lines; exit 1 when a target is missed.
 """
@@ -39,6 +44,7 @@ import numpy as np
 from tflm_codegen.cli import main as cli
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.config.motion import MoveConfig
+from tflm_codegen.config.yaml_splice import set_values
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.identify.identify import identify
 from tflm_codegen.identify.record import Record
@@ -125,6 +131,17 @@ def coverage(seeds: int) -> tuple[int, int]:
     return outside, total
 
 
+def _nominal_narrowed(folder: Path) -> Config:
+    """The sceptic's control: the example retuned over its own arm's levels only."""
+    text = set_values(EXAMPLE.read_text(encoding="utf-8"), "tuning.scenarios",
+                      {"payload_mass": [0.2], "youngs_modulus_scale": [1.0],
+                       "coulomb_friction": [0.0]})
+    source, tuned = folder / "nominal_narrowed.yaml", folder / "nominal_narrowed.tuned.yaml"
+    source.write_text(text, encoding="utf-8")
+    _quiet(["tune", str(source), "-o", str(tuned), "--workers", "2"])
+    return load_config(tuned)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3,
@@ -132,12 +149,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     nominal = load_config(EXAMPLE)
     missed = 0
-    print("| arm | payload kg | E / E_nom | f1 Hz (true) | f2 Hz (true) | identify s | "
-          "check s | observer error % identified / nominal (ratio) | noise-free |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| arm | payload kg (true) | E / E_nom (true) | f1 Hz (true) | f2 Hz (true) | "
+          "identify s | check s | tune s | observer error %: nominal | identified, nominal "
+          "weights | identified + retuned (ratio) | control: nominal narrowed | noise-free: "
+          "nominal / identified + retuned |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         plan = plan_config(work)
+        control = _nominal_narrowed(work)
         for label, truth in ARMS.items():
             folder = work / label.replace(" ", "_")
             folder.mkdir()
@@ -147,24 +167,32 @@ def main(argv: list[str] | None = None) -> int:
                     f"{k}: {v!r}" for k, v in truth.items()) + "}\n", 1), encoding="utf-8")
             _quiet(["hil", str(recording), "--lane", "inproc", "--out", str(folder / "hil"),
                     "--exit-zero"])
-            out = folder / "identified.yaml"
+            out, retuned = folder / "identified.yaml", folder / "identified.tuned.yaml"
             seconds, printed = _timed(["identify", str(plan), str(folder / "hil" / "bus.log"),
-                                       "-o", str(out), "--json"])
+                                       "-o", str(out), "--json", "--envelope", "identified"])
             check_seconds, _ = _timed(["check", str(plan)])
+            start = time.perf_counter()
+            _quiet(["tune", str(out), "-o", str(retuned), "--workers", "2"])
+            tune_seconds = time.perf_counter() - start
             result = json.loads(printed)
             values = {e["name"]: e["value"] for e in result["estimates"]}
             arm = replace(nominal.plant, **truth)
             true_f = FEPlant(arm, 1e-3).natural_frequencies_hz(2)
             found_f = result["frequencies_hz"]["identified"]
-            errors = {noisy: (observer_error(load_config(out), truth, noisy),
-                              observer_error(nominal, truth, noisy)) for noisy in (True, False)}
-            ratio = errors[True][0] / errors[True][1]
-            cells = [f"{100 * a:.2f} / {100 * b:.2f} ({a / b:.3f})" for a, b in
-                     (errors[True], errors[False])]
+            designs = {"nominal": nominal, "identified": load_config(out),
+                       "retuned": load_config(retuned), "control": control}
+            noisy = {name: observer_error(c, truth, True) for name, c in designs.items()}
+            clean = {name: observer_error(designs[name], truth, False)
+                     for name in ("nominal", "retuned")}
+            ratio = noisy["retuned"] / noisy["nominal"]
             print(f"| {label} | {values['payload_mass']:.5f} ({arm.payload_mass:g}) | "
                   f"{values['youngs_modulus'] / E:.5f} ({arm.youngs_modulus / E:g}) | "
                   f"{found_f[0]:.4f} ({true_f[0]:.4f}) | {found_f[1]:.3f} ({true_f[1]:.3f}) | "
-                  f"{seconds:.2f} | {check_seconds:.2f} | {cells[0]} | {cells[1]} |")
+                  f"{seconds:.2f} | {check_seconds:.2f} | {tune_seconds:.1f} | "
+                  f"{100 * noisy['nominal']:.2f} | {100 * noisy['identified']:.2f} | "
+                  f"{100 * noisy['retuned']:.2f} ({ratio:.3f}) | "
+                  f"{100 * noisy['control']:.2f} | "
+                  f"{100 * clean['nominal']:.2f} / {100 * clean['retuned']:.2f} |", flush=True)
             for name, value, limit in (("identify s", seconds, TIME_TARGET_S),
                                        ("error ratio", ratio, ERROR_RATIO_TARGET)):
                 if value > limit:

@@ -61,10 +61,13 @@ def flow_text(value: Any) -> str:
 
 
 def set_values(text: str, section: str, values: Mapping[str, Any]) -> str:
-    """``text`` with the keys ``values`` of the top-level mapping ``section`` (which the
-    document has) set: in place where the key is, else appended after the last entry (on
-    a line of its own at the entries' indentation, or inside a flow mapping)."""
-    mapping = mapping_value(compose_yaml(text), section)
+    """``text`` with the keys ``values`` of the mapping ``section`` (a top-level key, or a
+    dotted path such as ``tuning.scenarios``, which the document has) set: in place where
+    the key is, else appended after the last entry (on a line of its own at the entries'
+    indentation, or inside a flow mapping)."""
+    mapping = compose_yaml(text)
+    for name in section.split("."):
+        mapping = mapping_value(mapping, name)
     entries = {key.value: (key, value) for key, value in mapping.value}
     edits = [replacement(*entries[name], flow_text(v)) for name, v in values.items()
              if name in entries]

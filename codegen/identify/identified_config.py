@@ -1,31 +1,69 @@
 """The config written by ``tflm-codegen identify``: the input config with the identified
-plant values and a comment block stating the fit.
+plant values and a comment block stating the fit, and, when asked, the tuning envelope
+narrowed to the identified arm.
 
 The values are spliced into the user's text (:mod:`tflm_codegen.config.yaml_splice`):
 every comment, the key order, the layout and every other number stay as written; a key the
 plant section lacks (``coulomb_friction``) is added after its last entry. Floats are
 written with ``repr`` precision. An earlier identify's block at the top is replaced.
+
+The envelope (``tuning.scenarios``) states the arms the observer's weights are tuned for:
+on the data sheet's uncertainty, e.g. payload 0.1-0.4 kg and E +-10 %. Once the arm is
+identified, :func:`identified_envelope` gives the levels of the identified values at the
+ends of their 95 % intervals, so that ``tflm-codegen tune`` designs the observer for this
+arm; whether to narrow is the user's choice (``identify --envelope identified``): a payload
+that changes in service belongs in the envelope whatever one log says.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import comment_block, set_values, without_block
 from tflm_codegen.identify.identify import Identification
 
-__all__ = ["HEADER", "identified_yaml"]
+__all__ = ["ENVELOPE_LEVELS", "HEADER", "identified_envelope", "identified_yaml"]
 
 HEADER = "Plant values identified by tflm-codegen"
 """How the first comment line of the block starts: the mark a later identify replaces."""
 
 
+ENVELOPE_LEVELS = {"payload_mass": "payload_mass", "youngs_modulus": "youngs_modulus_scale",
+                   "structural_damping": "structural_damping",
+                   "coulomb_friction": "coulomb_friction"}
+"""Identified value -> the ``tuning.scenarios`` key of its levels."""
+
+
+def identified_envelope(result: Identification,
+                        present: Collection[str]) -> dict[str, list[float]]:
+    """The ``tuning.scenarios`` levels of the identified arm: for each estimate whose
+    scenario key (:data:`ENVELOPE_LEVELS`) is in ``present`` (the keys the config's set
+    has; an absent key's one level is the plant value, the identified one already), the
+    two ends of its 95 % interval (none below 0; one level when the interval is a point).
+    Young's modulus as a scale of the identified value (``youngs_modulus_scale``), the
+    others in their units.
+    """
+    envelope = {}
+    for e in result.estimates:
+        key = ENVELOPE_LEVELS.get(e.name)
+        if key is None or key not in present:
+            continue
+        value, half = (1.0, e.half_width / e.value) if key == "youngs_modulus_scale" else (
+            e.value, e.half_width)
+        ends = [max(0.0, value - half), value + half]
+        envelope[key] = ends if ends[0] < ends[1] else [value]
+    return envelope
+
+
 def identified_yaml(text: str, raw: dict[str, Any], result: Identification,
-                    comments: Sequence[str]) -> str:
+                    comments: Sequence[str],
+                    envelope: Mapping[str, list[float]] | None = None) -> str:
     """The config ``text`` (parsed: ``raw``) with every estimate of ``result`` in
-    ``plant:``, after ``comments`` as ``#`` lines and an empty line.
+    ``plant:`` and the levels ``envelope`` (:func:`identified_envelope`) in
+    ``tuning.scenarios`` (which ``raw`` has, when given), after ``comments`` as ``#``
+    lines and an empty line.
 
     Raises
     ------
@@ -34,9 +72,13 @@ def identified_yaml(text: str, raw: dict[str, Any], result: Identification,
         a user error: nothing is written then).
     """
     values = {e.name: e.value for e in result.estimates}
-    body = without_block(set_values(text, "plant", values), HEADER)
-    identified = comment_block(comments) + "\n" + body
+    spliced = set_values(text, "plant", values)
     expected = {**raw, "plant": {**raw["plant"], **values}}
+    if envelope:
+        spliced = set_values(spliced, "tuning.scenarios", envelope)
+        tuning = raw["tuning"]
+        expected["tuning"] = {**tuning, "scenarios": {**tuning["scenarios"], **envelope}}
+    identified = comment_block(comments) + "\n" + without_block(spliced, HEADER)
     if parse_yaml(identified) != expected:
         raise RuntimeError("the identified config does not read back as the input with the "
                            "identified values")

@@ -1,6 +1,6 @@
 """``tflm-codegen identify CONFIG LOG [-o IDENTIFIED.yaml] [--free NAMES] [--validate LOG2]
-[--channel NAME] [--json]`` and ``tflm-codegen identify CONFIG --plan``: fit the arm's
-physical values to a recorded run.
+[--envelope kept|identified] [--channel NAME] [--json]`` and ``tflm-codegen identify CONFIG
+--plan``: fit the arm's physical values to a recorded run.
 
 LOG: a bus log in any format python-can reads (candump ``-L`` ``.log``, ``.asc``, ``.blf``,
 ``.trc``, ``.mf4`` with asammdf, ``.log.gz`` ...), decoded with CONFIG's own CAN map (the
@@ -25,6 +25,13 @@ a comment block stating the fit, which ``tflm-codegen IDENTIFIED.yaml`` generate
 observer from; ``<IDENTIFIED stem>.fit.png`` (measured and simulated w(L)) and
 ``<IDENTIFIED stem>.residual.png`` (residual spectrum).
 
+``--envelope identified`` also sets the ``tuning.scenarios`` levels of the fitted values
+(payload, Young's modulus as a scale, damping, Coulomb friction) to the ends of their 95 %
+intervals: ``tflm-codegen tune IDENTIFIED.yaml`` then tunes the observer's weights for this
+arm instead of the data sheet's envelope (docs/identify.md: 0.35-0.45x the nominal
+observer's error on the identified arm, with sensor noise). Default ``kept``: a payload that
+changes in service belongs in the envelope whatever one log says.
+
 Exit 0; 1 when a freed value is not identified (its 95 % interval wider than 25 % of it and
 than its floor: the log does not excite it; nothing written); 2 on bad input (nothing
 written).
@@ -39,7 +46,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tflm_codegen import __version__
-from tflm_codegen.commands.helpers import ProgressLine, check_yaml_output
+from tflm_codegen.commands.helpers import ProgressLine, check_yaml_output, choice_option
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
@@ -50,6 +57,8 @@ if TYPE_CHECKING:
     from tflm_codegen.identify.record import Record
 
 __all__ = ["add_subparser", "default_output"]
+
+_ENVELOPES = ("kept", "identified")
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -65,6 +74,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="comma-separated values to fit (default: see above)")
     parser.add_argument("--validate", default=None, metavar="LOG2",
                         help="a second run to score the identified model on")
+    parser.add_argument("--envelope", default="kept",
+                        help="kept (default): tuning.scenarios as in CONFIG; identified: its "
+                             "levels of the fitted values narrowed to their 95 %% intervals, "
+                             "to retune the observer for this arm (tflm-codegen tune)")
     parser.add_argument("--channel", default=None,
                         help="only the frames of this channel of a bus log, as the log names "
                              "it (e.g. vcan0; ASC, TRC and MF4 number them: 0, 1 ...)")
@@ -101,6 +114,11 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("--free", f"{unknown[0] if unknown else args.free!r} is not a "
                           "value identify fits", f"one or more of {', '.join(FREE_PARAMETERS)}"
                           " (comma-separated) is allowed")
+    narrow = choice_option("--envelope", args.envelope, _ENVELOPES) == "identified"
+    if narrow and not isinstance((raw.get("tuning") or {}).get("scenarios"), dict):
+        raise ConfigError("--envelope", f"identified: {config_path} has no tuning.scenarios "
+                          "to narrow", "kept, or a config with a tuning.scenarios mapping, is "
+                          "allowed")
     out = Path(args.out) if args.out is not None else default_output(config_path)
     check_yaml_output(out, config_path)
     pictures = _figure_paths(out)
@@ -109,7 +127,11 @@ def _run(args: argparse.Namespace) -> int:
     validation = _record(config, Path(args.validate), "--validate", args.channel) \
         if args.validate is not None else None
 
-    from tflm_codegen.identify.identified_config import HEADER, identified_yaml
+    from tflm_codegen.identify.identified_config import (
+        HEADER,
+        identified_envelope,
+        identified_yaml,
+    )
     from tflm_codegen.identify.identify import identify
     from tflm_codegen.report.identify_figures import fit_png, residual_png
 
@@ -119,10 +141,12 @@ def _run(args: argparse.Namespace) -> int:
                           lambda stage: line.redraw(f"identify: fitting the beam on {stage}"))
     finally:
         line.end()
+    envelope = identified_envelope(result, raw["tuning"]["scenarios"]) if narrow else None
+    envelope_line = _envelope_line(out, raw, envelope)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        print(json.dumps({**result.to_json(), "envelope": envelope}, indent=2))
     else:
-        print("\n".join(_table(config, result)))
+        print("\n".join([*_table(config, result), envelope_line]))
     sys.stdout.flush()
     if result.unidentified:
         names = ", ".join(f"{e.name} (±{_share(e)})" for e in result.unidentified)
@@ -138,8 +162,10 @@ def _run(args: argparse.Namespace) -> int:
                   f"{e.nominal:g})" for e in result.estimates),
                 f"fit: w(L) {result.fit['tip_deflection']:.2f} %, force impulses "
                 f"{result.fit['force_impulse']:.2f} %; frequencies (slider free) "
-                + ", ".join(f"{f:.4g} Hz" for f in result.frequencies["identified"]) + "."]
-    text = identified_yaml(config_path.read_text(encoding="utf-8"), raw, result, comments)
+                + ", ".join(f"{f:.4g} Hz" for f in result.frequencies["identified"]) + ".",
+                envelope_line]
+    text = identified_yaml(config_path.read_text(encoding="utf-8"), raw, result, comments,
+                           envelope)
     write_files({out: text.encode(), pictures[0]: fit_png(result),
                  pictures[1]: residual_png(result)}, "-o")
     for path in (out, *pictures):
@@ -176,10 +202,26 @@ def _figure_paths(out: Path) -> tuple[Path, Path]:
 def _command(args: argparse.Namespace) -> str:
     words = ["tflm-codegen", "identify", str(args.config), str(args.log)]
     for option, value in (("-o", args.out), ("--free", args.free),
-                          ("--validate", args.validate), ("--channel", args.channel)):
+                          ("--validate", args.validate), ("--channel", args.channel),
+                          ("--envelope", args.envelope if args.envelope != "kept" else None)):
         if value is not None:
             words += [option, str(value)]
     return " ".join(words)
+
+
+def _envelope_line(out: Path, raw: dict, envelope: dict[str, list[float]] | None) -> str:
+    """What became of ``tuning.scenarios`` (and of the weights tuned over it)."""
+    scenarios = (raw.get("tuning") or {}).get("scenarios")
+    if envelope is None:
+        return ("envelope: tuning.scenarios " + ("kept as in the config (--envelope identified "
+                "narrows it to this arm, to retune)" if isinstance(scenarios, dict) else
+                "absent (the weights are tuned on the scenario)"))
+    levels = "; ".join(f"{key} [{', '.join(f'{v:.6g}' for v in values)}]"
+                       for key, values in envelope.items())
+    what = (f"narrowed to the 95 % intervals ({levels})" if envelope else "has no levels of "
+            "the fitted values: its arm is the identified plant")
+    return (f"envelope: tuning.scenarios {what}; the observer weights are still those tuned "
+            f"for the config's envelope: retune them with tflm-codegen tune {out}")
 
 
 def _share(estimate: Estimate) -> str:

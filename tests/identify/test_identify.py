@@ -26,6 +26,8 @@ from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+PAPER = ROOT / "examples" / "paper_section4.yaml"
+"""A config without tuning.scenarios (the paper's K_p route)."""
 NOMINAL_E = 197e9
 ARMS = {"payload 0.12 kg": {"payload_mass": 0.12}, "payload 0.35 kg": {"payload_mass": 0.35},
         "E x0.9": {"youngs_modulus": 0.9 * NOMINAL_E},
@@ -141,6 +143,46 @@ def test_the_identified_config_differs_only_in_the_plant_values_and_the_comment_
     assert status == 0
 
 
+def test_the_envelope_narrowed_to_the_identified_arm(identified, plan_config: Path,
+                                                     tmp_path: Path) -> None:
+    """``--envelope identified``: the levels the set has of the fitted values become the
+    ends of their 95 % intervals (E as a scale of the identified value); nothing else of
+    the set changes, a key the set lacks is not added, and the result is a usable config."""
+    result, out = identified["payload 0.35 kg"]
+    narrowed = tmp_path / "narrowed.yaml"
+    status, printed = _run(["identify", str(plan_config), str(out.parent / "hil" / "bus.log"),
+                            "-o", str(narrowed), "--envelope", "identified"])
+    assert status == 0
+    values = {e["name"]: (e["value"], e["half_width"]) for e in (
+        {**e, "half_width": (e["interval_95"][1] - e["interval_95"][0]) / 2}
+        for e in result["estimates"])}
+    before = load_yaml(plan_config)["tuning"]["scenarios"]
+    after = load_yaml(narrowed)["tuning"]["scenarios"]
+    payload, payload_half = values["payload_mass"]
+    modulus, modulus_half = values["youngs_modulus"]
+    coulomb, coulomb_half = values["coulomb_friction"]
+    assert after["payload_mass"] == pytest.approx([payload - payload_half,
+                                                   payload + payload_half], rel=1e-9)
+    assert after["youngs_modulus_scale"] == pytest.approx(
+        [1 - modulus_half / modulus, 1 + modulus_half / modulus], rel=1e-9)
+    assert after["coulomb_friction"] == pytest.approx(
+        [max(0.0, coulomb - coulomb_half), coulomb + coulomb_half], rel=1e-9, abs=1e-12)
+    assert after["payload_mass"][0] < 0.35 < after["payload_mass"][1]
+    assert after["payload_mass"][1] - after["payload_mass"][0] < 0.01   # was 0.1 .. 0.4
+    assert "structural_damping" not in after and "structural_damping" not in before
+    assert {k: v for k, v in after.items() if k not in (
+        "payload_mass", "youngs_modulus_scale", "coulomb_friction")} == {
+        k: v for k, v in before.items() if k not in (
+            "payload_mass", "youngs_modulus_scale", "coulomb_friction")}
+    assert load_yaml(narrowed)["plant"] == load_yaml(out)["plant"]
+    assert ("envelope: tuning.scenarios narrowed to the 95 % intervals (payload_mass ["
+            in printed) and f"retune them with tflm-codegen tune {narrowed}" in printed
+    text = narrowed.read_text(encoding="utf-8")
+    assert f"#   tflm-codegen identify {plan_config}" in text and "--envelope identified" in text
+    status, _ = _run(["check", str(narrowed)])
+    assert status == 0
+
+
 def _csv(path: Path, config_path: Path, move: str) -> Path:
     """A CSV record of the example's arm run on ``move`` (the python closed loop)."""
     text = config_path.read_text(encoding="utf-8").replace(
@@ -197,6 +239,11 @@ def test_bad_records_are_one_line_errors(tmp_path: Path, capsys, plan_config: Pa
         assert expected[name] in _error(capsys, ["identify", str(EXAMPLE), str(path)]), name
     assert "is not a value identify fits" in _error(
         capsys, ["identify", str(EXAMPLE), str(good), "--free", "payload_mass,length"])
+    assert _error(capsys, ["identify", str(EXAMPLE), str(good), "--envelope", "wide"]) == (
+        "error: --envelope: 'wide' is not allowed; one of kept, identified is allowed\n")
+    assert _error(capsys, ["identify", str(PAPER), str(good), "--envelope", "identified"]) == (
+        f"error: --envelope: identified: {PAPER} has no tuning.scenarios to narrow; kept, or "
+        "a config with a tuning.scenarios mapping, is allowed\n")
     assert "LOG: is missing" in _error(capsys, ["identify", str(EXAMPLE)])
 
 
