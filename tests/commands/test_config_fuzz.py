@@ -17,8 +17,6 @@ as a user runs them (the CLI's ``main``, in this process for speed), and
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import os
 import random
@@ -28,7 +26,7 @@ from typing import Any
 import pytest
 import yaml
 
-from tflm_codegen.cli import main
+from helpers.cli_runs import assert_one_line_refusal, run_quiet
 from tflm_codegen.config.yaml_loader import load_yaml
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
@@ -121,36 +119,21 @@ def _mutants(count: int, seed: int) -> list[str]:
     return texts
 
 
-def _run(argv: list[str]) -> tuple[int, str]:
-    """``main(argv)`` with stdout and stderr captured; (status, stderr)."""
-    err = io.StringIO()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        status = main(argv)
-    return status, err.getvalue()
-
-
-def _assert_one_line_refusal(stderr: str, what: str) -> None:
-    lines = stderr.strip().splitlines()
-    errors = [line for line in lines if line.startswith("error: ")]
-    assert len(errors) == 1, f"{what}: {stderr!r}"
-    assert all(line.startswith(("error: ", "warning: ")) for line in lines), f"{what}: {stderr!r}"
-
-
 def test_hostile_configs_get_one_line_and_check_agrees_with_generate(tmp_path: Path) -> None:
     statuses = []
     for i, text in enumerate(_mutants(MUTANTS, SEED)):
         config = tmp_path / f"m{i}.yaml"
         config.write_text(text)
         what = f"mutant {i} (seed {SEED}):\n{text}"
-        checked, check_err = _run(["check", str(config)])
+        checked, check_err = run_quiet(["check", str(config)])
         out = tmp_path / f"out{i}"
-        generated, generate_err = _run([str(config), "-o", str(out)])
+        generated, generate_err = run_quiet([str(config), "-o", str(out)])
         assert checked in (0, 2) and generated in (0, 2), what
         assert "Traceback" not in check_err + generate_err, what
         assert checked == generated, f"check {checked}, generate {generated}: {what}"
         if checked == 2:
-            _assert_one_line_refusal(check_err, what)
-            _assert_one_line_refusal(generate_err, what)
+            assert_one_line_refusal(check_err, what)
+            assert_one_line_refusal(generate_err, what)
             assert not out.exists(), what
         else:
             assert (out / ".tflm-codegen-manifest").is_file(), what

@@ -29,6 +29,7 @@ from pathlib import Path
 import can
 import pytest
 
+from helpers.cli_runs import assert_one_line_refusal, run_quiet
 from tflm_codegen.cli import main
 from tflm_codegen.firmware_sim.hil.bus_log import log_writer
 
@@ -153,21 +154,6 @@ def _mutants(lines: list[str], formats: dict[str, bytes], count: int,
     return mutants
 
 
-def _run(argv: list[str]) -> tuple[int, str]:
-    """``main(argv)`` with stdout and stderr captured; (status, stderr)."""
-    err = io.StringIO()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        status = main(argv)
-    return status, err.getvalue()
-
-
-def _assert_one_line_refusal(stderr: str, what: str) -> None:
-    lines = [line for line in stderr.strip().splitlines() if not line.startswith("identify:")]
-    errors = [line for line in lines if line.startswith("error: ")]
-    assert len(errors) == 1, f"{what}: {stderr!r}"
-    assert all(line.startswith(("error: ", "warning: ")) for line in lines), f"{what}: {stderr!r}"
-
-
 def test_hostile_logs_get_one_line_and_nothing_written(recorded, tmp_path: Path) -> None:
     out, lines, formats = recorded
     statuses: dict[str, list[int]] = {"replay": [], "identify": []}
@@ -176,17 +162,17 @@ def test_hostile_logs_get_one_line_and_nothing_written(recorded, tmp_path: Path)
         log.write_bytes(content)
         what = f"mutant {i} {name} (seed {SEED})"
         replayed = tmp_path / f"r{i}"
-        status, err = _run(["replay", str(out / "firmware"), str(log), "--out", str(replayed)])
+        status, err = run_quiet(["replay", str(out / "firmware"), str(log), "--out", str(replayed)])
         assert status in (0, 2), (what, err)
         if status == 2:
-            _assert_one_line_refusal(err, what)
+            assert_one_line_refusal(err, what, ("warning: ", "identify: "))
             assert not replayed.exists(), what
         statuses["replay"].append(status)
         identified = tmp_path / f"id{i}.yaml"
-        status, err = _run(["identify", str(EXAMPLE), str(log), "-o", str(identified)])
+        status, err = run_quiet(["identify", str(EXAMPLE), str(log), "-o", str(identified)])
         assert status in (0, 1, 2), (what, err)
         if status == 2:
-            _assert_one_line_refusal(err, what)
+            assert_one_line_refusal(err, what, ("warning: ", "identify: "))
         if status != 0:
             assert not identified.exists(), what
         statuses["identify"].append(status)
