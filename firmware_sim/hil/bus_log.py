@@ -2,7 +2,7 @@
 
 Reading (:func:`read_frames`): any format :class:`can.LogReader` reads (candump ``-L``
 ``.log``, ``.asc``, ``.blf``, ``.csv``, ``.trc``, ``.db``, ``.mf4`` with the optional package
-asammdf, each text format also gzip-compressed as ``.log.gz`` ...), data frames only, with
+asammdf, and the text ones gzip-compressed: ``.log.gz`` ...), data frames only, with
 finite timestamps spanning at most :data:`MAX_SPAN_S`, optionally of one channel.
 
 Writing (:func:`log_writer`): python-can's writer of the file's suffix, except for candump
@@ -11,7 +11,7 @@ Writing (:func:`log_writer`): python-can's writer of the file's suffix, except f
 (some importers refuse it; the direction is kept by the formats that define it: ``.asc``,
 ``.blf``, ``.trc``, ``.mf4``). Timestamps never step backwards in a written log: a frame
 stamped before the previous one (a sender's clock against the receiver's) is written at the
-previous time, as python-can's candump writer does for the first frame.
+previous time.
 
 :func:`check_config_hash`: the observer's ``Status`` frames carry the first 32 bits of the
 config hash of the firmware that sent them; a log of another config's firmware is refused.
