@@ -25,7 +25,8 @@ __all__ = ["ENTRY_POINT_GROUP", "main"]
 ENTRY_POINT_GROUP = "tflm_codegen.commands"
 """Entry-point group of the subcommands (name -> module with ``add_subparser()``)."""
 
-_ORDER = ("init", "generate", "check", "tune", "report", "hil", "replay", "identify")
+_ORDER = ("init", "generate", "check", "tune", "report", "hil", "replay", "identify",
+          "frame")
 """Order of the subcommands in the help; any other registered one follows by name."""
 
 

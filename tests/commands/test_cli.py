@@ -9,7 +9,7 @@ import pytest
 from tflm_codegen import cli
 from tflm_codegen.cli import main
 
-ORDER = ["init", "generate", "check", "tune", "report", "hil", "replay", "identify"]
+ORDER = ["init", "generate", "check", "tune", "report", "hil", "replay", "identify", "frame"]
 
 
 def test_every_subcommand_is_registered_in_help_order() -> None:
@@ -44,7 +44,7 @@ def test_an_unloadable_subcommand_is_a_one_line_error(monkeypatch: pytest.Monkey
     (["check", "a.yaml", "b.yaml"], "error: tflm-codegen: unrecognized arguments: b.yaml; "
                                     "see tflm-codegen --help"),
     ([], "error: a COMMAND is required; one of init, generate, check, tune, report, hil, "
-         "replay, identify (see tflm-codegen --help)"),
+         "replay, identify, frame (see tflm-codegen --help)"),
 ])
 def test_usage_errors_are_one_line(capsys: pytest.CaptureFixture[str], argv: list[str],
                                    expected: str) -> None:

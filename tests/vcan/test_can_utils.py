@@ -4,7 +4,8 @@
   same lines for the same frames (timestamps aside: each stamps its own reception);
 * canplayer plays a log written by ``log_writer`` onto the bus frame for frame;
 * the ``id#data`` of a protected frame in such a log, typed into cansend, arrives with its
-  E2E CRC and counter intact (the codec decodes it).
+  E2E CRC and counter intact (the codec decodes it), as does the text ``tflm-codegen frame
+  OUT encode`` prints, which ``tflm-codegen frame OUT decode`` checks.
 
 Run inside User-Mode Linux on kernels without CAN (``tests/hil/test_uml.py``).
 """
@@ -20,7 +21,9 @@ from pathlib import Path
 import can
 import pytest
 
+from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
+from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.hil.bus_log import log_writer
 from tflm_codegen.firmware_sim.hil.sensor_log import config_codec
 
@@ -124,3 +127,20 @@ def test_a_logged_frame_typed_into_cansend_passes_its_e2e_check(tmp_path: Path) 
         assert frame.name == "Sensor" and frame.counter == counter
         assert frame.signals["SliderPosition"] == pytest.approx(0.25, abs=2e-6)
         assert frame.signals["Force"] == pytest.approx(3.5, abs=0.01)
+
+
+def test_frame_encode_for_cansend_and_its_decode(tmp_path: Path, capsys) -> None:
+    out = generate(EXAMPLE, tmp_path / "fw")
+    capsys.readouterr()
+    assert main(["frame", str(out), "encode", "Sensor", "SliderPosition=-0.125",
+                 "TipDeflection=0.002", "Force=-7.25", "--counter", "15"]) == 0
+    text = capsys.readouterr().out.strip()
+    with can.Bus(interface="socketcan", channel=CHANNEL) as bus:
+        subprocess.run(["cansend", CHANNEL, text], check=True, timeout=10)
+        msg = bus.recv(2.0)
+    assert msg is not None
+    frame = config_codec(load_config(EXAMPLE)).decode(msg)
+    assert frame.name == "Sensor" and frame.counter == 15
+    assert frame.signals["Force"] == pytest.approx(-7.25, abs=0.01)
+    assert main(["frame", str(out), "decode", text]) == 0
+    assert capsys.readouterr().out.startswith("Sensor (0x100), counter 15, CRC ok\n")
