@@ -29,7 +29,7 @@ from tflm_codegen.errors import ConfigError
 if TYPE_CHECKING:
     from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 
-__all__ = ["add_subparser", "frame_text", "parse_frame_text"]
+__all__ = ["add_subparser", "parse_frame_text"]
 
 _ACTIONS = ("encode", "decode")
 _FRAME = re.compile(r"(?P<id>[0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#(?P<fd>#[0-9A-Fa-f])?"
@@ -48,13 +48,6 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--counter", default="0", help="encode: E2E alive counter 0..15 "
                         "(default 0)")
     parser.set_defaults(func=_run)
-
-
-def frame_text(arbitration_id: int, extended: bool, fd: bool, data: bytes,
-               flags: int = 0) -> str:
-    """``ID#DATA`` as cansend takes it (``ID##<flags>DATA`` for CAN FD)."""
-    ident = f"{arbitration_id:08X}" if extended else f"{arbitration_id:03X}"
-    return f"{ident}#{f'#{flags:X}' if fd else ''}{data.hex().upper()}"
 
 
 def parse_frame_text(text: str) -> tuple[int, bool, bool, bytes]:
@@ -136,7 +129,9 @@ def _encode(codec: CanCodec, items: list[str], counter: int) -> str:
         reason = str(exc).rstrip(".")
         raise ConfigError(name, f"cannot be encoded ({reason})", f"a value within its DBC "
                           f"range for each of its signals ({given}) is allowed") from None
-    return frame_text(msg.arbitration_id, msg.is_extended_id, msg.is_fd, bytes(msg.data))
+    from tflm_codegen.firmware_sim.hil.bus_log import frame_text
+
+    return frame_text(msg)
 
 
 def _decode(codec: CanCodec, text: str) -> int:

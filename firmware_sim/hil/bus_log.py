@@ -38,8 +38,8 @@ from tflm_codegen.errors import TflmError
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EError
 from tflm_codegen.firmware_sim.hil.modes import log_suffixes_text, missing_log_package
 
-__all__ = ["MAX_SPAN_S", "BusLogError", "CandumpWriter", "check_config_hash", "log_writer",
-           "read_frames"]
+__all__ = ["MAX_SPAN_S", "BusLogError", "CandumpWriter", "check_config_hash", "frame_text",
+           "log_writer", "read_frames"]
 
 MAX_SPAN_S = 600.0
 """Longest log a reader takes, s: a replay's ticks (one per status or sample period) and the
@@ -161,6 +161,19 @@ def check_config_hash(codec: CanCodec, frames: Iterable[can.Message], expected: 
     return checked
 
 
+def frame_text(msg: can.Message) -> str:
+    """The frame as ``cansend`` takes it and ``candump`` prints it: ``ID#DATA`` (3 hex digits
+    of an 11-bit id, 8 of a 29-bit one), ``ID##<flags>DATA`` for CAN FD (1 BRS, 2 ESI),
+    ``ID#R`` for a remote frame."""
+    ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
+    if msg.is_remote_frame:
+        return f"{ident}#R"
+    if msg.is_fd:
+        flags = (1 if msg.bitrate_switch else 0) | (2 if msg.error_state_indicator else 0)
+        return f"{ident}##{flags:X}{msg.data.hex().upper()}"
+    return f"{ident}#{msg.data.hex().upper()}"
+
+
 class CandumpWriter(TextIOMessageWriter):
     """candump ``-L`` lines as can-utils writes them: ``(seconds) channel id#data``
     (``id##<flags>data`` for CAN FD, ``id#R`` for a remote frame; 3 hex digits for an
@@ -176,15 +189,7 @@ class CandumpWriter(TextIOMessageWriter):
         channel = msg.channel if msg.channel is not None else self.channel
         if isinstance(channel, int) or str(channel).isdigit():
             channel = f"can{channel}"
-        ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
-        if msg.is_remote_frame:
-            body = "R"
-        elif msg.is_fd:
-            flags = (1 if msg.bitrate_switch else 0) | (2 if msg.error_state_indicator else 0)
-            body = f"#{flags:X}{msg.data.hex().upper()}"
-        else:
-            body = msg.data.hex().upper()
-        self.file.write(f"({msg.timestamp:.6f}) {channel} {ident}#{body}\n")
+        self.file.write(f"({msg.timestamp:.6f}) {channel} {frame_text(msg)}\n")
 
 
 class _Monotonic(can.Listener):
