@@ -23,14 +23,22 @@ Lanes: ``inproc`` (the application as a library in this process) and ``uml`` (th
 inside User-Mode Linux: this script re-runs itself there with ``--inside``; natively
 ``vcan`` when the kernel has vcan0).
 
+``--load N`` runs N busy processes beside every run (lockstep and realtime, both lanes; on
+the 2 cores here, 2 take the whole machine): a host that holds up the plant node and the
+firmware's task for milliseconds at a time, as a loaded PC or CI machine does.
+
 Run: python3 benchmarks/realtime.py [--runs 5] [--lanes inproc,uml] [--scheduling periodic]
+     [--load 0]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import multiprocessing
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from inside_uml import measure_inside_uml
@@ -50,6 +58,25 @@ def bus(run: int) -> BusModel:
     """The bus of realtime run ``run``: drift alternating +100 / -100 ppm, its own seed."""
     return BusModel(drift_ppm=100.0 if run % 2 == 0 else -100.0, jitter_us=300.0, loss=0.01,
                     duplicates=0.005, seed=1000 + run)
+
+
+def _spin() -> None:
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def host_load(processes: int) -> Iterator[None]:
+    """``processes`` busy loops on this machine for the duration of the block."""
+    spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(processes)]
+    for spinner in spinners:
+        spinner.start()
+    try:
+        yield
+    finally:
+        for spinner in spinners:
+            spinner.terminate()
+            spinner.join()
 
 
 def _point_errors(summary: dict) -> list[dict[str, float]]:
@@ -106,6 +133,8 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--lanes", default="inproc,uml")
     parser.add_argument("--scheduling", default="periodic", choices=("periodic", "event"))
+    parser.add_argument("--load", type=int, default=0,
+                        help="busy processes beside every run (default 0)")
     parser.add_argument("--inside", action="store_true",
                         help="measure the vcan lane here and print JSON (used inside UML)")
     args = parser.parse_args()
@@ -114,18 +143,19 @@ def main() -> int:
         return 0
     results: dict[str, dict] = {}
     lanes = args.lanes.split(",")
-    if "inproc" in lanes:
-        results["inproc"] = measure_lane("inproc", args.runs, args.scheduling)
-    if "uml" in lanes and uml.kernel_has_vcan(CHANNEL):
-        results["vcan"] = measure_lane("vcan", args.runs, args.scheduling)
-    elif "uml" in lanes:
-        inner = measure_inside_uml(__file__, ["--runs", str(args.runs), "--scheduling",
-                                              args.scheduling], cwd=ROOT, timeout=1800)
-        if inner is None:
-            return 2
-        results["uml"] = inner
+    with host_load(args.load):
+        if "inproc" in lanes:
+            results["inproc"] = measure_lane("inproc", args.runs, args.scheduling)
+        if "uml" in lanes and uml.kernel_has_vcan(CHANNEL):
+            results["vcan"] = measure_lane("vcan", args.runs, args.scheduling)
+        elif "uml" in lanes:
+            inner = measure_inside_uml(__file__, ["--runs", str(args.runs), "--scheduling",
+                                                  args.scheduling], cwd=ROOT, timeout=1800)
+            if inner is None:
+                return 2
+            results["uml"] = inner
     print(f"shipped example ({EXAMPLE.name}), {args.runs} realtime runs per lane, "
-          f"{args.scheduling} scheduling\n")
+          f"{args.scheduling} scheduling, {args.load} busy process(es) beside\n")
     return 0 if report(results) else 1
 
 

@@ -171,6 +171,14 @@ static void ${name}_app_hold(${name}_app_stream_t *stream, uint32_t now_us)
     stream->held = true;
 }
 
+/* The first input of its kind since the last take keeps its reception time. */
+static void ${name}_app_note_arrival(${name}_app_stream_t *first, uint32_t now_us)
+{
+    if (!first->held) {
+        ${name}_app_hold(first, now_us);
+    }
+}
+
 static bool ${name}_app_stale(${name}_app_stream_t *stream, uint32_t now_us)
 {
     bool stale = stream->held && ((uint32_t)(now_us - stream->time_us) > ${NAME}_APP_TIMEOUT_US);
@@ -196,7 +204,10 @@ static void ${name}_app_resync(${name}_app_mailbox_t *mb, uint32_t now_us)
     }
 }
 
-/* Step 4 of the validation: the alive counter against the stream's E2E state. */
+/* Step 4 of the validation: the alive counter against the stream's E2E state. An accepted
+ * frame moves the stream's sequence number by its counter step (a step from the late window,
+ * possible only for the first frame after a resync, counts backwards), so the sequence
+ * numbers of a stream's samples tell any distance apart, not only distances below 16. */
 static ${name}_app_rx_t ${name}_app_counter(${name}_app_e2e_t *e2e, uint8_t counter)
 {
     ${name}_app_rx_t result = ${NAME}_APP_RX_ACCEPTED;
@@ -206,6 +217,12 @@ static ${name}_app_rx_t ${name}_app_counter(${name}_app_e2e_t *e2e, uint8_t coun
     } else if (e2e->synced && (delta >= (16u - ${NAME}_APP_LATE_WINDOW))) {
         result = ${NAME}_APP_RX_LATE_COUNTER;
     } else {
+        if (delta >= (16u - ${NAME}_APP_LATE_WINDOW)) {
+            uint16_t back = (uint16_t)16u - (uint16_t)delta;
+            e2e->sequence = (uint16_t)(e2e->sequence - back);
+        } else {
+            e2e->sequence = (uint16_t)(e2e->sequence + delta);
+        }
         e2e->last_counter = (uint8_t)(counter & 0x0Fu);
         if (e2e->synced && (delta > ${NAME}_APP_MAX_COUNTER_DELTA)) {
             result = ${NAME}_APP_RX_JUMPED_COUNTER;
@@ -224,7 +241,7 @@ static void ${name}_app_copy(${name}_app_sample_t *to, const ${name}_app_sample_
     to->tip_deflection = from->tip_deflection;
     to->force = from->force;
     to->time_us = from->time_us;
-    to->counter = from->counter;
+    to->sequence = from->sequence;
     to->has_force = from->has_force;
 }
 
@@ -275,8 +292,9 @@ static void ${name}_app_store_command(${name}_app_inbox_t *box, const ${name}_ap
     }
 }
 
+/* The accepted sample of `in` into the queue, numbered by its stream's E2E state. */
 static void ${name}_app_store_sample(${name}_app_inbox_t *box, const ${name}_app_input_t *in,
-                                     uint32_t now_us)
+                                     const ${name}_app_e2e_t *e2e, uint32_t now_us)
 {
     if (in->has_sensor) {
         ${name}_app_sample_t sample;
@@ -284,14 +302,18 @@ static void ${name}_app_store_sample(${name}_app_inbox_t *box, const ${name}_app
         sample.tip_deflection = in->tip_deflection;
         sample.force = in->force;
         sample.time_us = now_us;
-        sample.counter = (uint8_t)(in->counter & 0x0Fu);
+        sample.sequence = e2e->sequence;
         sample.has_force = in->has_force;
         ${name}_app_push(&box->queue, &sample);
         ${name}_app_hold(&box->sensor, now_us);
+        ${name}_app_note_arrival(&box->sensor_first, now_us);
     } else {
         box->force = in->force;
         box->force_pending = true;
         ${name}_app_hold(&box->force_stream, now_us);
+    }
+    if (in->has_force) {
+        ${name}_app_note_arrival(&box->force_first, now_us);
     }
 }
 
@@ -317,7 +339,7 @@ static ${name}_app_rx_t ${name}_app_store(${name}_app_mailbox_t *mb,
         } else if (spec->kind == ${NAME}_APP_KIND_COMMAND) {
             ${name}_app_store_command(&mb->inbox, in);
         } else {
-            ${name}_app_store_sample(&mb->inbox, in, now_us);
+            ${name}_app_store_sample(&mb->inbox, in, &mb->e2e[in->index], now_us);
         }
     }
     return result;
@@ -446,9 +468,9 @@ static bool ${name}_app_innovation_ok(${name}_app_t *app, const ${name}_app_samp
     return ok;
 }
 
-/* After a step that answered sample `counter`: a non-finite state latches FAULT, else the
- * estimate frames go out; whether it was finite. */
-static bool ${name}_app_publish(${name}_app_t *app, uint8_t counter, ${name}_app_step_t step)
+/* After a step that answered the sample with sequence number `sequence`: a non-finite
+ * state latches FAULT, else the estimate frames go out; whether it was finite. */
+static bool ${name}_app_publish(${name}_app_t *app, uint16_t sequence, ${name}_app_step_t step)
 {
     ${name}_estimate_t e;
     bool finite;
@@ -456,11 +478,11 @@ static bool ${name}_app_publish(${name}_app_t *app, uint8_t counter, ${name}_app
     finite = ${name}_app_state_finite(app, &e);
     if (finite) {
         ${name}_app_count(&app->steps);
-        ${name}_app_send_estimates(app, counter, &e, step);
+        ${name}_app_send_estimates(app, (uint8_t)(sequence & 0x0Fu), &e, step);
     } else {
         ${name}_app_fault(app, ${NAME}_APP_CAUSE_NON_FINITE);
     }
-    app->next_counter = (uint8_t)((uint8_t)(counter + 1u) & 0x0Fu);
+    app->next_sequence = (uint16_t)(sequence + 1u);
     return finite;
 }
 
@@ -472,7 +494,7 @@ static void ${name}_app_predict(${name}_app_t *app)
         ++app->predicted_run;
     }
     ${name}_app_count(&app->predicted);
-    (void)${name}_app_publish(app, app->next_counter, ${NAME}_APP_STEP_PREDICT);
+    (void)${name}_app_publish(app, app->next_sequence, ${NAME}_APP_STEP_PREDICT);
 }
 
 /* The measurement update with sample s (the force it carries, or the held one). */
@@ -485,7 +507,7 @@ static void ${name}_app_update(${name}_app_t *app, const ${name}_app_sample_t *s
     ${name}_step(&app->observer, app->force, s->slider_pos, s->tip_deflection);
     app->predicted_run = 0u;
     app->due_us = s->time_us + ${NAME}_APP_DEADLINE_US;
-    if (${name}_app_publish(app, s->counter, step)) {
+    if (${name}_app_publish(app, s->sequence, step)) {
         app->state = ${NAME}_APP_RUNNING;
         app->cause = ${NAME}_APP_CAUSE_NONE;
     }
@@ -514,11 +536,29 @@ static void ${name}_app_bridge(${name}_app_t *app, const ${name}_app_sample_t *s
     }
 }
 
-/* Use sample s in counter order (see ${name}_app.h, Samples); whether the observer
+/* How far sample s is ahead of the expected one; `late`: behind it instead. In sequence,
+ * by sequence number (any distance; a queue that overflowed leaves a gap of 16 or more).
+ * After a timeout or a jumped counter the sequence numbers are as ambiguous as the 4-bit
+ * counter they came from: mod 16, up to ${NAME}_APP_LATE_WINDOW behind is late. */
+static uint16_t ${name}_app_gap(const ${name}_app_t *app, const ${name}_app_sample_t *s,
+                                bool *late)
+{
+    uint16_t gap = (uint16_t)(s->sequence - app->next_sequence);
+    if (app->restart_pending) {
+        gap = (uint16_t)(gap & 0x0Fu);
+        *late = gap >= (16u - ${NAME}_APP_LATE_WINDOW);
+    } else {
+        *late = gap >= 0x8000u;
+    }
+    return gap;
+}
+
+/* Use sample s in sequence order (see ${name}_app.h, Samples); whether the observer
  * stepped (false for a late sample or a latched FAULT). */
 static bool ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
 {
-    uint8_t gap;
+    uint16_t gap;
+    bool late = false;
     bool stepped = false;
     if (app->state == ${NAME}_APP_FAULT) {
         /* latched: no step until a reset */
@@ -527,8 +567,8 @@ static bool ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
         ${name}_app_bridge(app, s, 0u);
         stepped = true;
     } else {
-        gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        stepped = gap < (16u - ${NAME}_APP_LATE_WINDOW);
+        gap = ${name}_app_gap(app, s, &late);
+        stepped = !late;
         if (!stepped) {
             ${name}_app_count(&app->late_samples);
         } else if ((app->restart_pending && (gap > 0u)) || (gap > ${NAME}_APP_MAX_GAP)) {
@@ -537,7 +577,7 @@ static bool ${name}_app_use(${name}_app_t *app, const ${name}_app_sample_t *s)
             ${name}_app_restart(app, s);
         } else {
             app->restart_pending = false;
-            ${name}_app_bridge(app, s, gap);
+            ${name}_app_bridge(app, s, (uint8_t)gap);
         }
     }
     return stepped;
@@ -592,17 +632,43 @@ static void ${name}_app_lose_sequence(${name}_app_t *app)
     app->restart_pending = app->sequence_started;
 }
 
-/* Drop held samples older than the timeout; one timeout per transition to stale. */
-static void ${name}_app_supervise(${name}_app_t *app, uint32_t now_us)
+/* What rx stored since the last take, besides the samples. */
+typedef struct {
+    float force;
+    uint32_t force_time_us;
+    bool force_pending;
+    bool invalid_input;
+    bool resync;
+    bool command_reset;
+    float command_position;
+    uint8_t command_mode;
+    ${name}_app_stream_t sensor_first;     /* the first sensor sample since the last take */
+    ${name}_app_stream_t force_first;      /* the first force value since the last take */
+} ${name}_app_taken_t;
+
+/* When a silence of the input that `first` notes ended, seen at now_us: at its first
+ * reception since the last take when there was one (a task that runs late sees no silence
+ * in inputs that came on time), else not yet. */
+static uint32_t ${name}_app_silence_end(const ${name}_app_stream_t *first, uint32_t now_us)
+{
+    return first->held ? first->time_us : now_us;
+}
+
+/* Drop held samples older than the timeout, judged by reception times (`in`: what was just
+ * taken); one timeout per transition to stale. */
+static void ${name}_app_supervise(${name}_app_t *app, const ${name}_app_taken_t *in,
+                                  uint32_t now_us)
 {
     bool dropped = false;
+    uint32_t sensor_end = ${name}_app_silence_end(&in->sensor_first, now_us);
+    uint32_t force_end = ${name}_app_silence_end(&in->force_first, now_us);
     if (app->sensor_valid
-        && ((uint32_t)(now_us - app->sensor_time_us) > ${NAME}_APP_TIMEOUT_US)) {
+        && ((uint32_t)(sensor_end - app->sensor_time_us) > ${NAME}_APP_TIMEOUT_US)) {
         app->sensor_valid = false;
         dropped = true;
     }
     if (app->force_valid
-        && ((uint32_t)(now_us - app->force_time_us) > ${NAME}_APP_TIMEOUT_US)) {
+        && ((uint32_t)(force_end - app->force_time_us) > ${NAME}_APP_TIMEOUT_US)) {
         app->force_valid = false;
         app->force_fresh = false;
         dropped = true;
@@ -634,7 +700,7 @@ static void ${name}_app_task_reset(${name}_app_t *app, float slider_pos)
     app->force_fresh = false;
     app->sequence_started = false;
     app->restart_pending = false;
-    app->next_counter = 0u;
+    app->next_sequence = 0u;
     app->predicted_run = 0u;
     app->due_us = 0u;
     app->innovation_samples = 0u;
@@ -645,18 +711,6 @@ static void ${name}_app_task_set_mode(${name}_app_t *app, ${name}_app_mode_t mod
     app->mode = mode;
     app->grid_started = false;
 }
-
-/* What rx stored since the last take, besides the samples. */
-typedef struct {
-    float force;
-    uint32_t force_time_us;
-    bool force_pending;
-    bool invalid_input;
-    bool resync;
-    bool command_reset;
-    float command_position;
-    uint8_t command_mode;
-} ${name}_app_taken_t;
 
 /* The take: the inbox's flags into `in`, its samples into `samples`; the inbox starts over. */
 static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
@@ -681,6 +735,10 @@ static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
     in->command_reset = box->command_reset;
     in->command_position = box->command_position;
     in->command_mode = box->command_mode;
+    in->sensor_first = box->sensor_first;
+    in->force_first = box->force_first;
+    box->sensor_first.held = false;
+    box->force_first.held = false;
     box->force_pending = false;
     box->invalid_input = false;
     box->resync = false;
@@ -756,8 +814,8 @@ void ${name}_app_process(${name}_app_t *app, uint32_t now_us)
 {
     ${name}_app_taken_t in;
     ${name}_app_queue_t samples;
-    ${name}_app_supervise(app, now_us);
     ${name}_app_take(app, &in, &samples);
+    ${name}_app_supervise(app, &in, now_us);
     ${name}_app_apply(app, &in, &samples);
     if (${name}_app_step_due(app, now_us)) {
         if (!${name}_app_use_queue(app) && (app->mode == ${NAME}_APP_PERIODIC)) {
@@ -789,6 +847,7 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
     app->port = port;
     for (i = 0u; i < ${NAME}_APP_NRX; ++i) {
         mb->e2e[i].last_counter = 0u;
+        mb->e2e[i].sequence = 0u;
         mb->e2e[i].synced = false;
     }
     ${name}_app_zero_counts(mb->rx_count);
@@ -798,6 +857,10 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
     mb->inbox.sensor.held = false;
     mb->inbox.force_stream.time_us = 0u;
     mb->inbox.force_stream.held = false;
+    mb->inbox.sensor_first.time_us = 0u;
+    mb->inbox.sensor_first.held = false;
+    mb->inbox.force_first.time_us = 0u;
+    mb->inbox.force_first.held = false;
     mb->inbox.force = 0.0f;
     mb->inbox.force_pending = false;
     mb->inbox.invalid_input = false;

@@ -30,22 +30,26 @@
  *   ${NAME}_PORT_LOCK/UNLOCK cover only the mailbox hand-over (rx's store, process's take).
  *
  * Samples. A sensor sample is known by its content: its alive counter (SensorCounter), not
- * its arrival time. Each one is used in at most one measurement update, in counter order;
- * the observer state always answers one sample (xhat[k+1] after sample k):
+ * its arrival time. rx numbers the accepted samples by summing their counter steps (the
+ * sequence number; its low 4 bits are the counter), so a distance of 16 or more samples
+ * (a queue that overflowed while process did not run) is told from none. Each sample is
+ * used in at most one measurement update, in sequence order; the observer state always
+ * answers one sample (xhat[k+1] after sample k):
  *   - the next expected sample: an update (${name}_step);
- *   - a counter d = 1..${NAME}_APP_MAX_GAP ahead of the expected one: the d samples in
- *     between are missing; d predict-only steps with the held force (${name}_predict)
- *     bridge them, then the update;
- *   - a counter behind the expected one (up to ${NAME}_APP_LATE_WINDOW): a late sample,
- *     predicted over already; dropped (LateSamples + 1);
+ *   - d = 1..${NAME}_APP_MAX_GAP ahead of the expected one: the d samples in between are
+ *     missing; d predict-only steps with the held force (${name}_predict) bridge them,
+ *     then the update;
+ *   - behind the expected one: a late sample, predicted over already; dropped
+ *     (LateSamples + 1);
  *   - further ahead (a gap past the bound): the observer restarts at the sample's slider
  *     position and is updated with it (Restarts + 1);
- *   - after a timeout or a jumped counter (the jumped frame itself is rejected): samples
- *     behind the expected one are late, the expected one is an update (the stream went on
- *     where it stopped), one ahead of it restarts the observer (how many are missing is
- *     unknown). The 4-bit counter cannot tell a gap of 16 samples from none: a timeout
- *     shorter than 16 - ${NAME}_APP_LATE_WINDOW samples (the default is 10) ends every
- *     longer silence or burst of rejected frames first.
+ *   - after a timeout or a jumped counter (the jumped frame itself is rejected) only the
+ *     4-bit counter relates the next sample to the expected one: up to
+ *     ${NAME}_APP_LATE_WINDOW behind it is late, the expected one is an update (the stream
+ *     went on where it stopped), one ahead of it restarts the observer (how many are
+ *     missing is unknown). The counter cannot tell a gap of 16 samples from none: a
+ *     timeout shorter than 16 - ${NAME}_APP_LATE_WINDOW samples (the default is 10) ends
+ *     every longer silence or burst of rejected frames first.
  * Every step sends the estimate frames with the alive counter of the sample they answer
  * and EstStep UPDATE, PREDICT or RESTART.
  *
@@ -64,9 +68,11 @@
  *             after all, it is late. Call process once when the port's timer starts and
  *             then at least once per period.
  *   In both, a sample older than ${NAME}_APP_TIMEOUT_US is dropped (checked in every
- *   process call; rx resynchronizes the alive counters by the same rule): no step until a
- *   new one arrives, Timeouts + 1, state DEGRADED (cause TIMEOUT); the new one resumes or
- *   restarts (see Samples).
+ *   process call, by reception times: the first sample rx stored since the previous call
+ *   ends a silence, so a task that runs late times out no sample that came on time; rx
+ *   resynchronizes the alive counters by the same rule): no step until a new one arrives,
+ *   Timeouts + 1, state DEGRADED (cause TIMEOUT); the new one resumes or restarts (see
+ *   Samples).
  *
  * State:  INIT      after init or reset, until the first step
  *         RUNNING   the last update succeeded
@@ -160,6 +166,7 @@ typedef enum {
 /* E2E receive state of one input stream. */
 typedef struct {
     uint8_t last_counter; /* alive counter of the last accepted frame */
+    uint16_t sequence;    /* its sequence number (alive counter steps summed, mod 2^16) */
     bool synced;          /* last_counter is valid (false: accept any counter) */
 } ${name}_app_e2e_t;
 
@@ -169,7 +176,8 @@ typedef struct {
     float tip_deflection; /* w(L), m */
     float force;          /* N, the force held over [k, k+1) when has_force */
     uint32_t time_us;     /* reception time */
-    uint8_t counter;      /* SensorCounter: which sample it is */
+    uint16_t sequence;    /* which sample it is: its SensorCounter in the low 4 bits, the
+                           * counter steps rx accepted summed above them */
     bool has_force;       /* the sensor frame carries the force */
 } ${name}_app_sample_t;
 
@@ -191,6 +199,8 @@ typedef struct {
     ${name}_app_queue_t queue;        /* accepted sensor samples */
     ${name}_app_stream_t sensor;      /* the sensor stream */
     ${name}_app_stream_t force_stream; /* a force frame of its own */
+    ${name}_app_stream_t sensor_first; /* the first sensor sample since the last take */
+    ${name}_app_stream_t force_first;  /* the first force value (either frame) since then */
     float force;                      /* N, the latest force frame's */
     bool force_pending;               /* a force frame was stored since the last take */
     bool invalid_input;               /* an input frame was rejected */
@@ -223,9 +233,9 @@ typedef struct {
     bool sensor_valid;                 /* a sensor sample is held (not timed out) */
     bool force_valid;                  /* force held (not timed out) */
     bool force_fresh;                  /* EVENT, force frame of its own: one since the update */
-    bool sequence_started;             /* next_counter is valid */
+    bool sequence_started;             /* next_sequence is valid */
     bool restart_pending;              /* sequence in doubt: the next sample may restart */
-    uint8_t next_counter;              /* SensorCounter of the sample the observer expects */
+    uint16_t next_sequence;            /* sequence number of the sample the observer expects */
     uint8_t predicted_run;             /* predict-only steps since the last update */
     uint32_t due_us;                   /* PERIODIC: the expected sample is overdue from here */
     bool grid_started;                 /* PERIODIC: next_step_us is set */
@@ -253,8 +263,9 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
 
 /* Context: interrupt or task (one context at a time). O(1): validate one frame received
  * at now_us (identifier, length and FD flag, CRC, alive counter, range) and store the
- * accepted sample or command in the mailbox. Never steps, packs or sends. Returns the
- * verdict. */
+ * accepted sample or command in the mailbox. now_us is when the frame came (a port that
+ * reads it later passes its reception stamp: timeouts are judged by these times). Never
+ * steps, packs or sends. Returns the verdict. */
 ${name}_app_rx_t ${name}_app_rx(${name}_app_t *app, const ${name}_frame_t *frame,
                                 uint32_t now_us);
 

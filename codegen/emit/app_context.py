@@ -48,9 +48,11 @@ deflection[k-1])."""
 
 _DEFLECTION = f"{ESTIMATE_PREFIX}Deflection"
 
-QUEUE_LEN = 8
+QUEUE_LEN = 32
 """Sensor samples the mailbox holds between two takes (and the task between two uses): a
-periodic task that runs late by up to 7 sample times loses none."""
+task that runs late by up to 31 sample times loses none and then answers every one of them
+in order (as many as the SocketCAN port reads in one call; host tests showed the task of a
+loaded PC held up 24 sample times, which the 8 of before turned into a gap)."""
 
 DEADLINE_SAMPLES = 2
 """Periodic mode: the next sample is overdue this many sample times after the previous one

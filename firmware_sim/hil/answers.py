@@ -3,18 +3,29 @@
 The firmware's estimate frames carry, as their alive counter, the ``SensorCounter`` of the
 sample they answer (x̂[k+1] after sample k; see :mod:`tflm_codegen.can.layout`), and every
 frame of one set carries the same counter. :class:`AnswerBook` assembles the frames of a
-set (they go out back to back) and maps its 4-bit counter to a sample index by the sensor
-frames that went on the bus: the answer lies at most 8 samples after or 7 before the latest
-sample on the bus (a prediction for a sample that never came can run ahead of it), so
+set (they go out back to back) and maps its 4-bit counter to a sample index k:
 
-    k = j + d  if d <= 8,  else  j - (16 - d),    d = (counter - counter_j) mod 16,
+* **in sequence** (``max_lag`` > 0, the realtime runs): the firmware answers its samples
+  one after the other (an update or a prediction answers the sample after the one it
+  answered last), so a set whose counter is the last answered sample's + 1 answers that
+  sample + 1, however far behind the bus it comes (a firmware task held up for 20 samples
+  answers them all afterwards), unless that is more than ``max_lag`` samples behind the
+  latest sample on the bus or the set says it restarted (``restarted``);
+* **by the bus** otherwise: the answer lies at most 8 samples after or 7 before the latest
+  sample on the bus (a prediction for a sample that never came can run ahead of it), so
 
-with j that latest sample and counter_j its frame's counter. Nothing depends on arrival
-times, so a realtime run is scored by content, not by when the answers came.
+      k = j + d  if d <= 8,  else  j - (16 - d),    d = (counter - counter_j) mod 16,
+
+  with j that latest sample and counter_j its frame's counter (a restart, the first answer
+  of a firmware started again, every lockstep answer).
+
+Nothing depends on arrival times, so a realtime run is scored by content, not by when the
+answers came.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
@@ -52,10 +63,19 @@ class AnswerBook(Generic[Part]):
     ----------
     frames : frozenset of str
         Names of the estimate frames of one set.
+    max_lag : int
+        How far behind the latest sample on the bus an answer in sequence may be (0: every
+        set is mapped by the bus).
+    restarted : callable or None
+        ``restarted(parts) -> bool``: the set answers a sample the firmware restarted at
+        (mapped by the bus).
     """
 
     frames: frozenset[str]
+    max_lag: int = 0
+    restarted: Callable[[tuple[Part | None, ...]], bool] | None = None
     _latest: tuple[int, int] | None = None
+    _answered: tuple[int, int] | None = None
     _counter: int | None = None
     _parts: dict[str, Part | None] = field(default_factory=dict)
 
@@ -64,11 +84,17 @@ class AnswerBook(Generic[Part]):
         if self._latest is None or sample >= self._latest[0]:
             self._latest = (sample, counter)
 
-    def sample_of(self, counter: int) -> int | None:
-        """The sample an answer with ``counter`` belongs to (None before any sensor frame)."""
+    def sample_of(self, counter: int, in_sequence: bool = False) -> int | None:
+        """The sample an answer with ``counter`` belongs to (None before any sensor frame);
+        ``in_sequence``: it may continue the answers (see the module doc)."""
         if self._latest is None:
             return None
         latest, latest_counter = self._latest
+        if in_sequence and self._answered is not None and self.max_lag > 0:
+            last, last_counter = self._answered
+            if (counter == (last_counter + 1) % COUNTER_MODULUS
+                    and latest - (last + 1) <= self.max_lag):
+                return last + 1
         delta = (counter - latest_counter) % COUNTER_MODULUS
         return latest + delta if delta <= _AHEAD else latest - (COUNTER_MODULUS - delta)
 
@@ -85,7 +111,11 @@ class AnswerBook(Generic[Part]):
             self._parts[name] = part
         if set(self._parts) != self.frames:
             return None
-        sample = self.sample_of(counter)
         parts = tuple(self._parts[n] for n in sorted(self.frames))
+        restarted = self.restarted is not None and self.restarted(parts)
+        sample = self.sample_of(counter, in_sequence=not restarted)
         self._counter, self._parts = None, {}
-        return None if sample is None else CompletedSet(sample, parts, stamp)
+        if sample is None:
+            return None
+        self._answered = (sample, counter)
+        return CompletedSet(sample, parts, stamp)

@@ -20,7 +20,8 @@ Clock (the ``now_us`` the application gets):
   thread: :meth:`InprocFirmware.pump` handles the waiting frames, called by the lane after
   every frame the plant side sends.
 * ``periodic`` mode (realtime): the wall clock (``time.time``, the clock of the frame
-  timestamps in the bus log); a ticker thread calls
+  timestamps in the bus log); ``<name>_app_rx`` gets each frame's bus timestamp, as the
+  SocketCAN port gets the kernel's; a ticker thread calls
   ``<name>_app_process`` every sample time on absolute deadlines, like the SocketCAN port.
 
 For fast tests and tuning only; it never replaces the vcan lane (kernel SocketCAN, the port
@@ -78,8 +79,17 @@ class AppPort(can.Listener):
             return
         with self.lock:
             now = self.now(msg)
-            self.app.rx(msg, round(now * 1e6))
+            self.app.receive(msg, round(self.reception(msg, now) * 1e6))
+            self.app.process(round(now * 1e6))
             self._transmit(now)
+
+    def reception(self, msg: can.Message, now: float) -> float:
+        """When ``msg`` came, s: its bus timestamp (on the wall clock, periodic mode), never
+        after ``now``; a frame that waited while this thread was held up keeps its time, as
+        the SocketCAN port's kernel stamps do."""
+        if self._clock is None or msg.timestamp <= 0.0:
+            return now
+        return min(msg.timestamp, now)
 
     def tick(self) -> None:
         """``<name>_app_process`` at the current time (the port's timer)."""

@@ -64,8 +64,9 @@ import can
 import numpy as np
 from cantools.database import EncodeError
 
-from tflm_codegen.can.layout import ESTIMATE_PREFIX, STEP_SIGNAL
+from tflm_codegen.can.layout import ESTIMATE_PREFIX, STEP_CHOICES, STEP_SIGNAL
 from tflm_codegen.config.document import Config
+from tflm_codegen.emit.app_context import QUEUE_LEN
 from tflm_codegen.firmware_sim.hil.answers import AnswerBook, CompletedSet
 from tflm_codegen.firmware_sim.hil.bus_model import BusModel, ScheduledFrame
 from tflm_codegen.firmware_sim.hil.can_codec import (
@@ -92,6 +93,11 @@ NO_ANSWER = -1
 """:attr:`PlantLog.steps_kind` of a sample without a valid answer."""
 
 _PROGRESS_CALLS = 200
+
+_DRAIN_QUIET_S = 0.05
+"""After a realtime run's last frame the node reads until the bus has been quiet this long
+(or 4 sample times if longer): a firmware task the host held up answers its last samples
+late (4 ms of quiet ended the reading before them on a loaded machine)."""
 
 
 def estimate_signals(codec: CanCodec) -> tuple[str, ...]:
@@ -427,9 +433,9 @@ class PlantNode(can.Listener):
         than the guest's one CPU has at 1 kHz. Otherwise the loop reads while it waits for
         the next send. The cyclic garbage collector is paused during the loop.
         ``status_listeners`` hear the status frames after the loop, in order. After the last
-        frame the node reads until the bus
-        has been quiet for 4 sample times, so the last answers (due 2 T after their sample
-        in periodic mode) are in.
+        frame the node reads until the bus has been quiet for 4 sample times or
+        :data:`_DRAIN_QUIET_S`, whichever is longer, so the last answers (due 2 T after
+        their sample in periodic mode) are in.
         """
         bus_model = bus_model or BusModel()
         steps = self._steps(steps)
@@ -468,7 +474,7 @@ class PlantNode(can.Listener):
                         reported = (k + 1) // every
                         progress(k + 1, steps)
             log.elapsed = time.perf_counter() - start
-            self._drain(4 * T, limit=max(2.0, 2.0 * log.elapsed))
+            self._drain(max(4 * T, _DRAIN_QUIET_S), limit=max(2.0, 2.0 * log.elapsed))
         finally:
             inbox, self._inbox = self._inbox, None
         if progress is not None:
@@ -598,6 +604,9 @@ class PlantNode(can.Listener):
         log.counts.update(deadline_misses=0)
         self._log = log
         self._answers = AnswerBook(self._estimate_frames)
+        if mode == "realtime":          # answers in sequence: a held-up task answers late
+            self._answers = AnswerBook(self._estimate_frames, max_lag=2 * QUEUE_LEN,
+                                       restarted=_restarted)
         self._answered = set()
         return log
 
@@ -623,6 +632,12 @@ def _collector_paused() -> Iterator[None]:
     finally:
         if enabled:
             gc.enable()
+
+
+def _restarted(parts: tuple[dict[str, float] | None, ...]) -> bool:
+    """An estimate set of a restart (``EstStep`` RESTART)."""
+    return any(part is not None and STEP_CHOICES.get(int(part.get(STEP_SIGNAL, -1))) == "RESTART"
+               for part in parts)
 
 
 def _counter(msg: can.Message) -> int:

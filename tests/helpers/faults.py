@@ -96,11 +96,15 @@ class RxModel:
         self._inputs = {(m.frame_id, m.is_extended_frame): m for m in codec.db.messages
                         if "Observer" in m.receivers}
         self._last: dict[str, int | None] = {m.name: None for m in self._inputs.values()}
+        # the counter of the last accepted frame (kept across a resync) and the sequence
+        # number rx gives it: the counter steps summed (see <name>_app.h, Samples)
+        self._reference = {m.name: 0 for m in self._inputs.values()}
+        self._sequence = {m.name: 0 for m in self._inputs.values()}
         self._separate_force = any(m.name == "ForceCommand" for m in codec.db.messages)
         self._force_fresh = False
         self.max_gap = int(codec.message("Sensor").dbc.attributes["E2EMaxDeltaCounter"].value) - 1
         self._window = late_window(self.max_gap + 1)
-        self._next: int | None = None          # SensorCounter the observer expects
+        self._next: int | None = None          # sequence number the observer expects
         self._restart_pending = False
         self.predicted = self.late = self.restarts = 0
 
@@ -135,6 +139,11 @@ class RxModel:
             return "REPEATED_COUNTER", []
         if verdict is CounterCheck.LATE:
             return "LATE_COUNTER", []
+        step = (counter - self._reference[message.name]) % COUNTER_MODULUS
+        if step >= COUNTER_MODULUS - self._window:    # (only unsynced: after a resync)
+            step -= COUNTER_MODULUS
+        self._sequence[message.name] += step
+        self._reference[message.name] = counter
         self._last[message.name] = counter
         if verdict is CounterCheck.JUMPED:
             if message.name == "Sensor":
@@ -154,18 +163,25 @@ class RxModel:
         if self._separate_force and not self._force_fresh:
             return "ACCEPTED", []          # waits for its force (lockstep sends it first)
         self._force_fresh = False
-        return "ACCEPTED", self._use(counter)
+        return "ACCEPTED", self._use(self._sequence["Sensor"])
 
-    def _use(self, counter: int) -> list[str]:
-        """The steps of an accepted sensor sample with alive counter ``counter``."""
+    def _use(self, sequence: int) -> list[str]:
+        """The steps of an accepted sensor sample with sequence number ``sequence``: by
+        the exact distance to the expected one, by the 4-bit counter's after a timeout or
+        a jump."""
         if self._next is None:                        # the first after init or a reset
-            self._next = (counter + 1) % COUNTER_MODULUS
+            self._next = sequence + 1
             return ["update"]
-        gap = (counter - self._next) % COUNTER_MODULUS
-        if gap >= COUNTER_MODULUS - self._window:
+        gap = sequence - self._next
+        if self._restart_pending:
+            gap %= COUNTER_MODULUS
+            late = gap >= COUNTER_MODULUS - self._window
+        else:
+            late = gap < 0
+        if late:
             self.late += 1
             return []
-        self._next = (counter + 1) % COUNTER_MODULUS
+        self._next = sequence + 1
         if gap > self.max_gap or (self._restart_pending and gap):
             self._restart_pending = False
             self.restarts += 1

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
@@ -89,8 +90,10 @@ def _reference(config: Config, records: list, ops: list[tuple[str, int]]) -> np.
     return np.array(states)
 
 
-def _check(config, app, codec, records, events, ops, mode: str) -> None:
-    """Drive ``events`` ((time µs, sample or None for a tick)); compare with ``ops``."""
+def _check(config, app, codec, records, events, ops, mode: str,
+           relative: float = RELATIVE) -> None:
+    """Drive ``events`` ((time µs, sample or None for a tick)); compare with ``ops``, the
+    state to ``relative`` of each state's range over the run."""
     app.init(mode, records[0][1])
     if mode == "periodic":
         app.process(0)                                       # the port's timer starts
@@ -109,7 +112,7 @@ def _check(config, app, codec, records, events, ops, mode: str) -> None:
                     if STEP_SIGNAL in f.signals]
         steps = int(app.counters()["steps"])
         error = np.abs(app.xhat().astype(float) - reference[steps]) / scale
-        assert error.max() <= RELATIVE, (time_us, k, steps, error.max())
+        assert error.max() <= relative, (time_us, k, steps, error.max())
     kinds = {"update": UPDATE, "predict": PREDICT, "restart": RESTART}
     assert answers == [(k % 16, kinds[kind]) for kind, k in ops]
     assert int(app.counters()["steps"]) == len(ops)
@@ -170,3 +173,58 @@ def test_periodic_mode_uses_each_sample_once_whatever_its_timing(setup) -> None:
     assert counters["late_samples"] == 4 and counters["JUMPED_COUNTER"] == 1
     assert counters["predicted"] == 10 and counters["restarts"] == 1
     assert counters["timeouts"] == 0
+
+
+def _held_up_task(resume_ms: int) -> list[tuple[int, int | None]]:
+    """Every sample on time (k ms + 300 µs, through the RX interrupt); the task's ticks at
+    every ms except 41 .. resume_ms - 1 (held up: a flash erase, a loaded host)."""
+    events: list[tuple[int, int | None]] = [(1000 * k + 300, k) for k in range(SAMPLES)]
+    events += [(1000 * j, None) for j in range(1, SAMPLES + 1) if not 41 <= j < resume_ms]
+    return sorted(events, key=lambda event: (event[0], event[1] is None))
+
+
+def _estimate_frames(app, codec, records, events) -> list[tuple[int, bytes]]:
+    """Periodic mode: every estimate frame the application sends for ``events``, as
+    (identifier, data)."""
+    app.init("periodic", records[0][1])
+    app.process(0)
+    sent = []
+    for time_us, k in events:
+        if k is None:
+            app.process(time_us)
+        else:
+            app.receive(_frame(codec, records, k), time_us)
+        sent += [(m.arbitration_id, bytes(m.data)) for m in app.sent()
+                 if codec.decode(m).name.startswith("Estimate")]
+    return sent
+
+
+def test_a_task_held_up_within_the_queue_answers_every_sample_afterwards(setup) -> None:
+    _, app, codec, records = setup
+    # held up from 41 to 65 ms: samples 40..64 wait in the mailbox (25 of 32 places); they
+    # came on time, so no timeout: at 65 ms every one is an update, in order, and every
+    # estimate frame is bit for bit the one of a task that ran on time
+    on_time = _estimate_frames(app, codec, records, _held_up_task(41))
+    held_up = _estimate_frames(app, codec, records, _held_up_task(65))
+    counters = app.counters()
+    assert counters["timeouts"] == 0 and counters["restarts"] == 0
+    assert counters["predicted"] == 0 and counters["late_samples"] == 0
+    assert int(counters["steps"]) == SAMPLES
+    assert len(on_time) == 2 * SAMPLES and held_up == on_time
+    answers = [codec.decode(can.Message(arbitration_id=i, data=d, is_extended_id=False))
+               for i, d in held_up]
+    assert [(f.counter, f.signals[STEP_SIGNAL]) for f in answers
+            if STEP_SIGNAL in f.signals] == [(k % 16, UPDATE) for k in range(SAMPLES)]
+
+
+def test_a_task_held_up_past_the_queue_restarts_after_the_exact_gap(setup) -> None:
+    config, app, codec, records = setup
+    # held up from 41 to 88 ms: 48 samples (40..87) came, the mailbox kept the newest 32
+    # (56..87): 16 missing, which the 4-bit counter alone cannot tell from none; more than
+    # predictions bridge, so 56 restarts the observer
+    ops = [("update", k) for k in range(40)] + [("restart", 56)]
+    ops += [("update", k) for k in range(57, SAMPLES)]
+    _check(config, app, codec, records, _held_up_task(88), ops, "periodic", 10 * RELATIVE)
+    counters = app.counters()
+    assert counters["timeouts"] == 0 and counters["restarts"] == 1
+    assert counters["predicted"] == 0 and counters["late_samples"] == 0

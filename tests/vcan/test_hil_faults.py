@@ -130,10 +130,11 @@ def _windows(kill, restart) -> tuple[Window, ...]:
         # accepted one by 3, 2, 1 (late), then a repetition; the next is accepted
         Window("wrong_dlc", faults.WrongDlc(1400, 1412),
                {"RejectedDlc": 12, "RejectedLate": 3, "RejectedRepeated": 1}, 16, degraded),
-        # a rejected range takes the counter: the sample after the window is 15 ahead of the
-        # one the observer expects, i.e. 1 behind (late), the next one 0 ahead
+        # a rejected range takes the counter (rx's sequence number goes on): the sample
+        # after the window is 15 ahead of the one the observer expects, more than
+        # predictions bridge, and restarts it (its 4-bit counter alone would say 1 behind)
         Window("out_of_range", faults.OutOfRange(1600, 1615),
-               {"RejectedRange": 15, "LateSamples": 1}, 16, degraded),
+               {"RejectedRange": 15, "Restarts": 1}, 15, degraded),
         Window("flood", faults.Flood(1800, 1830, per_frame=20), {"RejectedUnknownId": 600},
                0, "running"),
         # silent for 250 ms > timeout_ms; the first frame afterwards resynchronizes and

@@ -221,6 +221,14 @@ static void tflm_app_hold(tflm_app_stream_t *stream, uint32_t now_us)
     stream->held = true;
 }
 
+/* The first input of its kind since the last take keeps its reception time. */
+static void tflm_app_note_arrival(tflm_app_stream_t *first, uint32_t now_us)
+{
+    if (!first->held) {
+        tflm_app_hold(first, now_us);
+    }
+}
+
 static bool tflm_app_stale(tflm_app_stream_t *stream, uint32_t now_us)
 {
     bool stale = stream->held && ((uint32_t)(now_us - stream->time_us) > TFLM_APP_TIMEOUT_US);
@@ -246,7 +254,10 @@ static void tflm_app_resync(tflm_app_mailbox_t *mb, uint32_t now_us)
     }
 }
 
-/* Step 4 of the validation: the alive counter against the stream's E2E state. */
+/* Step 4 of the validation: the alive counter against the stream's E2E state. An accepted
+ * frame moves the stream's sequence number by its counter step (a step from the late window,
+ * possible only for the first frame after a resync, counts backwards), so the sequence
+ * numbers of a stream's samples tell any distance apart, not only distances below 16. */
 static tflm_app_rx_t tflm_app_counter(tflm_app_e2e_t *e2e, uint8_t counter)
 {
     tflm_app_rx_t result = TFLM_APP_RX_ACCEPTED;
@@ -256,6 +267,12 @@ static tflm_app_rx_t tflm_app_counter(tflm_app_e2e_t *e2e, uint8_t counter)
     } else if (e2e->synced && (delta >= (16u - TFLM_APP_LATE_WINDOW))) {
         result = TFLM_APP_RX_LATE_COUNTER;
     } else {
+        if (delta >= (16u - TFLM_APP_LATE_WINDOW)) {
+            uint16_t back = (uint16_t)16u - (uint16_t)delta;
+            e2e->sequence = (uint16_t)(e2e->sequence - back);
+        } else {
+            e2e->sequence = (uint16_t)(e2e->sequence + delta);
+        }
         e2e->last_counter = (uint8_t)(counter & 0x0Fu);
         if (e2e->synced && (delta > TFLM_APP_MAX_COUNTER_DELTA)) {
             result = TFLM_APP_RX_JUMPED_COUNTER;
@@ -274,7 +291,7 @@ static void tflm_app_copy(tflm_app_sample_t *to, const tflm_app_sample_t *from)
     to->tip_deflection = from->tip_deflection;
     to->force = from->force;
     to->time_us = from->time_us;
-    to->counter = from->counter;
+    to->sequence = from->sequence;
     to->has_force = from->has_force;
 }
 
@@ -325,8 +342,9 @@ static void tflm_app_store_command(tflm_app_inbox_t *box, const tflm_app_input_t
     }
 }
 
+/* The accepted sample of `in` into the queue, numbered by its stream's E2E state. */
 static void tflm_app_store_sample(tflm_app_inbox_t *box, const tflm_app_input_t *in,
-                                     uint32_t now_us)
+                                     const tflm_app_e2e_t *e2e, uint32_t now_us)
 {
     if (in->has_sensor) {
         tflm_app_sample_t sample;
@@ -334,14 +352,18 @@ static void tflm_app_store_sample(tflm_app_inbox_t *box, const tflm_app_input_t 
         sample.tip_deflection = in->tip_deflection;
         sample.force = in->force;
         sample.time_us = now_us;
-        sample.counter = (uint8_t)(in->counter & 0x0Fu);
+        sample.sequence = e2e->sequence;
         sample.has_force = in->has_force;
         tflm_app_push(&box->queue, &sample);
         tflm_app_hold(&box->sensor, now_us);
+        tflm_app_note_arrival(&box->sensor_first, now_us);
     } else {
         box->force = in->force;
         box->force_pending = true;
         tflm_app_hold(&box->force_stream, now_us);
+    }
+    if (in->has_force) {
+        tflm_app_note_arrival(&box->force_first, now_us);
     }
 }
 
@@ -367,7 +389,7 @@ static tflm_app_rx_t tflm_app_store(tflm_app_mailbox_t *mb,
         } else if (spec->kind == TFLM_APP_KIND_COMMAND) {
             tflm_app_store_command(&mb->inbox, in);
         } else {
-            tflm_app_store_sample(&mb->inbox, in, now_us);
+            tflm_app_store_sample(&mb->inbox, in, &mb->e2e[in->index], now_us);
         }
     }
     return result;
@@ -527,9 +549,9 @@ static bool tflm_app_innovation_ok(tflm_app_t *app, const tflm_app_sample_t *s)
     return ok;
 }
 
-/* After a step that answered sample `counter`: a non-finite state latches FAULT, else the
- * estimate frames go out; whether it was finite. */
-static bool tflm_app_publish(tflm_app_t *app, uint8_t counter, tflm_app_step_t step)
+/* After a step that answered the sample with sequence number `sequence`: a non-finite
+ * state latches FAULT, else the estimate frames go out; whether it was finite. */
+static bool tflm_app_publish(tflm_app_t *app, uint16_t sequence, tflm_app_step_t step)
 {
     tflm_estimate_t e;
     bool finite;
@@ -537,11 +559,11 @@ static bool tflm_app_publish(tflm_app_t *app, uint8_t counter, tflm_app_step_t s
     finite = tflm_app_state_finite(app, &e);
     if (finite) {
         tflm_app_count(&app->steps);
-        tflm_app_send_estimates(app, counter, &e, step);
+        tflm_app_send_estimates(app, (uint8_t)(sequence & 0x0Fu), &e, step);
     } else {
         tflm_app_fault(app, TFLM_APP_CAUSE_NON_FINITE);
     }
-    app->next_counter = (uint8_t)((uint8_t)(counter + 1u) & 0x0Fu);
+    app->next_sequence = (uint16_t)(sequence + 1u);
     return finite;
 }
 
@@ -553,7 +575,7 @@ static void tflm_app_predict(tflm_app_t *app)
         ++app->predicted_run;
     }
     tflm_app_count(&app->predicted);
-    (void)tflm_app_publish(app, app->next_counter, TFLM_APP_STEP_PREDICT);
+    (void)tflm_app_publish(app, app->next_sequence, TFLM_APP_STEP_PREDICT);
 }
 
 /* The measurement update with sample s (the force it carries, or the held one). */
@@ -566,7 +588,7 @@ static void tflm_app_update(tflm_app_t *app, const tflm_app_sample_t *s,
     tflm_step(&app->observer, app->force, s->slider_pos, s->tip_deflection);
     app->predicted_run = 0u;
     app->due_us = s->time_us + TFLM_APP_DEADLINE_US;
-    if (tflm_app_publish(app, s->counter, step)) {
+    if (tflm_app_publish(app, s->sequence, step)) {
         app->state = TFLM_APP_RUNNING;
         app->cause = TFLM_APP_CAUSE_NONE;
     }
@@ -595,11 +617,29 @@ static void tflm_app_bridge(tflm_app_t *app, const tflm_app_sample_t *s, uint8_t
     }
 }
 
-/* Use sample s in counter order (see tflm_app.h, Samples); whether the observer
+/* How far sample s is ahead of the expected one; `late`: behind it instead. In sequence,
+ * by sequence number (any distance; a queue that overflowed leaves a gap of 16 or more).
+ * After a timeout or a jumped counter the sequence numbers are as ambiguous as the 4-bit
+ * counter they came from: mod 16, up to TFLM_APP_LATE_WINDOW behind is late. */
+static uint16_t tflm_app_gap(const tflm_app_t *app, const tflm_app_sample_t *s,
+                                bool *late)
+{
+    uint16_t gap = (uint16_t)(s->sequence - app->next_sequence);
+    if (app->restart_pending) {
+        gap = (uint16_t)(gap & 0x0Fu);
+        *late = gap >= (16u - TFLM_APP_LATE_WINDOW);
+    } else {
+        *late = gap >= 0x8000u;
+    }
+    return gap;
+}
+
+/* Use sample s in sequence order (see tflm_app.h, Samples); whether the observer
  * stepped (false for a late sample or a latched FAULT). */
 static bool tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
 {
-    uint8_t gap;
+    uint16_t gap;
+    bool late = false;
     bool stepped = false;
     if (app->state == TFLM_APP_FAULT) {
         /* latched: no step until a reset */
@@ -608,8 +648,8 @@ static bool tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
         tflm_app_bridge(app, s, 0u);
         stepped = true;
     } else {
-        gap = (uint8_t)((uint8_t)(s->counter - app->next_counter) & 0x0Fu);
-        stepped = gap < (16u - TFLM_APP_LATE_WINDOW);
+        gap = tflm_app_gap(app, s, &late);
+        stepped = !late;
         if (!stepped) {
             tflm_app_count(&app->late_samples);
         } else if ((app->restart_pending && (gap > 0u)) || (gap > TFLM_APP_MAX_GAP)) {
@@ -618,7 +658,7 @@ static bool tflm_app_use(tflm_app_t *app, const tflm_app_sample_t *s)
             tflm_app_restart(app, s);
         } else {
             app->restart_pending = false;
-            tflm_app_bridge(app, s, gap);
+            tflm_app_bridge(app, s, (uint8_t)gap);
         }
     }
     return stepped;
@@ -673,17 +713,43 @@ static void tflm_app_lose_sequence(tflm_app_t *app)
     app->restart_pending = app->sequence_started;
 }
 
-/* Drop held samples older than the timeout; one timeout per transition to stale. */
-static void tflm_app_supervise(tflm_app_t *app, uint32_t now_us)
+/* What rx stored since the last take, besides the samples. */
+typedef struct {
+    float force;
+    uint32_t force_time_us;
+    bool force_pending;
+    bool invalid_input;
+    bool resync;
+    bool command_reset;
+    float command_position;
+    uint8_t command_mode;
+    tflm_app_stream_t sensor_first;     /* the first sensor sample since the last take */
+    tflm_app_stream_t force_first;      /* the first force value since the last take */
+} tflm_app_taken_t;
+
+/* When a silence of the input that `first` notes ended, seen at now_us: at its first
+ * reception since the last take when there was one (a task that runs late sees no silence
+ * in inputs that came on time), else not yet. */
+static uint32_t tflm_app_silence_end(const tflm_app_stream_t *first, uint32_t now_us)
+{
+    return first->held ? first->time_us : now_us;
+}
+
+/* Drop held samples older than the timeout, judged by reception times (`in`: what was just
+ * taken); one timeout per transition to stale. */
+static void tflm_app_supervise(tflm_app_t *app, const tflm_app_taken_t *in,
+                                  uint32_t now_us)
 {
     bool dropped = false;
+    uint32_t sensor_end = tflm_app_silence_end(&in->sensor_first, now_us);
+    uint32_t force_end = tflm_app_silence_end(&in->force_first, now_us);
     if (app->sensor_valid
-        && ((uint32_t)(now_us - app->sensor_time_us) > TFLM_APP_TIMEOUT_US)) {
+        && ((uint32_t)(sensor_end - app->sensor_time_us) > TFLM_APP_TIMEOUT_US)) {
         app->sensor_valid = false;
         dropped = true;
     }
     if (app->force_valid
-        && ((uint32_t)(now_us - app->force_time_us) > TFLM_APP_TIMEOUT_US)) {
+        && ((uint32_t)(force_end - app->force_time_us) > TFLM_APP_TIMEOUT_US)) {
         app->force_valid = false;
         app->force_fresh = false;
         dropped = true;
@@ -715,7 +781,7 @@ static void tflm_app_task_reset(tflm_app_t *app, float slider_pos)
     app->force_fresh = false;
     app->sequence_started = false;
     app->restart_pending = false;
-    app->next_counter = 0u;
+    app->next_sequence = 0u;
     app->predicted_run = 0u;
     app->due_us = 0u;
     app->innovation_samples = 0u;
@@ -726,18 +792,6 @@ static void tflm_app_task_set_mode(tflm_app_t *app, tflm_app_mode_t mode)
     app->mode = mode;
     app->grid_started = false;
 }
-
-/* What rx stored since the last take, besides the samples. */
-typedef struct {
-    float force;
-    uint32_t force_time_us;
-    bool force_pending;
-    bool invalid_input;
-    bool resync;
-    bool command_reset;
-    float command_position;
-    uint8_t command_mode;
-} tflm_app_taken_t;
 
 /* The take: the inbox's flags into `in`, its samples into `samples`; the inbox starts over. */
 static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in,
@@ -762,6 +816,10 @@ static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in,
     in->command_reset = box->command_reset;
     in->command_position = box->command_position;
     in->command_mode = box->command_mode;
+    in->sensor_first = box->sensor_first;
+    in->force_first = box->force_first;
+    box->sensor_first.held = false;
+    box->force_first.held = false;
     box->force_pending = false;
     box->invalid_input = false;
     box->resync = false;
@@ -837,8 +895,8 @@ void tflm_app_process(tflm_app_t *app, uint32_t now_us)
 {
     tflm_app_taken_t in;
     tflm_app_queue_t samples;
-    tflm_app_supervise(app, now_us);
     tflm_app_take(app, &in, &samples);
+    tflm_app_supervise(app, &in, now_us);
     tflm_app_apply(app, &in, &samples);
     if (tflm_app_step_due(app, now_us)) {
         if (!tflm_app_use_queue(app) && (app->mode == TFLM_APP_PERIODIC)) {
@@ -870,6 +928,7 @@ void tflm_app_init(tflm_app_t *app, tflm_app_mode_t mode, float slider_pos0,
     app->port = port;
     for (i = 0u; i < TFLM_APP_NRX; ++i) {
         mb->e2e[i].last_counter = 0u;
+        mb->e2e[i].sequence = 0u;
         mb->e2e[i].synced = false;
     }
     tflm_app_zero_counts(mb->rx_count);
@@ -879,6 +938,10 @@ void tflm_app_init(tflm_app_t *app, tflm_app_mode_t mode, float slider_pos0,
     mb->inbox.sensor.held = false;
     mb->inbox.force_stream.time_us = 0u;
     mb->inbox.force_stream.held = false;
+    mb->inbox.sensor_first.time_us = 0u;
+    mb->inbox.sensor_first.held = false;
+    mb->inbox.force_first.time_us = 0u;
+    mb->inbox.force_first.held = false;
     mb->inbox.force = 0.0f;
     mb->inbox.force_pending = false;
     mb->inbox.invalid_input = false;

@@ -6,8 +6,10 @@
  * Opens a PF_CAN raw socket on IFACE (e.g. vcan0; classic CAN), starts the application with
  * the slider at 0 m and runs it until SIGTERM or SIGINT, then exits with status 0:
  *   - the frames waiting on the socket are read in one recvmmsg call (up to RX_BATCH), each
- *     goes to tflm_app_rx with the CLOCK_MONOTONIC time, then tflm_app_process runs
- *     (one thread: rx and process share the context, no lock);
+ *     goes to tflm_app_rx with its reception time (the kernel's SO_TIMESTAMPNS stamp on
+ *     the CLOCK_MONOTONIC scale: a frame that waited in the socket while the port was held
+ *     up keeps the time it came), then tflm_app_process runs (one thread: rx and process
+ *     share the context, no lock);
  *   - a timer calls tflm_app_process every TFLM_APP_SAMPLE_PERIOD_US in periodic
  *     mode (default event), every TFLM_APP_STATUS_PERIOD_US in event mode (timeout
  *     supervision and the status frame), on absolute deadlines (no drift; after an overrun
@@ -98,6 +100,13 @@ static int open_socket(const char *iface)
         }
     }
 #endif
+    {
+        int enable = 1;
+        if (setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &enable, sizeof enable) != 0) {
+            (void)close(fd);
+            return -1;
+        }
+    }
     index = if_nametoindex(iface);
     if (index == 0u) {
         (void)close(fd);
@@ -134,13 +143,42 @@ static bool convert_frame(const struct canfd_frame *in, size_t size, tflm_frame_
     return true;
 }
 
-/* Every frame waiting (up to RX_BATCH, one system call) through tflm_app_rx at now_us,
- * then one tflm_app_process. */
+/* The kernel's reception stamp of a read message (CLOCK_REALTIME) as a time on the
+ * CLOCK_MONOTONIC scale of now_us, given the realtime clock read after the read; now_us
+ * when the message has none. */
+static uint32_t reception_us(struct msghdr *message, const struct timespec *real_now,
+                             uint32_t now_us)
+{
+    struct cmsghdr *control;
+    uint32_t at = now_us;
+    for (control = CMSG_FIRSTHDR(message); control != NULL;
+         control = CMSG_NXTHDR(message, control)) {
+        if (control->cmsg_level == SOL_SOCKET && control->cmsg_type == SCM_TIMESTAMPNS) {
+            struct timespec stamp;
+            int64_t age_us;
+            memcpy(&stamp, CMSG_DATA(control), sizeof stamp);
+            age_us = ((int64_t)real_now->tv_sec - (int64_t)stamp.tv_sec) * 1000000
+                     + ((int64_t)real_now->tv_nsec - (int64_t)stamp.tv_nsec) / 1000;
+            if (age_us > 0) {
+                at = now_us - (uint32_t)age_us;
+            }
+        }
+    }
+    return at;
+}
+
+/* Every frame waiting (up to RX_BATCH, one system call) through tflm_app_rx at its
+ * reception time, then one tflm_app_process at now_us. */
 static void receive_waiting(int fd, tflm_app_t *app, uint32_t now_us)
 {
     struct canfd_frame in[RX_BATCH];
     struct iovec vectors[RX_BATCH];
     struct mmsghdr messages[RX_BATCH];
+    union {
+        char buffer[CMSG_SPACE(sizeof(struct timespec))];
+        size_t align; /* cmsghdr alignment (a cmsghdr member trips -Wpedantic) */
+    } controls[RX_BATCH];
+    struct timespec real_now;
     tflm_frame_t frame;
     int count;
     int i;
@@ -150,11 +188,17 @@ static void receive_waiting(int fd, tflm_app_t *app, uint32_t now_us)
         vectors[i].iov_len = sizeof in[i];
         messages[i].msg_hdr.msg_iov = &vectors[i];
         messages[i].msg_hdr.msg_iovlen = 1;
+        messages[i].msg_hdr.msg_control = controls[i].buffer;
+        messages[i].msg_hdr.msg_controllen = sizeof controls[i].buffer;
     }
     count = recvmmsg(fd, messages, RX_BATCH, MSG_DONTWAIT, NULL);
+    if (count > 0) {
+        (void)clock_gettime(CLOCK_REALTIME, &real_now);
+    }
     for (i = 0; i < count; ++i) {
         if (convert_frame(&in[i], messages[i].msg_len, &frame)) {
-            (void)tflm_app_rx(app, &frame, now_us);
+            (void)tflm_app_rx(app, &frame,
+                                 reception_us(&messages[i].msg_hdr, &real_now, now_us));
         }
     }
     if (count > 0) {

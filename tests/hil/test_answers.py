@@ -1,0 +1,62 @@
+"""Which sample an estimate set answers (:class:`AnswerBook`), by its 4-bit counter.
+
+A realtime firmware whose task the host held up answers a run of samples after the bus has
+gone on by more than the 7 samples the counter tells apart from the latest one on the bus;
+in sequence those answers still belong to the samples after the last answered one.
+"""
+
+from __future__ import annotations
+
+from tflm_codegen.firmware_sim.hil.answers import AnswerBook
+
+FRAMES = frozenset({"EstimateA", "EstimateB"})
+
+
+def _answer(book: AnswerBook[str], counter: int, kind: str = "update") -> int | None:
+    book.add("EstimateA", counter, kind, 0.0)
+    done = book.add("EstimateB", counter, kind, 0.0)
+    assert done is not None
+    return done.sample
+
+
+def _realtime() -> AnswerBook[str]:
+    return AnswerBook(FRAMES, max_lag=64, restarted=lambda parts: "restart" in parts)
+
+
+def test_answers_far_behind_the_bus_belong_to_the_samples_in_sequence() -> None:
+    book = _realtime()
+    for k in range(20):
+        book.on_sensor(k, k % 16)
+        assert _answer(book, k % 16) == k
+    for k in range(20, 45):                 # the task held up: 25 samples on the bus ...
+        book.on_sensor(k, k % 16)
+    answered = [_answer(book, k % 16) for k in range(20, 45)]   # ... then all answered
+    assert answered == list(range(20, 45))
+    by_bus = AnswerBook(FRAMES)             # by the bus alone, 20 would be 52 (8 ahead)
+    by_bus.on_sensor(44, 44 % 16)
+    assert _answer(by_bus, 20 % 16) == 52
+
+
+def test_a_restart_and_an_answer_out_of_sequence_are_placed_by_the_bus() -> None:
+    book = _realtime()
+    for k in range(10):
+        book.on_sensor(k, k % 16)
+        _answer(book, k % 16)
+    for k in range(10, 40):                 # silent firmware, then it restarts at 39 ...
+        book.on_sensor(k, k % 16)
+    assert _answer(book, 39 % 16, "restart") == 39
+    assert _answer(book, 40 % 16, "predict") == 40            # ... and goes on from there
+    book = _realtime()
+    for k in range(10):
+        book.on_sensor(k, k % 16)
+        _answer(book, k % 16)
+    for k in range(10, 27):                 # restart at 26 = 10 + 16: the counter of 10
+        book.on_sensor(k, k % 16)
+    assert _answer(book, 26 % 16, "restart") == 26
+    book = _realtime()
+    for k in range(5):
+        book.on_sensor(k, k % 16)
+        _answer(book, k % 16)
+    for k in range(5, 100):                 # an answer in sequence 94 samples behind the
+        book.on_sensor(k, k % 16)           # bus: a firmware started again, not a lag
+    assert _answer(book, 5 % 16) == 101            # (99 on the bus, counter 3: 2 ahead)
