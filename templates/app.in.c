@@ -179,9 +179,17 @@ static void ${name}_app_note_arrival(${name}_app_stream_t *first, uint32_t now_u
     }
 }
 
+/* More than the timeout from `from_us` to `to_us`; a `to_us` before `from_us` (reception
+ * stamps a port took on another clock may step back a little) is no time at all. */
+static bool ${name}_app_timed_out(uint32_t from_us, uint32_t to_us)
+{
+    uint32_t elapsed = (uint32_t)(to_us - from_us);
+    return (elapsed > ${NAME}_APP_TIMEOUT_US) && (elapsed < 0x80000000u);
+}
+
 static bool ${name}_app_stale(${name}_app_stream_t *stream, uint32_t now_us)
 {
-    bool stale = stream->held && ((uint32_t)(now_us - stream->time_us) > ${NAME}_APP_TIMEOUT_US);
+    bool stale = stream->held && ${name}_app_timed_out(stream->time_us, now_us);
     if (stale) {
         stream->held = false;
     }
@@ -624,11 +632,20 @@ static void ${name}_app_predict_if_overdue(${name}_app_t *app, uint32_t now_us)
     }
 }
 
-/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample that is
- * not late resumes it or restarts the observer (${name}_app_use). */
-static void ${name}_app_lose_sequence(${name}_app_t *app)
+/* Drop all but the `keep` newest samples of the queue. */
+static void ${name}_app_keep_newest(${name}_app_queue_t *queue, uint8_t keep)
 {
-    ${name}_app_clear(&app->queue);
+    while (queue->count > keep) {
+        ${name}_app_pop(queue);
+    }
+}
+
+/* The counter sequence is in doubt (a timeout, a jumped counter): the queued samples but
+ * the `fresh` ones just taken are dropped; the next sample that is not late resumes the
+ * sequence or restarts the observer (${name}_app_use). */
+static void ${name}_app_lose_sequence(${name}_app_t *app, uint8_t fresh)
+{
+    ${name}_app_keep_newest(&app->queue, fresh);
     app->restart_pending = app->sequence_started;
 }
 
@@ -644,6 +661,7 @@ typedef struct {
     uint8_t command_mode;
     ${name}_app_stream_t sensor_first;     /* the first sensor sample since the last take */
     ${name}_app_stream_t force_first;      /* the first force value since the last take */
+    uint8_t fresh;                         /* samples the take put at the end of app->queue */
 } ${name}_app_taken_t;
 
 /* When a silence of the input that `first` notes ended, seen at now_us: at its first
@@ -662,13 +680,11 @@ static void ${name}_app_supervise(${name}_app_t *app, const ${name}_app_taken_t 
     bool dropped = false;
     uint32_t sensor_end = ${name}_app_silence_end(&in->sensor_first, now_us);
     uint32_t force_end = ${name}_app_silence_end(&in->force_first, now_us);
-    if (app->sensor_valid
-        && ((uint32_t)(sensor_end - app->sensor_time_us) > ${NAME}_APP_TIMEOUT_US)) {
+    if (app->sensor_valid && ${name}_app_timed_out(app->sensor_time_us, sensor_end)) {
         app->sensor_valid = false;
         dropped = true;
     }
-    if (app->force_valid
-        && ((uint32_t)(force_end - app->force_time_us) > ${NAME}_APP_TIMEOUT_US)) {
+    if (app->force_valid && ${name}_app_timed_out(app->force_time_us, force_end)) {
         app->force_valid = false;
         app->force_fresh = false;
         dropped = true;
@@ -676,7 +692,7 @@ static void ${name}_app_supervise(${name}_app_t *app, const ${name}_app_taken_t 
     if (dropped) {
         ${name}_app_count(&app->timeouts);
         ${name}_app_degrade(app, ${NAME}_APP_CAUSE_TIMEOUT);
-        ${name}_app_lose_sequence(app);
+        ${name}_app_lose_sequence(app, in->fresh);
     }
 }
 
@@ -688,12 +704,12 @@ static void ${name}_app_status_if_due(${name}_app_t *app, uint32_t now_us)
     }
 }
 
+/* The observer and the sequence start over (the caller drops the queued samples). */
 static void ${name}_app_task_reset(${name}_app_t *app, float slider_pos)
 {
     ${name}_init(&app->observer, slider_pos);
     app->state = ${NAME}_APP_INIT;
     app->cause = ${NAME}_APP_CAUSE_NONE;
-    ${name}_app_clear(&app->queue);
     app->sensor_time_us = 0u;
     app->sensor_valid = false;
     app->force_valid = false;
@@ -712,9 +728,9 @@ static void ${name}_app_task_set_mode(${name}_app_t *app, ${name}_app_mode_t mod
     app->grid_started = false;
 }
 
-/* The take: the inbox's flags into `in`, its samples into `samples`; the inbox starts over. */
-static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
-                             ${name}_app_queue_t *samples)
+/* The take: the inbox's flags into `in`, its samples onto the end of app->queue (a full
+ * queue drops its oldest; in->fresh counts the taken ones it holds); the inbox starts over. */
+static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in)
 {
     ${name}_app_inbox_t *box = &app->mailbox.inbox;
     uint8_t i;
@@ -722,9 +738,9 @@ static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
     for (i = 0u; i < (uint8_t)${NAME}_APP_RX_NRESULTS; ++i) {
         app->rx_count[i] = app->mailbox.rx_count[i];
     }
-    ${name}_app_clear(samples);
+    in->fresh = box->queue.count;
     while (box->queue.count > 0u) {
-        ${name}_app_push(samples, ${name}_app_oldest(&box->queue));
+        ${name}_app_push(&app->queue, ${name}_app_oldest(&box->queue));
         ${name}_app_pop(&box->queue);
     }
     in->force = box->force;
@@ -748,9 +764,9 @@ static void ${name}_app_take(${name}_app_t *app, ${name}_app_taken_t *in,
 }
 
 /* What was taken, in arrival order's effect: rejections, then the commands (a reset drops
- * the samples received before it, in rx), then a counter jump, then the samples. */
-static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_taken_t *in,
-                              const ${name}_app_queue_t *samples)
+ * the samples received before it: rx dropped those it held, this the older queued ones),
+ * then a counter jump, then the fresh samples. */
+static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_taken_t *in)
 {
     uint8_t i;
     if (in->invalid_input) {
@@ -765,9 +781,10 @@ static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_taken_t *in,
     }
     if (in->command_reset) {
         ${name}_app_task_reset(app, in->command_position);
+        ${name}_app_keep_newest(&app->queue, in->fresh);
     }
     if (in->resync) {
-        ${name}_app_lose_sequence(app);
+        ${name}_app_lose_sequence(app, in->fresh);
     }
     if (in->force_pending) {
         app->force = in->force;
@@ -775,10 +792,9 @@ static void ${name}_app_apply(${name}_app_t *app, const ${name}_app_taken_t *in,
         app->force_valid = true;
         app->force_fresh = true;
     }
-    for (i = 0u; i < samples->count; ++i) {
-        const ${name}_app_sample_t *s =
-            &samples->samples[(uint8_t)((uint8_t)(samples->head + i) % ${NAME}_APP_QUEUE_LEN)];
-        ${name}_app_push(&app->queue, s);
+    for (i = (uint8_t)(app->queue.count - in->fresh); i < app->queue.count; ++i) {
+        const ${name}_app_sample_t *s = &app->queue.samples[
+            (uint8_t)((uint8_t)(app->queue.head + i) % ${NAME}_APP_QUEUE_LEN)];
         app->sensor_time_us = s->time_us;
         app->sensor_valid = true;
         if (s->has_force) {
@@ -813,10 +829,9 @@ static bool ${name}_app_step_due(${name}_app_t *app, uint32_t now_us)
 void ${name}_app_process(${name}_app_t *app, uint32_t now_us)
 {
     ${name}_app_taken_t in;
-    ${name}_app_queue_t samples;
-    ${name}_app_take(app, &in, &samples);
+    ${name}_app_take(app, &in);
     ${name}_app_supervise(app, &in, now_us);
-    ${name}_app_apply(app, &in, &samples);
+    ${name}_app_apply(app, &in);
     if (${name}_app_step_due(app, now_us)) {
         if (!${name}_app_use_queue(app) && (app->mode == ${NAME}_APP_PERIODIC)) {
             ${name}_app_predict_if_overdue(app, now_us);
@@ -883,6 +898,7 @@ void ${name}_app_init(${name}_app_t *app, ${name}_app_mode_t mode, float slider_
     app->force_time_us = 0u;
     ${name}_app_task_set_mode(app, mode);
     ${name}_app_task_reset(app, slider_pos0);
+    ${name}_app_clear(&app->queue);
 }
 
 void ${name}_app_reset(${name}_app_t *app, float slider_pos)
@@ -894,6 +910,7 @@ void ${name}_app_reset(${name}_app_t *app, float slider_pos)
     app->mailbox.inbox.force_pending = false;
     ${NAME}_PORT_UNLOCK(app->port);
     ${name}_app_task_reset(app, slider_pos);
+    ${name}_app_clear(&app->queue);
 }
 
 void ${name}_app_set_mode(${name}_app_t *app, ${name}_app_mode_t mode)

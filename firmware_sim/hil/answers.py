@@ -10,7 +10,9 @@ set (they go out back to back) and maps its 4-bit counter to a sample index k:
   answered last), so a set whose counter is the last answered sample's + 1 answers that
   sample + 1, however far behind the bus it comes (a firmware task held up for 20 samples
   answers them all afterwards), unless that is more than ``max_lag`` samples behind the
-  latest sample on the bus or the set says it restarted (``restarted``);
+  latest sample on the bus; a set that says it restarted (``restarted``) answers a sample
+  the firmware had: the latest one on the bus with its counter after the last answered
+  one (the restarted sample may lie up to 15 behind the bus when the task was held up);
 * **by the bus** otherwise: the answer lies at most 8 samples after or 7 before the latest
   sample on the bus (a prediction for a sample that never came can run ahead of it), so
 
@@ -84,17 +86,21 @@ class AnswerBook(Generic[Part]):
         if self._latest is None or sample >= self._latest[0]:
             self._latest = (sample, counter)
 
-    def sample_of(self, counter: int, in_sequence: bool = False) -> int | None:
+    def sample_of(self, counter: int, restarted: bool = False) -> int | None:
         """The sample an answer with ``counter`` belongs to (None before any sensor frame);
-        ``in_sequence``: it may continue the answers (see the module doc)."""
+        ``restarted``: the answer is a restart's (see the module doc)."""
         if self._latest is None:
             return None
         latest, latest_counter = self._latest
-        if in_sequence and self._answered is not None and self.max_lag > 0:
+        if self._answered is not None and self.max_lag > 0:
             last, last_counter = self._answered
-            if (counter == (last_counter + 1) % COUNTER_MODULUS
-                    and latest - (last + 1) <= self.max_lag):
+            if not restarted and (counter == (last_counter + 1) % COUNTER_MODULUS
+                                  and latest - (last + 1) <= self.max_lag):
                 return last + 1
+            if restarted:
+                behind = latest - (latest_counter - counter) % COUNTER_MODULUS
+                if behind > last:
+                    return behind
         delta = (counter - latest_counter) % COUNTER_MODULUS
         return latest + delta if delta <= _AHEAD else latest - (COUNTER_MODULUS - delta)
 
@@ -113,7 +119,7 @@ class AnswerBook(Generic[Part]):
             return None
         parts = tuple(self._parts[n] for n in sorted(self.frames))
         restarted = self.restarted is not None and self.restarted(parts)
-        sample = self.sample_of(counter, in_sequence=not restarted)
+        sample = self.sample_of(counter, restarted)
         self._counter, self._parts = None, {}
         if sample is None:
             return None

@@ -53,6 +53,10 @@ def test_a_restart_and_an_answer_out_of_sequence_are_placed_by_the_bus() -> None
     for k in range(10, 27):                 # restart at 26 = 10 + 16: the counter of 10
         book.on_sensor(k, k % 16)
     assert _answer(book, 26 % 16, "restart") == 26
+    for k in range(27, 39):                 # held up after a timeout: it restarts at 27 ...
+        book.on_sensor(k, k % 16)
+    assert _answer(book, 27 % 16, "restart") == 27            # ... 11 behind the bus
+    assert _answer(book, 28 % 16) == 28
     book = _realtime()
     for k in range(5):
         book.on_sensor(k, k % 16)

@@ -104,7 +104,9 @@ def test_l2_app_and_codecs_follow_the_embedded_rules(out: Path, arm_image) -> No
     su = [o.with_suffix(".su") for o in core]
     assert toolchain.dynamic_stack_functions(su) == []
     stacks = toolchain.stack_usage(su)
-    assert max(stacks[f] for f in ("tflm_app_rx", "tflm_app_process", "tflm_app_init")) < 256
+    entries = ("tflm_app_rx", "tflm_app_process", "tflm_app_init")
+    print("stack bytes:", {f: stacks[f] for f in entries})
+    assert max(stacks[f] for f in entries) < 256
     assert toolchain.forbidden_double_symbols(arm_image.elf) == set()
 
 

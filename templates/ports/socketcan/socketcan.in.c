@@ -44,7 +44,8 @@
 #define RX_BATCH 32
 
 typedef struct {
-    int socket; /* bound PF_CAN raw socket */
+    int socket;                  /* bound PF_CAN raw socket */
+    uint32_t last_reception_us;  /* the latest reception time handed to rx */
 } socketcan_port_t;
 
 static volatile sig_atomic_t stop_requested = 0;
@@ -55,11 +56,16 @@ static void on_signal(int signal_number)
     stop_requested = 1;
 }
 
+static uint32_t microseconds(const struct timespec *time)
+{
+    return (uint32_t)((uint64_t)time->tv_sec * 1000000u + (uint64_t)time->tv_nsec / 1000u);
+}
+
 static uint32_t monotonic_us(void)
 {
     struct timespec now;
     (void)clock_gettime(CLOCK_MONOTONIC, &now);
-    return (uint32_t)((uint64_t)now.tv_sec * 1000000u + (uint64_t)now.tv_nsec / 1000u);
+    return microseconds(&now);
 }
 
 bool ${name}_port_send(void *port, const ${name}_frame_t *frame)
@@ -143,11 +149,12 @@ static bool convert_frame(const struct canfd_frame *in, size_t size, ${name}_fra
     return true;
 }
 
-/* The kernel's reception stamp of a read message (CLOCK_REALTIME) as a time on the
- * CLOCK_MONOTONIC scale of now_us, given the realtime clock read after the read; now_us
- * when the message has none. */
-static uint32_t reception_us(struct msghdr *message, const struct timespec *real_now,
-                             uint32_t now_us)
+/* The kernel's reception stamp of a read message (CLOCK_REALTIME) on the CLOCK_MONOTONIC
+ * scale: now_us minus its age at real_now (both clocks read together after the read),
+ * never before the previous one handed to rx nor after now_us; now_us when the message
+ * has none. */
+static uint32_t reception_us(socketcan_port_t *port, struct msghdr *message,
+                             const struct timespec *real_now, uint32_t now_us)
 {
     struct cmsghdr *control;
     uint32_t at = now_us;
@@ -164,12 +171,17 @@ static uint32_t reception_us(struct msghdr *message, const struct timespec *real
             }
         }
     }
+    if ((int32_t)(at - port->last_reception_us) < 0) {
+        at = port->last_reception_us;
+    }
+    port->last_reception_us = at;
     return at;
 }
 
 /* Every frame waiting (up to RX_BATCH, one system call) through ${name}_app_rx at its
- * reception time, then one ${name}_app_process at now_us. */
-static void receive_waiting(int fd, ${name}_app_t *app, uint32_t now_us)
+ * reception time, then one ${name}_app_process; returns the time then (now_us when
+ * nothing was read). */
+static uint32_t receive_waiting(socketcan_port_t *port, ${name}_app_t *app, uint32_t now_us)
 {
     struct canfd_frame in[RX_BATCH];
     struct iovec vectors[RX_BATCH];
@@ -179,7 +191,9 @@ static void receive_waiting(int fd, ${name}_app_t *app, uint32_t now_us)
         size_t align; /* cmsghdr alignment (a cmsghdr member trips -Wpedantic) */
     } controls[RX_BATCH];
     struct timespec real_now;
+    struct timespec monotonic_now;
     ${name}_frame_t frame;
+    uint32_t read_us = now_us;
     int count;
     int i;
     memset(messages, 0, sizeof messages);
@@ -191,19 +205,23 @@ static void receive_waiting(int fd, ${name}_app_t *app, uint32_t now_us)
         messages[i].msg_hdr.msg_control = controls[i].buffer;
         messages[i].msg_hdr.msg_controllen = sizeof controls[i].buffer;
     }
-    count = recvmmsg(fd, messages, RX_BATCH, MSG_DONTWAIT, NULL);
+    count = recvmmsg(port->socket, messages, RX_BATCH, MSG_DONTWAIT, NULL);
     if (count > 0) {
+        /* both clocks at once: a preemption between them would age every stamp */
+        (void)clock_gettime(CLOCK_MONOTONIC, &monotonic_now);
         (void)clock_gettime(CLOCK_REALTIME, &real_now);
+        read_us = microseconds(&monotonic_now);
     }
     for (i = 0; i < count; ++i) {
         if (convert_frame(&in[i], messages[i].msg_len, &frame)) {
             (void)${name}_app_rx(app, &frame,
-                                 reception_us(&messages[i].msg_hdr, &real_now, now_us));
+                                 reception_us(port, &messages[i].msg_hdr, &real_now, read_us));
         }
     }
     if (count > 0) {
-        ${name}_app_process(app, now_us);
+        ${name}_app_process(app, read_us);
     }
+    return read_us;
 }
 
 static int usage(const char *program)
@@ -235,6 +253,7 @@ int main(int argc, char **argv)
         return fail("sigaction");
     }
     port.socket = open_socket(argv[1]);
+    port.last_reception_us = monotonic_us();
     if (port.socket < 0) {
         return fail(argv[1]);
     }
@@ -265,7 +284,7 @@ int main(int argc, char **argv)
         }
         now_us = monotonic_us();
         if (ready > 0) {
-            receive_waiting(port.socket, &app, now_us);
+            now_us = receive_waiting(&port, &app, now_us);
         }
         if ((int32_t)(now_us - next_tick_us) >= 0) {
             if (now_us - next_tick_us > 10u * period_us) {

@@ -229,9 +229,17 @@ static void tflm_app_note_arrival(tflm_app_stream_t *first, uint32_t now_us)
     }
 }
 
+/* More than the timeout from `from_us` to `to_us`; a `to_us` before `from_us` (reception
+ * stamps a port took on another clock may step back a little) is no time at all. */
+static bool tflm_app_timed_out(uint32_t from_us, uint32_t to_us)
+{
+    uint32_t elapsed = (uint32_t)(to_us - from_us);
+    return (elapsed > TFLM_APP_TIMEOUT_US) && (elapsed < 0x80000000u);
+}
+
 static bool tflm_app_stale(tflm_app_stream_t *stream, uint32_t now_us)
 {
-    bool stale = stream->held && ((uint32_t)(now_us - stream->time_us) > TFLM_APP_TIMEOUT_US);
+    bool stale = stream->held && tflm_app_timed_out(stream->time_us, now_us);
     if (stale) {
         stream->held = false;
     }
@@ -705,11 +713,20 @@ static void tflm_app_predict_if_overdue(tflm_app_t *app, uint32_t now_us)
     }
 }
 
-/* The counter sequence is in doubt (a timeout, a jumped counter): the next sample that is
- * not late resumes it or restarts the observer (tflm_app_use). */
-static void tflm_app_lose_sequence(tflm_app_t *app)
+/* Drop all but the `keep` newest samples of the queue. */
+static void tflm_app_keep_newest(tflm_app_queue_t *queue, uint8_t keep)
 {
-    tflm_app_clear(&app->queue);
+    while (queue->count > keep) {
+        tflm_app_pop(queue);
+    }
+}
+
+/* The counter sequence is in doubt (a timeout, a jumped counter): the queued samples but
+ * the `fresh` ones just taken are dropped; the next sample that is not late resumes the
+ * sequence or restarts the observer (tflm_app_use). */
+static void tflm_app_lose_sequence(tflm_app_t *app, uint8_t fresh)
+{
+    tflm_app_keep_newest(&app->queue, fresh);
     app->restart_pending = app->sequence_started;
 }
 
@@ -725,6 +742,7 @@ typedef struct {
     uint8_t command_mode;
     tflm_app_stream_t sensor_first;     /* the first sensor sample since the last take */
     tflm_app_stream_t force_first;      /* the first force value since the last take */
+    uint8_t fresh;                         /* samples the take put at the end of app->queue */
 } tflm_app_taken_t;
 
 /* When a silence of the input that `first` notes ended, seen at now_us: at its first
@@ -743,13 +761,11 @@ static void tflm_app_supervise(tflm_app_t *app, const tflm_app_taken_t *in,
     bool dropped = false;
     uint32_t sensor_end = tflm_app_silence_end(&in->sensor_first, now_us);
     uint32_t force_end = tflm_app_silence_end(&in->force_first, now_us);
-    if (app->sensor_valid
-        && ((uint32_t)(sensor_end - app->sensor_time_us) > TFLM_APP_TIMEOUT_US)) {
+    if (app->sensor_valid && tflm_app_timed_out(app->sensor_time_us, sensor_end)) {
         app->sensor_valid = false;
         dropped = true;
     }
-    if (app->force_valid
-        && ((uint32_t)(force_end - app->force_time_us) > TFLM_APP_TIMEOUT_US)) {
+    if (app->force_valid && tflm_app_timed_out(app->force_time_us, force_end)) {
         app->force_valid = false;
         app->force_fresh = false;
         dropped = true;
@@ -757,7 +773,7 @@ static void tflm_app_supervise(tflm_app_t *app, const tflm_app_taken_t *in,
     if (dropped) {
         tflm_app_count(&app->timeouts);
         tflm_app_degrade(app, TFLM_APP_CAUSE_TIMEOUT);
-        tflm_app_lose_sequence(app);
+        tflm_app_lose_sequence(app, in->fresh);
     }
 }
 
@@ -769,12 +785,12 @@ static void tflm_app_status_if_due(tflm_app_t *app, uint32_t now_us)
     }
 }
 
+/* The observer and the sequence start over (the caller drops the queued samples). */
 static void tflm_app_task_reset(tflm_app_t *app, float slider_pos)
 {
     tflm_init(&app->observer, slider_pos);
     app->state = TFLM_APP_INIT;
     app->cause = TFLM_APP_CAUSE_NONE;
-    tflm_app_clear(&app->queue);
     app->sensor_time_us = 0u;
     app->sensor_valid = false;
     app->force_valid = false;
@@ -793,9 +809,9 @@ static void tflm_app_task_set_mode(tflm_app_t *app, tflm_app_mode_t mode)
     app->grid_started = false;
 }
 
-/* The take: the inbox's flags into `in`, its samples into `samples`; the inbox starts over. */
-static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in,
-                             tflm_app_queue_t *samples)
+/* The take: the inbox's flags into `in`, its samples onto the end of app->queue (a full
+ * queue drops its oldest; in->fresh counts the taken ones it holds); the inbox starts over. */
+static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in)
 {
     tflm_app_inbox_t *box = &app->mailbox.inbox;
     uint8_t i;
@@ -803,9 +819,9 @@ static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in,
     for (i = 0u; i < (uint8_t)TFLM_APP_RX_NRESULTS; ++i) {
         app->rx_count[i] = app->mailbox.rx_count[i];
     }
-    tflm_app_clear(samples);
+    in->fresh = box->queue.count;
     while (box->queue.count > 0u) {
-        tflm_app_push(samples, tflm_app_oldest(&box->queue));
+        tflm_app_push(&app->queue, tflm_app_oldest(&box->queue));
         tflm_app_pop(&box->queue);
     }
     in->force = box->force;
@@ -829,9 +845,9 @@ static void tflm_app_take(tflm_app_t *app, tflm_app_taken_t *in,
 }
 
 /* What was taken, in arrival order's effect: rejections, then the commands (a reset drops
- * the samples received before it, in rx), then a counter jump, then the samples. */
-static void tflm_app_apply(tflm_app_t *app, const tflm_app_taken_t *in,
-                              const tflm_app_queue_t *samples)
+ * the samples received before it: rx dropped those it held, this the older queued ones),
+ * then a counter jump, then the fresh samples. */
+static void tflm_app_apply(tflm_app_t *app, const tflm_app_taken_t *in)
 {
     uint8_t i;
     if (in->invalid_input) {
@@ -846,9 +862,10 @@ static void tflm_app_apply(tflm_app_t *app, const tflm_app_taken_t *in,
     }
     if (in->command_reset) {
         tflm_app_task_reset(app, in->command_position);
+        tflm_app_keep_newest(&app->queue, in->fresh);
     }
     if (in->resync) {
-        tflm_app_lose_sequence(app);
+        tflm_app_lose_sequence(app, in->fresh);
     }
     if (in->force_pending) {
         app->force = in->force;
@@ -856,10 +873,9 @@ static void tflm_app_apply(tflm_app_t *app, const tflm_app_taken_t *in,
         app->force_valid = true;
         app->force_fresh = true;
     }
-    for (i = 0u; i < samples->count; ++i) {
-        const tflm_app_sample_t *s =
-            &samples->samples[(uint8_t)((uint8_t)(samples->head + i) % TFLM_APP_QUEUE_LEN)];
-        tflm_app_push(&app->queue, s);
+    for (i = (uint8_t)(app->queue.count - in->fresh); i < app->queue.count; ++i) {
+        const tflm_app_sample_t *s = &app->queue.samples[
+            (uint8_t)((uint8_t)(app->queue.head + i) % TFLM_APP_QUEUE_LEN)];
         app->sensor_time_us = s->time_us;
         app->sensor_valid = true;
         if (s->has_force) {
@@ -894,10 +910,9 @@ static bool tflm_app_step_due(tflm_app_t *app, uint32_t now_us)
 void tflm_app_process(tflm_app_t *app, uint32_t now_us)
 {
     tflm_app_taken_t in;
-    tflm_app_queue_t samples;
-    tflm_app_take(app, &in, &samples);
+    tflm_app_take(app, &in);
     tflm_app_supervise(app, &in, now_us);
-    tflm_app_apply(app, &in, &samples);
+    tflm_app_apply(app, &in);
     if (tflm_app_step_due(app, now_us)) {
         if (!tflm_app_use_queue(app) && (app->mode == TFLM_APP_PERIODIC)) {
             tflm_app_predict_if_overdue(app, now_us);
@@ -964,6 +979,7 @@ void tflm_app_init(tflm_app_t *app, tflm_app_mode_t mode, float slider_pos0,
     app->force_time_us = 0u;
     tflm_app_task_set_mode(app, mode);
     tflm_app_task_reset(app, slider_pos0);
+    tflm_app_clear(&app->queue);
 }
 
 void tflm_app_reset(tflm_app_t *app, float slider_pos)
@@ -975,6 +991,7 @@ void tflm_app_reset(tflm_app_t *app, float slider_pos)
     app->mailbox.inbox.force_pending = false;
     TFLM_PORT_UNLOCK(app->port);
     tflm_app_task_reset(app, slider_pos);
+    tflm_app_clear(&app->queue);
 }
 
 void tflm_app_set_mode(tflm_app_t *app, tflm_app_mode_t mode)
