@@ -53,6 +53,7 @@ def test_wheel_contains_packages_and_all_templates(archive: zipfile.ZipFile) -> 
     assert "tflm_codegen/firmware_sim/hil/uml.py" in modules
     assert not [m for m in modules if m not in names]
     assert not [n for n in names if "faults" in n], "test-only code ships in the wheel"
+    assert "tflm_codegen/py.typed" in names       # PEP 561: type checkers read its hints
     entry_points = archive.read(next(n for n in names if n.endswith("entry_points.txt")))
     text = entry_points.decode()
     assert "tflm-codegen = tflm_codegen.cli:main" in text
