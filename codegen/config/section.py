@@ -89,7 +89,7 @@ class Section:
             raise ConfigError(self.path(key), f"is a {type_name(value)}",
                               f"an integer {lo}..{hi} is allowed")
         if not lo <= value <= hi:
-            raise ConfigError(self.path(key), f"{value} is out of range",
+            raise ConfigError(self.path(key), f"{_integer_text(value)} is out of range",
                               f"an integer {lo}..{hi} is allowed")
         return value
 
@@ -134,3 +134,12 @@ def type_name(value: Any) -> str:
     """YAML name of the type of ``value`` (``mapping``, ``list``, ``string``, ...)."""
     return {dict: "mapping", list: "list", str: "string", bool: "boolean",
             type(None): "null"}.get(type(value), type(value).__name__)
+
+
+def _integer_text(value: int) -> str:
+    """``value`` as a message shows it: in full up to 15 digits, else by its size (a YAML
+    integer may have hundreds of digits)."""
+    if -10**15 < value < 10**15:
+        return str(value)
+    digits = math.floor(abs(value).bit_length() * math.log10(2)) + 1
+    return f"{'a negative' if value < 0 else 'an'} integer of about {digits} digits"

@@ -1,5 +1,9 @@
 """A seeded mutation fuzzer over ``gains.yaml``: hostile configs get one line, never a trace.
 
+Besides the mutants, :data:`FINDINGS` holds every config finding of the hostile audit
+(issue 19) as a config: each is refused by ``check`` and ``generate`` alike, in one line
+that names the key and what is allowed, with nothing written.
+
 From the shipped example (its scenario shortened to keep a run cheap), :data:`MUTANTS`
 mutants are drawn with :data:`SEED` (``TFLM_FUZZ_SEED`` and ``TFLM_FUZZ_MUTANTS`` override
 them to explore): one to three edits each of the parsed document (a hostile value for a
@@ -146,3 +150,59 @@ def test_hostile_configs_get_one_line_and_check_agrees_with_generate(tmp_path: P
 def test_mutants_are_reproducible(seed: int) -> None:
     assert _mutants(20, seed) == _mutants(20, seed)
     assert _mutants(20, seed) != _mutants(20, seed + 10)
+
+
+def _edited(path: str, value: Any) -> str:
+    """The shortened example with ``path`` (dotted; created where missing) set to ``value``."""
+    doc = load_yaml(EXAMPLE)
+    doc["scenario"].update(duration=0.3, metrics_start=0.1)
+    *parents, last = path.split(".")
+    node = doc
+    for key in parents:
+        node = node.setdefault(key, {})
+    node[last] = value
+    return yaml.safe_dump(doc, sort_keys=False, allow_unicode=True, width=100)
+
+
+def _nested(depth: int) -> str:
+    return _edited("scenario.noise", 0).replace("noise: 0", "noise: " + "[" * depth + "]" * depth)
+
+
+FINDINGS: dict[str, str] = {
+    # names that shadow a standard header, a port's header or a CMake target, or that break
+    # CasADi's function names or MISRA's 31 significant characters
+    **{f"name {n}": _edited("name", n) for n in (
+        "stdint", "stddef", "stdbool", "string", "stdio", "time", "signal", "errno",
+        "unistd", "all", "install", "clean", "help", "x_", "a__b",
+        "vibration_observer", "vibration_observer_can_estimate")},
+    "a point at the clamp": _edited("observer.points", [0.0, 0.4]),
+    "an estimate id whose second frame passes 0x7FF": _edited("can.frames.estimate.id", 0x7FF),
+    "an innovation bound past float32": _edited("can.fault.innovation_slider_position",
+                                               3.5e38),
+    "a 400-digit integer": _edited("plant.fe_elements", 10**400),
+    "a stiffness the controller overflows": _edited("scenario.controller.stiffness", 4e8),
+    "a process noise whose square overflows": _edited("observer.kalman.force", 2.5e296),
+    "an unknown key with a newline": _edited("observer.a\nb", 1),
+    "a tag that is no float": _edited("plant.length", 1.0).replace(
+        "length: 1.0", "length: !!float abc"),
+    "a list as a key": _edited("plant.length", 1.0).replace("length: 1.0", "? [1, 2]\n  : 1"),
+    "nesting 2,000 deep": _nested(2000),
+}
+"""Every config finding of the hostile audit (issue 19), as a config."""
+
+
+@pytest.mark.parametrize("name", sorted(FINDINGS))
+def test_every_finding_of_the_audit_is_refused_in_one_line_by_both(tmp_path: Path,
+                                                                  name: str) -> None:
+    config = tmp_path / "finding.yaml"
+    config.write_text(FINDINGS[name])
+    checked, check_err = run_quiet(["check", str(config)])
+    out = tmp_path / "out"
+    generated, generate_err = run_quiet([str(config), "-o", str(out)])
+    assert "Traceback" not in check_err + generate_err, name
+    assert checked == generated == 2, (name, check_err, generate_err)
+    assert_one_line_refusal(check_err, name)
+    assert_one_line_refusal(generate_err, name)
+    assert not out.exists(), name
+    (line,) = [line for line in check_err.splitlines() if line.startswith("error:")]
+    assert len(line) < 400, line            # a value of 400 digits is not echoed in full
