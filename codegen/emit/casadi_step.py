@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from tflm_codegen.config.name import check_name
 from tflm_codegen.config.plant import MAX_MODES
 from tflm_codegen.emit.c_literals import FLOAT32_MAX, format_float32
 
@@ -60,7 +61,6 @@ __all__ = [
 NY = 2
 """Number of measurements: slider position and tip deflection (m)."""
 
-_PREFIX_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
 
 # Options of casadi.CodeGenerator. Everything outside the function bodies is discarded,
 # so the options only need to make the bodies predictable: float temporaries declared as
@@ -600,9 +600,10 @@ def emit_observer(
     Raises
     ------
     ValueError
-        If ``prefix`` is not a valid identifier, a matrix has the wrong shape (the
-        message names it and the expected shape, e.g. ``F: expected (4, 4) but found
-        (3, 4)``) or holds a non-finite entry or one beyond float32 range.
+        If ``prefix`` is not a name :func:`tflm_codegen.config.name.check_name` allows
+        (its :class:`~tflm_codegen.errors.ConfigError` is a ValueError), a matrix has the
+        wrong shape (the message names it and the expected shape, e.g. ``F: expected
+        (4, 4) but found (3, 4)``) or holds a non-finite entry or one beyond float32 range.
     CasadiOutputError
         If CasADi's output does not have the expected form.
 
@@ -612,8 +613,9 @@ def emit_observer(
     float64 entry. The functions are straight-line code without static state, library
     calls or double arithmetic; the same inputs give byte-identical text.
     """
-    if not isinstance(prefix, str) or not _PREFIX_PATTERN.fullmatch(prefix):
-        raise ValueError(f"prefix: expected a C identifier [a-z][a-z0-9_]* but found {prefix!r}")
+    if not isinstance(prefix, str):
+        raise ValueError(f"prefix: expected a str but found {prefix!r}")
+    check_name(prefix)                  # the rule of the config's name (a ConfigError)
     header_name = header_name or f"{prefix}_casadi.h"
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*\.h", header_name):
         raise ValueError(

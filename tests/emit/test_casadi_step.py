@@ -433,7 +433,7 @@ def test_bad_matrices_raise_value_error_naming_them(name, value, message):
 
 @pytest.mark.parametrize("prefix", ["", "Obs", "1obs", "obs-1", "obs x"])
 def test_bad_prefix_raises(prefix):
-    with pytest.raises(ValueError, match="prefix: expected a C identifier"):
+    with pytest.raises(ValueError, match="is not a C identifier prefix"):
         emit_observer_c(prefix, **_good())
 
 

@@ -29,9 +29,11 @@ firmware is built from the paper's example with ``can.timeout_ms: 200`` (default
 window of 12 to 15 rejected frames (12-15 ms, more on a loaded host) then outlasts the
 10 ms status cycle, so a status frame reports it as DEGRADED, without being a timeout,
 and the outage (250 ms) outlasts the timeout. (With so long a timeout a
-window of 12 or more rejected frames lets the 4-bit alive counter wrap: the sample after
-it is taken for the one the observer expects, 16 samples earlier, or as late; the default
-10 ms ends such a window with a timeout and a restart instead.)
+window of 12 or more frames rejected before their counter was taken (CRC, length) lets
+the 4-bit alive counter wrap: the sample after it is taken for the one the observer
+expects, 16 samples earlier, or as late; the default 10 ms ends such a window with a
+timeout and a restart instead. Frames rejected after it (range) move the application's
+sequence number on, so the sample after them is a gap of its true length.)
 """
 
 from __future__ import annotations
