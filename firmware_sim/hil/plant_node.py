@@ -603,10 +603,11 @@ class PlantNode(can.Listener):
         log.estimates[0] = 0.0
         log.counts.update(deadline_misses=0)
         self._log = log
-        self._answers = AnswerBook(self._estimate_frames)
         if mode == "realtime":          # answers in sequence: a held-up task answers late
             self._answers = AnswerBook(self._estimate_frames, max_lag=2 * QUEUE_LEN,
                                        restarted=_restarted)
+        else:
+            self._answers = AnswerBook(self._estimate_frames)
         self._answered = set()
         return log
 

@@ -90,16 +90,12 @@ def _reference(config: Config, records: list, ops: list[tuple[str, int]]) -> np.
     return np.array(states)
 
 
-def _check(config, app, codec, records, events, ops, mode: str,
-           relative: float = RELATIVE) -> None:
-    """Drive ``events`` ((time µs, sample or None for a tick)); compare with ``ops``, the
-    state to ``relative`` of each state's range over the run."""
+def _drive(app, codec, records, events, mode: str):
+    """Start the application and feed it ``events`` ((time µs, sample or None for a
+    tick)); after each, yield the event and the frames the application sent."""
     app.init(mode, records[0][1])
     if mode == "periodic":
         app.process(0)                                       # the port's timer starts
-    reference = _reference(config, records, ops)
-    scale = np.abs(reference).max(axis=0) + 1e-12
-    answers = []
     for time_us, k in events:
         if k is None:
             app.process(time_us)
@@ -107,7 +103,18 @@ def _check(config, app, codec, records, events, ops, mode: str,
             app.rx(_frame(codec, records, k), time_us)          # rx, then process
         else:
             app.receive(_frame(codec, records, k), time_us)     # the RX interrupt alone
-        frames = [codec.decode(m) for m in app.sent()]
+        yield time_us, k, app.sent()
+
+
+def _check(config, app, codec, records, events, ops, mode: str,
+           relative: float = RELATIVE) -> None:
+    """Drive ``events``; compare with ``ops``, the state to ``relative`` of each state's
+    range over the run."""
+    reference = _reference(config, records, ops)
+    scale = np.abs(reference).max(axis=0) + 1e-12
+    answers = []
+    for time_us, k, sent in _drive(app, codec, records, events, mode):
+        frames = [codec.decode(m) for m in sent]
         answers += [(f.counter, f.signals[STEP_SIGNAL]) for f in frames
                     if STEP_SIGNAL in f.signals]
         steps = int(app.counters()["steps"])
@@ -186,17 +193,9 @@ def _held_up_task(resume_ms: int) -> list[tuple[int, int | None]]:
 def _estimate_frames(app, codec, records, events) -> list[tuple[int, bytes]]:
     """Periodic mode: every estimate frame the application sends for ``events``, as
     (identifier, data)."""
-    app.init("periodic", records[0][1])
-    app.process(0)
-    sent = []
-    for time_us, k in events:
-        if k is None:
-            app.process(time_us)
-        else:
-            app.receive(_frame(codec, records, k), time_us)
-        sent += [(m.arbitration_id, bytes(m.data)) for m in app.sent()
-                 if codec.decode(m).name.startswith("Estimate")]
-    return sent
+    return [(m.arbitration_id, bytes(m.data))
+            for _, _, sent in _drive(app, codec, records, events, "periodic")
+            for m in sent if codec.decode(m).name.startswith("Estimate")]
 
 
 def test_a_task_held_up_within_the_queue_answers_every_sample_afterwards(setup) -> None:
