@@ -10,7 +10,7 @@ import yaml
 
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["compose_yaml", "load_yaml", "parse_yaml"]
+__all__ = ["compose_yaml", "load_yaml", "parse_yaml", "read_yaml_text"]
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -96,16 +96,27 @@ def load_yaml(path: str | Path) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(str(path), f"cannot be read ({exc.__class__.__name__})",
                           "a readable UTF-8 YAML file is allowed") from None
+    return read_yaml_text(text, str(path))
+
+
+def read_yaml_text(text: str, source: str = "<text>") -> Any:
+    """The plain Python values of a ``gains.yaml`` text, read as :func:`load_yaml` reads a
+    file, with its errors named by ``source`` (the file's path, or ``<text>``).
+
+    Raises
+    ------
+    ConfigError
+        The text is not valid YAML (the message gives line and column) or nests too deeply.
+    """
     try:
-        raw = parse_yaml(text)
+        return parse_yaml(text)
     except RecursionError:
-        raise ConfigError(str(path), "nests lists or mappings too deeply to be read",
+        raise ConfigError(source, "nests lists or mappings too deeply to be read",
                           "a gains.yaml nested a few levels deep is allowed") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(str(path), f"YAML syntax error{where}: {problem}",
+        raise ConfigError(source, f"YAML syntax error{where}: {problem}",
                           "well-formed YAML is allowed") from None
-    return raw
 
