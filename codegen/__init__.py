@@ -2,7 +2,8 @@
 
 The design-time stages (config, model, design, sim, tuning, report, emit, with the CAN map
 beside the config) are subpackages of this package, one stage each; the command line is
-:mod:`tflm_codegen.cli`. The run-time harness is :mod:`tflm_codegen.firmware_sim`.
+:mod:`tflm_codegen.cli`, the Python API :mod:`tflm_codegen.api` (imported on its own:
+``from tflm_codegen import api``). The run-time harness is :mod:`tflm_codegen.firmware_sim`.
 """
 
 __version__ = "0.1.0"

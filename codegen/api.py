@@ -44,6 +44,9 @@ if TYPE_CHECKING:
 __all__ = ["Simulation", "check", "config_from_dict", "design", "example_config",
            "generate", "load_config", "loads_config", "read_yaml", "simulate", "tune"]
 
+_MAX_SEED = 2**32 - 1
+"""The largest ``tuning.seed``."""
+
 EXAMPLES = ("paper_table1", "paper_section4")
 """The shipped example configs (:func:`example_config`)."""
 
@@ -289,7 +292,10 @@ def tune(config: Config, seed: int | None = None, runs: int = 1, workers: int = 
     Raises
     ------
     ConfigError
-        ``runs`` or ``workers`` below 1.
+        ``runs`` or ``workers`` below 1, or a seed of the runs outside 0..2^32 - 1 (the
+        range of ``tuning.seed``, so that a config can repeat any run).
+    OSError
+        No Dask scheduler answers at ``scheduler``.
     tflm_codegen.tuning.mpga.InfeasibleError
         No candidate in the box gives a stable observer.
     """
@@ -302,6 +308,9 @@ def tune(config: Config, seed: int | None = None, runs: int = 1, workers: int = 
         if value < 1:
             raise ConfigError(key, f"{value} is not positive", "a positive integer is allowed")
     first = config.tuning.mpga.seed if seed is None else seed
+    if not 0 <= first <= first + runs - 1 <= _MAX_SEED:
+        raise ConfigError("seed", f"the seeds {first}..{first + runs - 1} leave the seed range",
+                          f"seeds 0..{_MAX_SEED} (as tuning.seed) are allowed")
     executor = (InProcess() if config.tuning.scenarios is None
                 else open_executor(scheduler, workers))
     try:

@@ -142,3 +142,7 @@ def test_tune_is_the_commands_tuning_and_feeds_design() -> None:
     assert not np.array_equal(tuned.K_p, api.design(small).K_p)
     with pytest.raises(ConfigError, match=r"^runs: 0 is not positive"):
         api.tune(small, runs=0)
+    with pytest.raises(ConfigError, match=r"^seed: the seeds 4294967295..4294967296 leave "):
+        api.tune(small, seed=2**32 - 1, runs=2)
+    with pytest.raises(ConfigError, match=r"^seed: the seeds -1..-1 leave the seed range"):
+        api.tune(small, seed=-1)

@@ -74,12 +74,16 @@ def python_blocks(text: str) -> list[Block]:
 
 
 def run_blocks(path: Path, blocks: list[Block], cwd: Path) -> subprocess.CompletedProcess[str]:
-    """Run ``blocks`` of ``path`` as one session in a fresh interpreter in ``cwd``."""
+    """Run ``blocks`` of ``path`` as one session in a fresh interpreter in ``cwd``.
+
+    The environment is a clean one (no PYTHONPATH into the checkout): PATH has the
+    interpreter's folder (its ``tflm-codegen`` script) and the system's, HOME is ``cwd``.
+    """
     payload = json.dumps([(b.line, b.code) for b in blocks if b.not_run is None])
     return subprocess.run([sys.executable, "-c", _RUNNER, str(path)], input=payload,
                           cwd=cwd, capture_output=True, text=True, timeout=600,
-                          env={"PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg",
-                               "HOME": str(cwd)})
+                          env={"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin",
+                               "MPLBACKEND": "Agg", "HOME": str(cwd)})
 
 
 def _documents_with_blocks() -> list[Path]:
