@@ -41,8 +41,30 @@ if TYPE_CHECKING:
     from tflm_codegen.sim.scenario import Estimates, Trajectory
     from tflm_codegen.tuning.tune import TuningResult
 
-__all__ = ["Simulation", "check", "config_from_dict", "design", "example_config",
-           "generate", "load_config", "loads_config", "read_yaml", "simulate", "tune"]
+from tflm_codegen.errors import ConfigError, DesignError, TflmError
+
+__all__ = ["Config", "ConfigError", "DesignError", "Estimates", "ObserverDesign", "Simulation",
+           "TflmError", "Trajectory", "TuningResult", "check", "config_from_dict", "design",
+           "example_config", "generate", "load_config", "loads_config", "read_yaml",
+           "simulate", "tune"]
+
+_TYPES = {
+    "Config": "tflm_codegen.config.document",
+    "ObserverDesign": "tflm_codegen.design.observer",
+    "TuningResult": "tflm_codegen.tuning.tune",
+    "Trajectory": "tflm_codegen.sim.scenario",
+    "Estimates": "tflm_codegen.sim.scenario",
+}
+"""The classes the functions return, imported from their stage on first use
+(``api.ObserverDesign``), so that importing this module stays light."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _TYPES:
+        import importlib
+
+        return getattr(importlib.import_module(_TYPES[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 _MAX_SEED = 2**32 - 1
 """The largest ``tuning.seed``."""
@@ -72,7 +94,6 @@ def example_config(name: str = "paper_table1") -> str:
         ``name`` is not a shipped example.
     """
     from tflm_codegen.emit.resources import example_dir
-    from tflm_codegen.errors import ConfigError
 
     if name not in EXAMPLES:
         raise ConfigError("name", f"{name!r} is not a shipped example",
@@ -299,7 +320,6 @@ def tune(config: Config, seed: int | None = None, runs: int = 1, workers: int = 
     tflm_codegen.tuning.mpga.InfeasibleError
         No candidate in the box gives a stable observer.
     """
-    from tflm_codegen.errors import ConfigError
     from tflm_codegen.sim.executor import InProcess, open_executor
     from tflm_codegen.tuning.tune import prepare_fitness
     from tflm_codegen.tuning.tune import tune as _tune

@@ -102,25 +102,59 @@ def _signature(name: str, function: object) -> str:
     return f"{name}({', '.join(parts)}){result}"
 
 
-def _class(name: str, cls: type) -> list[str]:
-    lines = [f"### class `{name}`", "", *_docstring(cls)]
+def _summary(obj: object) -> str:
+    """The first paragraph of a docstring, on one line."""
+    paragraph = inspect.cleandoc(inspect.getdoc(obj) or "").split("\n\n")[0]
+    return _markdown_inline(" ".join(paragraph.split()))
+
+
+def _members(name: str, cls: type) -> list[str]:
+    """One bullet per public property and method defined by ``cls``, with its summary."""
+    lines = []
     for member, value in vars(cls).items():
-        if isinstance(value, property) and not member.startswith("_"):
-            lines += ["", f"- `{name}.{member}` (property): "
-                      + " ".join(_docstring(value.fget)).strip()]
+        if member.startswith("_"):
+            continue
+        if isinstance(value, property):
+            kind = "property"
+            doc = value.fget
+        elif isinstance(value, classmethod | staticmethod) or inspect.isfunction(value):
+            kind = "method"
+            doc = value.__func__ if isinstance(value, classmethod | staticmethod) else value
+        else:
+            continue
+        lines.append(f"- `{name}.{member}` ({kind}): {_summary(doc)}")
     return lines
 
 
-def render(module: ModuleType) -> str:
-    """The reference of ``module``: every name of its ``__all__``, functions then classes,
-    each in the order of the source."""
+def _class(name: str, cls: type, module: ModuleType) -> list[str]:
+    where = "" if cls.__module__ == module.__name__ else f" (from `{cls.__module__}`)"
+    lines = [f"### class `{name}`{where}", "", *_docstring(cls)]
+    members = _members(name, cls)
+    return lines + (["", "**Members**", "", *members] if members else [])
+
+
+def _order(module: ModuleType) -> list[tuple[str, object]]:
+    """The names of ``module.__all__``: its functions in the order of its source, then the
+    classes it defines, the classes it re-exports and the exceptions, each by name."""
     objects = [(name, getattr(module, name)) for name in module.__all__]
-    objects.sort(key=lambda item: (inspect.isclass(item[1]),
-                                   inspect.getsourcelines(item[1])[1]))
+
+    def key(item: tuple[str, object]) -> tuple[int, int, str]:
+        name, obj = item
+        if not inspect.isclass(obj):
+            return (0, inspect.getsourcelines(obj)[1], name)   # type: ignore[arg-type]
+        if issubclass(obj, BaseException):
+            return (3, 0, name)
+        return (1 if obj.__module__ == module.__name__ else 2, 0, name)
+
+    return sorted(objects, key=key)
+
+
+def render(module: ModuleType) -> str:
+    """The reference of ``module``: every name of its ``__all__`` (in :func:`_order`)."""
     lines = [START, "", f"Module `{module.__name__}`.", ""]
-    for name, obj in objects:
+    for name, obj in _order(module):
         if inspect.isclass(obj):
-            lines += _class(name, obj)
+            lines += _class(name, obj, module)
         else:
             lines += [f"### `{name}`", "", "```text", _signature(name, obj), "```", "",
                       *_docstring(obj)]

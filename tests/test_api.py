@@ -48,6 +48,16 @@ def test_import_is_light_and_not_done_by_the_package() -> None:
     assert out.strip() == "[]"
 
 
+def test_the_returned_types_are_the_stages_classes() -> None:
+    from tflm_codegen.design.observer import ObserverDesign
+    from tflm_codegen.sim.scenario import Trajectory
+
+    assert api.ObserverDesign is ObserverDesign and api.Trajectory is Trajectory
+    assert api.Config is Config and api.ConfigError is ConfigError
+    with pytest.raises(AttributeError, match="has no attribute 'Desing'"):
+        _ = api.Desing
+
+
 def test_example_config_is_the_shipped_file_and_loads_as_the_file(config: Config) -> None:
     text = api.example_config()
     assert text == EXAMPLE.read_text(encoding="utf-8")

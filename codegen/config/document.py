@@ -41,7 +41,29 @@ __all__ = ["Config", "load_config", "parse_config"]
 
 @dataclass(frozen=True)
 class Config:
-    """A validated ``gains.yaml``."""
+    """A validated ``gains.yaml``: one frozen dataclass per section, values in SI units.
+
+    Every key, its unit and default: docs/configuration.md.
+
+    Attributes
+    ----------
+    name : str
+        Prefix of the generated C (``name``).
+    plant : PlantConfig
+        The arm the observer is designed for (``plant:``).
+    model : ModelConfig
+        The assumed-modes model: modes, basis, formulation, force disturbance (``model:``).
+    observer : ObserverConfig
+        Sample time, points x_l, the gains or how to get them, sensor noise (``observer:``).
+    scenario : ScenarioConfig
+        The move, controller, noise and truth plant of the checked scenario (``scenario:``).
+    tuning : TuningConfig
+        The MPGA search and its scenario set (``tuning:``).
+    can : CanConfig
+        The CAN map (``can:``).
+    pil : PilConfig
+        What the processor-in-the-loop profile is judged against (``pil:``).
+    """
 
     name: str
     plant: PlantConfig

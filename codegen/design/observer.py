@@ -228,6 +228,7 @@ class ObserverDesign:
 
     @property
     def spectral_radius(self) -> float:
+        """Largest |z| of the discrete observer's eigenvalues (of Φ); < 1 - 1e-9 is stable."""
         return self.discrete.spectral_radius
 
     def refusal(self) -> str | None:

@@ -94,7 +94,17 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class Estimates:
-    """Observer outputs x̂[k] mapped to physical signals, aligned with the trajectory."""
+    """Observer outputs x̂[k] mapped to physical signals, aligned with the trajectory.
+
+    Attributes
+    ----------
+    slider_position, slider_velocity : ndarray (N,)
+        Ẑ (m) and dẐ/dt (m/s); NaN for an estimator without them (the static estimate).
+    tip_deflection : ndarray (N,)
+        ω̂(L) in m.
+    deflection : ndarray (N, n_points)
+        ω̂(x_l) in m at the configured points.
+    """
 
     slider_position: np.ndarray
     slider_velocity: np.ndarray
