@@ -24,7 +24,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = sorted([ROOT / "README.md", *(ROOT / "docs").rglob("*.md")])
 NOT_RUN = re.compile(r"^<!-- not run: (?P<reason>\S.*?) -->$")
-FENCE = re.compile(r"^```python\s*$")
+FENCE = re.compile(r"^(?P<indent>\s*)```(?:python|python3|py)\s*$")
 MAX_NOT_RUN = 3
 """Blocks marked not run, over all documents: the marker is for the exception."""
 
@@ -57,17 +57,19 @@ def python_blocks(text: str) -> list[Block]:
     blocks = []
     i = 0
     while i < len(lines):
-        if FENCE.match(lines[i]):
+        fence = FENCE.match(lines[i])
+        if fence:
             previous = next((s.strip() for s in reversed(lines[:i]) if s.strip()), "")
             marker = NOT_RUN.match(previous)
             start = i + 1
             end = start
-            while end < len(lines) and lines[end].rstrip() != "```":
+            while end < len(lines) and lines[end].strip() != "```":
                 end += 1
             if end == len(lines):
                 raise ValueError(f"line {i + 1}: a ```python block is never closed")
-            blocks.append(Block(start, "\n".join(lines[start:end]) + "\n",
-                                marker["reason"] if marker else None))
+            indent = len(fence["indent"])          # a block inside a list item
+            code = "\n".join(line[indent:] for line in lines[start:end]) + "\n"
+            blocks.append(Block(start, code, marker["reason"] if marker else None))
             i = end
         i += 1
     return blocks
@@ -115,6 +117,14 @@ def test_not_run_markers_are_rare_and_give_a_reason() -> None:
             if line.startswith("<!-- not run"):
                 assert NOT_RUN.match(line.strip()), f"{path.name}:{number}: marker without " \
                                                     "a reason"
+
+
+def test_every_python_fence_is_found() -> None:
+    """``py``/``python3`` fences and blocks indented in a list count too, not only a
+    ```python at the start of a line; other languages do not."""
+    text = ("- item\n\n  ```py\n  a = 1\n  ```\n\n```python3\nb = 2\n```\n"
+            "```sh\nls\n```\n```text\nf(x) -> y\n```\n")
+    assert [(b.line, b.code) for b in python_blocks(text)] == [(3, "a = 1\n"), (7, "b = 2\n")]
 
 
 def test_a_failing_example_names_its_file_and_line(tmp_path: Path) -> None:
