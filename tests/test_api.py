@@ -14,10 +14,10 @@ import pytest
 
 from tflm_codegen import api
 from tflm_codegen.cli import main
-from tflm_codegen.commands.tune import run_tuning
 from tflm_codegen.config.document import Config
 from tflm_codegen.errors import ConfigError, DesignError
 from tflm_codegen.sim.scenario import scored_rows
+from tflm_codegen.tuning.tune import tune
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.yaml"
 
@@ -140,10 +140,13 @@ def test_generate_writes_what_the_command_writes(config: Config, tmp_path: Path,
         assert (out / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
 
 
-def test_tune_is_the_commands_tuning_and_feeds_design() -> None:
+def test_tune_is_the_best_of_the_stages_runs_and_feeds_design() -> None:
+    """The runs of seeds 5 and 6 of the tuning stage (what ``tune --seed 5 --runs 2``
+    runs), the best of them returned."""
     small = _small_tuning(api.example_config())
     result = api.tune(small, seed=5, runs=2)
-    runs = run_tuning(small, 5, 2)
+    runs = [tune(small, seed=seed) for seed in (5, 6)]
+    assert runs[0].J != runs[1].J          # else the seeds would not be told apart
     assert result.J == min(r.J for r in runs)
     assert result.seed == min(runs, key=lambda r: r.J).seed
     assert result.kalman is not None and result.J <= result.J_conventional
