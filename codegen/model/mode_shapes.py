@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache, cached_property
 
 import numpy as np
 from scipy.optimize import brentq
@@ -45,6 +46,16 @@ BASES = ("loaded", "cantilever")
 
 _QUADRATURE_POINTS = 200
 """Gauss–Legendre points of the shape integrals (exact to rounding for 6 modes)."""
+
+
+@cache
+def _gauss_legendre() -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of :data:`_QUADRATURE_POINTS`-point Gauss–Legendre on [-1, 1],
+    read-only. Computed once: they are the eigenvalues of an order-200 matrix (~20 ms),
+    which every shape evaluation needs."""
+    nodes, weights = np.polynomial.legendre.leggauss(_QUADRATURE_POINTS)
+    nodes.flags.writeable = weights.flags.writeable = False
+    return nodes, weights
 
 _SCAN_PER_PI = 2000
 """Grid points per π of βL in the sign scan that brackets the frequency-equation roots."""
@@ -107,8 +118,9 @@ class ModeShapes:
         shapes = self(x)
         return (shapes.T * w) @ shapes
 
-    @property
+    @cached_property
     def _scale(self) -> np.ndarray:
+        """Signed norms of the raw shapes (tip positive), computed once per instance."""
         x, w = self._quadrature()
         raw = self._raw(x)
         raw_tip = self._raw(np.array([self.length]))[0]
@@ -116,7 +128,7 @@ class ModeShapes:
         return norm * np.sign(raw_tip)
 
     def _quadrature(self) -> tuple[np.ndarray, np.ndarray]:
-        nodes, weights = np.polynomial.legendre.leggauss(_QUADRATURE_POINTS)
+        nodes, weights = _gauss_legendre()
         half = 0.5 * self.length
         return half * (nodes + 1.0), half * weights
 

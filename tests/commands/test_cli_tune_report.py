@@ -285,11 +285,12 @@ def test_report_default_folder_and_rerun(tmp_path: Path, monkeypatch: pytest.Mon
                                          capsys: pytest.CaptureFixture[str]) -> None:
     config = _write_config(tmp_path, duration=0.3)
     monkeypatch.chdir(tmp_path)
-    assert _run(capsys, "report", config.name)[0] == 0
+    # in this process (no Dask cluster to start, twice): the folder is what is tested here
+    assert _run(capsys, "report", config.name, "--workers", "1")[0] == 0
     first = _listing(tmp_path / "build" / "tflm-report")
     assert "report.md" in first
     (tmp_path / "build" / "tflm-report" / "notes.txt").write_text("mine")
-    status, stdout, _ = _run(capsys, "report", config.name)
+    status, stdout, _ = _run(capsys, "report", config.name, "--workers", "1")
     assert status == 0 and "build/tflm-report" in stdout
     assert _listing(tmp_path / "build" / "tflm-report") == {**first, "notes.txt": b"mine"}
 
