@@ -1,9 +1,8 @@
-"""What the subcommands share: option parsers with one-line errors, and a progress line.
+"""What the subcommands share: option parsers with one-line errors.
 
 The parsers raise :class:`~tflm_codegen.errors.ConfigError` on the option's name, so a bad
 value ends as ``error: --steps: 'x' is not an integer; a positive integer is allowed``.
-:class:`ProgressLine` is the one text progress display of the long-running commands
-(``tune``, ``hil``): redrawn in place on a terminal, whole lines elsewhere.
+The progress display of the long-running commands is :mod:`.progress`.
 """
 
 from __future__ import annotations
@@ -12,12 +11,11 @@ import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
 
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor, open_executor
 
-__all__ = ["ProgressLine", "add_executor_options", "check_yaml_output", "choice_option",
+__all__ = ["add_executor_options", "check_yaml_output", "choice_option",
            "executor_option", "integer_option", "number_option"]
 
 
@@ -91,51 +89,6 @@ def number_option(option: str, text: str) -> float:
     if not math.isfinite(value):
         raise ConfigError(option, f"{text!r} is not finite", "a finite number is allowed")
     return value
-
-
-class ProgressLine:
-    """One line of progress on a stream (stderr): redrawn in place on a terminal.
-
-    Parameters
-    ----------
-    stream : TextIO or None
-        Where to write; None writes nothing.
-    """
-
-    def __init__(self, stream: TextIO | None) -> None:
-        self._stream = stream
-        self.tty = bool(stream is not None and stream.isatty())
-        self._drawn = False
-        self._width = 0
-
-    @staticmethod
-    def bar(filled: int, width: int) -> str:
-        """``###....``: ``filled`` of ``width`` cells."""
-        return "#" * filled + "." * (width - filled)
-
-    def redraw(self, line: str) -> None:
-        """Terminal only: overwrite the current line with ``line`` (padded to the widest)."""
-        if self._stream is None or not self.tty:
-            return
-        self._width = max(self._width, len(line))
-        self._stream.write("\r" + line.ljust(self._width))
-        self._stream.flush()
-        self._drawn = True
-
-    def write(self, line: str) -> None:
-        """``line`` as a finished line (over the redrawn one on a terminal)."""
-        if self._stream is None:
-            return
-        self._stream.write(("\r" if self.tty else "") + line + "\n")
-        self._stream.flush()
-        self._drawn = False
-
-    def end(self) -> None:
-        """End a redrawn line, so that what follows (e.g. an error) starts on its own line."""
-        if self._drawn and self._stream is not None:
-            self._stream.write("\n")
-            self._stream.flush()
-            self._drawn = False
 
 
 def check_yaml_output(out: Path, config_path: Path) -> None:

@@ -12,14 +12,22 @@ Dask workers, as ``tune``), and writes, atomically, into DIR (default
 report in DIR is replaced; other files in DIR are left alone
 (:mod:`tflm_codegen.emit.output`), and one in the way of a report file is refused before
 the run.
+
+Progress goes to stderr (a bar on a terminal, plain lines elsewhere:
+:mod:`tflm_codegen.commands.progress`): the scenario run, the robustness maps' levels
+simulated and then scored, each with an ETA, the figures. Standard output gets the
+``wrote`` line only.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from functools import partial
 from pathlib import Path
 
 from tflm_codegen.commands.helpers import add_executor_options, executor_option
+from tflm_codegen.commands.progress import Phases, stage
 from tflm_codegen.emit.output import check_output, write_folder
 
 __all__ = ["add_subparser", "default_folder", "report_entries"]
@@ -56,10 +64,13 @@ def _run(args: argparse.Namespace) -> int:
     check_output(out, report_entries(), "-o")
     executor = executor_option(args)
     try:
-        run = run_section4(config, executor)
+        with Phases(sys.stderr, "report: robustness maps", "levels") as sweeps:
+            run = run_section4(config, executor, partial(stage, sys.stderr, "report"), sweeps)
     finally:
         executor.close()
+    stage(sys.stderr, "report", "drawing the figures")
     files = report_files(run, str(args.config))
     write_folder(out, files, "-o")
     print(f"wrote {out} ({', '.join(files)})")
     return 0
+

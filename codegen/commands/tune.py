@@ -22,7 +22,11 @@ Both are recorded in the folder's ``.tflm-codegen-manifest``: an existing file a
 path is replaced only when a previous run wrote it and it is unchanged, else refused before
 the run (:mod:`tflm_codegen.emit.output`).
 
-A progress bar goes to stderr, the summary (with the spread of the best J across seeds,
+Progress goes to stderr (:mod:`tflm_codegen.commands.progress`: a bar on a terminal, plain
+lines elsewhere): the scenario set's simulations, then per run the generations done of
+``tuning.max_generations`` with an ETA for that budget (a run stops earlier when the best J
+stalls; the stall counter and the best J are shown beside it) and a final line per run.
+The summary (with the spread of the best J across seeds,
 the distance of the optimum to each bound and a warning when it lies on one) to stdout.
 Exit 0; 2 on bad input or when no stable candidate exists in the box (nothing written).
 
@@ -41,12 +45,12 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import (
-    ProgressLine,
     add_executor_options,
     check_yaml_output,
     executor_option,
     integer_option,
 )
+from tflm_codegen.commands.progress import Bar, Counter
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
@@ -100,11 +104,13 @@ def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | Non
     if first + runs - 1 > _MAX_SEED:
         raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
                           f"seeds up to {_MAX_SEED} are allowed")
-    fitness = prepare_fitness(config, executor)
+    with Counter(stream, "tune: scenario set", "simulations") as simulated:
+        fitness = prepare_fitness(config, executor, simulated)
     results = []
     for i in range(runs):
-        bar = _StallProgress(stream, f"run {i + 1}/{runs} seed {first + i}",
-                           config.tuning.mpga.stall_generations)
+        bar = _GenerationProgress(stream, f"tune run {i + 1}/{runs} seed {first + i}",
+                                  config.tuning.mpga.max_generations,
+                                  config.tuning.mpga.stall_generations)
         try:
             result = tune(config, seed=first + i, fitness=fitness, progress=bar)
         except BaseException:
@@ -282,19 +288,18 @@ def _vector(values: Any) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + "]"
 
 
-class _StallProgress:
-    """Progress of one MPGA run: the bar fills with the stall counter.
+class _GenerationProgress:
+    """Progress of one MPGA run over its generation budget, ``tuning.max_generations``.
 
-    The run ends when it reaches ``tuning.stall_generations`` (or at ``max_generations``).
+    The ETA is the budget's: the run stops earlier when the best J has not improved for
+    ``tuning.stall_generations`` (the stall counter is shown as text beside the bar).
     """
 
-    WIDTH = 20
-
-    def __init__(self, stream: TextIO | None, label: str, stall_limit: int) -> None:
-        self._line = ProgressLine(stream)
+    def __init__(self, stream: TextIO | None, label: str, max_generations: int,
+                 stall_limit: int) -> None:
+        self._bar = Bar(stream, label, max_generations, "generations")
         self._label = label
-        self._limit = stall_limit
-        self._generation = 0
+        self._max, self._limit = max_generations, stall_limit
         self._stall = 0
         self._best = float("inf")
 
@@ -303,18 +308,17 @@ class _StallProgress:
             self._stall = 0
         elif math.isfinite(best):
             self._stall += 1
-        self._generation, self._best = generation, best
-        self._line.redraw(self._text())
+        self._best = best
+        self._bar.update(generation, self._status())
 
     def close(self, result: TuningResult) -> None:
-        self._line.write(self._text() + f"  done: {result.generations} generations (stopped "
-                         f"by {result.stopped_by}), {result.evaluations} evaluations")
+        self._bar.close(f"{self._label}: {result.generations}/{self._max} generations in "
+                        f"{self._bar.elapsed:.1f} s (stopped by {result.stopped_by}), "
+                        f"{result.evaluations} evaluations, best J {result.J:.4e}")
 
     def abort(self) -> None:
-        """End a redrawn line so that an error message starts on its own line."""
-        self._line.end()
+        """End the bar without a final line (an error message follows)."""
+        self._bar.abort()
 
-    def _text(self) -> str:
-        filled = round(self.WIDTH * min(self._stall, self._limit) / self._limit)
-        return (f"{self._label}: gen {self._generation:3d} [{ProgressLine.bar(filled, self.WIDTH)}]"
-                f" stall {self._stall}/{self._limit}  best J {self._best:.4e}")
+    def _status(self) -> str:
+        return f"stall {self._stall}/{self._limit}, best J {self._best:.4e}"

@@ -23,7 +23,7 @@ Paper figures and their files:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -94,9 +94,15 @@ class Section4:
     sweeps: list[Sweep] = field(default_factory=list)
 
 
-def run_section4(config: Config, executor: Executor | None = None) -> Section4:
+def run_section4(config: Config, executor: Executor | None = None,
+                 stage: Callable[[str], None] | None = None,
+                 progress: Callable[[str, int, int], None] | None = None) -> Section4:
     """Design the observer, run the scenario for ILO and the baselines, and the
     robustness sweeps (on ``executor``).
+
+    ``stage(text)`` announces the scenario run once the design is accepted;
+    ``progress(what, done, total)`` counts the sweeps' levels simulated, then scored
+    (:func:`.robustness.run_sweeps`).
 
     Raises
     ------
@@ -105,6 +111,8 @@ def run_section4(config: Config, executor: Executor | None = None) -> Section4:
     """
     design = design_observer(config)
     design.require_usable()
+    if stage is not None:
+        stage("the scenario for ILO, CO and the static estimate against the FE truth plant")
     plant = FEPlant(config.truth_plant, config.observer.sample_time)
     truth, estimates = scenario_estimates(config, design, plant)
     return Section4(
@@ -112,7 +120,7 @@ def run_section4(config: Config, executor: Executor | None = None) -> Section4:
         conventional_radius=conventional_design(config, design).spectral_radius, truth=truth,
         estimates=estimates,
         metrics={label: scenario_metrics(config, truth, est) for label, est in estimates.items()},
-        sweeps=run_sweeps(config, design, executor),
+        sweeps=run_sweeps(config, design, executor, progress),
     )
 
 

@@ -17,6 +17,7 @@ shipped gains do when the arm is not the one they were designed for.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from operator import attrgetter
 from typing import Any
@@ -108,13 +109,24 @@ def _motion_levels(moves: tuple[Motion, ...] | None) -> list[tuple[str, str, flo
     return levels
 
 
-def run_sweeps(config: Config, design: ObserverDesign,
-               executor: Executor | None = None) -> list[Sweep]:
-    """Simulate every level of the sweeps and score ILO, CO and the static estimate."""
+def run_sweeps(config: Config, design: ObserverDesign, executor: Executor | None = None,
+               progress: Callable[[str, int, int], None] | None = None) -> list[Sweep]:
+    """Simulate every level of the sweeps and score ILO, CO and the static estimate.
+
+    ``progress(what, done, total)`` counts the levels ``simulated``, then those ``scored``
+    (each phase starts with ``done = 0``).
+    """
     runs = _cases(config)
-    trajectories = simulate_cases(config, [case for *_, case in runs], executor)
+    count = progress or _quiet
+    count("simulated", 0, len(runs))
+    trajectories = simulate_cases(config, [case for *_, case in runs], executor,
+                                  lambda k: count("simulated", k, len(runs)))
     conventional = conventional_design(config, design)
-    scores = [_scores(config, design, conventional, t) for t in trajectories]
+    count("scored", 0, len(runs))
+    scores = []
+    for t in trajectories:
+        scores.append(_scores(config, design, conventional, t))
+        count("scored", len(scores), len(runs))
     sweeps = []
     for name in dict.fromkeys(r[0] for r in runs):
         picked = [(r, s) for r, s in zip(runs, scores, strict=True) if r[0] == name]
@@ -123,6 +135,10 @@ def run_sweeps(config: Config, design: ObserverDesign,
                             errors={k: np.array([s[k] for _, s in picked])
                                     for k in ESTIMATORS}))
     return sweeps
+
+
+def _quiet(what: str, done: int, total: int) -> None:
+    return None
 
 
 def _scores(config: Config, design: ObserverDesign, conventional: ObserverDesign,

@@ -22,8 +22,10 @@ class Executor(Protocol):
 
     workers: int
 
-    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> list[Any]:
-        """``[fn(*args) for args in calls]``, possibly in parallel, in order."""
+    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
+            done: Callable[[int], None] | None = None) -> list[Any]:
+        """``[fn(*args) for args in calls]``, possibly in parallel, in order;
+        ``done(k)`` each time another call has finished (``k`` of them so far)."""
 
     def share(self, value: Any) -> Any:
         """A handle to pass instead of ``value`` in many calls (the value itself here)."""
@@ -37,8 +39,14 @@ class InProcess:
 
     workers = 1
 
-    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> list[Any]:
-        return [fn(*args) for args in calls]
+    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
+            done: Callable[[int], None] | None = None) -> list[Any]:
+        results = []
+        for args in calls:
+            results.append(fn(*args))
+            if done is not None:
+                done(len(results))
+        return results
 
     def share(self, value: Any) -> Any:
         return value
@@ -79,8 +87,14 @@ class DaskExecutor:
             self._client = Client(address, timeout=CONNECT_TIMEOUT_S)
         self.workers = max(1, len(self._client.scheduler_info()["workers"]))
 
-    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> list[Any]:
+    def map(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
+            done: Callable[[int], None] | None = None) -> list[Any]:
         futures = [self._client.submit(fn, *args, pure=False) for args in calls]
+        if done is not None:
+            from dask.distributed import as_completed
+
+            for k, _ in enumerate(as_completed(futures), start=1):
+                done(k)
         return self._client.gather(futures)
 
     def share(self, value: Any) -> Any:

@@ -14,7 +14,7 @@ index), so noise levels are not one draw scaled.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -101,10 +101,12 @@ def simulate_case(config: Config, case: ScenarioCase) -> Trajectory:
 
 
 def simulate_cases(config: Config, cases: Sequence[ScenarioCase],
-                   executor: Executor | None = None) -> list[Trajectory]:
-    """:func:`simulate_case` of every case, mapped over ``executor`` (default in-process)."""
+                   executor: Executor | None = None,
+                   done: Callable[[int], None] | None = None) -> list[Trajectory]:
+    """:func:`simulate_case` of every case, mapped over ``executor`` (default in-process);
+    ``done(k)`` when ``k`` cases are simulated."""
     executor = executor or InProcess()
-    return executor.map(simulate_case, [(config, case) for case in cases])
+    return executor.map(simulate_case, [(config, case) for case in cases], done)
 
 
 @dataclass(frozen=True)

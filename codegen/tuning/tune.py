@@ -136,14 +136,20 @@ def mpga_settings(config: Config, seed: int | None = None) -> MPGASettings:
     return settings if seed is None else replace(settings, seed=seed)
 
 
-def prepare_fitness(config: Config, executor: Executor | None = None) -> Fitness:
-    """Simulate the truth of the scenario set (or the config's scenario) and build J."""
+def prepare_fitness(config: Config, executor: Executor | None = None,
+                    progress: Callable[[int, int], None] | None = None) -> Fitness:
+    """Simulate the truth of the scenario set (or the config's scenario) and build J;
+    ``progress(done, total)`` counts the set's simulations (none for one scenario)."""
     spec = config.tuning.scenarios
     with single_threaded_blas():
         if spec is None:
             runs = [simulate_truth(config)]
         else:
-            runs = simulate_cases(config, expand(config, spec), executor)
+            cases = expand(config, spec)
+            if progress is not None:
+                progress(0, len(cases))
+            done = None if progress is None else (lambda k: progress(k, len(cases)))
+            runs = simulate_cases(config, cases, executor, done)
         return Fitness(config, stack(runs), executor=executor)
 
 

@@ -36,7 +36,10 @@ carry its counter). The summary ends with the verdict: at each point the firmwar
 next to the static estimate's and the CO's on the same rows, and the samples updated,
 predicted, restarted and lost.
 
-A progress bar goes to stderr, the summary table to stdout. Exit status 0 when the
+Progress goes to stderr (:mod:`tflm_codegen.commands.progress`: a bar on a terminal, plain
+lines elsewhere): a line per step before the run (generating, building and starting the
+firmware; for ``uml`` first the line saying why and what it sets up), then the samples run
+with an ETA and a final line. The summary table goes to stdout. Exit status 0 when the
 firmware beats the static estimate and the CO at every point and lost no sample, 1 when it
 does not (``--exit-zero``: 0 anyway; the verdict line stays); 2 on bad input (nothing
 written); the inner run's status for ``--lane uml``.
@@ -46,15 +49,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
-from typing import TextIO
 
 from tflm_codegen.commands.helpers import (
-    ProgressLine,
     choice_option,
     integer_option,
     number_option,
 )
+from tflm_codegen.commands.progress import Counter, stage
 from tflm_codegen.emit.output import MANIFEST, check_output
 from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.errors import ConfigError
@@ -225,13 +228,12 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
     from tflm_codegen.firmware_sim.hil.records import summary_lines
     from tflm_codegen.firmware_sim.hil.run import run_hil
 
-    bar = _SampleProgress(sys.stderr, f"hil {args.as_lane or lane} {mode}")
-    try:
-        run = run_hil(args.config, lane, mode, args.channel, steps, args.log, progress=bar,
+    label = f"hil {args.as_lane or lane} {mode}"
+    with Counter(sys.stderr, label, "samples") as samples:
+        run = run_hil(args.config, lane, mode, args.channel, steps, args.log, progress=samples,
                       label=args.as_lane, scheduling=scheduling, bus_model=bus,
-                      firmware=Path(args.firmware) if args.firmware is not None else None)
-    finally:
-        bar.close()
+                      firmware=Path(args.firmware) if args.firmware is not None else None,
+                      stage=partial(stage, sys.stderr, label))
     write_folder(out, run.files, "--out")
     print("\n".join(summary_lines(run.records.summary, run.config.observer.points)))
     print(f"wrote {out} ({args.log}, {', '.join(hil_entries())})")
@@ -269,29 +271,3 @@ def _check_folder(out: Path, log_name: str) -> None:
     entries = [e for e in hil_entries() if e != FIRMWARE_FOLDER]
     check_output(out, [log_name, *entries, f"{FIRMWARE_FOLDER}/{MANIFEST}"], "--out")
 
-
-class _SampleProgress:
-    """Progress of a run in samples: redrawn in place on a terminal, else a line every 10 %."""
-
-    WIDTH = 30
-
-    def __init__(self, stream: TextIO, label: str) -> None:
-        self._line = ProgressLine(stream)
-        self._label = label
-        self._tenth = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        tenth = 10 * done // total
-        if not self._line.tty and tenth == self._tenth:
-            return
-        self._tenth = tenth
-        text = (f"{self._label} [{ProgressLine.bar(self.WIDTH * done // total, self.WIDTH)}] "
-                f"{done}/{total} samples")
-        if self._line.tty:
-            self._line.redraw(text)
-        else:
-            self._line.write(text)
-
-    def close(self) -> None:
-        """End a redrawn line (so that what follows starts on its own line)."""
-        self._line.end()

@@ -46,7 +46,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tflm_codegen import __version__
-from tflm_codegen.commands.helpers import ProgressLine, check_yaml_output, choice_option
+from tflm_codegen.commands.helpers import check_yaml_output, choice_option
+from tflm_codegen.commands.progress import stage
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
@@ -135,12 +136,8 @@ def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.identify.identify import identify
     from tflm_codegen.report.identify_figures import fit_png, residual_png
 
-    line = ProgressLine(sys.stderr)
-    try:
-        result = identify(config.plant, record, free, validation,
-                          lambda stage: line.redraw(f"identify: fitting the beam on {stage}"))
-    finally:
-        line.end()
+    result = identify(config.plant, record, free, validation,
+                      lambda step: stage(sys.stderr, "identify", f"fitting the beam on {step}"))
     envelope = identified_envelope(result, raw["tuning"]["scenarios"]) if narrow else None
     envelope_line = _envelope_line(out, raw, envelope)
     if args.json:

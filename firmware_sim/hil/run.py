@@ -29,7 +29,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -69,7 +69,8 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
             steps: int | None = None, log_name: str = "bus.log",
             progress: Progress | None = None, answer_timeout: float = 0.5,
             label: str | None = None, scheduling: str | None = None,
-            bus_model: BusModel | None = None, firmware: Path | None = None) -> HilRun:
+            bus_model: BusModel | None = None, firmware: Path | None = None,
+            stage: Callable[[str], None] | None = None) -> HilRun:
     """Run the scenario of ``config_path`` against the firmware on ``lane``.
 
     Parameters
@@ -100,6 +101,9 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     firmware : Path, optional
         A generated folder to run instead of generating one (e.g. one whose C was
         changed); it must come from this config (its ``report.json`` config hash).
+    stage : callable, optional
+        ``stage(text)`` announces each step before the run: generating the firmware,
+        building and starting it on the lane.
 
     Returns
     -------
@@ -122,15 +126,18 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     design.require_usable()
     if bus_model is not None:
         bus_model.check(config.observer.sample_time)
+    announce = stage or _silent
     with tempfile.TemporaryDirectory(prefix="tflm-hil-") as tmp:
         work = Path(tmp)
         out = work / FIRMWARE_FOLDER
         if firmware is None:
+            announce("generating the firmware")
             generate(config_path, out)
         else:
             _copy_firmware(Path(firmware), config.config_hash, out)
         codec = CanCodec.from_folder(out)
         log_path = work / log_name
+        announce(_START[lane])
         with open_lane(lane, out, work / "build", channel, scheduling,
                        sample_time=config.observer.sample_time,
                        realtime=mode == "realtime") as (bus, running):
@@ -143,6 +150,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
                 logger.stop()
             stopped = running.stop()
             profile = getattr(running, "profile", None)
+        announce("writing the records and figures")
         run_info: dict[str, Any] = {
             "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
             "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
@@ -159,6 +167,16 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         for path in sorted(p for p in out.rglob("*") if p.is_file()):
             files[f"{FIRMWARE_FOLDER}/{path.relative_to(out)}"] = path.read_bytes()
     return HilRun(config, records, files)
+
+
+_START = {"vcan": "building the firmware (host C compiler) and starting its process",
+          "inproc": "building the firmware as a library and loading it",
+          "pil": "building the Cortex-M4F image and booting it on qemu-system-arm"}
+"""What opening each lane does (the step before the run)."""
+
+
+def _silent(text: str) -> None:
+    return None
 
 
 def _copy_firmware(source: Path, config_hash: str, out: Path) -> None:

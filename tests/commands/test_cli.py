@@ -58,7 +58,7 @@ def test_usage_errors_are_one_line(capsys: pytest.CaptureFixture[str], argv: lis
     assert captured.err.splitlines() == [expected]
 
 
-HEAVY = ("numpy", "scipy", "casadi", "matplotlib", "dask", "cantools")
+HEAVY = ("numpy", "scipy", "casadi", "matplotlib", "dask", "cantools", "tqdm")
 """Packages whose import costs tenths of a second each (casadi, scipy: most of a second)."""
 
 _PROBE = """

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import re
 from pathlib import Path
 
@@ -12,6 +14,7 @@ import yaml
 
 from helpers.table1 import PLANT_YAML
 from tflm_codegen.cli import main
+from tflm_codegen.commands import progress
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.design.observer import design_observer
@@ -96,8 +99,9 @@ def test_tuned_file_is_accepted_by_the_generator(tuned: dict,
     assert (tuned["folder"] / "fw" / "report.json").is_file()
 
 
-def test_tune_reports_the_spread_across_seeds(tmp_path: Path,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_tune_reports_the_spread_across_seeds(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(progress, "DELAY_S", 0.0)          # progress lines from the start
     config = _write_config(tmp_path)
     status, stdout, stderr = _run(capsys, "tune", str(config), "--runs", "3", "--seed", "5")
     assert status == 0
@@ -107,8 +111,16 @@ def test_tune_reports_the_spread_across_seeds(tmp_path: Path,
     low, mid, high, relative = (float(g) for g in match.groups())
     assert low <= mid <= high
     assert relative == pytest.approx((high - low) / mid, rel=1e-2, abs=1e-9)
-    for seed in (5, 6, 7):
-        assert f"seed {seed}: gen" in stderr
+    assert "\r" not in stderr and "\x1b" not in stderr and "generations" not in stdout
+    for i, seed in enumerate((5, 6, 7), start=1):
+        label = f"tune run {i}/3 seed {seed}"
+        counts = [line for line in stderr.splitlines() if line.startswith(f"{label}: ")]
+        assert re.fullmatch(rf"{label}: \d+/12 generations in \d+\.\d s \(stopped by "
+                            r"(stall|max_generations)\), \d+ evaluations, best J \S+",
+                            counts[-1]), stderr
+        assert counts[:-1] and all(re.fullmatch(
+            rf"{label}: \d+/12 generations \(\d+ %\), \d\d:\d\d elapsed, ETA "
+            r"(\d\d:\d\d|\?), stall \d/3, best J \S+", line) for line in counts[:-1]), stderr
     default = tmp_path / "arm.tuned.yaml"
     assert default.is_file() and (tmp_path / "arm.tuned.convergence.png").is_file()
     best = yaml.safe_load(default.read_text())["observer"]["K_p"]
@@ -192,7 +204,9 @@ def test_tune_bad_configs_are_one_line_and_write_nothing(
 def _assert_refused(status: int, stdout: str, stderr: str, expected: str) -> None:
     assert status == 2 and stdout == ""
     lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(expected), stderr
+    assert lines[-1].startswith(expected), stderr
+    # only progress lines (a run longer than progress.DELAY_S) before the error
+    assert all(line.startswith(("tune ", "report: ")) for line in lines[:-1]), stderr
     assert "Traceback" not in stderr
 
 
@@ -201,8 +215,36 @@ def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
     folder = tmp_path_factory.mktemp("report")
     config = _write_config(folder, duration=1.0)
     out = folder / "rep"
-    return {"status": main(["report", str(config), "-o", str(out)]), "out": out,
-            "config": config}
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
+            pytest.MonkeyPatch.context() as patch:
+        patch.setattr(progress, "DELAY_S", 0.0)            # progress lines from the start
+        status = main(["report", str(config), "-o", str(out)])
+    return {"status": status, "out": out, "config": config, "stdout": stdout.getvalue(),
+            "stderr": stderr.getvalue()}
+
+
+def test_report_progress_names_each_stage_with_counts_and_eta(report_folder: dict) -> None:
+    """Plain lines on stderr off a terminal: the scenario, the robustness maps' levels
+    simulated then scored (done/total, ETA, a final line each), the figures; stdout holds
+    the ``wrote`` line only."""
+    stderr = report_folder["stderr"]
+    assert "\r" not in stderr and "\x1b" not in stderr
+    lines = stderr.splitlines()
+    assert lines[0] == ("report: the scenario for ILO, CO and the static estimate against the "
+                        "FE truth plant")
+    assert lines[-1] == "report: drawing the figures"
+    for phase in ("simulated", "scored"):
+        label = f"report: robustness maps: {phase}"
+        mine = [line for line in lines if line.startswith(label + ": ")]
+        end = re.fullmatch(rf"{label}: (\d+) levels in \d+\.\d s", mine[-1])
+        assert end is not None, lines
+        total = end.group(1)
+        assert mine[:-1] and all(re.fullmatch(
+            rf"{label}: \d+/{total} levels \(\d+ %\), \d\d:\d\d elapsed, ETA "
+            r"(\d\d:\d\d|\?)", line) for line in mine[:-1]), lines
+    assert report_folder["stdout"].startswith("wrote ") and \
+        report_folder["stdout"].count("\n") == 1
 
 
 def test_report_writes_the_figures_and_the_table(report_folder: dict) -> None:

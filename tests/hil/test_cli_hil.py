@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -20,6 +21,7 @@ import can
 import pytest
 
 from tflm_codegen.cli import main
+from tflm_codegen.commands import progress
 from tflm_codegen.emit.output import MANIFEST
 from tflm_codegen.firmware_sim.hil import run as hil_run
 from tflm_codegen.firmware_sim.hil.modes import missing_log_package
@@ -38,19 +40,22 @@ def _estimate_frames(path: Path) -> list[tuple[int, bytes]]:
 
 
 @pytest.fixture(scope="module")
-def hil_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+def hil_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str]:
+    """The folder, stdout and stderr of a short run (progress shown from its start)."""
     out = tmp_path_factory.mktemp("cli") / "hil"
-    capture = io.StringIO()
+    capture, errors = io.StringIO(), io.StringIO()
     import contextlib
 
-    with contextlib.redirect_stdout(capture):
+    with contextlib.redirect_stdout(capture), contextlib.redirect_stderr(errors), \
+            pytest.MonkeyPatch.context() as patch:
+        patch.setattr(progress, "DELAY_S", 0.0)
         assert main(["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "400",
                      "--out", str(out)]) == 0
-    return out, capture.getvalue()
+    return out, capture.getvalue(), errors.getvalue()
 
 
 def test_hil_writes_the_folder_and_prints_the_summary(hil_folder) -> None:
-    out, stdout = hil_folder
+    out, stdout, _ = hil_folder
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [MANIFEST, "bus.log", "hil.csv", "summary.json", "fig5_slider_position.png",
          "fig6_slider_velocity.png", "fig7_vibration.png", "fig8_vibration_error.png",
@@ -70,8 +75,25 @@ def test_hil_writes_the_folder_and_prints_the_summary(hil_folder) -> None:
     assert len(list(csv.DictReader((out / "hil.csv").open()))) == 400
 
 
+def test_hil_progress_is_plain_lines_on_stderr_off_a_terminal(hil_folder) -> None:
+    """Each step before the run, then the samples with done/total and an ETA, then the
+    final line; no carriage return, no escape code; nothing of it on stdout."""
+    _, stdout, stderr = hil_folder
+    assert "\r" not in stderr and "\x1b" not in stderr
+    lines = stderr.splitlines()
+    assert lines[:2] == ["hil inproc lockstep: generating the firmware",
+                         "hil inproc lockstep: building the firmware as a library and loading it"]
+    counts = lines[2:-2]
+    assert counts and all(re.fullmatch(r"hil inproc lockstep: \d+/400 samples \(\d+ %\), "
+                                       r"\d\d:\d\d elapsed, ETA (\d\d:\d\d|\?)", line)
+                          for line in counts), lines
+    assert re.fullmatch(r"hil inproc lockstep: 400 samples in \d+\.\d s", lines[-2])
+    assert lines[-1] == "hil inproc lockstep: writing the records and figures"
+    assert "hil inproc lockstep" not in stdout and stdout.startswith("hil run: ")
+
+
 def test_replay_gives_the_same_estimate_frames(hil_folder, capsys) -> None:
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     assert main(["replay", str(out / "firmware"), str(out / "bus.log")]) == 0
     replayed = out / "bus-replay"
     assert _estimate_frames(replayed / "replay.log") == _estimate_frames(out / "bus.log")
@@ -94,7 +116,7 @@ def test_hil_writes_the_log_formats_replay_reads(hil_folder, capsys, tmp_path: P
                                                  name: str) -> None:
     """Each log format python-can has, recorded by hil and replayed: the same estimate
     frames. Without asammdf, ``.mf4`` is refused before the run with one line."""
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     argv = ["hil", str(EXAMPLE), "--lane", "inproc", "--steps", "400", "--firmware",
             str(out / "firmware"), "--out", str(tmp_path / "run"), "--log", name]
     if name.endswith(".mf4") and missing_log_package(name) is not None:
@@ -114,7 +136,7 @@ def test_hil_writes_the_log_formats_replay_reads(hil_folder, capsys, tmp_path: P
 def test_replay_refuses_another_configs_log_unless_asked(hil_folder, capsys,
                                                          tmp_path: Path) -> None:
     """The log's Status frames carry the first 32 bits of its firmware's config hash."""
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     other = tmp_path / "other"
     assert main([str(PAPER), "-o", str(other)]) == 0
     capsys.readouterr()
@@ -135,7 +157,7 @@ def test_replay_and_identify_keep_the_channel_asked(hil_folder, capsys,
                                                     tmp_path: Path) -> None:
     """A log of two buses: the second one's frames (bad CRCs, on vcan1) would be fed to the
     firmware as rejected inputs; ``--channel vcan0`` keeps the observer's bus."""
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     mixed = []
     for line in (out / "bus.log").read_text().splitlines(keepends=True):
         mixed.append(line)
@@ -167,7 +189,7 @@ def _error(capsys, argv: list[str], progress: bool = False) -> str:
     lines = captured.err.strip().splitlines()
     assert "Traceback" not in captured.err
     if progress:
-        assert all(" samples" in line for line in lines[:-1]), captured.err
+        assert all(line.startswith("hil ") for line in lines[:-1]), captured.err
     else:
         assert len(lines) == 1, captured.err
     assert lines[-1].startswith("error: ") and captured.out == "", captured
@@ -273,7 +295,7 @@ def test_values_outside_the_can_ranges_stop_the_run(capsys, tmp_path: Path) -> N
 
 
 def test_bad_replay_arguments_are_one_line_errors(capsys, hil_folder, tmp_path: Path) -> None:
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     line = _error(capsys, ["replay", str(tmp_path), str(out / "bus.log")])
     assert "is not a generated firmware folder" in line
     line = _error(capsys, ["replay", str(out / "firmware"), str(tmp_path / "none.log")])
@@ -318,7 +340,7 @@ def _with_first_stamp(log: Path, stamp: str, at: int) -> str:
 ])
 def test_hostile_logs_are_one_line_errors(capsys, hil_folder, tmp_path: Path, name: str,
                                           content, message: str) -> None:
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     log = tmp_path / name
     data = content(out / "bus.log")
     log.write_bytes(data if isinstance(data, bytes) else data.encode())
@@ -329,7 +351,7 @@ def test_hostile_logs_are_one_line_errors(capsys, hil_folder, tmp_path: Path, na
 
 def test_a_damaged_firmware_folder_is_refused(capsys, hil_folder, tmp_path: Path) -> None:
     """Its report.json name becomes file paths: ``../../x`` would leave the folder."""
-    out, _ = hil_folder
+    out, _, _ = hil_folder
     damaged = tmp_path / "firmware"
     shutil.copytree(out / "firmware", damaged)
     report = json.loads((damaged / "report.json").read_text())
