@@ -121,12 +121,7 @@ def run_sweeps(config: Config, design: ObserverDesign, executor: Executor | None
     count("simulated", 0, len(runs))
     trajectories = simulate_cases(config, [case for *_, case in runs], executor,
                                   lambda k: count("simulated", k, len(runs)))
-    conventional = conventional_design(config, design)
-    count("scored", 0, len(runs))
-    scores = []
-    for t in trajectories:
-        scores.append(_scores(config, design, conventional, t))
-        count("scored", len(scores), len(runs))
+    scores = _score_levels(config, design, trajectories, count)
     sweeps = []
     for name in dict.fromkeys(r[0] for r in runs):
         picked = [(r, s) for r, s in zip(runs, scores, strict=True) if r[0] == name]
@@ -139,6 +134,18 @@ def run_sweeps(config: Config, design: ObserverDesign, executor: Executor | None
 
 def _quiet(what: str, done: int, total: int) -> None:
     return None
+
+
+def _score_levels(config: Config, design: ObserverDesign, trajectories: list[Trajectory],
+                  count: Callable[[str, int, int], None]) -> list[dict[str, float]]:
+    """:func:`_scores` of each level's run, counted as ``scored``."""
+    conventional = conventional_design(config, design)
+    count("scored", 0, len(trajectories))
+    scores = []
+    for truth in trajectories:
+        scores.append(_scores(config, design, conventional, truth))
+        count("scored", len(scores), len(trajectories))
+    return scores
 
 
 def _scores(config: Config, design: ObserverDesign, conventional: ObserverDesign,

@@ -56,6 +56,10 @@ TRANSPORTS = {"vcan": "kernel SocketCAN, firmware process",
 FIRMWARE_FOLDER = "firmware"
 
 
+def _silent(text: str) -> None:
+    return None
+
+
 @dataclass(frozen=True)
 class HilRun:
     """A finished run: its records and every file to write (relative path -> bytes)."""
@@ -70,7 +74,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
             progress: Progress | None = None, answer_timeout: float = 0.5,
             label: str | None = None, scheduling: str | None = None,
             bus_model: BusModel | None = None, firmware: Path | None = None,
-            stage: Callable[[str], None] | None = None) -> HilRun:
+            stage: Callable[[str], None] = _silent) -> HilRun:
     """Run the scenario of ``config_path`` against the firmware on ``lane``.
 
     Parameters
@@ -102,8 +106,8 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         A generated folder to run instead of generating one (e.g. one whose C was
         changed); it must come from this config (its ``report.json`` config hash).
     stage : callable, optional
-        ``stage(text)`` announces each step before the run: generating the firmware,
-        building and starting it on the lane.
+        ``stage(text)`` announces each step: generating the firmware, building and
+        starting it on the lane, writing the records (default: nothing).
 
     Returns
     -------
@@ -126,18 +130,18 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     design.require_usable()
     if bus_model is not None:
         bus_model.check(config.observer.sample_time)
-    announce = stage or _silent
     with tempfile.TemporaryDirectory(prefix="tflm-hil-") as tmp:
         work = Path(tmp)
         out = work / FIRMWARE_FOLDER
         if firmware is None:
-            announce("generating the firmware")
+            stage("generating the firmware")
             generate(config_path, out)
         else:
+            stage(f"taking the firmware folder {firmware}")
             _copy_firmware(Path(firmware), config.config_hash, out)
         codec = CanCodec.from_folder(out)
         log_path = work / log_name
-        announce(_START[lane])
+        stage(_START.get(lane, f"opening the {lane} lane"))
         with open_lane(lane, out, work / "build", channel, scheduling,
                        sample_time=config.observer.sample_time,
                        realtime=mode == "realtime") as (bus, running):
@@ -150,7 +154,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
                 logger.stop()
             stopped = running.stop()
             profile = getattr(running, "profile", None)
-        announce("writing the records and figures")
+        stage("writing the records and figures")
         run_info: dict[str, Any] = {
             "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
             "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
@@ -173,10 +177,6 @@ _START = {"vcan": "building the firmware (host C compiler) and starting its proc
           "inproc": "building the firmware as a library and loading it",
           "pil": "building the Cortex-M4F image and booting it on qemu-system-arm"}
 """What opening each lane does (the step before the run)."""
-
-
-def _silent(text: str) -> None:
-    return None
 
 
 def _copy_firmware(source: Path, config_hash: str, out: Path) -> None:

@@ -273,7 +273,7 @@ def test_a_hil_run_keeps_the_files_beside_it(tmp_path: Path) -> None:
 def test_a_missing_channel_is_a_lane_error(capsys, tmp_path: Path) -> None:
     out = tmp_path / "hil"
     line = _error(capsys, ["hil", str(EXAMPLE), "--lane", "vcan", "--channel", "nosuchcan7",
-                           "--out", str(out)])
+                           "--out", str(out)], progress=True)    # after generate and build
     assert line.startswith("error: --channel: nosuchcan7 cannot be opened (")
     assert line.endswith("an existing, up vcan interface is allowed (native vcan, as root: "
                          "modprobe vcan; ip link add dev nosuchcan7 type vcan; ip link set up "

@@ -204,7 +204,9 @@ def test_a_run_that_does_not_excite_the_beam_is_not_identified(tmp_path: Path,
     status = main(["identify", str(EXAMPLE), str(record), "-o", str(out)])
     captured = capsys.readouterr()
     assert status == 1
-    assert "not identified" in captured.err and captured.err.count("\n") == 1
+    errors = [line for line in captured.err.splitlines()
+              if not line.startswith("identify: fitting the beam on ")]   # progress lines
+    assert len(errors) == 1 and "not identified" in errors[0], captured.err
     assert " NO" in captured.out
     assert not out.exists()
 
