@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from tflm_codegen.errors import ConfigError
@@ -27,10 +28,14 @@ def add_executor_options(parser: argparse.ArgumentParser) -> None:
                         help="address of a running Dask scheduler (tcp://host:8786)")
 
 
-def executor_option(args: argparse.Namespace) -> Executor:
-    """The executor of :func:`add_executor_options` (close it when done)."""
+def executor_option(args: argparse.Namespace,
+                    stage: Callable[[str], None] | None = None) -> Executor:
+    """The executor of :func:`add_executor_options` (close it when done); ``stage(text)``
+    announces a local cluster before it starts (a few seconds)."""
     workers = integer_option("--workers", args.workers, (1, 256)) \
         if args.workers is not None else None
+    if stage is not None and args.scheduler is None and workers != 1:
+        stage(f"starting {workers or os.cpu_count() or 1} local Dask workers")
     try:
         return open_executor(args.scheduler, workers)
     except (OSError, ValueError) as exc:        # no scheduler there, or no address at all

@@ -62,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     check_output(out, report_entries(), "-o")
-    executor = executor_option(args)
+    executor = executor_option(args, partial(stage, sys.stderr, "report"))
     try:
         with Phases(sys.stderr, "report: robustness maps", "levels") as sweeps:
             run = run_section4(config, executor, partial(stage, sys.stderr, "report"), sweeps)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -50,7 +51,7 @@ from tflm_codegen.commands.helpers import (
     executor_option,
     integer_option,
 )
-from tflm_codegen.commands.progress import Bar, Counter
+from tflm_codegen.commands.progress import Bar, Counter, stage
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
 from tflm_codegen.errors import ConfigError
@@ -136,7 +137,8 @@ def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.report.paper_section4 import convergence_png  # heavy: after the config
     from tflm_codegen.tuning.tuned_config import tuned_yaml
 
-    executor = executor_option(args) if config.tuning.scenarios is not None else InProcess()
+    executor = executor_option(args, partial(stage, sys.stderr, "tune")) \
+        if config.tuning.scenarios is not None else InProcess()
     try:
         results = run_tuning(config, seed, runs, sys.stderr, executor)
     finally:

@@ -225,12 +225,13 @@ def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 
 def test_report_progress_names_each_stage_with_counts_and_eta(report_folder: dict) -> None:
-    """Plain lines on stderr off a terminal: the scenario, the robustness maps' levels
-    simulated then scored (done/total, ETA, a final line each), the figures; stdout holds
-    the ``wrote`` line only."""
+    """Plain lines on stderr off a terminal: the Dask workers (the default executor), the
+    scenario, the robustness maps' levels simulated then scored (done/total, ETA, a final
+    line each), the figures; stdout holds the ``wrote`` line only."""
     stderr = report_folder["stderr"]
     assert "\r" not in stderr and "\x1b" not in stderr
     lines = stderr.splitlines()
+    assert re.fullmatch(r"report: starting \d+ local Dask workers", lines.pop(0)), stderr
     assert lines[0] == ("report: the scenario for ILO, CO and the static estimate against the "
                         "FE truth plant")
     assert lines[-1] == "report: drawing the figures"
