@@ -25,7 +25,7 @@ from tflm_codegen.can.layout import (
     SignalLayout,
 )
 
-__all__ = ["build_database", "dbc_text", "load_dbc"]
+__all__ = ["build_database", "dbc_text", "load_dbc", "message_attribute"]
 
 
 def _definitions() -> OrderedDict[str, DbcAttributeDefinition]:
@@ -45,7 +45,9 @@ def _dbc_signal(s: SignalLayout) -> Signal:
     multiplexed = s.mux.startswith("m")
     return Signal(
         s.name, s.start, s.length, byte_order="little_endian", is_signed=s.signed,
-        conversion=BaseConversion.factory(scale=s.scale, offset=0, choices=s.choices,
+        # cantools takes any mapping of choices; its hint says OrderedDict
+        conversion=BaseConversion.factory(scale=s.scale, offset=0,
+                                          choices=s.choices,  # type: ignore[arg-type]
                                           is_float=False),
         minimum=s.minimum, maximum=s.maximum, unit=s.unit or None, comment=s.comment,
         is_multiplexer=s.mux == "M",
@@ -115,5 +117,22 @@ def dbc_text(layout: tuple[FrameLayout, ...], name: str, max_counter_delta: int)
 
 def load_dbc(text: str) -> Database:
     """Parse DBC text with cantools in strict mode (overlapping signals are errors)."""
-    return cantools.database.load_string(text, database_format="dbc", strict=True,
-                                         sort_signals=None)
+    db = cantools.database.load_string(text, database_format="dbc", strict=True,
+                                       sort_signals=None)
+    assert isinstance(db, Database), "database_format='dbc' loads a CAN database"
+    return db
+
+
+def message_attribute(message: Message, name: str) -> int:
+    """The integer value of the DBC attribute ``name`` (``E2EDataID``, ``GenMsgTimeoutTime``
+    ...) of a frame of a DBC read by :func:`load_dbc` (every frame there carries the DBC's
+    attributes).
+
+    Raises
+    ------
+    KeyError
+        The frame has no such attribute.
+    """
+    if message.dbc is None:
+        raise KeyError(f"{message.name}: no DBC attributes")
+    return int(message.dbc.attributes[name].value)

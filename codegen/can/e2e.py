@@ -110,14 +110,14 @@ def crc8_sae_j1850(data: Iterable[int]) -> int:
     return register ^ CRC_XOR_OUT
 
 
-def frame_crc(data_id: int, payload: bytes) -> int:
+def frame_crc(data_id: int, payload: bytes | bytearray) -> int:
     """The E2E CRC of a frame: over the data ID (low byte first) and ``payload[1:]``.
 
     Parameters
     ----------
     data_id : int
         16-bit E2E data ID of the frame (from the DBC attribute ``E2EDataID``).
-    payload : bytes
+    payload : bytes or bytearray
         The whole frame payload; byte 0 (the CRC itself) is not covered.
 
     Returns

@@ -17,19 +17,22 @@ The profiles themselves are :mod:`tflm_codegen.sim.motion`'s.
 from __future__ import annotations
 
 from dataclasses import MISSING, dataclass, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal, get_args
 
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["MAX_LEGS", "MOTION_KEYS", "MOTION_KINDS", "Motion", "MoveConfig", "ScanConfig",
+__all__ = ["MAX_LEGS", "MOTION_KEYS", "MOTION_KINDS", "Motion", "MotionKind", "MoveConfig",
+           "ScanConfig",
            "TapConfig", "motion_values", "parse_motion"]
 
-MOTION_KINDS = ("point_to_point", "scan", "tap")
-MOTION_KEYS = {"point_to_point": {"kind", "distance", "velocity", "acceleration", "jerk", "legs",
-                                  "dwell"},
-               "scan": {"kind", "amplitude", "start_frequency", "end_frequency"},
-               "tap": {"kind", "impulse", "time", "width"}}
+MotionKind = Literal["point_to_point", "scan", "tap"]
+"""The kinds of motion, the value of the key ``kind``."""
+MOTION_KINDS: tuple[MotionKind, ...] = get_args(MotionKind)
+MOTION_KEYS: dict[MotionKind, set[str]] = {
+    "point_to_point": {"kind", "distance", "velocity", "acceleration", "jerk", "legs", "dwell"},
+    "scan": {"kind", "amplitude", "start_frequency", "end_frequency"},
+    "tap": {"kind", "impulse", "time", "width"}}
 """The keys of each kind's mapping."""
 MAX_LEGS = 1000
 
@@ -51,7 +54,7 @@ class MoveConfig:
     jerk: float | None = None
     legs: int = 1
     dwell: float = 0.0
-    kind: ClassVar[str] = "point_to_point"
+    kind: ClassVar[MotionKind] = "point_to_point"
 
     def label(self) -> str:
         """Short description, e.g. ``move 0.5 m at 1 m/s, 30 m/s2, j 2000, x2 legs``."""
@@ -77,7 +80,7 @@ class ScanConfig:
     amplitude: float
     start_frequency: float
     end_frequency: float
-    kind: ClassVar[str] = "scan"
+    kind: ClassVar[MotionKind] = "scan"
 
     def label(self) -> str:
         """Short description, e.g. ``scan 1 mm 0.5-30 Hz``."""
@@ -97,7 +100,7 @@ class TapConfig:
     impulse: float
     time: float
     width: float = 0.002
-    kind: ClassVar[str] = "tap"
+    kind: ClassVar[MotionKind] = "tap"
 
     def label(self) -> str:
         """Short description, e.g. ``tap 0.01 N s at 0.8 s`` (and the width when not 2 ms)."""

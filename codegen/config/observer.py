@@ -12,6 +12,7 @@ Two design routes give the gains (exactly one of ``K_e``, ``riccati`` and ``kalm
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -19,8 +20,12 @@ from tflm_codegen.config.plant import ModelConfig, PlantConfig
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["OBSERVER_KEYS", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "SensorNoise",
-           "parse_observer", "parse_riccati"]
+__all__ = ["OBSERVER_KEYS", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route",
+           "SensorNoise", "parse_observer", "parse_riccati"]
+
+Route = Literal["paper", "kalman"]
+"""The design routes of the gains (module doc): ``paper`` (explicit or Riccati K_e, with
+K_p) or ``kalman``."""
 
 OBSERVER_KEYS = {"sample_time", "points", "K_e", "riccati", "kalman", "K_p", "noise"}
 
@@ -97,7 +102,7 @@ class ObserverConfig:
     noise: SensorNoise | None = None
 
     @property
-    def route(self) -> str:
+    def route(self) -> Route:
         """``kalman`` or ``paper`` (explicit or Riccati K_e with K_p)."""
         return "kalman" if self.kalman is not None else "paper"
 

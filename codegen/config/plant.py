@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, replace
+from typing import Any, Literal, get_args
 
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "MODEL_KEYS", "PHYSICAL_KEYS", "PLANT_KEYS",
-           "ModelConfig", "PlantConfig", "parse_model", "parse_plant", "parse_plant_override"]
+           "Basis", "Formulation", "ModelConfig", "PlantConfig", "parse_model", "parse_plant",
+           "parse_plant_override"]
 
 MAX_MODES = 6
-FORMULATIONS = ("consistent", "paper")
-BASES = ("loaded", "cantilever")
+Formulation = Literal["consistent", "paper"]
+"""The assumed-modes formulations (see :class:`ModelConfig`)."""
+Basis = Literal["loaded", "cantilever"]
+"""The mode bases (see :class:`ModelConfig`)."""
+FORMULATIONS: tuple[Formulation, ...] = get_args(Formulation)
+BASES: tuple[Basis, ...] = get_args(Basis)
 MODEL_KEYS = {"modes", "formulation", "basis", "force_disturbance"}
 
 PHYSICAL_KEYS: dict[str, str] = {
@@ -94,6 +100,12 @@ class PlantConfig:
         """Slider + beam + payload in kg (the rigid-body mass, paper's ``a``)."""
         return self.slider_mass + self.mass_per_length * self.length + self.payload_mass
 
+    def with_values(self, values: Mapping[str, float]) -> PlantConfig:
+        """This plant with the real-valued parameters ``values`` (field name -> value in the
+        field's SI unit) replaced, e.g. the ones an identification fitted."""
+        changes: dict[str, Any] = dict(values)          # field names known only at run time
+        return replace(self, **changes)
+
 
 PLANT_KEYS = tuple(PlantConfig.__dataclass_fields__)
 """The keys of ``plant:`` and of ``scenario.truth``: the fields of :class:`PlantConfig`, in
@@ -108,10 +120,10 @@ class ModelConfig:
     ----------
     modes : int
         Assumed modes n (1..MAX_MODES).
-    formulation : str
+    formulation : Formulation
         ``consistent`` (energies eq. 3–4, payload in every term) or ``paper`` (eq. 11 as
         printed; cantilever basis only).
-    basis : str
+    basis : Basis
         ``loaded``: modes of the clamped beam carrying its payload; ``cantilever``: the
         paper's eq. 2 (no tip mass).
     force_disturbance : bool
@@ -119,8 +131,8 @@ class ModelConfig:
     """
 
     modes: int = 1
-    formulation: str = "consistent"
-    basis: str = "loaded"
+    formulation: Formulation = "consistent"
+    basis: Basis = "loaded"
     force_disturbance: bool = False
 
     @property

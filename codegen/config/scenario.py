@@ -9,16 +9,19 @@ overrides ``plant:`` values for the simulated arm only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from tflm_codegen.config.motion import Motion, parse_motion
 from tflm_codegen.config.plant import PLANT_KEYS, PlantConfig, parse_plant_override
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "NoiseConfig", "ScenarioConfig",
+__all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "NoiseConfig", "ObserverStart", "ScenarioConfig",
            "parse_scenario"]
 
-OBSERVER_STARTS = ("measured", "zero")
+ObserverStart = Literal["measured", "zero"]
+"""Where the observers start (see :class:`ScenarioConfig`)."""
+OBSERVER_STARTS: tuple[ObserverStart, ...] = get_args(ObserverStart)
 SCENARIO_KEYS = {"duration", "initial_offset", "acceleration", "acceleration_time", "move",
                  "controller", "noise", "observer_start", "metrics_start", "truth"}
 
@@ -59,7 +62,7 @@ class ScenarioConfig:
     controller_damping: float = 40.0
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     move: Motion | None = None
-    observer_start: str = "measured"
+    observer_start: ObserverStart = "measured"
     metrics_start: float = 0.0
     truth: PlantConfig | None = None
 

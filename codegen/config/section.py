@@ -8,11 +8,13 @@ wrong and what is allowed (:class:`~tflm_codegen.errors.ConfigError`).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypeVar
 
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["Section", "type_name"]
+
+_Choice = TypeVar("_Choice", bound=str)
 
 
 class Section:
@@ -60,14 +62,15 @@ class Section:
             raise ConfigError(self.path(key), f"is a {type_name(value)}", "a string is allowed")
         return value
 
-    def choice(self, key: str, default: str | None, allowed: tuple[str, ...],
-               what: str) -> str:
-        """A string from ``allowed``; ``what`` names it in the error ("a formulation")."""
+    def choice(self, key: str, default: _Choice | None, allowed: tuple[_Choice, ...],
+               what: str) -> _Choice:
+        """A string from ``allowed`` (typed as its members, e.g. a ``Literal``); ``what``
+        names it in the error ("a formulation")."""
         value = self.string(key, default)
         if value not in allowed:
             raise ConfigError(self.path(key), f"{value!r} is not {what}",
                               " or ".join(allowed) + " is allowed")
-        return value
+        return allowed[allowed.index(value)]
 
     def boolean(self, key: str, default: bool) -> bool:
         value = self._raw.get(key, default)

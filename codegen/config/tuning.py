@@ -10,6 +10,7 @@ and moves the gains must work on).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -21,12 +22,18 @@ from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "OBJECTIVES",
-           "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "MPGASettings",
-           "ScenarioSetConfig", "TuningConfig", "parse_tuning"]
+           "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "Aggregate", "MPGASettings",
+           "Objective", "ScenarioSetConfig", "Search", "TuningConfig", "parse_tuning"]
 
-OBJECTIVES = ("tip", "points")
-SEARCHES = ("K_p", "kalman")
-AGGREGATES = ("mean", "worst", "relative")
+Objective = Literal["tip", "points"]
+"""What the tuning scores (see :class:`TuningConfig`)."""
+Search = Literal["K_p", "kalman"]
+"""What the tuning searches (see :class:`TuningConfig`)."""
+Aggregate = Literal["mean", "worst", "relative"]
+"""How the tuning combines the scenarios of a set (see :class:`TuningConfig`)."""
+OBJECTIVES: tuple[Objective, ...] = get_args(Objective)
+SEARCHES: tuple[Search, ...] = get_args(Search)
+AGGREGATES: tuple[Aggregate, ...] = get_args(Aggregate)
 DEFAULT_BOUND = 2000.0
 """Default MPGA search box of every K_p element: [-DEFAULT_BOUND, DEFAULT_BOUND] (1/s per m)."""
 KALMAN_SPAN = 1000.0
@@ -170,14 +177,14 @@ class TuningConfig:
         Populations, individuals, crossover and mutation ranges, stall and maximum
         generations and seed of :func:`tflm_codegen.tuning.mpga.minimize` (``tune --seed``
         overrides the seed).
-    objective : str
+    objective : Objective
         ``tip``: the error of ω(L) (eq. 23); ``points``: the errors at ``observer.points``.
-    search : str
+    search : Search
         ``K_p`` (the paper's route, K_e fixed) or ``kalman`` (the process-noise weights of
         ``observer.kalman``; every candidate is stable by construction).
     scenarios : ScenarioSetConfig or None
         The scenario set; None: the config's scenario alone.
-    aggregate : str
+    aggregate : Aggregate
         Over the set: ``mean`` or ``worst`` of J_s = ∫ |error| dt (eq. 23 per scenario,
         m s), or ``relative`` (see :mod:`tflm_codegen.tuning.fitness`): errors relative to
         the static mode-shape estimate, geometric mean times worst, with a soft limit.
@@ -189,10 +196,10 @@ class TuningConfig:
     upper: tuple[float, ...]
     final_time: float
     mpga: MPGASettings = field(default_factory=MPGASettings)
-    objective: str = "tip"
-    search: str = "K_p"
+    objective: Objective = "tip"
+    search: Search = "K_p"
     scenarios: ScenarioSetConfig | None = None
-    aggregate: str = "mean"
+    aggregate: Aggregate = "mean"
     error_limit: float = DEFAULT_ERROR_LIMIT
 
 
@@ -206,7 +213,7 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
     duration, sample_time = scenario.duration, observer.sample_time
     d = TuningConfig(lower=(), upper=(), final_time=duration)
     objective = sec.choice("objective", d.objective, OBJECTIVES, "an objective")
-    search = sec.choice("search", observer.route if observer.route == "kalman" else "K_p",
+    search = sec.choice("search", "kalman" if observer.route == "kalman" else "K_p",
                         SEARCHES, "a search")
     if (search == "kalman") != (observer.route == "kalman"):
         raise ConfigError(sec.path("search"), f"{search} does not fit the observer's design "
@@ -214,7 +221,8 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
                           "observer.K_e or observer.riccati is allowed")
     scenarios = _parse_scenario_set(sec.section("scenarios", SCENARIO_SET_KEYS), plant,
                                     scenario, sample_time) if sec.has("scenarios") else None
-    default_aggregate = "relative" if scenarios and objective == "points" else d.aggregate
+    default_aggregate: Aggregate = ("relative" if scenarios and objective == "points"
+                                    else d.aggregate)
     aggregate = sec.choice("aggregate", default_aggregate, AGGREGATES, "an aggregate")
     if aggregate == "relative" and objective != "points":
         raise ConfigError(sec.path("aggregate"), "relative needs objective: points (the "
@@ -230,7 +238,7 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
         raise ConfigError(sec.path("final_time"), f"{final_time:g} s ends before errors are "
                           f"scored", f"final_time > scenario.metrics_start = "
                           f"{scenario.metrics_start:g} s is allowed")
-    if search == "kalman":
+    if observer.kalman is not None:                     # search kalman (checked above)
         lower, upper = _parse_weight_bounds(sec, observer.kalman.weights)
     else:
         lower, upper = _parse_bounds(sec, nx)

@@ -72,10 +72,10 @@ def parse_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_StrictLoader)
 
 
-def compose_yaml(text: str) -> yaml.Node:
+def compose_yaml(text: str) -> yaml.Node | None:
     """The node tree of a YAML text as :func:`load_yaml` reads it: every node with its
     place in the text (``start_mark.index``, ``end_mark.index``), for an editor that changes
-    some values and keeps the rest of the text as it is."""
+    some values and keeps the rest of the text as it is; None for a text without a document."""
     return yaml.compose(text, Loader=_StrictLoader)
 
 

@@ -18,14 +18,14 @@ from tflm_codegen.config.yaml_loader import compose_yaml
 from tflm_codegen.errors import one_line
 
 __all__ = ["comment_block", "flow_text", "line_end", "mapping_value", "node_end",
-           "replacement", "set_values", "without_block"]
+           "replacement", "section_node", "set_values", "without_block"]
 
 
 def replacement(key: yaml.Node, value: yaml.Node, new: str) -> tuple[int, int, str]:
     """The edit that gives ``key`` the value text ``new``: in the value's place, or for a
     block collection (its items on lines of their own, maybe at the key's indentation) from
     the key's end, so the flow value lands on the key's line."""
-    if isinstance(value, yaml.ScalarNode) or value.flow_style:
+    if not isinstance(value, yaml.CollectionNode) or value.flow_style:
         return value.start_mark.index, node_end(value), new
     return key.end_mark.index, node_end(value), f": {new}"
 
@@ -41,10 +41,31 @@ def mapping_value(mapping: yaml.MappingNode, name: str) -> yaml.Node:
     return next(value for key, value in mapping.value if key.value == name)
 
 
+def section_node(text: str, section: str) -> yaml.MappingNode:
+    """The mapping node of ``section`` (a top-level key, or a dotted path such as
+    ``tuning.scenarios``) in the node tree of ``text``, whose document has it.
+
+    Raises
+    ------
+    ValueError
+        The document or a node on the path is not a mapping.
+    """
+    node = compose_yaml(text)
+    for name in section.split("."):
+        node = mapping_value(_mapping(node, section), name)
+    return _mapping(node, section)
+
+
+def _mapping(node: yaml.Node | None, section: str) -> yaml.MappingNode:
+    if not isinstance(node, yaml.MappingNode):
+        raise ValueError(f"{section}: a node on its path in the YAML text is not a mapping")
+    return node
+
+
 def node_end(node: yaml.Node) -> int:
     """Where ``node``'s own text ends: a block collection's ``end_mark`` lies at the next
     token, past the comments after it, so it ends where its last item does."""
-    if isinstance(node, yaml.ScalarNode) or node.flow_style or not node.value:
+    if not isinstance(node, yaml.CollectionNode) or node.flow_style or not node.value:
         return node.end_mark.index
     last = node.value[-1]
     return node_end(last[1] if isinstance(node, yaml.MappingNode) else last)
@@ -65,9 +86,7 @@ def set_values(text: str, section: str, values: Mapping[str, Any]) -> str:
     dotted path such as ``tuning.scenarios``, which the document has) set: in place where
     the key is, else appended after the last entry (on a line of its own at the entries'
     indentation, or inside a flow mapping)."""
-    mapping = compose_yaml(text)
-    for name in section.split("."):
-        mapping = mapping_value(mapping, name)
+    mapping = section_node(text, section)
     entries = {key.value: (key, value) for key, value in mapping.value}
     edits = [replacement(*entries[name], flow_text(v)) for name, v in values.items()
              if name in entries]

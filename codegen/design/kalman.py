@@ -68,6 +68,7 @@ def process_noise_density(model: ModalModel, kalman: KalmanConfig) -> np.ndarray
     W[modal_velocities, modal_velocities] += (np.asarray(kalman.modes)
                                               / model.tip_values) ** 2
     if model.disturbance:
+        assert kalman.force_drift is not None, "set exactly with the force disturbance (config)"
         W[-1, -1] += kalman.force_drift**2
     return W
 

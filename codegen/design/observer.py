@@ -42,7 +42,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from tflm_codegen.config.document import Config
-from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.config.observer import KalmanConfig, Route
 from tflm_codegen.design.discretize import DiscreteObserver, discretize_observer
 from tflm_codegen.design.kalman import kalman_gain, lyapunov_decrease
 from tflm_codegen.errors import DesignError
@@ -192,7 +192,7 @@ class ObserverDesign:
         Paper's route: smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22
         holds), None without P. ``kalman``: :func:`.kalman.lyapunov_decrease`.
     discrete : DiscreteObserver
-    route : str
+    route : Route
         ``paper`` or ``kalman``.
     kalman : KalmanConfig or None
         The process-noise weights of a ``kalman`` design.
@@ -207,7 +207,7 @@ class ObserverDesign:
     error_eigenvalues: np.ndarray
     lyapunov_min_eig: float | None
     discrete: DiscreteObserver
-    route: str = "paper"
+    route: Route = "paper"
     kalman: KalmanConfig | None = None
 
     @property
@@ -272,6 +272,7 @@ def design_observer(config: Config, model: ModalModel | None = None,
     C = measurement_matrix(model)
     if obs_cfg.kalman is not None:
         return _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
+    P: np.ndarray | None
     if obs_cfg.riccati is not None:
         K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
         P_source = "riccati"
@@ -304,7 +305,7 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
     of the same noise model that measures the slider position only (the best observer
     that does not use the tip sensor).
     """
-    if design.route == "kalman":
+    if design.kalman is not None:               # the kalman route
         return _kalman_design(config, design.model, measurement_matrix(design.model),
                               design.kalman, slice(0, 1))
     return design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
@@ -313,7 +314,9 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
 def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: KalmanConfig,
                    measured: slice) -> ObserverDesign:
     T = config.observer.sample_time
-    gain = kalman_gain(model, C, kalman, config.observer.noise, T, measured)
+    noise = config.observer.noise
+    assert noise is not None, "the config requires observer.noise with kalman"
+    gain = kalman_gain(model, C, kalman, noise, T, measured)
     Phi = gain.A_d - gain.L @ C
     z = np.linalg.eigvals(Phi).astype(complex)
     s = np.log(z) / T

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from cantools.database.can import Database, Message
 from cantools.database.can.c_source import camel_to_snake_case
 
-from tflm_codegen.can.dbc import dbc_text, load_dbc
+from tflm_codegen.can.dbc import dbc_text, load_dbc, message_attribute
 from tflm_codegen.can.e2e import crc8_table, late_window
 from tflm_codegen.can.layout import (
     CAUSE_CHOICES,
@@ -75,7 +75,7 @@ class _Frame:
 
     @property
     def data_id(self) -> int:
-        return int(self.message.dbc.attributes["E2EDataID"].value)
+        return message_attribute(self.message, "E2EDataID")
 
 
 def _frames(db: Database, name: str) -> dict[str, _Frame]:
@@ -180,7 +180,9 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         for f in rx if f.message.name != "Command")
     fd = any(m.is_fd for m in db.messages)
     sensor = frames["Sensor"].message
-    max_delta = int(sensor.dbc.attributes["E2EMaxDeltaCounter"].value)
+    max_delta = message_attribute(sensor, "E2EMaxDeltaCounter")
+    status_period = status.message.cycle_time
+    assert status_period is not None, "the layout gives the Status frame a cycle time (ms)"
     can = config.can
     context = {
         "name": name,
@@ -207,13 +209,13 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
         "status_pages": str(len(STATUS_PAGES)),
         "crc_table": _crc_table(),
         "config_hash32": f"0x{config.config_hash[:8].upper()}u",
-        "timeout_us": str(int(sensor.dbc.attributes["GenMsgTimeoutTime"].value) * 1000),
+        "timeout_us": str(message_attribute(sensor, "GenMsgTimeoutTime") * 1000),
         "max_counter_delta": str(max_delta),
         "max_gap": str(max_delta - 1),
         "late_window": str(late_window(max_delta)),
         "queue_len": str(QUEUE_LEN),
         "deadline_us": str(DEADLINE_SAMPLES * round(config.observer.sample_time * 1e6)),
-        "status_period_us": str(int(status.message.cycle_time) * 1000),
+        "status_period_us": str(status_period * 1000),
         "sample_period_us": str(round(config.observer.sample_time * 1e6)),
         "innovation_slider": format_float32(can.fault.innovation_slider_position),
         "innovation_tip": format_float32(can.fault.innovation_tip_deflection),

@@ -106,14 +106,17 @@ class _Encoder:
     def text(self) -> str:
         s = self.signal
         type_name = CodeGenSignal(s).type_name
-        lo, hi = _raw(s, s.minimum), _raw(s, s.maximum)
+        minimum, maximum = s.minimum, s.maximum
+        if minimum is None or maximum is None:
+            raise CantoolsOutputError(f"{s.name}: no DBC range to saturate into")
+        lo, hi = _raw(s, minimum), _raw(s, maximum)
         zero = min(max(_raw(s, 0.0), lo), hi)
         if max(abs(lo), abs(hi)) >= 1 << 24:
             raise CantoolsOutputError(f"{s.name}: raw range beyond 2^24 is not exact in float")
         scaled = "value" if s.offset == 0 else f"(value - {format_float32(s.offset)})"
         raw = scaled if s.scale == 1 else f"{scaled} / {format_float32(s.scale)}"
         return (f"/* {s.name}: physical value to raw, saturating into the DBC range "
-                f"[{_number(s.minimum)}, {_number(s.maximum)}]; NaN gives {zero}. */\n"
+                f"[{_number(minimum)}, {_number(maximum)}]; NaN gives {zero}. */\n"
                 f"static inline {type_name} {self.c_name}(float value)\n{{\n"
                 f"    float raw = {raw};\n"
                 f"    {type_name} result = {_int(zero, type_name)};\n"

@@ -39,7 +39,7 @@ matrices before the text is returned, so a mistranslation can never be emitted s
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -51,6 +51,7 @@ from tflm_codegen.config.plant import MAX_MODES
 from tflm_codegen.emit.c_literals import FLOAT32_MAX, format_float32
 
 __all__ = [
+    "CASADI_VERSION",
     "NY",
     "CasadiOutputError",
     "ObserverC",
@@ -61,13 +62,16 @@ __all__ = [
 NY = 2
 """Number of measurements: slider position and tip deflection (m)."""
 
+CASADI_VERSION: str = ca.__version__  # type: ignore[attr-defined]  # the stubs lack it
+"""The release of the CasADi code generator, as the generated files name it."""
+
 
 # Options of casadi.CodeGenerator. Everything outside the function bodies is discarded,
 # so the options only need to make the bodies predictable: float temporaries declared as
 # locals (avoid_stack=False keeps them off any work array), no math.h, no main/mex, no
 # export macros, no memory objects (with_mem=True would include casadi's own headers).
 # casadi_int only appears in the discarded parts; int32_t is the Cortex-M4 native width.
-_CODEGEN_OPTIONS: dict[str, object] = {
+_CODEGEN_OPTIONS: dict[str, bool | int | str] = {
     "casadi_real": "float",
     "casadi_int": "int32_t",
     "main": False,
@@ -84,7 +88,7 @@ _CODEGEN_OPTIONS: dict[str, object] = {
 
 # One temporary per SX node (no register-style reuse): every value stays valid until the
 # end of the body, which lets the output stores be moved after all input loads.
-_FUNCTION_OPTIONS: dict[str, object] = {"live_variables": False}
+_FUNCTION_OPTIONS: dict[str, bool] = {"live_variables": False}
 
 _ENTRY_SIGNATURE = (
     r"\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
@@ -449,7 +453,7 @@ def _predict_probes(A_d: np.ndarray, B_d: np.ndarray) -> Iterator[tuple[list, np
 
 def _verify(
     prefix: str,
-    bodies: dict[str, Sequence[_Statement]],
+    bodies: Mapping[str, Sequence[_Statement]],
     F: np.ndarray,
     G_u: np.ndarray,
     G_y: np.ndarray,
@@ -467,7 +471,7 @@ def _verify(
     """
     F, G_u, G_y, C, H, A_d, B_d = (m.astype(np.float32).astype(np.float64)
                                    for m in (F, G_u, G_y, C, H, A_d, B_d))
-    nx = F.shape[0]
+    nx: int = F.shape[0]
     checks = [("step", arguments, expected)
               for arguments, expected in _step_probes(F, G_u, G_y, C)]
     checks.extend(("predict", arguments, expected)
@@ -481,7 +485,7 @@ def _verify(
 
     probe = np.random.default_rng(20240611)
     x, u, y = probe.uniform(-1.0, 1.0, nx), probe.uniform(-1.0, 1.0, 1), probe.uniform(-1, 1, NY)
-    for kind, arguments, expected, scale in [
+    random_checks: list[tuple[str, list[np.ndarray], np.ndarray, np.ndarray]] = [
         (
             "step",
             [x, u, y],
@@ -491,7 +495,8 @@ def _verify(
         ("predict", [x, u], A_d @ x + B_d[:, 0] * u[0],
          np.abs(A_d) @ np.abs(x) + np.abs(B_d[:, 0])),
         ("output", [x], H @ x, np.abs(H) @ np.abs(x)),
-    ]:
+    ]
+    for kind, arguments, expected, scale in random_checks:
         got = _interpret(bodies[kind], arguments, expected.size)
         if not np.all(np.abs(got - expected) <= 1e-12 * (scale + 1.0)):
             raise CasadiOutputError(f"{prefix}: translated body is not the linear map")
@@ -502,7 +507,7 @@ def _render_header(prefix: str, guard: str, nx: int, n_out: int) -> str:
     upper = prefix.upper()
     return f"""\
 /* {prefix}_casadi: observer step, predict-only step and output map, emitted by
- * tflm-codegen through the CasADi {ca.__version__} code generator. Do not edit.
+ * tflm-codegen through the CasADi {CASADI_VERSION} code generator. Do not edit.
  *
  * All values are SI float32. States x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt],
  * input u = slider force (N), measurements y = [Z, tip deflection] (m).

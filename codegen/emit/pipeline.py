@@ -15,7 +15,6 @@ from pathlib import Path
 from string import Template
 from typing import Any
 
-import casadi
 import numpy as np
 
 from tflm_codegen import __version__
@@ -25,7 +24,7 @@ from tflm_codegen.design.error_bars import error_bars
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
-from tflm_codegen.emit.casadi_step import emit_observer
+from tflm_codegen.emit.casadi_step import CASADI_VERSION, emit_observer
 from tflm_codegen.emit.misra import misra_md
 from tflm_codegen.emit.output import write_folder
 from tflm_codegen.emit.resources import template_dir
@@ -121,7 +120,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "NAME": name.upper(),
         "guard": f"{name.upper()}_H",
         "generator": f"tflm-codegen {__version__}",
-        "casadi_version": casadi.__version__,
+        "casadi_version": CASADI_VERSION,
         "config_hash": config.config_hash,
         "modes": str(config.model.modes),
         "formulation": config.model.formulation,

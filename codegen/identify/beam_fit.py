@@ -46,7 +46,7 @@ refits 4 % (24 logs, six arms, four seeds). ``benchmarks/identify.py`` measures 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.interpolate
@@ -237,8 +237,8 @@ class _Problem:
         self.evaluations = 0
 
     def model(self, values: np.ndarray) -> tuple[PlantConfig, BeamModel]:
-        plant = replace(self.plant, **{n: float(v) for n, v in zip(self.names, values,
-                                                                   strict=True)})
+        plant = self.plant.with_values({n: float(v) for n, v in zip(self.names, values,
+                                                                    strict=True)})
         return plant, BeamModel(plant, self.motion.sample_time)
 
     def residual(self, values: np.ndarray, segment: int) -> np.ndarray:
@@ -345,7 +345,8 @@ def _least_squares(problem: _Problem, values: np.ndarray, segment: int,
     fitted = values.copy()
     fitted[free] = scipy.optimize.least_squares(
         residual, start, bounds=(lower[free], upper[free]), x_scale=scale[free],
-        diff_step=1e-4, ftol=tolerance, xtol=tolerance).x
+        diff_step=1e-4,  # type: ignore[arg-type]  # a scalar is broadcast; the stubs want arrays
+        ftol=tolerance, xtol=tolerance).x
     return fitted
 
 

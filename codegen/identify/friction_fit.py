@@ -19,7 +19,7 @@ covariance comes from a moving-block bootstrap over the windows (blocks of 5).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
@@ -88,7 +88,7 @@ def fit_friction(plant: PlantConfig, names: Sequence[str], motion: SliderMotion,
     design = np.column_stack([regressors[n] for n in names]) if names else \
         np.zeros((impulse.size, 0))
     values, covariance = _solve(design, target, names)
-    fitted = replace(plant, **{n: float(v) for n, v in zip(names, values, strict=True)})
+    fitted = plant.with_values({n: float(v) for n, v in zip(names, values, strict=True)})
     predicted = known + design @ values
     return FrictionFit(names, values, covariance, fitted, impulse, predicted)
 

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from tflm_codegen.config.plant import Formulation, ModelConfig, PlantConfig
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.mode_shapes import ModeShapes, mode_shapes
 from tflm_codegen.model.numerics import checked_numerics
@@ -81,7 +81,7 @@ class ModalModel:
     Attributes
     ----------
     plant : PlantConfig
-    formulation : str
+    formulation : Formulation
         ``consistent`` or ``paper``.
     shapes : ModeShapes
         The mode basis (``loaded`` or ``cantilever``) and its wave numbers.
@@ -102,7 +102,7 @@ class ModalModel:
     """
 
     plant: PlantConfig
-    formulation: str
+    formulation: Formulation
     shapes: ModeShapes
     disturbance: bool
     natural_frequencies: np.ndarray

@@ -39,9 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["BASES", "ModeShapes", "clamped_roots", "mode_shapes"]
+from tflm_codegen.config.plant import BASES, Basis
 
-BASES = ("loaded", "cantilever")
+__all__ = ["ModeShapes", "clamped_roots", "mode_shapes"]
 
 _QUADRATURE_POINTS = 200
 """Gauss–Legendre points of the shape integrals (exact to rounding for 6 modes)."""
@@ -61,9 +61,9 @@ def clamped_roots(count: int, mass_ratio: float = 0.0) -> np.ndarray:
                 + mass_ratio * b * (np.cos(b) * np.tanh(b) - np.sin(b)))
 
     grid = np.linspace(1e-9, (count + 1) * np.pi, _SCAN_PER_PI * (count + 1))
-    values = equation(grid)
+    values = np.asarray(equation(grid))
     brackets = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))[:count]
-    return np.array([brentq(equation, grid[i], grid[i + 1], xtol=1e-15,
+    return np.array([brentq(lambda b: float(equation(b)), grid[i], grid[i + 1], xtol=1e-15,
                             rtol=4 * np.finfo(float).eps) for i in brackets])
 
 
@@ -73,7 +73,7 @@ class ModeShapes:
 
     Attributes
     ----------
-    basis : str
+    basis : Basis
         ``loaded`` or ``cantilever``.
     length : float
         L in m.
@@ -83,7 +83,7 @@ class ModeShapes:
         Wave numbers β_i in 1/m.
     """
 
-    basis: str
+    basis: Basis
     length: float
     tip_mass_length: float
     beta: np.ndarray
@@ -92,7 +92,7 @@ class ModeShapes:
     def count(self) -> int:
         return int(self.beta.size)
 
-    def __call__(self, x: float | Sequence[float]) -> np.ndarray:
+    def __call__(self, x: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """φ_i(x), shape (len(x), n), in m^-1/2."""
         return self._raw(np.atleast_1d(np.asarray(x, dtype=float))) / self._scale
 
@@ -130,7 +130,7 @@ class ModeShapes:
                 - np.cos(bx) + sigma * np.sin(bx))
 
 
-def mode_shapes(basis: str, count: int, length: float, mass_per_length: float,
+def mode_shapes(basis: Basis, count: int, length: float, mass_per_length: float,
                 payload_mass: float) -> ModeShapes:
     """The first ``count`` shapes of ``basis`` for a beam of ``length`` m, ρA kg/m and a
     payload of ``payload_mass`` kg (ignored by ``cantilever``)."""

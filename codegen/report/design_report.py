@@ -109,9 +109,18 @@ def scenario_metrics(config: Config, truth: Trajectory, est: Estimates,
         name: metrics(getattr(truth, name), getattr(est, name))
         for name in ("slider_position", "slider_velocity", "tip_deflection")
     }
-    result["points"] = [{"x": x, **metrics(truth.deflection[:, i], est.deflection[:, i])}
+    result["points"] = [{"x": x, **_given(metrics(truth.deflection[:, i], est.deflection[:, i]),
+                                          f"w({x:g} m)")}
                         for i, x in enumerate(config.observer.points)]
     return result
+
+
+def _given(metrics: dict[str, float] | None, name: str) -> dict[str, float]:
+    """The metrics of a signal every estimator gives on the scored rows (the deflection at
+    the points), or ValueError."""
+    if metrics is None:
+        raise ValueError(f"{name}: the estimate is not finite on the scored rows")
+    return metrics
 
 
 def scenario_estimates(config: Config, design: ObserverDesign, plant: FEPlant | None = None

@@ -96,11 +96,11 @@ def s_curve(t: np.ndarray, distance: float, velocity: float, acceleration: float
     starts = np.concatenate(([0.0], np.cumsum([duration for duration, _ in phases])))
     jerks = np.array([j for _, j in phases] + [0.0])
     p0, v0, a0 = np.zeros(starts.size), np.zeros(starts.size), np.zeros(starts.size)
-    for i, (duration, j) in enumerate(phases):
+    for i, (duration, phase_jerk) in enumerate(phases):
         p0[i + 1] = (p0[i] + v0[i] * duration + a0[i] * duration**2 / 2.0
-                     + j * duration**3 / 6.0)
-        v0[i + 1] = v0[i] + a0[i] * duration + j * duration**2 / 2.0
-        a0[i + 1] = a0[i] + j * duration
+                     + phase_jerk * duration**3 / 6.0)
+        v0[i + 1] = v0[i] + a0[i] * duration + phase_jerk * duration**2 / 2.0
+        a0[i + 1] = a0[i] + phase_jerk * duration
     p0[-1], v0[-1], a0[-1] = abs(distance), 0.0, 0.0
     t = np.asarray(t, dtype=float)
     phase = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(phases))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tflm_codegen.config.document import Config
+from tflm_codegen.config.scenario import ObserverStart
 from tflm_codegen.design.observer import ObserverDesign
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.model.fe_plant import FEPlant
@@ -226,7 +227,8 @@ def simulate_truth(config: Config, plant: FEPlant | None = None) -> Trajectory:
     return truth
 
 
-def initial_estimate(state_dim: int, first_measurement: np.ndarray, start: str) -> np.ndarray:
+def initial_estimate(state_dim: int, first_measurement: np.ndarray,
+                     start: ObserverStart) -> np.ndarray:
     """x̂[0]: [measured Z, 0, ...] for ``start = "measured"``, zeros for ``"zero"``."""
     x0 = np.zeros(state_dim)
     if start == "measured":
@@ -235,7 +237,7 @@ def initial_estimate(state_dim: int, first_measurement: np.ndarray, start: str) 
 
 
 def estimate(design: ObserverDesign, trajectory: Trajectory, points: tuple[float, ...],
-             start: str) -> Estimates:
+             start: ObserverStart) -> Estimates:
     """Run the float64 discrete observer on a trajectory from :func:`initial_estimate`."""
     x0 = initial_estimate(design.model.state_dim, trajectory.measurements[0], start)
     xs = design.discrete.simulate(trajectory.force, trajectory.measurements, x0)[:-1]

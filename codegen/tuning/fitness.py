@@ -35,6 +35,7 @@ import numpy as np
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig, SensorNoise
+from tflm_codegen.config.tuning import Aggregate
 from tflm_codegen.design.discretize import observer_matrices, spectral_radius
 from tflm_codegen.design.kalman import kalman_gain
 from tflm_codegen.design.observer import (
@@ -72,7 +73,7 @@ class Problem:
     start : int
         First scored sample (``scenario.metrics_start``).
     sample_time : float
-    aggregate : str
+    aggregate : Aggregate
     static_nrms : ndarray (S, r) or None
         ε^st of the ``relative`` aggregate.
     error_limit : float
@@ -85,7 +86,7 @@ class Problem:
     target: np.ndarray
     start: int
     sample_time: float
-    aggregate: str
+    aggregate: Aggregate
     static_nrms: np.ndarray | None
     error_limit: float
 
@@ -111,6 +112,7 @@ class Problem:
                 else per_scenario.mean(axis=1)
         truth_rms = np.sqrt(np.mean(self.target[:, self.start:] ** 2, axis=1))
         nrms = np.sqrt(np.mean(errors**2, axis=2)) / truth_rms[None]
+        assert self.static_nrms is not None, "set for the relative aggregate"
         ratio = nrms / self.static_nrms[None]
         geometric = np.exp(np.log(ratio).mean(axis=(1, 2)))
         limit = np.maximum(1.0, nrms.max(axis=(1, 2)) / self.error_limit) ** 3
@@ -184,7 +186,7 @@ class Fitness:
 
     Attributes
     ----------
-    search : str
+    search : Search
         ``K_p`` or ``kalman``.
     K_e : ndarray (nx,) or None
         The fixed slider-position gain of ``search: K_p``.
@@ -225,19 +227,26 @@ class Fitness:
                           error_limit=tuning.error_limit)
         self._problem = problem
         self._shared = self._executor.share(problem)
-        self.K_e = design.K_e.copy() if self.search == "K_p" else None
+        self.K_e: np.ndarray | None = None
+        self._builder: KpCandidates | KalmanCandidates
         if self.search == "K_p":
-            self._builder: KpCandidates | KalmanCandidates = KpCandidates(
-                A=model.A, B=model.B, C=C, K_e=self.K_e, sample_time=T)
+            self.K_e = K_e = design.K_e.copy()
+            self._builder = KpCandidates(A=model.A, B=model.B, C=C, K_e=K_e, sample_time=T)
         else:
-            self._builder = KalmanCandidates(model=model, C=C, template=design.kalman,
-                                             noise=config.observer.noise, sample_time=T)
+            kalman, noise = design.kalman, config.observer.noise
+            assert kalman is not None and noise is not None, \
+                "the config allows search kalman on the kalman route only, which needs noise"
+            self._builder = KalmanCandidates(model=model, C=C, template=kalman, noise=noise,
+                                             sample_time=T)
 
     @property
     def dimension(self) -> int:
         """Number of searched values per candidate."""
-        return self._design.model.state_dim if self.search == "K_p" \
-            else len(self._design.kalman.weights)
+        if self.search == "K_p":
+            return self._design.model.state_dim
+        kalman = self._design.kalman
+        assert kalman is not None, "a kalman search tunes a kalman design"
+        return len(kalman.weights)
 
     def kalman(self, candidate: np.ndarray) -> KalmanConfig:
         """The Kalman weights of a ``search: kalman`` candidate (log10 values)."""

@@ -28,7 +28,7 @@ from threadpoolctl import threadpool_limits
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig
-from tflm_codegen.config.tuning import MPGASettings
+from tflm_codegen.config.tuning import Aggregate, MPGASettings, Objective, Search
 from tflm_codegen.sim.executor import Executor
 from tflm_codegen.sim.scenario import simulate_truth
 from tflm_codegen.sim.scenario_set import expand, simulate_cases, stack
@@ -50,7 +50,7 @@ class TuningResult:
 
     Attributes
     ----------
-    search : str
+    search : Search
         ``K_p`` or ``kalman``.
     point : ndarray (d,)
         Best candidate as searched: K_p (1/s per m) or log10 of the Kalman weights.
@@ -67,7 +67,7 @@ class TuningResult:
     J_conventional : float
         Fitness of the conventional observer (no tip feedback); inf if it is unstable.
     seed : int
-    objective, aggregate : str
+    objective, aggregate : Objective, Aggregate
     scenarios : int
         Scenarios the fitness was computed on.
     final_time : float
@@ -82,7 +82,7 @@ class TuningResult:
         ``stall`` or ``max_generations``.
     """
 
-    search: str
+    search: Search
     point: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
@@ -92,8 +92,8 @@ class TuningResult:
     J: float
     J_conventional: float
     seed: int
-    objective: str
-    aggregate: str
+    objective: Objective
+    aggregate: Aggregate
     scenarios: int
     final_time: float
     generations: int

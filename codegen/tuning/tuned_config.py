@@ -26,14 +26,15 @@ from typing import Any
 
 import numpy as np
 
-from tflm_codegen.config.yaml_loader import compose_yaml, parse_yaml
+from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import (
     comment_block,
     flow_text,
     line_end,
-    mapping_value,
     node_end,
     replacement,
+    section_node,
     without_block,
 )
 from tflm_codegen.tuning.tune import TuningResult
@@ -59,7 +60,7 @@ def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
         elif key == "K_p" and result.K_p is not None:
             observer["K_p"] = _floats(result.K_p)
         elif key == "kalman" and result.kalman is not None:
-            observer["kalman"] = _kalman(value, result)
+            observer["kalman"] = _kalman(value, result.kalman)
         else:
             observer[key] = value
     if result.K_p is not None:
@@ -97,11 +98,11 @@ def _edits(text: str, raw: dict[str, Any], result: TuningResult
            ) -> list[tuple[int, int, str]]:
     """(start, end, new text) of every change in ``text`` (parsed: ``raw``): the tuned
     values' places."""
-    observer = mapping_value(compose_yaml(text), "observer")
+    observer = section_node(text, "observer")
     entries = {key.value: (key, value) for key, value in observer.value}
     edits = []
     if result.kalman is not None:
-        tuned = _kalman(raw["observer"]["kalman"], result)
+        tuned = _kalman(raw["observer"]["kalman"], result.kalman)
         for key, value in entries["kalman"][1].value:
             edits.append(replacement(key, value, flow_text(tuned[key.value])))
         return edits
@@ -127,9 +128,8 @@ def _floats(values: Sequence[float] | np.ndarray) -> list[float]:
     return [float(v) for v in values]
 
 
-def _kalman(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
+def _kalman(raw: dict[str, Any], weights: KalmanConfig) -> dict[str, Any]:
     """The ``observer.kalman`` mapping with the tuned weights, key order kept."""
-    weights = result.kalman
     tuned = {"force": float(weights.force), "modes": _floats(weights.modes),
              "force_drift": None if weights.force_drift is None else float(weights.force_drift)}
     return {key: tuned[key] for key in raw}

@@ -103,8 +103,8 @@ class BusModel:
         nominal = np.arange(steps) * sample_time * (1.0 + self.drift_ppm * 1e-6)
         times = nominal + rng.uniform(-1.0, 1.0, steps) * self.jitter_us * 1e-6
         late = rng.random(steps) < self.reorder
-        for k in np.flatnonzero(late[:-1]):
-            times[k] = max(times[k], times[k + 1] + _REORDER_GAP)
+        for i in np.flatnonzero(late[:-1]):
+            times[i] = max(times[i], times[i + 1] + _REORDER_GAP)
         sends = []
         for k, sample_frames in enumerate(frames):
             for frame in sample_frames:

@@ -25,7 +25,7 @@ from pathlib import Path
 import can
 from cantools.database.can import Database, Message
 
-from tflm_codegen.can.dbc import load_dbc
+from tflm_codegen.can.dbc import load_dbc, message_attribute
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc, next_counter
 from tflm_codegen.can.layout import counter_signal, crc_signal
 from tflm_codegen.firmware_sim.toolchain.programs import folder_name
@@ -89,9 +89,9 @@ class CanCodec:
 
     def data_id(self, name: str) -> int:
         """E2E data ID of a frame (DBC attribute ``E2EDataID``)."""
-        return int(self.message(name).dbc.attributes["E2EDataID"].value)
+        return message_attribute(self.message(name), "E2EDataID")
 
-    def encode(self, name: str, values: Mapping[str, float | int], counter: int,
+    def encode(self, name: str, values: Mapping[str, float | int | str], counter: int,
                strict: bool = True) -> can.Message:
         """A protected frame: signals from ``values``, then counter and CRC.
 
@@ -101,7 +101,7 @@ class CanCodec:
             DBC message name.
         values : mapping
             Physical value of every signal but the E2E header (``<name>CRC``,
-            ``<name>Counter``; SI units; for the
+            ``<name>Counter``; SI units, or a choice by its name; for the
             status frame ``Page`` and that page's signals).
         counter : int
             Alive counter (0..15).
@@ -148,7 +148,10 @@ class CanCodec:
         expected = frame_crc(self.data_id(message.name), data)
         if data[0] != expected:
             raise E2EError(f"{message.name}: CRC 0x{data[0]:02X}, expected 0x{expected:02X}")
-        signals = dict(message.decode(data, decode_choices=False, scaling=True))
+        # cantools' hint covers container frames too; a plain frame decoded without choices
+        # gives a number per signal
+        signals: dict[str, float | int] = dict(
+            message.decode(data, decode_choices=False, scaling=True))  # type: ignore[arg-type]
         counter = int(signals.pop(counter_signal(message.name)))
         signals.pop(crc_signal(message.name))
         return DecodedFrame(message.name, counter, signals)
@@ -194,11 +197,12 @@ class E2EReceiver:
             jump beyond the delta (it becomes the reference).
         """
         frame = self.codec.decode(msg)
-        attributes = self.codec.message(frame.name).dbc.attributes
         limit = self.max_delta
         if limit is None:
-            limit = int(attributes["E2EMaxDeltaCounter"].value) \
-                if "E2EMaxDeltaCounter" in attributes else 1
+            try:
+                limit = message_attribute(self.codec.message(frame.name), "E2EMaxDeltaCounter")
+            except KeyError:                # a DBC without the attribute: a delta of 1
+                limit = 1
         verdict = check_counter(self._last.get(frame.name), frame.counter, limit)
         if verdict in (CounterCheck.ACCEPTED, CounterCheck.JUMPED):
             self._last[frame.name] = frame.counter

@@ -200,7 +200,7 @@ class EchoBus(can.BusABC):
     """
 
     def __init__(self, inner: can.BusABC, clock: Callable[[can.Message], float] | None = None,
-                 after_send: Callable[[], None] | None = None,
+                 after_send: Callable[[], object] | None = None,
                  channel: str | None = None) -> None:
         self.inner = inner
         self._channel = channel if channel is not None else getattr(inner, "channel", None)
@@ -209,7 +209,8 @@ class EchoBus(can.BusABC):
         self.after_send = after_send
         self.channel_info = f"echo of {inner.channel_info}"
         self.holds_frames = bool(getattr(inner, "holds_frames", isinstance(inner, VirtualBus)))
-        super().__init__(channel=self._channel)
+        # BusABC does not use the channel; an echo of a bus without one passes None
+        super().__init__(channel=self._channel)  # type: ignore[arg-type]
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         msg.timestamp = stamp = self._clock(msg)
@@ -371,7 +372,10 @@ def _firmware(lane: str, built: Path, out: Path, channel: str, mode: str,
         return FirmwareProcess(built, channel, mode)
     from tflm_codegen.firmware_sim.hil.inproc import InprocFirmware
 
-    firmware = InprocFirmware(built, Path(out), bus.inner.channel_id, mode, sample_time)
+    inner = bus.inner
+    assert isinstance(inner, VirtualBus) and isinstance(inner.channel_id, str), \
+        "the inproc lane runs on a named channel of python-can's virtual bus"
+    firmware = InprocFirmware(built, Path(out), inner.channel_id, mode, sample_time)
     if mode == "event":
         bus.after_send = firmware.pump
     return firmware

@@ -129,8 +129,12 @@ class PilBus(can.BusABC):
     """
 
     def __init__(self, firmware: PilFirmware) -> None:
+        from can.interfaces.slcan import slcanBus  # what can.Bus imports for "slcan"
+
         self.firmware = firmware
-        self.slcan = can.Bus(interface="slcan", channel=firmware.channel, sleep_after_open=0)
+        slcan = can.Bus(interface="slcan", channel=firmware.channel, sleep_after_open=0)
+        assert isinstance(slcan, slcanBus), "interface='slcan' opens python-can's slcan bus"
+        self.slcan = slcan
         super().__init__(channel=firmware.channel)
         self.channel_info = f"slcan on the emulated UART0 at {firmware.channel}"
         try:

@@ -399,10 +399,11 @@ class PlantNode(can.Listener):
         every = max(1, steps // _PROGRESS_CALLS)
         planned = time.perf_counter()
         source = self._source(steps, precompute)
-        current = next(source)
+        current: tuple[Sample, list[can.Message]] | None = next(source)
         start = time.perf_counter()
         log.plan_time = start - planned if precompute else 0.0
         for k in range(steps):
+            assert current is not None, "the source yields a sample for every step"
             sample, frames = current
             log.truth.store(k, sample)
             self._current = k

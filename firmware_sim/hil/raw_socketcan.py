@@ -23,6 +23,7 @@ import errno
 import select
 import socket
 import struct
+from typing import Any
 
 import can
 
@@ -58,7 +59,7 @@ class RawSocketcanBus(can.BusABC):
         The interface cannot be opened (no CAN support, no such interface).
     """
 
-    def __init__(self, channel: str, **kwargs: object) -> None:
+    def __init__(self, channel: str, **kwargs: Any) -> None:
         self.channel = channel
         self.socket = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
         try:

@@ -168,7 +168,9 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
     frames = input_frames(codec, Path(path), channel,
                           None if any_config else folder_config_hash(out))
     message = "Status" if mode == "event" else "Sensor"
-    period_us = int(codec.message(message).cycle_time) * 1000
+    period_ms = codec.message(message).cycle_time
+    assert period_ms is not None, "the layout gives the Status and Sensor frames a cycle time"
+    period_us = period_ms * 1000
     with tempfile.TemporaryDirectory(prefix="tflm-replay-") as tmp:
         events = write_events(Path(tmp) / "events.bin", _events(frames, period_us))
         try:
@@ -180,12 +182,12 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
             raise ReplayError(f"{out}: the host CAN replay failed ({first}); a folder "
                               "written by tflm-codegen is allowed") from None
     t0 = frames[0].timestamp
-    channel = frames[0].channel or "vcan0"
+    log_channel = frames[0].channel or "vcan0"
     sent = []
     for t_us, msg in replay.sent:
         sent.append(can.Message(timestamp=t0 + t_us * 1e-6, arbitration_id=msg.arbitration_id,
                                 is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
-                                data=msg.data, channel=channel))
+                                data=msg.data, channel=log_channel))
     files = {"replay.log": _candump(sent), "estimates.csv": _estimates_csv(codec, sent)}
     return ReplayResult(len(frames), replay, sent, files)
 
