@@ -5,4 +5,8 @@ beside the config) are subpackages of this package, one stage each; the command 
 :mod:`tflm_codegen.cli`. The run-time harness is :mod:`tflm_codegen.firmware_sim`.
 """
 
+if __name__ != "tflm_codegen":     # e.g. `import codegen` from the checkout root
+    raise ImportError(f"the folder {__name__}/ is the package tflm_codegen: install the "
+                      f"project (pip install .) and import tflm_codegen, not {__name__}")
+
 __version__ = "0.1.0"

@@ -9,3 +9,8 @@ design-time package imports it.
   records, offline replay of bus logs) (rung L4);
 * :mod:`~.commands`: the ``hil`` and ``replay`` subcommands.
 """
+
+if __name__ != "tflm_codegen.firmware_sim":     # e.g. `import firmware_sim` from the checkout
+    raise ImportError(f"the folder {__name__}/ is the package tflm_codegen.firmware_sim: "
+                      "install the project (pip install .) and import "
+                      f"tflm_codegen.firmware_sim, not {__name__}")

@@ -92,3 +92,18 @@ def test_the_generator_ranges_are_the_checked_ones(archive: zipfile.ZipFile) -> 
                 if "==" in line and not line.startswith("#"))
     for distribution, (low, high) in SUPPORTED.items():
         assert _release(low) <= _release(pins[distribution]) < _release(high), pins
+
+
+@pytest.mark.parametrize(("folder", "package"), [("codegen", "tflm_codegen"),
+                                                 ("firmware_sim", "tflm_codegen.firmware_sim")])
+def test_a_folder_of_the_checkout_is_not_a_second_importable_copy(folder: str,
+                                                                   package: str) -> None:
+    """From the checkout root ``import codegen.errors`` would give a second copy of every
+    class (``except ConfigError`` would miss the other copy's): the folder refuses, in one
+    line, under any name but its package's."""
+    run = subprocess.run([sys.executable, "-c", f"import {folder}"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode != 0
+    last = run.stderr.strip().splitlines()[-1]
+    assert last == (f"ImportError: the folder {folder}/ is the package {package}: install "
+                    f"the project (pip install .) and import {package}, not {folder}")

@@ -12,13 +12,15 @@ import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, TypeVar
 
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor, open_executor
 
 __all__ = ["ProgressLine", "add_executor_options", "check_yaml_output", "choice_option",
            "executor_option", "integer_option", "number_option"]
+
+_Choice = TypeVar("_Choice", bound=str)
 
 
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
@@ -43,12 +45,13 @@ def executor_option(args: argparse.Namespace) -> Executor:
                           "(tcp://host:8786) is allowed") from None
 
 
-def choice_option(option: str, value: str, allowed: Sequence[str]) -> str:
-    """``value`` if it is one of ``allowed``, else a :class:`ConfigError` on ``option``."""
+def choice_option(option: str, value: str, allowed: Sequence[_Choice]) -> _Choice:
+    """``value`` if it is one of ``allowed`` (typed as its members, e.g. a ``Literal``), else
+    a :class:`ConfigError` on ``option``."""
     if value not in allowed:
         raise ConfigError(option, f"{value!r} is not allowed", f"one of {', '.join(allowed)} "
                           "is allowed")
-    return value
+    return allowed[allowed.index(value)]
 
 
 def integer_option(option: str, text: str, bounds: tuple[int, int] | None = None) -> int:

@@ -47,7 +47,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from tflm_codegen.commands.helpers import (
     ProgressLine,
@@ -59,9 +59,12 @@ from tflm_codegen.emit.output import MANIFEST, check_output
 from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.errors import ConfigError
 
+if TYPE_CHECKING:
+    from tflm_codegen.firmware_sim.hil.modes import Lane, Mode
+    from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
+
 __all__ = ["add_subparser", "default_folder", "hil_entries"]
 
-_LANES = ("vcan", "uml", "inproc", "pil")
 _BUS_OPTIONS = (("--drift-ppm", "drift_ppm", "relative drift of the sensor node's clock, ppm "
                  "(positive: its samples come further apart)"),
                 ("--jitter-us", "jitter_us", "half-width of the uniform send jitter, µs"),
@@ -131,6 +134,7 @@ def default_folder(name: str) -> Path:
 
 def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.firmware_sim.hil.modes import (
+        LANES,
         MODES,
         log_suffix_ok,
         log_suffixes_text,
@@ -140,7 +144,7 @@ def _run(args: argparse.Namespace) -> int:
 
     check_generator_versions()
     mode = choice_option("--mode", args.mode, tuple(MODES))
-    lane = choice_option("--lane", args.lane, _LANES) if args.lane is not None else None
+    lane = choice_option("--lane", args.lane, LANES) if args.lane is not None else None
     steps = integer_option("--steps", args.steps) if args.steps is not None else None
     if not log_suffix_ok(args.log):
         raise ConfigError("--log", f"{args.log!r} is not a log file name",
@@ -187,7 +191,7 @@ def _run(args: argparse.Namespace) -> int:
     return _run_here(args, chosen, mode, steps, out, scheduling, bus)
 
 
-def _bus_model(args: argparse.Namespace, mode: str):
+def _bus_model(args: argparse.Namespace, mode: Mode):
     """The realtime bus model of the options (None for lockstep, which takes none)."""
     given = [option for option, field, _ in _BUS_OPTIONS if getattr(args, field) is not None]
     if args.bus_seed is not None:
@@ -219,8 +223,8 @@ def _uml_notice(channel: str, by_default: bool) -> str:
             "another lane")
 
 
-def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
-              out: Path, scheduling: str | None, bus) -> int:
+def _run_here(args: argparse.Namespace, lane: Lane, mode: Mode, steps: int | None,
+              out: Path, scheduling: Scheduling | None, bus) -> int:
     from tflm_codegen.emit.output import write_folder
     from tflm_codegen.firmware_sim.hil.records import summary_lines
     from tflm_codegen.firmware_sim.hil.run import run_hil
@@ -238,7 +242,7 @@ def _run_here(args: argparse.Namespace, lane: str, mode: str, steps: int | None,
     return 0 if run.records.summary["verdict"]["passed"] or args.exit_zero else 1
 
 
-def _run_in_uml(args: argparse.Namespace, mode: str, out: Path) -> int:
+def _run_in_uml(args: argparse.Namespace, mode: Mode, out: Path) -> int:
     """This command with ``--lane vcan`` inside UML (absolute paths: nothing hangs on the
     working folder)."""
     from tflm_codegen.firmware_sim.hil.run import run_in_uml_lane

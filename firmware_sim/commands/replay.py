@@ -24,10 +24,9 @@ from pathlib import Path
 
 from tflm_codegen.commands.helpers import choice_option
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.firmware_sim.toolchain.scheduling import SCHEDULINGS
 
 __all__ = ["add_subparser", "default_folder"]
-
-_MODES = ("event", "periodic")
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -56,7 +55,7 @@ def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.emit.output import check_output, write_folder
     from tflm_codegen.firmware_sim.hil.replay_log import REPLAY_FILES, replay_log
 
-    choice_option("--mode", args.mode, _MODES)
+    mode = choice_option("--mode", args.mode, SCHEDULINGS)
     folder, logfile = Path(args.folder), Path(args.logfile)
     _check_firmware(folder)
     if not logfile.is_file():
@@ -64,11 +63,11 @@ def _run(args: argparse.Namespace) -> int:
                           "allowed")
     out = Path(args.out) if args.out is not None else default_folder(logfile)
     check_output(out, REPLAY_FILES, "--out")
-    result = replay_log(folder, logfile, args.mode, args.channel, args.any_config)
+    result = replay_log(folder, logfile, mode, args.channel, args.any_config)
     write_folder(out, result.files, "--out")
     verdicts = {v: result.replay.verdicts.count(v) for v in sorted(set(result.replay.verdicts))}
     sets = result.files["estimates.csv"].count(b"\n") - 1
-    print(f"replayed {result.inputs} input frames ({args.mode} mode): "
+    print(f"replayed {result.inputs} input frames ({mode} mode): "
           + ", ".join(f"{v} {n}" for v, n in verdicts.items()))
     print(f"firmware: {result.replay.steps} steps, {sets} estimate sets, "
           f"{len(result.frames)} frames sent, final state {result.replay.state}")

@@ -39,10 +39,10 @@ import can
 
 from tflm_codegen.firmware_sim.toolchain.can_app import STATES, CanApp
 from tflm_codegen.firmware_sim.toolchain.firmware import FirmwareError, FirmwareResult
+from tflm_codegen.firmware_sim.toolchain.scheduling import SCHEDULINGS, Scheduling
 
 __all__ = ["AppPort", "InprocFirmware"]
 
-_MODES = ("event", "periodic")
 
 
 class AppPort(can.Listener):
@@ -115,15 +115,15 @@ class InprocFirmware:
         The generated folder it was built from.
     channel : str
         Virtual channel name (shared with the plant's bus).
-    mode : str
+    mode : Scheduling
         ``event`` or ``periodic``.
     sample_time : float
         Tick period of the periodic mode, s.
     """
 
-    def __init__(self, library: Path, out: Path, channel: str, mode: str = "event",
+    def __init__(self, library: Path, out: Path, channel: str, mode: Scheduling = "event",
                  sample_time: float = 1e-3) -> None:
-        if mode not in _MODES:
+        if mode not in SCHEDULINGS:
             raise ValueError(f"mode: {mode!r} is not a mode; event or periodic is allowed")
         self.app = CanApp(library, out)
         self.channel = channel

@@ -52,6 +52,7 @@ from can.interfaces.virtual import VirtualBus
 
 from tflm_codegen.errors import TflmError
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.modes import LANES, Lane
 from tflm_codegen.firmware_sim.hil.raw_socketcan import RawSocketcanBus
 from tflm_codegen.firmware_sim.toolchain.firmware import (
     FirmwareError,
@@ -59,15 +60,12 @@ from tflm_codegen.firmware_sim.toolchain.firmware import (
     FirmwareResult,
     build_socketcan_port,
 )
+from tflm_codegen.firmware_sim.toolchain.scheduling import SCHEDULINGS, Scheduling
 from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
 __all__ = ["LANES", "EchoBus", "Firmware", "HilError", "LaneError", "SampleClock",
            "build_firmware", "lane_bus", "open_lane", "wall_clock"]
 
-LANES = ("vcan", "uml", "inproc", "pil")
-"""Lane names, as ``tflm-codegen hil --lane`` takes them."""
-
-_MODES = ("event", "periodic")
 _inproc_channels = itertools.count()
 
 
@@ -92,13 +90,13 @@ class Firmware(Protocol):
     def kill(self) -> FirmwareResult: ...
 
 
-def build_firmware(lane: str, out: Path, build_dir: Path) -> Path:
+def build_firmware(lane: Lane, out: Path, build_dir: Path) -> Path:
     """Build what ``lane`` runs: the SocketCAN port (vcan), the app library (inproc) or the
     Cortex-M4F image (pil).
 
     Parameters
     ----------
-    lane : str
+    lane : Lane
         ``vcan``, ``inproc`` or ``pil``.
     out : Path
         Generated folder.
@@ -238,7 +236,7 @@ class EchoBus(can.BusABC):
         self.inner.shutdown()
 
 
-def lane_bus(lane: str, channel: str) -> can.BusABC:
+def lane_bus(lane: Lane, channel: str) -> can.BusABC:
     """The real plant-side bus of ``lane`` on ``channel`` (without the echo)."""
     _check(lane)
     if lane == "inproc":
@@ -254,15 +252,15 @@ def lane_bus(lane: str, channel: str) -> can.BusABC:
 
 
 @contextlib.contextmanager
-def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
-              mode: str = "event", firmware_file: Path | None = None,
+def open_lane(lane: Lane, out: Path, build_dir: Path, channel: str = "vcan0",
+              mode: Scheduling = "event", firmware_file: Path | None = None,
               sample_time: float = 1e-3, realtime: bool | None = None
               ) -> Iterator[tuple[can.BusABC, Firmware]]:
     """Open a lane: yields ``(bus, firmware)`` with the firmware started.
 
     Parameters
     ----------
-    lane : str
+    lane : Lane
         ``vcan``, ``inproc`` or ``pil`` (``uml`` raises :class:`LaneError`: see the module
         doc).
     out : Path
@@ -272,7 +270,7 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
     channel : str
         CAN interface (vcan); for inproc the prefix of a fresh virtual channel name; for
         pil the channel name written into the bus log.
-    mode : str
+    mode : Scheduling
         Firmware scheduling: ``event`` (one step per sample, lockstep) or ``periodic``
         (own timer, realtime; not on the pil lane).
     firmware_file : Path, optional
@@ -300,7 +298,7 @@ def open_lane(lane: str, out: Path, build_dir: Path, channel: str = "vcan0",
         firmware that does not start.
     """
     _check(lane)
-    if mode not in _MODES:
+    if mode not in SCHEDULINGS:
         raise ValueError(f"mode: {mode!r}; event or periodic is allowed")
     if lane == "pil":
         if mode != "event":
@@ -365,7 +363,7 @@ def _open_pil(out: Path, build_dir: Path, channel: str,
             firmware.close()
 
 
-def _firmware(lane: str, built: Path, out: Path, channel: str, mode: str,
+def _firmware(lane: Lane, built: Path, out: Path, channel: str, mode: Scheduling,
               sample_time: float, bus: EchoBus) -> Firmware:
     """The lane's firmware object (not started); inproc event mode pumps on ``bus`` sends."""
     if lane != "inproc":

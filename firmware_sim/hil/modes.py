@@ -1,6 +1,7 @@
 """The run modes and bus-log names of ``tflm-codegen hil``, apart from the run itself.
 
-Standard library only: the command line checks its options against these before it
+Standard library only (and :mod:`tflm_codegen.firmware_sim.toolchain.scheduling`, which is
+too): the command line checks its options against these before it
 imports the harness (NumPy, SciPy, the design), so that a bad option or config is refused
 without that start-up (:mod:`tflm_codegen.firmware_sim.hil.run` re-exports them).
 """
@@ -9,11 +10,24 @@ from __future__ import annotations
 
 import importlib.util
 from pathlib import Path
+from typing import Literal, get_args
 
-__all__ = ["COMPRESSIBLE_LOG_SUFFIXES", "LOG_SUFFIXES", "MODES", "log_suffix_ok",
-           "log_suffixes_text", "missing_log_package"]
+from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
 
-MODES = {"lockstep": ("event",), "realtime": ("periodic", "event")}
+__all__ = ["COMPRESSIBLE_LOG_SUFFIXES", "LANES", "LOG_SUFFIXES", "MODES", "Lane", "Mode",
+           "log_suffix_ok", "log_suffixes_text", "missing_log_package"]
+
+Lane = Literal["vcan", "uml", "inproc", "pil"]
+"""Where a run's firmware and bus live, as ``tflm-codegen hil --lane`` takes them
+(:mod:`tflm_codegen.firmware_sim.hil.lanes`)."""
+
+LANES: tuple[Lane, ...] = get_args(Lane)
+
+Mode = Literal["lockstep", "realtime"]
+"""How a run paces the sensor node: in step with the firmware's answers, or on the clock."""
+
+MODES: dict[Mode, tuple[Scheduling, ...]] = {"lockstep": ("event",),
+                                             "realtime": ("periodic", "event")}
 """Run mode -> the firmware scheduling modes it allows, the default first. A realtime run
 defaults to ``periodic``: an observer node on a real bus publishes its estimate frames
 cyclically on its own timer (their DBC ``GenMsgCycleTime``), not in step with the sensor

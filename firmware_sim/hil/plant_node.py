@@ -77,6 +77,7 @@ from tflm_codegen.firmware_sim.hil.can_codec import (
     E2ESender,
 )
 from tflm_codegen.firmware_sim.hil.lanes import HilError
+from tflm_codegen.firmware_sim.hil.modes import Mode
 from tflm_codegen.sim.scenario import ClosedLoop, Sample, Trajectory
 
 __all__ = ["ESTIMATE_SIGNALS", "NO_ANSWER", "PlantLog", "PlantNode", "Progress",
@@ -115,7 +116,7 @@ class PlantLog:
 
     Attributes
     ----------
-    mode : str
+    mode : Mode
         ``lockstep`` or ``realtime``.
     sample_time : float
         T in s.
@@ -162,7 +163,7 @@ class PlantLog:
         The bus of a realtime run.
     """
 
-    mode: str
+    mode: Mode
     sample_time: float
     truth: Trajectory
     sent: list[list[can.Message]]
@@ -182,7 +183,7 @@ class PlantLog:
         return self.truth.steps
 
     @classmethod
-    def empty(cls, mode: str, steps: int, points: int, columns: int,
+    def empty(cls, mode: Mode, steps: int, points: int, columns: int,
               sample_time: float) -> PlantLog:
         return cls(mode=mode, sample_time=sample_time, truth=Trajectory.unfilled(steps, points),
                    sent=[], estimates=np.full((steps + 1, columns), np.nan),
@@ -597,7 +598,7 @@ class PlantNode(can.Listener):
                            "observer.sample_time) is allowed")
         return steps
 
-    def _start(self, mode: str, steps: int) -> PlantLog:
+    def _start(self, mode: Mode, steps: int) -> PlantLog:
         """A new log, bound to the node for the run; the answer book starts over."""
         log = PlantLog.empty(mode, steps, len(self.config.observer.points), len(self.columns),
                              self.loop.sample_time)

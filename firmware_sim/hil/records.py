@@ -40,6 +40,7 @@ from tflm_codegen.can.layout import STEP_CHOICES
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.observer import ObserverDesign, conventional_design
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
+from tflm_codegen.firmware_sim.hil.modes import Mode
 from tflm_codegen.firmware_sim.hil.plant_node import NO_ANSWER, PlantLog
 from tflm_codegen.report.design_report import ESTIMATORS, baseline_estimates, scenario_metrics
 from tflm_codegen.report.paper_section4 import FIGURES, Section4, report_files
@@ -213,7 +214,7 @@ def _stats(values: np.ndarray) -> dict[str, float] | None:
     return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(finite.max())}
 
 
-def _simulated_time(lane: str, mode: str) -> bool:
+def _simulated_time(lane: str, mode: Mode) -> bool:
     """The inproc lane in lockstep answers in simulated time: its latency is 0, unmeasured."""
     return lane == "inproc" and mode == "lockstep"
 

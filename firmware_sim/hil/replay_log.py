@@ -50,6 +50,7 @@ from tflm_codegen.firmware_sim.toolchain.programs import (
     folder_config_hash,
     run_host,
 )
+from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
 from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
 __all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames",
@@ -136,7 +137,7 @@ def _events(frames: list[can.Message], period_us: int) -> list[Event]:
     return events
 
 
-def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None = None,
+def replay_log(out: Path, path: Path, mode: Scheduling = "event", channel: str | None = None,
                any_config: bool = False) -> ReplayResult:
     """Replay the log ``path`` through the host build of the folder ``out``.
 
@@ -146,7 +147,7 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
         The generated folder the log was recorded with (``<hil DIR>/firmware``).
     path : Path
         The bus log.
-    mode : str
+    mode : Scheduling
         ``event`` or ``periodic`` (see the module doc).
     channel : str, optional
         Replay only the frames of this channel (as the log names it).

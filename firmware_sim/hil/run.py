@@ -41,9 +41,10 @@ from tflm_codegen.firmware_sim.hil.bus_log import log_writer
 from tflm_codegen.firmware_sim.hil.bus_model import DEFAULT_BUS, BusModel
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec
 from tflm_codegen.firmware_sim.hil.lanes import LaneError, open_lane
-from tflm_codegen.firmware_sim.hil.modes import LOG_SUFFIXES, MODES, log_suffix_ok
+from tflm_codegen.firmware_sim.hil.modes import LOG_SUFFIXES, MODES, Lane, Mode, log_suffix_ok
 from tflm_codegen.firmware_sim.hil.plant_node import PlantNode, Progress
 from tflm_codegen.firmware_sim.hil.records import HilRecords, build_records
+from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
 
 __all__ = ["FIRMWARE_FOLDER", "LOG_SUFFIXES", "MODES", "TRANSPORTS", "HilRun",
            "log_suffix_ok", "run_hil", "run_in_uml_lane", "uml_lane_command"]
@@ -65,10 +66,10 @@ class HilRun:
     files: dict[str, bytes]
 
 
-def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0",
+def run_hil(config_path: str | Path, lane: Lane, mode: Mode, channel: str = "vcan0",
             steps: int | None = None, log_name: str = "bus.log",
             progress: Progress | None = None, answer_timeout: float = 0.5,
-            label: str | None = None, scheduling: str | None = None,
+            label: str | None = None, scheduling: Scheduling | None = None,
             bus_model: BusModel | None = None, firmware: Path | None = None) -> HilRun:
     """Run the scenario of ``config_path`` against the firmware on ``lane``.
 
@@ -76,9 +77,9 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
     ----------
     config_path : path
         ``gains.yaml``.
-    lane : str
+    lane : Lane
         ``vcan``, ``inproc`` or ``pil`` (``uml``: see :func:`run_in_uml_lane`).
-    mode : str
+    mode : Mode
         ``lockstep`` (firmware in event mode) or ``realtime`` (paced by the bus model).
     channel : str
         CAN interface.
@@ -92,7 +93,7 @@ def run_hil(config_path: str | Path, lane: str, mode: str, channel: str = "vcan0
         Lockstep wait for one answer, s.
     label : str, optional
         Lane name recorded in the summary (default ``lane``).
-    scheduling : str, optional
+    scheduling : Scheduling, optional
         Firmware scheduling, one of :data:`MODES` of ``mode`` (default its first).
     bus_model : BusModel, optional
         Realtime: the bus between the sensor node and the firmware (default

@@ -57,6 +57,8 @@ from os import PathLike
 from pathlib import Path
 from typing import IO
 
+from tflm_codegen.firmware_sim.hil.modes import Lane
+
 __all__ = [
     "CACHE_ENV",
     "DEFAULT_INTERFACES",
@@ -203,7 +205,7 @@ def kernel_has_vcan(interface: str = "vcan0") -> bool:
     return bool(int(flags, 16) & _IFF_UP)
 
 
-def choose_lane(interface: str = "vcan0") -> str:
+def choose_lane(interface: str = "vcan0") -> Lane:
     """``"vcan"`` when the kernel has ``interface`` natively, else ``"uml"``."""
     return "vcan" if kernel_has_vcan(interface) else "uml"
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from tflm_codegen.firmware_sim.toolchain import toolchain
 from tflm_codegen.firmware_sim.toolchain.programs import app_sources, folder_name
+from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
 
 __all__ = [
     "EVENT_RECORD",
@@ -50,7 +51,7 @@ VERDICTS = ("ACCEPTED", "BAD_DLC", "BAD_CRC", "REPEATED_COUNTER", "JUMPED_COUNTE
             "OUT_OF_RANGE", "UNKNOWN_ID", "LATE_COUNTER")
 """``<name>_app_rx_t`` values in order."""
 
-MODES = {"event": 1, "periodic": 2}
+MODES: dict[Scheduling, int] = {"event": 1, "periodic": 2}
 """``<name>_app_mode_t`` values."""
 
 STATES = ("INIT", "RUNNING", "DEGRADED", "FAULT")
@@ -242,7 +243,7 @@ class CanApp:
         self._reset = getattr(lib, f"{self.name}_app_reset")
         self._reset.argtypes = [ctypes.c_void_p, ctypes.c_float]
 
-    def init(self, mode: str = "event", slider_pos0: float = 0.0) -> None:
+    def init(self, mode: Scheduling = "event", slider_pos0: float = 0.0) -> None:
         """``<name>_app_init`` (and forget the frames captured so far)."""
         self._capture.count = 0
         self._init(self._app, MODES[mode], slider_pos0, ctypes.byref(self._capture))

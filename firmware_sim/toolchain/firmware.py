@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tflm_codegen.firmware_sim.toolchain import toolchain
+from tflm_codegen.firmware_sim.toolchain.scheduling import SCHEDULINGS, Scheduling
 
 __all__ = ["FirmwareError", "FirmwareProcess", "FirmwareResult", "build_socketcan_port"]
 
@@ -67,12 +68,12 @@ class FirmwareProcess:
         From :func:`build_socketcan_port`.
     channel : str
         CAN interface, e.g. ``vcan0``.
-    mode : str
+    mode : Scheduling
         ``event`` (one step per complete fresh sample set) or ``periodic`` (own timer).
     """
 
-    def __init__(self, executable: Path, channel: str, mode: str = "event") -> None:
-        if mode not in ("event", "periodic"):
+    def __init__(self, executable: Path, channel: str, mode: Scheduling = "event") -> None:
+        if mode not in SCHEDULINGS:
             raise ValueError(f"mode: {mode!r} is not a mode; event or periodic is allowed")
         self.command = [str(executable), channel, "--mode", mode]
         self._proc: subprocess.Popen[str] | None = None
