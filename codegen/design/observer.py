@@ -37,6 +37,7 @@ corrects that mode so slowly that its estimate rings (``check`` warns).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
@@ -54,6 +55,7 @@ __all__ = [
     "UNDAMPED_RATIO",
     "Observability",
     "ObserverDesign",
+    "PSource",
     "check_sampling",
     "conventional_design",
     "design_observer",
@@ -61,6 +63,9 @@ __all__ = [
     "observability",
     "riccati_gain",
 ]
+
+PSource = Literal["riccati", "lyapunov", "none", "kalman"]
+"""Where a design's Lyapunov matrix P comes from (:class:`ObserverDesign`)."""
 
 UNDAMPED_RATIO = 0.02
 """Error modes with a damping ratio below this are reported as nearly undamped."""
@@ -181,7 +186,7 @@ class ObserverDesign:
     P : ndarray (nx, nx) or None
         Lyapunov matrix of eq. 18 (see module docstring for its source); None when an
         explicit K_e leaves A - K_e C_1 unstable.
-    P_source : str
+    P_source : PSource
         ``riccati``, ``lyapunov``, ``none`` or ``kalman``.
     observability : Observability
         Of (A, C) with both measurements.
@@ -202,7 +207,7 @@ class ObserverDesign:
     K_e: np.ndarray
     K_p: np.ndarray
     P: np.ndarray | None
-    P_source: str
+    P_source: PSource
     observability: Observability
     error_eigenvalues: np.ndarray
     lyapunov_min_eig: float | None
@@ -273,6 +278,7 @@ def design_observer(config: Config, model: ModalModel | None = None,
     if obs_cfg.kalman is not None:
         return _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
     P: np.ndarray | None
+    P_source: PSource
     if obs_cfg.riccati is not None:
         K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
         P_source = "riccati"

@@ -41,6 +41,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -98,7 +99,10 @@ _ENTRY_SIGNATURE = (
 _CASADI_LITERAL = r"-?\d+\.(?:\d+e[+-]\d+)?"
 _TEMP = r"a\d+"
 
-_LINE_PATTERNS: dict[str, re.Pattern[str]] = {
+StatementKind = Literal["declare", "const", "input", "binary", "negate", "output"]
+"""The statement kinds of a CasADi body (:data:`_LINE_PATTERNS`)."""
+
+_LINE_PATTERNS: dict[StatementKind, re.Pattern[str]] = {
     "declare": re.compile(rf"  casadi_real ((?:{_TEMP}, )*{_TEMP});"),
     "const": re.compile(rf"  ({_TEMP})=({_CASADI_LITERAL});"),
     "input": re.compile(rf"  ({_TEMP})=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;"),
@@ -159,7 +163,7 @@ class ObserverC:
 class _Statement:
     """One parsed body line: ``kind`` is a key of :data:`_LINE_PATTERNS`."""
 
-    kind: str
+    kind: StatementKind
     fields: tuple[str, ...]
 
 

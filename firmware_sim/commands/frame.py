@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 from tflm_codegen.commands.helpers import choice_option, integer_option
 from tflm_codegen.errors import ConfigError
@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = ["add_subparser", "parse_frame_text"]
 
-_ACTIONS = ("encode", "decode")
+_ACTIONS: tuple[Literal["encode", "decode"], ...] = ("encode", "decode")
 _FRAME = re.compile(r"(?P<id>[0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#(?P<fd>#[0-9A-Fa-f])?"
                     r"(?P<data>(?:[0-9A-Fa-f]{2}\.?)*)")
 """A frame as ``cansend`` takes it (can-utils lib.c ``parse_canframe``; no remote frames)."""

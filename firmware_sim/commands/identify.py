@@ -43,7 +43,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import ProgressLine, check_yaml_output, choice_option
@@ -58,7 +58,7 @@ if TYPE_CHECKING:
 
 __all__ = ["add_subparser", "default_output"]
 
-_ENVELOPES = ("kept", "identified")
+_ENVELOPES: tuple[Literal["kept", "identified"], ...] = ("kept", "identified")
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
