@@ -37,12 +37,13 @@ corrects that mode so slowly that its estimate rings (``check`` warns).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from tflm_codegen.config.document import Config
-from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.config.observer import KalmanConfig, Route
 from tflm_codegen.design.discretize import DiscreteObserver, discretize_observer
 from tflm_codegen.design.kalman import kalman_gain, lyapunov_decrease
 from tflm_codegen.errors import DesignError
@@ -54,6 +55,7 @@ __all__ = [
     "UNDAMPED_RATIO",
     "Observability",
     "ObserverDesign",
+    "PSource",
     "check_sampling",
     "conventional_design",
     "design_observer",
@@ -61,6 +63,9 @@ __all__ = [
     "observability",
     "riccati_gain",
 ]
+
+PSource = Literal["riccati", "lyapunov", "none", "kalman"]
+"""Where a design's Lyapunov matrix P comes from (:class:`ObserverDesign`)."""
 
 UNDAMPED_RATIO = 0.02
 """Error modes with a damping ratio below this are reported as nearly undamped."""
@@ -181,7 +186,7 @@ class ObserverDesign:
     P : ndarray (nx, nx) or None
         Lyapunov matrix of eq. 18 (see module docstring for its source); None when an
         explicit K_e leaves A - K_e C_1 unstable.
-    P_source : str
+    P_source : PSource
         ``riccati``, ``lyapunov``, ``none`` or ``kalman``.
     observability : Observability
         Of (A, C) with both measurements.
@@ -192,7 +197,7 @@ class ObserverDesign:
         Paper's route: smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22
         holds), None without P. ``kalman``: :func:`.kalman.lyapunov_decrease`.
     discrete : DiscreteObserver
-    route : str
+    route : Route
         ``paper`` or ``kalman``.
     kalman : KalmanConfig or None
         The process-noise weights of a ``kalman`` design.
@@ -202,12 +207,12 @@ class ObserverDesign:
     K_e: np.ndarray
     K_p: np.ndarray
     P: np.ndarray | None
-    P_source: str
+    P_source: PSource
     observability: Observability
     error_eigenvalues: np.ndarray
     lyapunov_min_eig: float | None
     discrete: DiscreteObserver
-    route: str = "paper"
+    route: Route = "paper"
     kalman: KalmanConfig | None = None
 
     @property
@@ -273,6 +278,8 @@ def design_observer(config: Config, model: ModalModel | None = None,
     C = measurement_matrix(model)
     if obs_cfg.kalman is not None:
         return _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
+    P: np.ndarray | None
+    P_source: PSource
     if obs_cfg.riccati is not None:
         K_e, P = riccati_gain(model, np.array(obs_cfg.riccati.Q), obs_cfg.riccati.R)
         P_source = "riccati"
@@ -305,7 +312,7 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
     of the same noise model that measures the slider position only (the best observer
     that does not use the tip sensor).
     """
-    if design.route == "kalman":
+    if design.kalman is not None:               # the kalman route
         return _kalman_design(config, design.model, measurement_matrix(design.model),
                               design.kalman, slice(0, 1))
     return design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
@@ -314,7 +321,9 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
 def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: KalmanConfig,
                    measured: slice) -> ObserverDesign:
     T = config.observer.sample_time
-    gain = kalman_gain(model, C, kalman, config.observer.noise, T, measured)
+    noise = config.observer.noise
+    assert noise is not None, "the config requires observer.noise with kalman"
+    gain = kalman_gain(model, C, kalman, noise, T, measured)
     Phi = gain.A_d - gain.L @ C
     z = np.linalg.eigvals(Phi).astype(complex)
     s = np.log(z) / T

@@ -50,6 +50,7 @@ from tflm_codegen.firmware_sim.toolchain.programs import (
     folder_config_hash,
     run_host,
 )
+from tflm_codegen.firmware_sim.toolchain.scheduling import Scheduling
 from tflm_codegen.firmware_sim.toolchain.toolchain import ToolchainError
 
 __all__ = ["REPLAY_FILES", "ReplayError", "ReplayResult", "input_frames",
@@ -136,7 +137,7 @@ def _events(frames: list[can.Message], period_us: int) -> list[Event]:
     return events
 
 
-def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None = None,
+def replay_log(out: Path, path: Path, mode: Scheduling = "event", channel: str | None = None,
                any_config: bool = False) -> ReplayResult:
     """Replay the log ``path`` through the host build of the folder ``out``.
 
@@ -146,7 +147,7 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
         The generated folder the log was recorded with (``<hil DIR>/firmware``).
     path : Path
         The bus log.
-    mode : str
+    mode : Scheduling
         ``event`` or ``periodic`` (see the module doc).
     channel : str, optional
         Replay only the frames of this channel (as the log names it).
@@ -168,7 +169,9 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
     frames = input_frames(codec, Path(path), channel,
                           None if any_config else folder_config_hash(out))
     message = "Status" if mode == "event" else "Sensor"
-    period_us = int(codec.message(message).cycle_time) * 1000
+    period_ms = codec.message(message).cycle_time
+    assert period_ms is not None, "the layout gives the Status and Sensor frames a cycle time"
+    period_us = period_ms * 1000
     with tempfile.TemporaryDirectory(prefix="tflm-replay-") as tmp:
         events = write_events(Path(tmp) / "events.bin", _events(frames, period_us))
         try:
@@ -180,12 +183,12 @@ def replay_log(out: Path, path: Path, mode: str = "event", channel: str | None =
             raise ReplayError(f"{out}: the host CAN replay failed ({first}); a folder "
                               "written by tflm-codegen is allowed") from None
     t0 = frames[0].timestamp
-    channel = frames[0].channel or "vcan0"
+    log_channel = frames[0].channel or "vcan0"
     sent = []
     for t_us, msg in replay.sent:
         sent.append(can.Message(timestamp=t0 + t_us * 1e-6, arbitration_id=msg.arbitration_id,
                                 is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
-                                data=msg.data, channel=channel))
+                                data=msg.data, channel=log_channel))
     files = {"replay.log": _candump(sent), "estimates.csv": _estimates_csv(codec, sent)}
     return ReplayResult(len(frames), replay, sent, files)
 
