@@ -124,7 +124,7 @@ def load_config(path: str | PathLike[str]) -> Config:
     """
     from tflm_codegen.config.document import load_config as _load_config
 
-    return _load_config(path)
+    return _load_config(Path(path))
 
 
 def loads_config(text: str) -> Config:

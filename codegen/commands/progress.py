@@ -119,8 +119,10 @@ class Bar:
         if self._tqdm is not None:
             self._tqdm.set_postfix_str(status, refresh=False)
             self._tqdm.update(self._done - self._tqdm.n)
-        elif self._stream is not None and self._due(self._clock()):
-            self._write(self._plain(status))
+        elif self._stream is not None:
+            now = self._clock()
+            if self._due(now):
+                self._write(self._plain(status, now - self._start))
 
     @property
     def elapsed(self) -> float:
@@ -158,10 +160,10 @@ class Bar:
             self._last_line, self._last_tenth = now, tenth
         return due
 
-    def _plain(self, status: str) -> str:
+    def _plain(self, status: str, elapsed: float) -> str:
         from tqdm import tqdm
 
-        return tqdm.format_meter(self._done, self._total, self._last_line - self._start,
+        return tqdm.format_meter(self._done, self._total, elapsed,
                                  prefix=self._label, unit=self._unit,
                                  bar_format=_PLAIN_FORMAT, postfix=status or None)
 
