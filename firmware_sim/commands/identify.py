@@ -95,11 +95,13 @@ def default_output(config_path: Path) -> Path:
 
 def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.config.document import parse_config
-    from tflm_codegen.identify.identify import DEFAULT_FREE, FREE_PARAMETERS
 
     config_path = Path(args.config)
     raw = load_yaml(config_path)
     config = parse_config(raw)
+    # the fit's machinery (SciPy's signal and optimize) only once the config is valid
+    from tflm_codegen.identify.identify import DEFAULT_FREE, FREE_PARAMETERS
+
     if args.plan:
         from tflm_codegen.identify.plan import plan_text
 

@@ -91,11 +91,12 @@ def test_help_and_version_import_no_heavy_package(tmp_path) -> None:
         assert _imports(tmp_path, *argv) == (0, set()), argv
 
 
-@pytest.mark.parametrize("command", ["generate", "check", "tune", "report", "hil"])
-def test_a_refused_config_costs_no_design_machinery(tmp_path, command: str) -> None:
+@pytest.mark.parametrize("command", [["generate"], ["check"], ["tune"], ["report"], ["hil"],
+                                     ["identify", "bad.yaml", "run.log"]], ids=lambda c: c[0])
+def test_a_refused_config_costs_no_design_machinery(tmp_path, command: list[str]) -> None:
     """A config that does not parse is refused after the config reader (NumPy, YAML) alone:
     no SciPy, CasADi, Matplotlib, Dask or cantools."""
     (tmp_path / "bad.yaml").write_text("plant: [\n")
-    status, loaded = _imports(tmp_path, command, "bad.yaml")
+    status, loaded = _imports(tmp_path, *command[:1], "bad.yaml", *command[2:])
     assert status == 2
     assert loaded <= {"numpy"}, loaded
