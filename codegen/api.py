@@ -66,9 +66,6 @@ def __getattr__(name: str) -> Any:
         return getattr(importlib.import_module(_TYPES[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-_MAX_SEED = 2**32 - 1
-"""The largest ``tuning.seed``."""
-
 EXAMPLES = ("paper_table1", "paper_section4")
 """The shipped example configs (:func:`example_config`)."""
 
@@ -321,21 +318,18 @@ def tune(config: Config, seed: int | None = None, runs: int = 1, workers: int = 
         No candidate in the box gives a stable observer.
     """
     from tflm_codegen.sim.executor import InProcess, open_executor
-    from tflm_codegen.tuning.tune import prepare_fitness
+    from tflm_codegen.tuning.tune import prepare_fitness, run_seeds
     from tflm_codegen.tuning.tune import tune as _tune
 
     for key, value in (("runs", runs), ("workers", workers)):
         if value < 1:
             raise ConfigError(key, f"{value} is not positive", "a positive integer is allowed")
-    first = config.tuning.mpga.seed if seed is None else seed
-    if not 0 <= first <= first + runs - 1 <= _MAX_SEED:
-        raise ConfigError("seed", f"the seeds {first}..{first + runs - 1} leave the seed range",
-                          f"seeds 0..{_MAX_SEED} (as tuning.seed) are allowed")
+    seeds = run_seeds(config, seed, runs, "seed")
     executor = (InProcess() if config.tuning.scenarios is None
                 else open_executor(scheduler, workers))
     try:
         fitness = prepare_fitness(config, executor)
-        results = [_tune(config, seed=first + i, fitness=fitness) for i in range(runs)]
+        results = [_tune(config, seed=run_seed, fitness=fitness) for run_seed in seeds]
     finally:
         executor.close()
     return min(results, key=lambda r: r.J)

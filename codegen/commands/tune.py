@@ -54,7 +54,6 @@ from tflm_codegen.commands.helpers import (
 from tflm_codegen.commands.progress import Bar, Counter, stage
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.emit.output import check_output, write_files
-from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor, InProcess
 
 if TYPE_CHECKING:
@@ -64,7 +63,6 @@ if TYPE_CHECKING:
 __all__ = ["add_subparser", "default_output", "run_tuning"]
 
 MAX_RUNS = 100
-_MAX_SEED = 2**32 - 1
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -95,25 +93,22 @@ def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | Non
     Raises
     ------
     ConfigError
-        The seeds would exceed 2^32 - 1.
+        The seeds would leave 0..2^32 - 1.
     tflm_codegen.tuning.mpga.InfeasibleError
         No candidate in the box gives a stable observer.
     """
-    from tflm_codegen.tuning.tune import prepare_fitness, tune
+    from tflm_codegen.tuning.tune import prepare_fitness, run_seeds, tune
 
-    first = config.tuning.mpga.seed if seed is None else seed
-    if first + runs - 1 > _MAX_SEED:
-        raise ConfigError("--seed", f"{first} + {runs} runs exceeds the seed range",
-                          f"seeds up to {_MAX_SEED} are allowed")
+    seeds = run_seeds(config, seed, runs, "--seed")
     with Counter(stream, "tune: scenario set", "simulations") as simulated:
         fitness = prepare_fitness(config, executor, simulated)
     results = []
-    for i in range(runs):
-        bar = _GenerationProgress(stream, f"tune run {i + 1}/{runs} seed {first + i}",
+    for i, run_seed in enumerate(seeds):
+        bar = _GenerationProgress(stream, f"tune run {i + 1}/{runs} seed {run_seed}",
                                   config.tuning.mpga.max_generations,
                                   config.tuning.mpga.stall_generations)
         try:
-            result = tune(config, seed=first + i, fitness=fitness, progress=bar)
+            result = tune(config, seed=run_seed, fitness=fitness, progress=bar)
         except BaseException:
             bar.abort()
             raise
@@ -124,9 +119,10 @@ def run_tuning(config: Config, seed: int | None, runs: int, stream: TextIO | Non
 
 def _run(args: argparse.Namespace) -> int:
     from tflm_codegen.config.document import parse_config
+    from tflm_codegen.config.tuning import MAX_SEED
 
     config_path = Path(args.config)
-    seed = integer_option("--seed", args.seed, (0, _MAX_SEED)) if args.seed is not None else None
+    seed = integer_option("--seed", args.seed, (0, MAX_SEED)) if args.seed is not None else None
     runs = integer_option("--runs", args.runs, (1, MAX_RUNS))
     out = Path(args.out) if args.out is not None else default_output(config_path)
     plot = _plot_path(out)

@@ -21,9 +21,13 @@ from tflm_codegen.config.scenario import ScenarioConfig
 from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "OBJECTIVES",
-           "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "Aggregate", "MPGASettings",
-           "Objective", "ScenarioSetConfig", "Search", "TuningConfig", "parse_tuning"]
+__all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "MAX_SEED",
+           "OBJECTIVES", "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "Aggregate",
+           "MPGASettings", "Objective", "ScenarioSetConfig", "Search", "TuningConfig",
+           "parse_tuning"]
+
+MAX_SEED = 2**32 - 1
+"""The largest ``tuning.seed`` (and MPGA seed of any run)."""
 
 Objective = Literal["tip", "points"]
 """What the tuning scores (see :class:`TuningConfig`)."""
@@ -250,7 +254,7 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
         mutation_range=_parse_range(sec, "mutation_range", m.mutation_range, 0.0, 1.0),
         stall_generations=sec.integer("stall_generations", m.stall_generations, 1, 1000),
         max_generations=sec.integer("max_generations", m.max_generations, 1, 10000),
-        seed=sec.integer("seed", m.seed, 0, 2**32 - 1),
+        seed=sec.integer("seed", m.seed, 0, MAX_SEED),
     )
     return TuningConfig(lower=lower, upper=upper, final_time=final_time, mpga=mpga,
                         objective=objective, search=search, scenarios=scenarios,

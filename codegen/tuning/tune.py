@@ -28,7 +28,8 @@ from threadpoolctl import threadpool_limits
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig
-from tflm_codegen.config.tuning import Aggregate, MPGASettings, Objective, Search
+from tflm_codegen.config.tuning import MAX_SEED, Aggregate, MPGASettings, Objective, Search
+from tflm_codegen.errors import ConfigError
 from tflm_codegen.sim.executor import Executor
 from tflm_codegen.sim.scenario import simulate_truth
 from tflm_codegen.sim.scenario_set import expand, simulate_cases, stack
@@ -36,7 +37,7 @@ from tflm_codegen.tuning.fitness import Fitness
 from tflm_codegen.tuning.mpga import minimize
 
 __all__ = ["BOUND_MARGIN", "Fitness", "TuningResult", "mpga_settings", "prepare_fitness",
-           "single_threaded_blas", "spread", "tune"]
+           "run_seeds", "single_threaded_blas", "spread", "tune"]
 
 Progress = Callable[[int, float], None]
 
@@ -134,6 +135,22 @@ def mpga_settings(config: Config, seed: int | None = None) -> MPGASettings:
     """MPGA settings of ``config.tuning``; ``seed`` overrides ``tuning.seed``."""
     settings = config.tuning.mpga
     return settings if seed is None else replace(settings, seed=seed)
+
+
+def run_seeds(config: Config, seed: int | None, runs: int, option: str) -> range:
+    """The MPGA seeds of ``runs`` runs, counting up from ``seed`` (default ``tuning.seed``).
+
+    Raises
+    ------
+    ConfigError
+        Named ``option``: a seed of the runs outside 0..:data:`MAX_SEED`, the range of
+        ``tuning.seed`` (so that a config can repeat any run).
+    """
+    first = config.tuning.mpga.seed if seed is None else seed
+    if not 0 <= first <= first + runs - 1 <= MAX_SEED:
+        raise ConfigError(option, f"the seeds {first}..{first + runs - 1} leave the seed range",
+                          f"seeds 0..{MAX_SEED} (as tuning.seed) are allowed")
+    return range(first, first + runs)
 
 
 def prepare_fitness(config: Config, executor: Executor | None = None,
