@@ -53,7 +53,7 @@ from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import NY
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
-from tflm_codegen.emit.resources import template_dir
+from tflm_codegen.emit.render import render
 from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
 from tflm_codegen.firmware_sim.toolchain.float_error import state_error_bound
 from tflm_codegen.sim.scenario import simulate_truth
@@ -347,9 +347,9 @@ def write_dense(variant: Variant) -> Path:
         G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C)))
     (folder / "dense_estimate.c").write_text(_DENSE_ESTIMATE.substitute(
         H=_c_array(output_map(variant.design, points))))
-    main = (template_dir() / "ports" / "baremetal" / "replay.in.c").read_text()
-    (folder / "dense_replay_bm.c").write_text(Template(main).substitute(
-        name=DENSE, NAME=DENSE.upper(), generator="benchmarks/step_cost.py"))
+    (folder / "dense_replay_bm.c").write_text(render(
+        "ports/baremetal/replay.in.c",
+        {"name": DENSE, "NAME": DENSE.upper(), "generator": "benchmarks/step_cost.py"}))
     return folder
 
 

@@ -1,18 +1,18 @@
 """Emission of the firmware folder: design in, file texts out; :func:`generate` writes them.
 
 :func:`emit_files` is a pure function (no file is written there). One list (:data:`TEMPLATES`) maps
-each template of ``templates/`` to its output path; the render context is a plain dict of strings
-(:func:`render_context`), rendered with :class:`string.Template` (``${key}``; ``$$`` is a literal
-``$``). The observer step itself comes from :mod:`tflm_codegen.emit.casadi_step`, the CAN part from
-:mod:`tflm_codegen.emit.app_context`. Nothing depends on the date, the machine
-or absolute paths, so the same config gives byte-identical files.
+each template of ``templates/`` to its output path; the render context is a plain sorted dict
+(:func:`render_context`), rendered with Jinja2 (:func:`tflm_codegen.emit.render.render`:
+``${{ key }}``, loops over view-model objects, an unknown name is an error). The observer
+step itself comes from :mod:`tflm_codegen.emit.casadi_step`, the CAN part from
+:mod:`tflm_codegen.emit.app_context`. Nothing depends on the date, the machine or absolute
+paths, so the same config gives byte-identical files.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from string import Template
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import CASADI_VERSION, emit_observer
 from tflm_codegen.emit.misra import misra_md
 from tflm_codegen.emit.output import write_folder
+from tflm_codegen.emit.render import render
 from tflm_codegen.emit.resources import template_dir
 from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.report.design_report import build_report
@@ -177,8 +178,7 @@ def emit_files(config: Config, design: ObserverDesign,
         "MISRA.md": misra_md(config.name).encode(),
     }
     for template, target in TEMPLATES:
-        text = Template((root / template).read_text(encoding="utf-8")).substitute(context)
-        files[target.format(name=config.name)] = text.encode()
+        files[target.format(name=config.name)] = render(template, context).encode()
     files.update(codec_files(db, config.name, files[f"{config.name}_app.c"].decode()))
     for folder in _VERBATIM_DIRS:
         for path in sorted((root / folder).iterdir()):
