@@ -50,14 +50,18 @@ typedef struct {
 } ${{ name }}_app_input_t;
 
 static const ${{ name }}_app_rx_spec_t ${{ name }}_app_rx_specs[${{ NAME }}_APP_NRX] = {
-    ${{ rx_table }}
+{% for f in rx_frames %}
+    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}, ${{ NAME }}_APP_KIND_${{ f.kind }}}${{ "," if not loop.last else "" }}
+{% endfor %}
 };
 
 uint8_t ${{ name }}_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len)
 {
     /* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
     static const uint8_t table[256] = {
-        ${{ crc_table }}
+{% for row in crc_table|batch(8) %}
+        ${{ row|join(", ") }}${{ "," if not loop.last else "" }}
+{% endfor %}
     };
     uint8_t crc = 0xFFu;
     uint8_t i;
@@ -109,7 +113,24 @@ static void ${{ name }}_app_fault(${{ name }}_app_t *app, ${{ name }}_app_cause_
 
 /* ------------------------------------------------------------------ receive side (rx) */
 
-${{ decode_functions }}
+{% for f in decoded_frames %}
+/* ${{ f.name }}: ${{ f.signals|join(", ", attribute="name") }}. */
+static bool ${{ name }}_app_decode_${{ f.c_name }}(const ${{ name }}_frame_t *frame,
+    ${{ name }}_app_input_t *in)
+{
+    struct ${{ name }}_can_${{ f.c_name }}_t m;
+    (void)${{ name }}_can_${{ f.c_name }}_unpack(&m, frame->data, frame->len);
+{% for s in f.signals %}
+    in->${{ s.field }} = ${{ name }}_can_${{ f.c_name }}_${{ s.c_name }}_decode(m.${{ s.c_name }});
+{% endfor %}
+    in->has_sensor = ${{ "true" if f.has_sensor else "false" }};
+    in->has_force = ${{ "true" if f.has_force else "false" }};
+{% for s in f.signals %}
+    ${{ "return" if loop.first else "       &&" }} ${{ name }}_can_${{ f.c_name }}_${{ s.c_name }}_is_in_range(m.${{ s.c_name }})${{ ";" if loop.last else "" }}
+{% endfor %}
+}
+
+{% endfor %}
 static bool ${{ name }}_app_decode_command(const ${{ name }}_frame_t *frame, ${{ name }}_app_input_t *in)
 {
     struct ${{ name }}_can_command_t m;
@@ -153,7 +174,12 @@ static ${{ name }}_app_rx_t ${{ name }}_app_check(const ${{ name }}_app_rx_spec_
         result = ${{ NAME }}_APP_RX_BAD_CRC;
     } else {
         switch (spec->kind) {
-${{ decode_cases }}        case ${{ NAME }}_APP_KIND_COMMAND:
+{% for f in decoded_frames %}
+        case ${{ NAME }}_APP_KIND_${{ f.kind }}:
+            in_range = ${{ name }}_app_decode_${{ f.c_name }}(frame, in);
+            break;
+{% endfor %}
+        case ${{ NAME }}_APP_KIND_COMMAND:
         default:
             in_range = ${{ name }}_app_decode_command(frame, in);
             break;
@@ -386,7 +412,9 @@ ${{ name }}_app_rx_t ${{ name }}_app_rx(${{ name }}_app_t *app, const ${{ name }
 static bool ${{ name }}_app_transmit(${{ name }}_app_t *app, uint8_t index, ${{ name }}_frame_t *frame)
 {
     static const ${{ name }}_app_tx_spec_t specs[${{ NAME }}_APP_NTX] = {
-        ${{ tx_table }}
+{% for f in tx_frames %}
+        {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}}  /* ${{ f.name }} */${{ "," if not loop.last else "" }}
+{% endfor %}
     };
     const ${{ name }}_app_tx_spec_t *spec = &specs[index];
     bool sent;
@@ -401,12 +429,34 @@ static bool ${{ name }}_app_transmit(${{ name }}_app_t *app, uint8_t index, ${{ 
     return sent;
 }
 
-${{ send_functions }}
+{% for f in estimate_frames %}
+static void ${{ name }}_app_send_${{ f.c_name }}(${{ name }}_app_t *app, uint8_t counter,
+    const ${{ name }}_estimate_t *e${{ ", " ~ name ~ "_app_step_t step" if f.has_step else "" }})
+{
+    struct ${{ name }}_can_${{ f.c_name }}_t m;
+    ${{ name }}_frame_t frame;
+    m.${{ f.crc }} = 0u;
+    m.${{ f.counter }} = counter;
+{% for s in f.signals %}
+{% if s.estimate is none %}
+    m.${{ s.c_name }} = (uint8_t)step;
+{% else %}
+    m.${{ s.c_name }} = ${{ name }}_can_${{ f.c_name }}_${{ s.c_name }}_encode(e->${{ s.estimate }});
+{% endif %}
+{% endfor %}
+    (void)${{ name }}_can_${{ f.c_name }}_pack(frame.data, &m, sizeof frame.data);
+    (void)${{ name }}_app_transmit(app, ${{ f.index }}u, &frame);
+}
+
+{% endfor %}
 /* The estimate frames of one step: their alive counter is the answered sample's. */
 static void ${{ name }}_app_send_estimates(${{ name }}_app_t *app, uint8_t counter,
                                        const ${{ name }}_estimate_t *e, ${{ name }}_app_step_t step)
 {
-${{ send_calls }}}
+{% for f in estimate_frames %}
+    ${{ name }}_app_send_${{ f.c_name }}(app, counter, e${{ ", step" if f.has_step else "" }});
+{% endfor %}
+}
 
 static void ${{ name }}_app_send_status(${{ name }}_app_t *app, uint32_t now_us)
 {

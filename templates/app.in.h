@@ -4,8 +4,8 @@
  * The frame layout is ${{ name }}.dbc; the codecs (${{ name }}_can.c) are generated from it by
  * cantools; the port hooks are in ${{ name }}_port.h.
  *
- * Received: ${{ rx_frame_list }}.
- * Sent:     ${{ tx_frame_list }}.
+ * Received: {% for f in rx_frames %}${{ f.name }} ${{ f.id_hex }}${{ ", " if not loop.last else "" }}{% endfor %}.
+ * Sent:     {% for f in tx_frames %}${{ f.name }} ${{ f.id_hex }}${{ ", " if not loop.last else "" }}{% endfor %}.
  *
  * Every received frame is validated in this order; the first failure rejects it and is
  * counted in rx_count[reason]; a rejected frame never reaches the observer:
@@ -133,7 +133,7 @@ typedef enum {
     ${{ NAME }}_APP_PERIODIC = 2
 } ${{ name }}_app_mode_t;
 
-/* Reason of the current DEGRADED or FAULT state (Status Cause): ${{ cause_list }}. */
+/* Reason of the current DEGRADED or FAULT state (Status Cause): {% for value, cause in causes %}${{ value }} ${{ cause }}${{ ", " if not loop.last else "" }}{% endfor %}. */
 typedef enum {
     ${{ NAME }}_APP_CAUSE_NONE = 0,
     ${{ NAME }}_APP_CAUSE_TIMEOUT = 1,

@@ -14,7 +14,9 @@ const float ${{ name }}_points[${{ NAME }}_NPOINTS] = {${{ points_literals }}};
 void ${{ name }}_init(${{ name }}_state_t *s, float slider_pos0)
 {
     s->xhat[0] = slider_pos0;
-${{ init_zeros }}
+{% for i in zeroed_states %}
+    s->xhat[${{ i }}] = 0.0f;
+{% endfor %}
 }
 
 void ${{ name }}_step(${{ name }}_state_t *s, float force, float slider_pos, float tip_deflection)
@@ -37,5 +39,7 @@ void ${{ name }}_estimate(const ${{ name }}_state_t *s, ${{ name }}_estimate_t *
     e->slider_pos = out[0];
     e->slider_vel = out[1];
     e->tip_deflection = out[2];
-${{ copy_deflections }}
+{% for point, output in deflection_outputs %}
+    e->deflection[${{ point }}] = out[${{ output }}];
+{% endfor %}
 }

@@ -1,8 +1,9 @@
 """The CAN application's template context, and the CAN part of the output folder.
 
-:func:`app_context` is the view-model of ``templates/app.in.{h,c}``: identifiers, lengths,
-data IDs and the per-frame C fragments (unpack, range check and assignment of each received
-frame, clamp and encode of each estimate frame) as plain strings. Like the codecs
+:func:`app_context` is the view-model of ``templates/app.in.{h,c}`` and the CAN ports, data and
+no C code: frames as :class:`RxFrame`/:class:`TxFrame` (identifiers, flags and data IDs as C
+literals, the signals the application decodes or encodes), the templates loop over them to
+write the rx/tx tables, the decode and send functions. Like the codecs
 (:mod:`tflm_codegen.emit.can_codecs`) it reads the layout from the DBC as parsed back,
 never from the config.
 """
@@ -33,20 +34,23 @@ from tflm_codegen.emit.can_codecs import (
     used_codec_identifiers,
 )
 
-__all__ = ["app_context", "can_files", "codec_files"]
+__all__ = ["Frame", "RxFrame", "RxSignal", "TxFrame", "TxSignal", "app_context", "can_files",
+           "codec_files"]
 
 
 _RX_FIELDS = {"SliderPosition": "slider_pos", "TipDeflection": "tip_deflection",
               "Force": "force"}
 """Received signal -> ``<name>_app_t`` member that holds its latest valid value."""
 
-_TX_FIELDS = {f"{ESTIMATE_PREFIX}SliderPosition": "e->slider_pos",
-              f"{ESTIMATE_PREFIX}SliderVelocity": "e->slider_vel",
-              f"{ESTIMATE_PREFIX}TipDeflection": "e->tip_deflection"}
-"""Estimate signal -> ``<name>_estimate_t`` expression (``EstDeflection<k>``:
-deflection[k-1])."""
+_TX_FIELDS = {f"{ESTIMATE_PREFIX}SliderPosition": "slider_pos",
+              f"{ESTIMATE_PREFIX}SliderVelocity": "slider_vel",
+              f"{ESTIMATE_PREFIX}TipDeflection": "tip_deflection"}
+"""Estimate signal -> ``<name>_estimate_t`` member (``EstDeflection<k>``: deflection[k-1])."""
 
 _DEFLECTION = f"{ESTIMATE_PREFIX}Deflection"
+
+_RX_KINDS = {"Command": "COMMAND", "Sensor": "SENSOR", "ForceCommand": "FORCE"}
+"""Received frames in the order of the rx specs -> ``<NAME>_APP_KIND_<kind>``."""
 
 QUEUE_LEN = 32
 """Sensor samples the mailbox holds between two takes (and the task between two uses): a
@@ -60,93 +64,133 @@ arrived (one period of grace for jitter up to ±T/2), then every further period.
 
 
 @dataclass(frozen=True)
-class _Frame:
-    """View of one DBC message for the templates."""
+class RxSignal:
+    """A received signal the application decodes (``<name>_app_input_t`` member ``field``)."""
 
-    message: Message
+    name: str
+    """DBC name, e.g. ``SliderPosition``."""
     c_name: str
-    NAME: str
+    """Its member of the cantools struct (snake case), e.g. ``slider_position``."""
+    field: str
+    """``<name>_app_input_t`` member that takes its decoded value, e.g. ``slider_pos``."""
+
+
+@dataclass(frozen=True)
+class TxSignal:
+    """A sent signal of an estimate frame: an estimate, or the step kind."""
+
+    c_name: str
+    """Its member of the cantools struct (snake case)."""
+    estimate: str | None
+    """``<name>_estimate_t`` member it encodes (``deflection[0]``), None for the step kind."""
+
+
+@dataclass(frozen=True)
+class Frame:
+    """View of one DBC message for the templates: identifiers as C literals, no C code."""
+
+    name: str
+    """DBC name, e.g. ``Sensor``."""
+    c_name: str
+    """Snake case, as in the codec identifiers ``<name>_can_<c_name>_*``."""
+    id_hex: str
+    """Frame identifier in hex without suffix (comments), e.g. ``0x100``."""
+    flags: str
+    """C constant expression of its format flags, e.g. ``TFLM_FRAME_FD`` or ``0u``."""
+    length: int
+    """Payload bytes."""
+    data_id: str
+    """E2E data ID as a C literal, e.g. ``0x0100u``."""
+
+
+@dataclass(frozen=True)
+class RxFrame(Frame):
+    """A received frame: its kind and the signals the application decodes."""
+
+    kind: str
+    """``COMMAND``, ``SENSOR`` or ``FORCE`` (``<NAME>_APP_KIND_<kind>``)."""
+    signals: tuple[RxSignal, ...]
+    """The decoded signals, in DBC order."""
 
     @property
-    def flags(self) -> str:
-        parts = [f"{self.NAME}_FRAME_EXTENDED" if self.message.is_extended_frame else "",
-                 f"{self.NAME}_FRAME_FD" if self.message.is_fd else ""]
-        return " | ".join(p for p in parts if p) or "0u"
+    def has_sensor(self) -> bool:
+        """Whether the frame carries the sensor sample (its slider position)."""
+        return any(s.name == "SliderPosition" for s in self.signals)
 
     @property
-    def data_id(self) -> int:
-        return message_attribute(self.message, "E2EDataID")
+    def has_force(self) -> bool:
+        """Whether the frame carries the force command."""
+        return any(s.name == "Force" for s in self.signals)
 
 
-def _frames(db: Database, name: str) -> dict[str, _Frame]:
-    for message in db.messages:
-        crc = message.get_signal_by_name(crc_signal(message.name))
-        counter = message.get_signal_by_name(counter_signal(message.name))
-        if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
-                raise CantoolsOutputError(f"{message.name}: its CRC must be bits 0..7 and its "
-                                      "counter bits 8..11 (tflm_codegen.can.e2e)")
-    return {m.name: _Frame(m, camel_to_snake_case(m.name), name.upper()) for m in db.messages}
+@dataclass(frozen=True)
+class TxFrame(Frame):
+    """A sent frame: its place in the tx specs and, for an estimate frame, its signals."""
+
+    index: int
+    """Its index in the tx specs."""
+    crc: str
+    """Cantools struct member of its CRC signal."""
+    counter: str
+    """Cantools struct member of its alive-counter signal."""
+    signals: tuple[TxSignal, ...]
+    """An estimate frame's signals besides CRC and counter, in DBC order (Status: none)."""
+
+    @property
+    def has_step(self) -> bool:
+        """Whether the frame carries the step kind (``EstStep``)."""
+        return any(s.estimate is None for s in self.signals)
 
 
-def _decode_function(frame: _Frame, name: str) -> str:
-    """``<name>_app_decode_<frame>``: unpack, decode and range-check the received signals."""
-    db = f"{name}_can_{frame.c_name}"
-    signals = [s for s in frame.message.signals if s.name in _RX_FIELDS]
-    checks = "\n           && ".join(
-        f"{db}_{camel_to_snake_case(s.name)}_is_in_range(m.{camel_to_snake_case(s.name)})"
-        for s in signals)
-    stores = "".join(f"    in->{_RX_FIELDS[s.name]} = {db}_{camel_to_snake_case(s.name)}"
-                     f"_decode(m.{camel_to_snake_case(s.name)});\n" for s in signals)
-    names = {s.name for s in signals}
-    flags = (f"    in->has_sensor = {'true' if 'SliderPosition' in names else 'false'};\n"
-             f"    in->has_force = {'true' if 'Force' in names else 'false'};\n")
-    return (f"/* {frame.message.name}: {', '.join(s.name for s in signals)}. */\n"
-            f"static bool {name}_app_decode_{frame.c_name}(const {name}_frame_t *frame,\n"
-            f"    {name}_app_input_t *in)\n{{\n"
-            f"    struct {db}_t m;\n"
-            f"    (void){db}_unpack(&m, frame->data, frame->len);\n"
-            f"{stores}{flags}    return {checks};\n}}\n")
+def _frame_fields(message: Message, NAME: str) -> tuple[str, str, str, str, int, str]:
+    """The :class:`Frame` fields of ``message``, in order (its E2E bits checked)."""
+    crc = message.get_signal_by_name(crc_signal(message.name))
+    counter = message.get_signal_by_name(counter_signal(message.name))
+    if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
+        raise CantoolsOutputError(f"{message.name}: its CRC must be bits 0..7 and its "
+                                  "counter bits 8..11 (tflm_codegen.can.e2e)")
+    flags = [f"{NAME}_FRAME_EXTENDED" if message.is_extended_frame else "",
+             f"{NAME}_FRAME_FD" if message.is_fd else ""]
+    return (message.name, camel_to_snake_case(message.name), f"0x{message.frame_id:X}",
+            " | ".join(filter(None, flags)) or "0u", message.length,
+            f"0x{message_attribute(message, 'E2EDataID'):04X}u")
 
 
-def _tx_expression(signal_name: str) -> str:
+def _rx_frame(message: Message, NAME: str) -> RxFrame:
+    signals = tuple(RxSignal(s.name, camel_to_snake_case(s.name), _RX_FIELDS[s.name])
+                    for s in message.signals if s.name in _RX_FIELDS)
+    return RxFrame(*_frame_fields(message, NAME), kind=_RX_KINDS[message.name], signals=signals)
+
+
+def _estimate_member(signal_name: str) -> str | None:
+    """``<name>_estimate_t`` member of an estimate signal (None: the step kind)."""
+    if signal_name == STEP_SIGNAL:
+        return None
     if signal_name.startswith(_DEFLECTION):
-        return f"e->deflection[{int(signal_name[len(_DEFLECTION):]) - 1}]"
+        return f"deflection[{int(signal_name[len(_DEFLECTION):]) - 1}]"
     return _TX_FIELDS[signal_name]
 
 
-def _has_step(frame: _Frame) -> bool:
-    return any(s.name == STEP_SIGNAL for s in frame.message.signals)
+def _tx_frame(message: Message, NAME: str, index: int) -> TxFrame:
+    crc, counter = crc_signal(message.name), counter_signal(message.name)
+    estimate = message.name.startswith("Estimate")   # Status: the app encodes it itself
+    signals = tuple(TxSignal(camel_to_snake_case(s.name), _estimate_member(s.name))
+                    for s in message.signals if estimate and s.name not in (crc, counter))
+    return TxFrame(*_frame_fields(message, NAME), index=index, crc=camel_to_snake_case(crc),
+                   counter=camel_to_snake_case(counter), signals=signals)
 
 
-def _send_function(frame: _Frame, index: int, name: str) -> str:
-    """``<name>_app_send_<frame>``: encode each estimate (saturating into its DBC range), the
-    answered sample's counter (and the step kind in the frame that carries it), send."""
-    db = f"{name}_can_{frame.c_name}"
-    m = frame.message
-    crc, counter = crc_signal(m.name), counter_signal(m.name)
-    lines = [f"    m.{camel_to_snake_case(s.name)} = (uint8_t)step;\n" if s.name == STEP_SIGNAL
-             else f"    m.{camel_to_snake_case(s.name)} = {db}_{camel_to_snake_case(s.name)}"
-                  f"_encode({_tx_expression(s.name)});\n"
-             for s in m.signals if s.name not in (crc, counter)]
-    step = f", {name}_app_step_t step" if _has_step(frame) else ""
-    return (f"static void {name}_app_send_{frame.c_name}({name}_app_t *app, uint8_t counter,\n"
-            f"    const {name}_estimate_t *e{step})\n{{\n"
-            f"    struct {db}_t m;\n    {name}_frame_t frame;\n"
-            f"    m.{camel_to_snake_case(crc)} = 0u;\n"
-            f"    m.{camel_to_snake_case(counter)} = counter;\n"
-            + "".join(lines) +
-            f"    (void){db}_pack(frame.data, &m, sizeof frame.data);\n"
-            f"    (void){name}_app_transmit(app, {index}u, &frame);\n}}\n")
+def _frames(db: Database, NAME: str) -> tuple[list[RxFrame], list[TxFrame]]:
+    """(received frames in the order of the rx specs, sent frames: estimates then Status)."""
+    messages = {m.name: m for m in db.messages}
+    rx = [_rx_frame(messages[n], NAME) for n in _RX_KINDS if n in messages]
+    sent = [m for n, m in messages.items() if n.startswith("Estimate")] + [messages["Status"]]
+    return rx, [_tx_frame(m, NAME, i) for i, m in enumerate(sent)]
 
 
-def _crc_table() -> str:
-    values = [f"0x{v:02X}u" for v in crc8_table()]
-    rows = [", ".join(values[i:i + 8]) for i in range(0, 256, 8)]
-    return ",\n        ".join(rows)
-
-
-def app_context(db: Database, config: Config) -> dict[str, str]:
-    """Strings substituted into ``app.in.h``, ``app.in.c``, ``port.in.h`` and the ports.
+def app_context(db: Database, config: Config) -> dict[str, object]:
+    """Values and view-model objects of ``app.in.h``, ``app.in.c``, ``port.in.h`` and the
+    ports.
 
     Parameters
     ----------
@@ -157,76 +201,54 @@ def app_context(db: Database, config: Config) -> dict[str, str]:
 
     Returns
     -------
-    dict of str to str
-        Sorted by key.
+    dict of str to object
+        Sorted by key: strings and integers, ``rx_frames``/``decoded_frames`` (the received
+        frames, those besides Command; :class:`RxFrame`), ``tx_frames``/``estimate_frames``
+        (the sent frames, those besides Status; :class:`TxFrame`), ``crc_table`` (C
+        literals), ``causes`` ((value, name) pairs of the Status Cause).
     """
     name, NAME = config.name, config.name.upper()
-    frames = _frames(db, name)
-    rx = [frames[n] for n in ("Command", "Sensor", "ForceCommand") if n in frames]
-    estimates = [f for n, f in frames.items() if n.startswith("Estimate")]
-    status = frames["Status"]
-    kinds = {"Command": f"{NAME}_APP_KIND_COMMAND", "Sensor": f"{NAME}_APP_KIND_SENSOR",
-             "ForceCommand": f"{NAME}_APP_KIND_FORCE"}
-    tx_table = ",\n        ".join(
-        f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u}}"
-        f"  /* {f.message.name} */" for f in [*estimates, status])
-    rx_table = ",\n    ".join(
-        f"{{0x{f.message.frame_id:X}u, {f.flags}, {f.message.length}u, 0x{f.data_id:04X}u, "
-        f"{kinds[f.message.name]}}}" for f in rx)
-    decode_cases = "".join(
-        f"        case {kinds[f.message.name]}:\n"
-        f"            in_range = {name}_app_decode_{f.c_name}(frame, in);\n"
-        f"            break;\n"
-        for f in rx if f.message.name != "Command")
+    rx, tx = _frames(db, NAME)
     fd = any(m.is_fd for m in db.messages)
-    sensor = frames["Sensor"].message
+    sensor = db.get_message_by_name("Sensor")
     max_delta = message_attribute(sensor, "E2EMaxDeltaCounter")
-    status_period = status.message.cycle_time
+    status_period = db.get_message_by_name("Status").cycle_time
     assert status_period is not None, "the layout gives the Status frame a cycle time (ms)"
-    can = config.can
-    context = {
+    sample_period_us = round(config.observer.sample_time * 1e6)
+    fault = config.can.fault
+    context: dict[str, object] = {
         "name": name,
         "NAME": NAME,
-        "frame_max_len": "64" if fd else "8",
+        "fd": fd,
+        "frame_max_len": 64 if fd else 8,
         "bus": "CAN FD" if fd else "classic CAN",
-        "nrx": str(len(rx)),
-        "ntx": str(len(estimates) + 1),
-        "status_index": str(len(estimates)),
-        "rx_table": rx_table,
-        "tx_table": tx_table,
-        "tx_id_list": ", ".join(f"0x{f.message.frame_id:X}u" for f in [*estimates, status]),
-        "tx_data_id_list": ", ".join(f"0x{f.data_id:04X}u" for f in [*estimates, status]),
-        "rx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}" for f in rx),
-        "tx_frame_list": ", ".join(f"{f.message.name} 0x{f.message.frame_id:X}"
-                                   for f in [*estimates, status]),
-        "decode_functions": "\n".join(_decode_function(f, name) for f in rx
-                                      if f.message.name != "Command"),
-        "decode_cases": decode_cases,
-        "send_functions": "\n".join(_send_function(f, i, name)
-                                    for i, f in enumerate(estimates)),
-        "send_calls": "".join(f"    {name}_app_send_{f.c_name}(app, counter, e"
-                              f"{', step' if _has_step(f) else ''});\n" for f in estimates),
-        "status_pages": str(len(STATUS_PAGES)),
-        "crc_table": _crc_table(),
+        "nrx": len(rx),
+        "ntx": len(tx),
+        "status_index": len(tx) - 1,
+        "rx_frames": rx,
+        "decoded_frames": [f for f in rx if f.kind != "COMMAND"],
+        "tx_frames": tx,
+        "estimate_frames": tx[:-1],
+        "status_pages": len(STATUS_PAGES),
+        "crc_table": [f"0x{v:02X}u" for v in crc8_table()],
         "config_hash32": f"0x{config.config_hash[:8].upper()}u",
-        "timeout_us": str(message_attribute(sensor, "GenMsgTimeoutTime") * 1000),
-        "max_counter_delta": str(max_delta),
-        "max_gap": str(max_delta - 1),
-        "late_window": str(late_window(max_delta)),
-        "queue_len": str(QUEUE_LEN),
-        "deadline_us": str(DEADLINE_SAMPLES * round(config.observer.sample_time * 1e6)),
-        "status_period_us": str(status_period * 1000),
-        "sample_period_us": str(round(config.observer.sample_time * 1e6)),
-        "innovation_slider": format_float32(can.fault.innovation_slider_position),
-        "innovation_tip": format_float32(can.fault.innovation_tip_deflection),
-        "fault_samples": str(can.fault.samples),
-        "fd_note": ", CAN FD data phase and bit-rate switch" if fd else "",
-        "cause_list": ", ".join(f"{k} {v}" for k, v in CAUSE_CHOICES.items()),
+        "timeout_us": message_attribute(sensor, "GenMsgTimeoutTime") * 1000,
+        "max_counter_delta": max_delta,
+        "max_gap": max_delta - 1,
+        "late_window": late_window(max_delta),
+        "queue_len": QUEUE_LEN,
+        "deadline_us": DEADLINE_SAMPLES * sample_period_us,
+        "status_period_us": status_period * 1000,
+        "sample_period_us": sample_period_us,
+        "innovation_slider": format_float32(fault.innovation_slider_position),
+        "innovation_tip": format_float32(fault.innovation_tip_deflection),
+        "fault_samples": fault.samples,
+        "causes": list(CAUSE_CHOICES.items()),
     }
     return dict(sorted(context.items()))
 
 
-def can_files(config: Config) -> tuple[Database, dict[str, bytes], dict[str, str]]:
+def can_files(config: Config) -> tuple[Database, dict[str, bytes], dict[str, object]]:
     """The CAN map of the output folder and the template context of the application.
 
     Parameters
@@ -240,7 +262,7 @@ def can_files(config: Config) -> tuple[Database, dict[str, bytes], dict[str, str
         ``<name>.dbc`` as parsed back (the codecs, :func:`codec_files`, read it).
     files : dict of str to bytes
         ``<name>.dbc``.
-    context : dict of str to str
+    context : dict of str to object
         :func:`app_context` of the DBC as parsed back.
     """
     layout = frame_layout(config.can, config.observer.points, config.observer.sample_time)

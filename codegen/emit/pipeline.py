@@ -54,6 +54,10 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
 
+_FIRST_DEFLECTION_OUTPUT = 3
+"""Index of the first point deflection in the CasADi output (after slider_pos, slider_vel,
+tip_deflection; :mod:`tflm_codegen.emit.casadi_step`)."""
+
 _VERBATIM_DIRS = ("ports/baremetal", "ports/pil")
 """Folders whose non-template files are copied unchanged (the bare-metal and PIL runtimes)."""
 
@@ -112,11 +116,17 @@ def _error_bar_text(config: Config, design: ObserverDesign) -> str:
         " * The bars hold no model error (an arm off the nominal plant, friction)."))
 
 
-def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
-    """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
+def render_context(config: Config, design: ObserverDesign) -> dict[str, object]:
+    """Values the templates name (sorted keys; see :data:`TEMPLATES`).
+
+    Strings, and the lists ``observer.in.c`` loops over: ``zeroed_states`` (the state
+    indices ``<name>_init`` zeroes) and ``deflection_outputs`` ((point, output) index pairs
+    ``<name>_estimate`` copies). :func:`tflm_codegen.emit.app_context.app_context` adds the
+    CAN application's.
+    """
     name = config.name
     bound = design_bound(config, design)
-    context = {
+    context: dict[str, object] = {
         "name": name,
         "NAME": name.upper(),
         "guard": f"{name.upper()}_H",
@@ -139,10 +149,9 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "points": _vector(np.array(config.observer.points)),
         "points_literals": ", ".join(format_float32(x) for x in config.observer.points),
         "nx": str(design.model.state_dim),
-        "init_zeros": "\n".join(f"    s->xhat[{i}] = 0.0f;"
-                                for i in range(1, design.model.state_dim)),
-        "copy_deflections": "\n".join(f"    e->deflection[{i}] = out[{3 + i}];"
-                                      for i in range(len(config.observer.points))),
+        "zeroed_states": list(range(1, design.model.state_dim)),
+        "deflection_outputs": [(i, _FIRST_DEFLECTION_OUTPUT + i)
+                               for i in range(len(config.observer.points))],
         "npoints": str(len(config.observer.points)),
         "bound_force": f"{bound.inputs[0]:g}",
         "bound_z": f"{bound.inputs[1]:g}",

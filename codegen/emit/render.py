@@ -71,24 +71,27 @@ def render(template: str, context: Mapping[str, Any]) -> str:
         Jinja2; the message names the template, its line and the missing name.
     """
     try:
-        return environment().get_template(template).render(context)
-    except jinja2.UndefinedError as error:
-        line = _template_line(error, template)
-        raise TemplateError(f"template {template}{line}: {error.message}") from error
+        compiled = environment().get_template(template)
     except jinja2.TemplateSyntaxError as error:
         raise TemplateError(f"template {template}, line {error.lineno}: "
                             f"{error.message}") from error
+    try:
+        return compiled.render(context)
+    except jinja2.UndefinedError as error:
+        line = _template_line(error, compiled.filename)
+        raise TemplateError(f"template {template}{line}: {error.message}") from error
 
 
-def _template_line(error: BaseException, template: str) -> str:
-    """``", line N"`` of the innermost traceback frame that runs ``template``, or ``""``."""
+def _template_line(error: BaseException, filename: str | None) -> str:
+    """``", line N"`` of the innermost traceback entry in the template file, or ``""``.
+
+    Jinja2 rewrites a rendering error's traceback so that the template's entries carry
+    its file name and line.
+    """
     traceback = error.__traceback__
     line = ""
     while traceback is not None:
-        frame = traceback.tb_frame
-        if frame.f_globals.get("__jinja_template__") is not None:
-            debug = frame.f_globals["__jinja_template__"]
-            if debug.name == template:
-                line = f", line {debug.get_corresponding_lineno(traceback.tb_lineno)}"
+        if filename is not None and traceback.tb_frame.f_code.co_filename == filename:
+            line = f", line {traceback.tb_lineno}"
         traceback = traceback.tb_next
     return line

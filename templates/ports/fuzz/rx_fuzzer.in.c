@@ -37,11 +37,13 @@ typedef struct {
 enum { ${{ NAME }}_APP_KIND_COMMAND = 0, ${{ NAME }}_APP_KIND_SENSOR = 1, ${{ NAME }}_APP_KIND_FORCE = 2 };
 
 static const fuzz_rx_spec_t fuzz_rx_specs[${{ NAME }}_APP_NRX] = {
-    ${{ rx_table }}
+{% for f in rx_frames %}
+    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}, ${{ NAME }}_APP_KIND_${{ f.kind }}}${{ "," if not loop.last else "" }}
+{% endfor %}
 };
 
-static const uint32_t fuzz_tx_ids[${{ NAME }}_APP_NTX] = {${{ tx_id_list }}};
-static const uint16_t fuzz_tx_data_ids[${{ NAME }}_APP_NTX] = {${{ tx_data_id_list }}};
+static const uint32_t fuzz_tx_ids[${{ NAME }}_APP_NTX] = {${{ tx_frames|map(attribute="id_hex")|join("u, ") }}u};
+static const uint16_t fuzz_tx_data_ids[${{ NAME }}_APP_NTX] = {${{ tx_frames|join(", ", attribute="data_id") }}};
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

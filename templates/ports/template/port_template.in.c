@@ -59,8 +59,8 @@ static uint32_t ${{ name }}_port_hw_now_us(void)
     return 0u;
 }
 
-/* TODO: set up the CAN controller (bit timing${{ fd_note }}, acceptance filters for
- * ${{ rx_frame_list }}), enable its RX interrupt, and start the sample timer. */
+/* TODO: set up the CAN controller (bit timing{% if fd %}, CAN FD data phase and bit-rate switch{% endif %}, acceptance filters for
+ * {% for f in rx_frames %}${{ f.name }} ${{ f.id_hex }}${{ ", " if not loop.last else "" }}{% endfor %}), enable its RX interrupt, and start the sample timer. */
 static void ${{ name }}_port_hw_start(void)
 {
 }
