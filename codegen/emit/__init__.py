@@ -2,6 +2,7 @@
 
 :mod:`~.pipeline` (config to folder: :func:`~.pipeline.generate`), :mod:`~.casadi_step`
 (the observer step through CasADi), :mod:`~.can_codecs` and :mod:`~.app_context` (the CAN
-C), :mod:`~.c_literals` (float32 literals), :mod:`~.resources` (the templates) and
+codecs and the view-model of the CAN application), :mod:`~.render` (the Jinja2 templates),
+:mod:`~.c_literals` (float32 literals), :mod:`~.resources` (where the templates live) and
 :mod:`~.output` (the atomic writer).
 """
