@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from tflm_codegen.config.document import Config
+from tflm_codegen.design.observer import ObserverDesign
 from tflm_codegen.emit import pipeline
 from tflm_codegen.emit.render import TemplateError, environment, render
 from tflm_codegen.emit.resources import template_dir
@@ -19,8 +21,8 @@ def test_a_name_missing_from_the_context_fails_generation_and_writes_nothing(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     full = pipeline.render_context
 
-    def without_nx(*args: object) -> dict[str, object]:
-        context = full(*args)  # type: ignore[arg-type]
+    def without_nx(config: Config, design: ObserverDesign) -> dict[str, object]:
+        context = full(config, design)
         del context["nx"]
         return context
 
