@@ -1,18 +1,18 @@
 """Emission of the firmware folder: design in, file texts out; :func:`generate` writes them.
 
 :func:`emit_files` is a pure function (no file is written there). One list (:data:`TEMPLATES`) maps
-each template of ``templates/`` to its output path; the render context is a plain dict of strings
-(:func:`render_context`), rendered with :class:`string.Template` (``${key}``; ``$$`` is a literal
-``$``). The observer step itself comes from :mod:`tflm_codegen.emit.casadi_step`, the CAN part from
-:mod:`tflm_codegen.emit.app_context`. Nothing depends on the date, the machine
-or absolute paths, so the same config gives byte-identical files.
+each template of ``templates/`` to its output path; the render context is a plain sorted dict
+(:func:`render_context`), rendered with Jinja2 (:func:`tflm_codegen.emit.render.render`:
+``${{ key }}``, loops over view-model objects, an unknown name is an error). The observer
+step itself comes from :mod:`tflm_codegen.emit.casadi_step`, the CAN part from
+:mod:`tflm_codegen.emit.app_context`. Nothing depends on the date, the machine or absolute
+paths, so the same config gives byte-identical files.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from string import Template
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ from tflm_codegen.emit.c_literals import format_float32
 from tflm_codegen.emit.casadi_step import CASADI_VERSION, emit_observer
 from tflm_codegen.emit.misra import misra_md
 from tflm_codegen.emit.output import write_folder
+from tflm_codegen.emit.render import render
 from tflm_codegen.emit.resources import template_dir
 from tflm_codegen.emit.versions import check_generator_versions
 from tflm_codegen.report.design_report import build_report
@@ -52,6 +53,10 @@ TEMPLATES: tuple[tuple[str, str], ...] = (
     ("ports/pil/pil.in.c", "ports/pil/{name}_pil.c"),
 )
 """(template relative to templates/, output path relative to OUT with ``{name}``)."""
+
+_FIRST_DEFLECTION_OUTPUT = 3
+"""Index of the first point deflection in the CasADi output (after slider_pos, slider_vel,
+tip_deflection; :mod:`tflm_codegen.emit.casadi_step`)."""
 
 _VERBATIM_DIRS = ("ports/baremetal", "ports/pil")
 """Folders whose non-template files are copied unchanged (the bare-metal and PIL runtimes)."""
@@ -111,11 +116,17 @@ def _error_bar_text(config: Config, design: ObserverDesign) -> str:
         " * The bars hold no model error (an arm off the nominal plant, friction)."))
 
 
-def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
-    """Strings substituted into the templates (sorted keys; see :data:`TEMPLATES`)."""
+def render_context(config: Config, design: ObserverDesign) -> dict[str, object]:
+    """Values the templates name (sorted keys; see :data:`TEMPLATES`).
+
+    Strings, and the lists ``observer.in.c`` loops over: ``zeroed_states`` (the state
+    indices ``<name>_init`` zeroes) and ``deflection_outputs`` ((point, output) index pairs
+    ``<name>_estimate`` copies). :func:`tflm_codegen.emit.app_context.app_context` adds the
+    CAN application's.
+    """
     name = config.name
     bound = design_bound(config, design)
-    context = {
+    context: dict[str, object] = {
         "name": name,
         "NAME": name.upper(),
         "guard": f"{name.upper()}_H",
@@ -138,10 +149,9 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, str]:
         "points": _vector(np.array(config.observer.points)),
         "points_literals": ", ".join(format_float32(x) for x in config.observer.points),
         "nx": str(design.model.state_dim),
-        "init_zeros": "\n".join(f"    s->xhat[{i}] = 0.0f;"
-                                for i in range(1, design.model.state_dim)),
-        "copy_deflections": "\n".join(f"    e->deflection[{i}] = out[{3 + i}];"
-                                      for i in range(len(config.observer.points))),
+        "zeroed_states": list(range(1, design.model.state_dim)),
+        "deflection_outputs": [(i, _FIRST_DEFLECTION_OUTPUT + i)
+                               for i in range(len(config.observer.points))],
         "npoints": str(len(config.observer.points)),
         "bound_force": f"{bound.inputs[0]:g}",
         "bound_z": f"{bound.inputs[1]:g}",
@@ -177,8 +187,7 @@ def emit_files(config: Config, design: ObserverDesign,
         "MISRA.md": misra_md(config.name).encode(),
     }
     for template, target in TEMPLATES:
-        text = Template((root / template).read_text(encoding="utf-8")).substitute(context)
-        files[target.format(name=config.name)] = text.encode()
+        files[target.format(name=config.name)] = render(template, context).encode()
     files.update(codec_files(db, config.name, files[f"{config.name}_app.c"].decode()))
     for folder in _VERBATIM_DIRS:
         for path in sorted((root / folder).iterdir()):
