@@ -27,7 +27,7 @@ from functools import partial
 from pathlib import Path
 
 from tflm_codegen.commands.helpers import add_executor_options, executor_option
-from tflm_codegen.commands.progress import Phases, stage
+from tflm_codegen.commands.progress import Counter, Phases, stage
 from tflm_codegen.emit.output import check_output, write_folder
 
 __all__ = ["add_subparser", "default_folder", "report_entries"]
@@ -68,8 +68,8 @@ def _run(args: argparse.Namespace) -> int:
             run = run_section4(config, executor, partial(stage, sys.stderr, "report"), sweeps)
     finally:
         executor.close()
-    stage(sys.stderr, "report", "drawing the figures")
-    files = report_files(run, str(args.config))
+    with Counter(sys.stderr, "report: figures", "figures") as drawn:
+        files = report_files(run, str(args.config), drawn)
     write_folder(out, files, "-o")
     print(f"wrote {out} ({', '.join(files)})")
     return 0

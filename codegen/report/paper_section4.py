@@ -124,14 +124,23 @@ def run_section4(config: Config, executor: Executor | None = None,
     )
 
 
-def report_files(run: Section4, config_label: str) -> dict[str, bytes]:
-    """``report.md``, the four figure PNGs and the robustness figure (with sweeps)."""
+def report_files(run: Section4, config_label: str,
+                 progress: Callable[[int, int], None] | None = None) -> dict[str, bytes]:
+    """``report.md``, the four figure PNGs and the robustness figure (with sweeps);
+    ``progress(drawn, total)`` before the first figure and after each one."""
+    total = len(FIGURES) + bool(run.sweeps)
+    if progress is not None:
+        progress(0, total)
     files = {"report.md": markdown(run, config_label).encode()}
-    files.update({name: _FIGURE_MAKERS[name](run, caption=caption)
-                  for name, caption in FIGURES.items()})
+    for drawn, (name, caption) in enumerate(FIGURES.items(), start=1):
+        files[name] = _FIGURE_MAKERS[name](run, caption=caption)
+        if progress is not None:
+            progress(drawn, total)
     if run.sweeps:
         files[ROBUSTNESS_FIGURE] = robustness_png(
             run.sweeps, "Robustness: error off the nominal arm (ILO vs CO vs static)")
+        if progress is not None:
+            progress(total, total)
     return files
 
 

@@ -228,14 +228,18 @@ def report_folder(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_report_progress_names_each_stage_with_counts_and_eta(report_folder: dict) -> None:
     """Plain lines on stderr off a terminal: the Dask workers (the default executor), the
     scenario, the robustness maps' levels simulated then scored (done/total, ETA, a final
-    line each), the figures; stdout holds the ``wrote`` line only."""
+    line each), the figures drawn (a final line); stdout holds the ``wrote`` line only."""
     stderr = report_folder["stderr"]
     assert "\r" not in stderr and "\x1b" not in stderr
     lines = stderr.splitlines()
     assert re.fullmatch(r"report: starting \d+ local Dask workers", lines.pop(0)), stderr
     assert lines[0] == ("report: the scenario for ILO, CO and the static estimate against the "
                         "FE truth plant")
-    assert lines[-1] == "report: drawing the figures"
+    figures = len(FIGURES) + 1                  # and the robustness figure
+    assert re.fullmatch(rf"report: figures: {figures} figures in \d+\.\d s", lines[-1]), lines
+    assert all(re.fullmatch(rf"report: figures: \d/{figures} figures \(\d+ %\), .* ETA .*", line)
+               for line in lines if line.startswith("report: figures: ")
+               and line != lines[-1]), lines
     for phase in ("simulated", "scored"):
         label = f"report: robustness maps: {phase}"
         mine = [line for line in lines if line.startswith(label + ": ")]
