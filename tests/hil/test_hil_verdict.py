@@ -66,8 +66,9 @@ def test_a_1000_sample_run_scores_its_500_rows_from_metrics_start() -> None:
         assert point["rms"] < point["max"]            # not one row: rms == max
 
 
-def test_realtime_rows_are_the_answers_to_their_samples(lockstep: HilRun) -> None:
-    realtime = run_hil(EXAMPLE, "inproc", "realtime", bus_model=HARSH)
+def _check_realtime_run(realtime: HilRun, lockstep: HilRun) -> int:
+    """Assert what every realtime run over :data:`HARSH` must hold; return how many rows
+    before its first prediction were compared with the lockstep run (and were equal)."""
     samples = realtime.records.summary["samples"]
     counts = realtime.records.summary["counts"]
     assert samples["lost"] == 0 and counts["answered_twice"] == 0
@@ -80,7 +81,6 @@ def test_realtime_rows_are_the_answers_to_their_samples(lockstep: HilRun) -> Non
     same = (table["ILO_step"] == 0) & (reference["ILO_step"] == 0)
     first_prediction = int(np.argmax(table["ILO_step"] == 1))
     same[first_prediction:] = False
-    assert np.count_nonzero(same) >= 20
     for x in realtime.config.observer.points:
         column = f"ILO_w({x:g})_m"
         assert np.array_equal(table[column][same], reference[column][same])
@@ -89,6 +89,23 @@ def test_realtime_rows_are_the_answers_to_their_samples(lockstep: HilRun) -> Non
         ls = lockstep.records.metrics["ILO"]["points"][i]["nrms"]
         assert rt <= 1.2 * ls, (rt, ls)
     assert realtime.records.summary["verdict"]["passed"]
+    return int(np.count_nonzero(same))
+
+
+def test_realtime_rows_are_the_answers_to_their_samples(lockstep: HilRun) -> None:
+    """The row comparison needs a run whose first prediction comes 20 samples in or later.
+    Which samples come after the firmware's deadline depends on the phase of its timer
+    against the plant's sends, which each run sets anew when it starts: with the bus's
+    ±300 µs jitter about 25 of 2,000 are late in a quiet run, and one of them can be the
+    15th (seen in CI), where the state history parts from the lockstep run's. Every run
+    must hold everything else; for the comparison the run is repeated, at most five times
+    in all, until one has 20 rows before its first prediction."""
+    compared = [_check_realtime_run(run_hil(EXAMPLE, "inproc", "realtime", bus_model=HARSH),
+                                    lockstep)]
+    while compared[-1] < 20 and len(compared) < 5:
+        compared.append(_check_realtime_run(
+            run_hil(EXAMPLE, "inproc", "realtime", bus_model=HARSH), lockstep))
+    assert compared[-1] >= 20, compared
 
 
 def _sabotaged(folder: Path) -> Path:
