@@ -121,26 +121,23 @@ extern "C" {
 
 /* State, as the Status frame's State signal. */
 typedef enum {
-    ${{ NAME }}_APP_INIT = 0,
-    ${{ NAME }}_APP_RUNNING = 1,
-    ${{ NAME }}_APP_DEGRADED = 2,
-    ${{ NAME }}_APP_FAULT = 3
+{% for value, label in states %}
+    ${{ NAME }}_APP_${{ label }} = ${{ value }}${{ "," if not loop.last else "" }}
+{% endfor %}
 } ${{ name }}_app_state_t;
 
 /* Scheduling mode, as the Status and Command frames' Mode signal. */
 typedef enum {
-    ${{ NAME }}_APP_EVENT = 1,
-    ${{ NAME }}_APP_PERIODIC = 2
+{% for value, label in scheduling_modes %}
+    ${{ NAME }}_APP_${{ label }} = ${{ value }}${{ "," if not loop.last else "" }}
+{% endfor %}
 } ${{ name }}_app_mode_t;
 
 /* Reason of the current DEGRADED or FAULT state (Status Cause): {% for value, cause in causes %}${{ value }} ${{ cause }}${{ ", " if not loop.last else "" }}{% endfor %}. */
 typedef enum {
-    ${{ NAME }}_APP_CAUSE_NONE = 0,
-    ${{ NAME }}_APP_CAUSE_TIMEOUT = 1,
-    ${{ NAME }}_APP_CAUSE_INVALID_INPUT = 2,
-    ${{ NAME }}_APP_CAUSE_INNOVATION = 3,
-    ${{ NAME }}_APP_CAUSE_NON_FINITE = 4,
-    ${{ NAME }}_APP_CAUSE_LOST_SAMPLES = 5
+{% for value, label in causes %}
+    ${{ NAME }}_APP_CAUSE_${{ label }} = ${{ value }}${{ "," if not loop.last else "" }}
+{% endfor %}
 } ${{ name }}_app_cause_t;
 
 /* Outcome of ${{ name }}_app_rx: accepted or the reason of the rejection. */

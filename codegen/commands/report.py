@@ -62,10 +62,11 @@ def _run(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out is not None else default_folder(config.name)
     check_output(out, report_entries(), "-o")
-    executor = executor_option(args, partial(stage, sys.stderr, "report"))
+    announce = partial(stage, sys.stderr, "report")
+    executor = executor_option(args, announce)
     try:
         with Phases(sys.stderr, "report: robustness maps", "levels") as sweeps:
-            run = run_section4(config, executor, partial(stage, sys.stderr, "report"), sweeps)
+            run = run_section4(config, executor, announce, sweeps)
     finally:
         executor.close()
     with Counter(sys.stderr, "report: figures", "figures") as drawn:

@@ -20,6 +20,8 @@ from tflm_codegen.can.e2e import crc8_table, late_window
 from tflm_codegen.can.layout import (
     CAUSE_CHOICES,
     ESTIMATE_PREFIX,
+    MODE_CHOICES,
+    STATE_CHOICES,
     STATUS_PAGES,
     STEP_SIGNAL,
     counter_signal,
@@ -205,7 +207,9 @@ def app_context(db: Database, config: Config) -> dict[str, object]:
         Sorted by key: strings and integers, ``rx_frames``/``decoded_frames`` (the received
         frames, those besides Command; :class:`RxFrame`), ``tx_frames``/``estimate_frames``
         (the sent frames, those besides Status; :class:`TxFrame`), ``crc_table`` (C
-        literals), ``causes`` ((value, name) pairs of the Status Cause).
+        literals), ``states``, ``scheduling_modes`` and ``causes`` ((value, name) pairs of the Status
+        frame's State, Mode and Cause signals: the C enums and the DBC value tables are one
+        list).
     """
     name, NAME = config.name, config.name.upper()
     rx, tx = _frames(db, NAME)
@@ -244,6 +248,8 @@ def app_context(db: Database, config: Config) -> dict[str, object]:
         "innovation_tip": format_float32(fault.innovation_tip_deflection),
         "fault_samples": fault.samples,
         "causes": list(CAUSE_CHOICES.items()),
+        "states": list(STATE_CHOICES.items()),
+        "scheduling_modes": list(MODE_CHOICES.items()),
     }
     return dict(sorted(context.items()))
 

@@ -75,7 +75,7 @@ def run_hil(config_path: str | Path, lane: Lane, mode: Mode, channel: str = "vca
             progress: Progress | None = None, answer_timeout: float = 0.5,
             label: str | None = None, scheduling: Scheduling | None = None,
             bus_model: BusModel | None = None, firmware: Path | None = None,
-            stage: Callable[[str], None] = _silent) -> HilRun:
+            stage: Callable[[str], None] | None = None) -> HilRun:
     """Run the scenario of ``config_path`` against the firmware on ``lane``.
 
     Parameters
@@ -126,6 +126,7 @@ def run_hil(config_path: str | Path, lane: Lane, mode: Mode, channel: str = "vca
         raise LaneError(f"--scheduling: {scheduling} is not a scheduling of --mode {mode}; "
                         f"{' or '.join(MODES[mode])} is allowed")
     bus_model = (bus_model or DEFAULT_BUS) if mode == "realtime" else None
+    announce = stage if stage is not None else _silent
     config = load_config(config_path)
     design = design_observer(config)
     design.require_usable()
@@ -135,14 +136,14 @@ def run_hil(config_path: str | Path, lane: Lane, mode: Mode, channel: str = "vca
         work = Path(tmp)
         out = work / FIRMWARE_FOLDER
         if firmware is None:
-            stage("generating the firmware")
+            announce("generating the firmware")
             generate(config_path, out)
         else:
-            stage(f"taking the firmware folder {firmware}")
+            announce(f"taking the firmware folder {firmware}")
             _copy_firmware(Path(firmware), config.config_hash, out)
         codec = CanCodec.from_folder(out)
         log_path = work / log_name
-        stage(_START.get(lane, f"opening the {lane} lane"))
+        announce(_START.get(lane, f"opening the {lane} lane"))
         with open_lane(lane, out, work / "build", channel, scheduling,
                        sample_time=config.observer.sample_time,
                        realtime=mode == "realtime") as (bus, running):
@@ -155,7 +156,7 @@ def run_hil(config_path: str | Path, lane: Lane, mode: Mode, channel: str = "vca
                 logger.stop()
             stopped = running.stop()
             profile = getattr(running, "profile", None)
-        stage("writing the records and figures")
+        announce("writing the records and figures")
         run_info: dict[str, Any] = {
             "name": config.name, "config": str(config_path), "config_hash": config.config_hash,
             "lane": label or lane, "transport": TRANSPORTS[label or lane], "mode": mode,
