@@ -20,7 +20,18 @@ Candidates (the weights are the results stated; the shipped example's model and 
   the beam driven by a through its inertial coupling, the force not used), mode weights
   0.82 and 0.069 (Nelder–Mead on every fourth case of that set);
 * ``scheduled``: the shipped gains while |dẐ/dt| ≥ 0.02 m/s, the ``retuned`` gains below
-  (the gain set chosen each sample from the estimate before the step).
+  (the gain set chosen each sample from the estimate before the step);
+* ``blended``: the Kalman gain L = L_retuned + α (L_shipped − L_retuned), α = clamp((|dẐ/dt|
+  − 0.01 m/s) / 0.02 m/s, 0, 1) from the estimate before the step: the schedule without a
+  jump, so a float32 and a float64 run cannot take different branches. Both designs are
+  of the ``kalman`` route, x̂⁺ = A_d x̂ + B_d u + L (y − C x̂), so only L is blended.
+
+Then a certificate for the blend: a common quadratic Lyapunov function V = x̃ᵀ P x̃ of both
+vertices Φ = A_d − L C (:func:`common_lyapunov`). When ‖Φ‖_P < 1 for both, every blend
+‖Φ(α)‖_P ≤ α ‖Φ_shipped‖_P + (1 − α) ‖Φ_retuned‖_P < 1 contracts too, whatever the
+sequence of α: the error of the scheduled observer decays at least by that factor per
+sample, and every state has a bound for unlimited operation (:func:`blended_bound`, next
+to the shipped design's exact one, ``tflm_codegen.design.bound``).
 
 Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~2 min on 2 cores).
 """
@@ -34,12 +45,16 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg import matrix_balance, solve_discrete_lyapunov
+from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.design.bound import design_bound, input_bounds
+from tflm_codegen.design.discretize import spectral_radius
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.model.modal import ModalModel, build_model
 from tflm_codegen.sim.baselines import static_deflection
@@ -53,6 +68,9 @@ RETUNED = KalmanConfig(force=0.006498283936654323,
 KINEMATIC = KalmanConfig(force=1e-9, modes=(10**-0.0837, 10**-1.1591), force_drift=10**4.3936)
 SWITCH_VELOCITY = 0.02
 """|dẐ/dt| in m/s below which the scheduled observer uses the retuned gains."""
+BLEND_VELOCITIES = (0.01, 0.03)
+"""|dẐ/dt| in m/s at and below which the blended observer has the retuned gain, and at and
+above which the shipped one (linear in between)."""
 
 Estimator = Callable[[Trajectory], np.ndarray]
 """A candidate: the deflection estimates (N, n_points) of a truth run."""
@@ -95,6 +113,76 @@ def scheduled(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> E
     return run
 
 
+def blended(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Estimator:
+    """The Kalman gain blended from ``slow`` to ``moving`` over :data:`BLEND_VELOCITIES`."""
+    model = moving.model
+    rows = model.deflection_rows(config.observer.points)
+    low, high = BLEND_VELOCITIES
+    d_moving, d_slow = moving.discrete, slow.discrete
+    gain_step = d_moving.Gamma_y - d_slow.Gamma_y
+
+    def run(truth: Trajectory) -> np.ndarray:
+        x = initial_estimate(model.state_dim, truth.measurements[0], "measured")
+        out = np.empty((truth.steps, rows.shape[0]))
+        for k in range(truth.steps):
+            out[k] = rows @ x
+            alpha = min(max((abs(model.velocity_row @ x) - low) / (high - low), 0.0), 1.0)
+            innovation = truth.measurements[k] - d_slow.C @ x
+            x = (d_slow.A_d @ x + d_slow.B_d * truth.force[k]
+                 + (d_slow.Gamma_y + alpha * gain_step) @ innovation)
+        return out
+    return run
+
+
+def common_lyapunov(vertices: list[np.ndarray]) -> tuple[np.ndarray, list[float]]:
+    """P > 0 that makes every vertex a contraction, ‖Φ‖_P = ‖P^½ Φ P^-½‖₂ < 1, if one is
+    found: the largest ‖Φ_i‖_P minimized over P (Cholesky factor, BFGS on a smooth maximum)
+    in the coordinates that ``scipy.linalg.matrix_balance`` gives Σ Φ_i (the states mix m,
+    m/s and modal units). Returns P (original coordinates) and each ‖Φ_i‖_P; the caller
+    reads whether all are < 1."""
+    _, (scale, _) = matrix_balance(sum(vertices), permute=False, separate=True)
+    balanced = [Phi * (1.0 / scale)[:, None] * scale[None, :] for Phi in vertices]
+    n = balanced[0].shape[0]
+    lower = np.tril_indices(n)
+
+    def norms(theta: np.ndarray) -> np.ndarray:
+        factor = np.zeros((n, n))
+        factor[lower] = theta
+        inverse = np.linalg.inv(factor.T)
+        return np.array([np.linalg.norm(factor.T @ Phi @ inverse, 2) for Phi in balanced])
+
+    def smooth_max(theta: np.ndarray) -> float:
+        return float(np.log(np.exp(200.0 * norms(theta)).sum()) / 200.0)
+
+    start = sum(solve_discrete_lyapunov(Phi.T, np.eye(n)) for Phi in balanced)
+    theta = minimize(smooth_max, np.linalg.cholesky(start)[lower], method="BFGS",
+                     options={"maxiter": 3000}).x
+    factor = np.zeros((n, n))
+    factor[lower] = theta
+    P_balanced = factor @ factor.T
+    P = P_balanced * (1.0 / scale)[:, None] * (1.0 / scale)[None, :]
+    return P, [float(v) for v in norms(theta)]
+
+
+def blended_bound(config: Config, designs: list[ObserverDesign], P: np.ndarray,
+                  contraction: float) -> np.ndarray:
+    """A bound on every state of the blended observer for all time, from the common P:
+    ‖x̂[k]‖_P ≤ z̄ ‖e_0‖_P + Σ_j w̄_j max_i ‖Γ_ij‖_P / (1 − c) and |x̂_s| ≤ √(P⁻¹)_ss ‖x̂‖_P
+    (c the largest ‖Φ_i‖_P; Γ_ij the input columns force, Z, ω(L) of vertex i)."""
+    inputs, initial = input_bounds(config)
+    root = np.linalg.cholesky(P).T                    # ‖v‖_P = ‖root v‖₂
+
+    def p_norm(v: np.ndarray) -> float:
+        return float(np.linalg.norm(root @ v))
+
+    columns = [np.column_stack((d.discrete.Gamma_u, d.discrete.Gamma_y)) for d in designs]
+    drive = sum(w * max(p_norm(g[:, j]) for g in columns) for j, w in enumerate(inputs))
+    start = np.zeros(P.shape[0])
+    start[0] = initial
+    radius = p_norm(start) + drive / (1.0 - contraction)
+    return np.sqrt(np.diag(np.linalg.inv(P))) * radius
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=None,
@@ -112,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         "kinematic": fixed(config, design_observer(config, model=kinematic_model(config),
                                                    kalman=KINEMATIC)),
         "scheduled": scheduled(config, shipped, retuned),
+        "blended": blended(config, shipped, retuned),
     }
     cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
              + accuracy.motion_cases(config))
@@ -139,7 +228,25 @@ def main(argv: list[str] | None = None) -> int:
         cells = [f"{g:.3f} / {w:.3f} / {100 * m:.2f} % (x{g / results['shipped'][c][0]:.2f})"
                  for c, (g, w, m) in by_class.items()]
         print(f"| {name} | " + " | ".join(cells) + " |")
+    _print_certificate(config, shipped, retuned)
     return 0
+
+
+def _print_certificate(config: Config, shipped: ObserverDesign, retuned: ObserverDesign) -> None:
+    vertices = [shipped.discrete.Phi, retuned.discrete.Phi]
+    P, norms = common_lyapunov(vertices)
+    radii = [float(spectral_radius(Phi)) for Phi in vertices]
+    print(f"blend certificate: ||Phi||_P = {norms[0]:.4f} (shipped), {norms[1]:.4f} "
+          f"(retuned); spectral radii {radii[0]:.4f}, {radii[1]:.4f}; cond(P) "
+          f"{np.linalg.cond(P):.3g}: "
+          + ("every blend contracts" if max(norms) < 1 else "NO common P found"))
+    if max(norms) < 1:
+        bound = blended_bound(config, [shipped, retuned], P, max(norms))
+        exact = design_bound(config, shipped).state
+        print("state bound of the blend (SI, state order): "
+              + ", ".join(f"{b:.3g}" for b in bound)
+              + "; over the shipped design's exact bound: "
+              + ", ".join(f"{b / e:.3g}" for b, e in zip(bound, exact, strict=True)))
 
 
 def _nrms(estimated: np.ndarray, truth: Trajectory, rows: np.ndarray) -> np.ndarray:
