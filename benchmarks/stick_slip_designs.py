@@ -26,12 +26,12 @@ Candidates (the weights are the results stated; the shipped example's model and 
   jump, so a float32 and a float64 run cannot take different branches. Both designs are
   of the ``kalman`` route, x̂⁺ = A_d x̂ + B_d u + L (y − C x̂), so only L is blended.
 
-Then a certificate for the blend: a common quadratic Lyapunov function V = x̃ᵀ P x̃ of both
-vertices Φ = A_d − L C (:func:`common_lyapunov`). When ‖Φ‖_P < 1 for both, every blend
-‖Φ(α)‖_P ≤ α ‖Φ_shipped‖_P + (1 − α) ‖Φ_retuned‖_P < 1 contracts too, whatever the
-sequence of α: the error of the scheduled observer decays at least by that factor per
-sample, and every state has a bound for unlimited operation (:func:`blended_bound`, next
-to the shipped design's exact one, ``tflm_codegen.design.bound``).
+Then a certificate for the blend (``tflm_codegen.design.schedule``): a common quadratic
+Lyapunov function V = x̃ᵀ P x̃ of both vertices Φ = A_d − L C. When ‖Φ‖_P < 1 for both,
+every blend ‖Φ(α)‖_P ≤ α ‖Φ_shipped‖_P + (1 − α) ‖Φ_retuned‖_P < 1 contracts too, whatever
+the sequence of α: the error of the scheduled observer decays at least by that factor per
+sample, and every state has a bound for unlimited operation (printed next to the shipped
+design's exact one, ``tflm_codegen.design.bound``).
 
 Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~2 min on 2 cores).
 """
@@ -45,8 +45,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import matrix_balance, solve_discrete_lyapunov
-from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy
@@ -56,6 +54,7 @@ from tflm_codegen.config.observer import KalmanConfig
 from tflm_codegen.design.bound import design_bound, input_bounds
 from tflm_codegen.design.discretize import spectral_radius
 from tflm_codegen.design.observer import ObserverDesign, design_observer
+from tflm_codegen.design.schedule import blend_state_bound, common_lyapunov
 from tflm_codegen.model.modal import ModalModel, build_model
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import open_executor
@@ -134,55 +133,6 @@ def blended(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Est
     return run
 
 
-def common_lyapunov(vertices: list[np.ndarray]) -> tuple[np.ndarray, list[float]]:
-    """P > 0 that makes every vertex a contraction, ‖Φ‖_P = ‖P^½ Φ P^-½‖₂ < 1, if one is
-    found: the largest ‖Φ_i‖_P minimized over P (Cholesky factor, BFGS on a smooth maximum)
-    in the coordinates that ``scipy.linalg.matrix_balance`` gives Σ Φ_i (the states mix m,
-    m/s and modal units). Returns P (original coordinates) and each ‖Φ_i‖_P; the caller
-    reads whether all are < 1."""
-    _, (scale, _) = matrix_balance(sum(vertices), permute=False, separate=True)
-    balanced = [Phi * (1.0 / scale)[:, None] * scale[None, :] for Phi in vertices]
-    n = balanced[0].shape[0]
-    lower = np.tril_indices(n)
-
-    def norms(theta: np.ndarray) -> np.ndarray:
-        factor = np.zeros((n, n))
-        factor[lower] = theta
-        inverse = np.linalg.inv(factor.T)
-        return np.array([np.linalg.norm(factor.T @ Phi @ inverse, 2) for Phi in balanced])
-
-    def smooth_max(theta: np.ndarray) -> float:
-        return float(np.log(np.exp(200.0 * norms(theta)).sum()) / 200.0)
-
-    start = sum(solve_discrete_lyapunov(Phi.T, np.eye(n)) for Phi in balanced)
-    theta = minimize(smooth_max, np.linalg.cholesky(start)[lower], method="BFGS",
-                     options={"maxiter": 3000}).x
-    factor = np.zeros((n, n))
-    factor[lower] = theta
-    P_balanced = factor @ factor.T
-    P = P_balanced * (1.0 / scale)[:, None] * (1.0 / scale)[None, :]
-    return P, [float(v) for v in norms(theta)]
-
-
-def blended_bound(config: Config, designs: list[ObserverDesign], P: np.ndarray,
-                  contraction: float) -> np.ndarray:
-    """A bound on every state of the blended observer for all time, from the common P:
-    ‖x̂[k]‖_P ≤ z̄ ‖e_0‖_P + Σ_j w̄_j max_i ‖Γ_ij‖_P / (1 − c) and |x̂_s| ≤ √(P⁻¹)_ss ‖x̂‖_P
-    (c the largest ‖Φ_i‖_P; Γ_ij the input columns force, Z, ω(L) of vertex i)."""
-    inputs, initial = input_bounds(config)
-    root = np.linalg.cholesky(P).T                    # ‖v‖_P = ‖root v‖₂
-
-    def p_norm(v: np.ndarray) -> float:
-        return float(np.linalg.norm(root @ v))
-
-    columns = [np.column_stack((d.discrete.Gamma_u, d.discrete.Gamma_y)) for d in designs]
-    drive = sum(w * max(p_norm(g[:, j]) for g in columns) for j, w in enumerate(inputs))
-    start = np.zeros(P.shape[0])
-    start[0] = initial
-    radius = p_norm(start) + drive / (1.0 - contraction)
-    return np.sqrt(np.diag(np.linalg.inv(P))) * radius
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=None,
@@ -234,14 +184,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def _print_certificate(config: Config, shipped: ObserverDesign, retuned: ObserverDesign) -> None:
     vertices = [shipped.discrete.Phi, retuned.discrete.Phi]
-    P, norms = common_lyapunov(vertices)
+    certificate = common_lyapunov(vertices)
+    norms = certificate.norms
     radii = [float(spectral_radius(Phi)) for Phi in vertices]
     print(f"blend certificate: ||Phi||_P = {norms[0]:.4f} (shipped), {norms[1]:.4f} "
           f"(retuned); spectral radii {radii[0]:.4f}, {radii[1]:.4f}; cond(P) "
-          f"{np.linalg.cond(P):.3g}: "
-          + ("every blend contracts" if max(norms) < 1 else "NO common P found"))
-    if max(norms) < 1:
-        bound = blended_bound(config, [shipped, retuned], P, max(norms))
+          f"{np.linalg.cond(certificate.P):.3g}: "
+          + ("every blend contracts" if certificate.certified else "NO common P found"))
+    if certificate.certified:
+        drives = [np.column_stack((d.discrete.Gamma_u, d.discrete.Gamma_y))
+                  for d in (shipped, retuned)]
+        bound = blend_state_bound(certificate, drives, *input_bounds(config))
         exact = design_bound(config, shipped).state
         print("state bound of the blend (SI, state order): "
               + ", ".join(f"{b:.3g}" for b in bound)

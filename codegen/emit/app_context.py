@@ -207,9 +207,9 @@ def app_context(db: Database, config: Config) -> dict[str, object]:
         Sorted by key: strings and integers, ``rx_frames``/``decoded_frames`` (the received
         frames, those besides Command; :class:`RxFrame`), ``tx_frames``/``estimate_frames``
         (the sent frames, those besides Status; :class:`TxFrame`), ``crc_table`` (C
-        literals), ``states``, ``scheduling_modes`` and ``causes`` ((value, name) pairs of the Status
-        frame's State, Mode and Cause signals: the C enums and the DBC value tables are one
-        list).
+        literals), ``states``, ``scheduling_modes`` and ``causes`` ((value, name) pairs of
+        the Status frame's State, Mode and Cause signals: the C enums and the DBC value
+        tables are one list).
     """
     name, NAME = config.name, config.name.upper()
     rx, tx = _frames(db, NAME)
