@@ -16,6 +16,9 @@ Candidates (the weights are the results stated; the shipped example's model and 
   start_frequency: 1, end_frequency: 30}`` and ``{kind: tap, impulse: 0.005, time: 0.8}``
   (112 cases) and ``error_limit: 100`` (at 0.1 mm every estimator passes 100 %, and the
   soft limit then decides alone);
+* ``three modes``: the example with a third assumed mode (model.modes 3), its Kalman weight
+  1e-3 m/s²/√Hz (of 1e-4 .. 0.1, the best point-to-point score; none changed the taps by
+  more than 0.8 points): whether the taps' error is the modes above the model's two;
 * ``kinematic``: the slider as a kinematic chain (Z̈ = a, a a random walk of 2.5e4 m/s³/√Hz,
   the beam driven by a through its inertial coupling, the force not used), mode weights
   0.82 and 0.069 (Nelder–Mead on every fourth case of that set);
@@ -33,7 +36,7 @@ the sequence of α: the error of the scheduled observer decays at least by that 
 sample, and every state has a bound for unlimited operation (printed next to the shipped
 design's exact one, ``tflm_codegen.design.bound``).
 
-Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~2 min on 2 cores).
+Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~9 min on 2 busy cores).
 """
 
 from __future__ import annotations
@@ -65,6 +68,8 @@ RETUNED = KalmanConfig(force=0.006498283936654323,
                        modes=(0.28778095539915344, 0.004919769869301236),
                        force_drift=2.4633542839702867)
 KINEMATIC = KalmanConfig(force=1e-9, modes=(10**-0.0837, 10**-1.1591), force_drift=10**4.3936)
+THIRD_MODE = 1e-3
+"""Kalman weight of the ``three modes`` candidate's third mode, m/s²/√Hz."""
 SWITCH_VELOCITY = 0.02
 """|dẐ/dt| in m/s below which the scheduled observer uses the retuned gains."""
 BLEND_VELOCITIES = (0.01, 0.03)
@@ -141,12 +146,15 @@ def main(argv: list[str] | None = None) -> int:
     config = load_config(accuracy.EXAMPLE)
     shipped = design_observer(config)
     retuned = design_observer(config, kalman=RETUNED)
+    three_modes = replace(config, model=replace(config.model, modes=3))
     drift = {f"drift x{round(v / config.observer.kalman.force_drift)}": design_observer(
         config, kalman=replace(config.observer.kalman, force_drift=v)) for v in (10.0, 30.0)}
     candidates: dict[str, Estimator] = {
         "shipped": fixed(config, shipped),
         **{name: fixed(config, d) for name, d in drift.items()},
         "retuned": fixed(config, retuned),
+        "three modes": fixed(three_modes, design_observer(three_modes, kalman=replace(
+            config.observer.kalman, modes=(*config.observer.kalman.modes, THIRD_MODE)))),
         "kinematic": fixed(config, design_observer(config, model=kinematic_model(config),
                                                    kalman=KINEMATIC)),
         "scheduled": scheduled(config, shipped, retuned),
