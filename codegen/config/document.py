@@ -6,14 +6,15 @@ what is allowed; nothing is partially accepted. Each section has its module
 (:mod:`~tflm_codegen.config.plant`, :mod:`~tflm_codegen.config.observer`,
 :mod:`~tflm_codegen.config.scenario`, :mod:`~tflm_codegen.config.tuning`,
 :mod:`~tflm_codegen.config.can`, :mod:`~tflm_codegen.config.pil`); this one holds the whole
-document.
+document. The schema (keys, units, docs, defaults, ranges) is the dataclasses' field
+settings (:mod:`~tflm_codegen.config.schema`) for the sections moved there so far.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ from tflm_codegen.config.can import CAN_KEYS, parse_can
 from tflm_codegen.config.motion import motion_values
 from tflm_codegen.config.name import check_name
 from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
-from tflm_codegen.config.pil import PIL_KEYS, PilConfig, parse_pil
+from tflm_codegen.config.pil import PilConfig, parse_pil
 from tflm_codegen.config.plant import (
     MODEL_KEYS,
     PLANT_KEYS,
@@ -32,6 +33,7 @@ from tflm_codegen.config.plant import (
     parse_plant,
 )
 from tflm_codegen.config.scenario import SCENARIO_KEYS, ScenarioConfig, parse_scenario
+from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.config.tuning import TUNING_KEYS, TuningConfig, parse_tuning
 from tflm_codegen.config.yaml_loader import load_yaml
@@ -39,7 +41,7 @@ from tflm_codegen.errors import ConfigError
 
 __all__ = ["Config", "load_config", "parse_config"]
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Config:
     """A validated ``gains.yaml``: one frozen dataclass per section, values in SI units.
 
@@ -65,14 +67,16 @@ class Config:
         What the processor-in-the-loop profile is judged against (``pil:``).
     """
 
-    name: str
-    plant: PlantConfig
-    model: ModelConfig
-    observer: ObserverConfig
-    scenario: ScenarioConfig
-    tuning: TuningConfig
-    can: CanConfig = field(default_factory=CanConfig)
-    pil: PilConfig = field(default_factory=PilConfig)
+    name: str = setting("string", "prefix of the generated C", default="tflm")
+    plant: PlantConfig = setting("section", "the arm the observer is designed for")
+    model: ModelConfig = setting("section", "the assumed-modes model")
+    observer: ObserverConfig = setting("section", "sample time, points, gains, sensor noise")
+    scenario: ScenarioConfig = setting("section", "the checked closed-loop scenario")
+    tuning: TuningConfig = setting("section", "the MPGA search and its scenario set")
+    can: CanConfig = setting("section", "the CAN map (keys: tflm_codegen.config.can)",
+                             default_factory=CanConfig)
+    pil: PilConfig = setting("section", "what the PIL profile is judged against",
+                             default_factory=PilConfig, of=(PilConfig,))
 
     @property
     def truth_plant(self) -> PlantConfig:
@@ -130,9 +134,8 @@ def load_config(path: str | Path) -> Config:
 
 def parse_config(raw: Any) -> Config:
     """Validate an already-parsed YAML document (a mapping) into a :class:`Config`."""
-    top = Section(raw, "", {"name", "plant", "model", "observer", "scenario", "tuning",
-                               "can", "pil"})
-    name = top.string("name", "tflm")
+    top = Section.of(raw, "", Config)
+    name = top.value("name")
     check_name(name)
     plant = parse_plant(top.section("plant", set(PLANT_KEYS)))
     model = parse_model(top.section("model", MODEL_KEYS))
@@ -147,7 +150,7 @@ def parse_config(raw: Any) -> Config:
                           model.state_dim)
     can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
-                  tuning=tuning, can=can, pil=parse_pil(top.section("pil", PIL_KEYS)))
+                  tuning=tuning, can=can, pil=parse_pil(top.part("pil")))
 
 
 def _check_truth_length(scenario: ScenarioConfig, observer: ObserverConfig) -> None:

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 
-__all__ = ["PIL_KEYS", "PilConfig", "parse_pil"]
-
-PIL_KEYS = {"cpu_hz", "load_warning"}
+__all__ = ["PilConfig", "parse_pil"]
 
 
 @dataclass(frozen=True)
@@ -31,12 +30,14 @@ class PilConfig:
         load (default 0.5: half the sample time left for the rest of the drive firmware).
     """
 
-    cpu_hz: float = 168e6
-    load_warning: float = 0.5
+    cpu_hz: float = setting("number", "core clock of the target", "Hz", default=168e6,
+                            minimum=0.0, strict=True)
+    load_warning: float = setting("number", "share of the sample time above which the "
+                                  "worst-case load warns", default=0.5, minimum=0.0,
+                                  strict=True, maximum=1.0)
 
 
 def parse_pil(sec: Section) -> PilConfig:
-    d = PilConfig()
-    load = sec.number("load_warning", d.load_warning, minimum=0.0, strict=True, maximum=1.0)
-    return PilConfig(cpu_hz=sec.number("cpu_hz", d.cpu_hz, minimum=0.0, strict=True),
-                     load_warning=load)
+    """Validate ``pil:`` (a section of :class:`PilConfig`)."""
+    load = sec.value("load_warning")
+    return PilConfig(cpu_hz=sec.value("cpu_hz"), load_warning=load)

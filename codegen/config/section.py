@@ -8,8 +8,11 @@ wrong and what is allowed (:class:`~tflm_codegen.errors.ConfigError`).
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
+from dataclasses import replace
 from typing import Any, TypeVar
 
+from tflm_codegen.config.schema import Setting, default_of, keys, setting_of
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["Section", "type_name"]
@@ -21,10 +24,12 @@ class Section:
     """A mapping of the YAML document with its key path, read with typed accessors.
 
     Unknown keys are rejected on construction; each accessor names the full key path in
-    its error.
+    its error. A section of the schema (:meth:`of`, :mod:`~tflm_codegen.config.schema`)
+    allows the keys of its dataclass and reads a field with :meth:`value`.
     """
 
-    def __init__(self, raw: Any, prefix: str, allowed: set[str]) -> None:
+    def __init__(self, raw: Any, prefix: str, allowed: Collection[str],
+                 schema: type | None = None, under: str = "") -> None:
         where = prefix or "top level"
         if raw is None:
             raw = {}
@@ -36,6 +41,74 @@ class Section:
                                   "keys allowed here: " + ", ".join(sorted(allowed)))
         self._raw = raw
         self._prefix = prefix
+        self._schema = schema
+        self._under = under
+
+    @classmethod
+    def of(cls, raw: Any, prefix: str, schema: type, under: str = "") -> Section:
+        """The mapping ``raw`` at ``prefix`` of the dataclass ``schema`` (``under``: its
+        group of that dotted key): its keys are the schema's (:func:`keys`)."""
+        return cls(raw, prefix, keys(schema, under), schema, under)
+
+    def _owner(self) -> type:
+        if self._schema is None:
+            raise TypeError(f"{self._prefix or 'top level'}: a section without a schema")
+        return self._schema
+
+    def part(self, name: str) -> Section:
+        """The mapping of the nested dataclass field ``name`` (a ``section`` of one
+        dataclass)."""
+        s = setting_of(self._owner(), name)
+        key = s.key or name
+        return Section.of(self._raw.get(key), self.path(key), s.of[0])
+
+    def inline(self, name: str) -> Section:
+        """The fields of the ``inline`` field ``name``'s dataclass, read from this
+        section's own mapping (whose keys this section checked)."""
+        return Section(self._raw, self._prefix, set(self._raw),
+                       setting_of(self._owner(), name).of[0])
+
+    def group(self, key: str) -> Section:
+        """The group ``key`` of this section's keys (``scenario.controller``): the fields
+        of this dataclass whose dotted keys start with it."""
+        under = f"{self._under}.{key}" if self._under else key
+        return Section.of(self._raw.get(key), self.path(key), self._owner(), under)
+
+    def value(self, name: str, default: Any = None, length: int | None = None,
+              maximum: float | None = None) -> Any:
+        """The field ``name`` of this section's dataclass, read as its setting says
+        (:meth:`read`); ``default`` (None: the field's default, and without one the key
+        is required), ``length`` (of a vector) and ``maximum`` (of a number) where the
+        reader knows better."""
+        owner = self._owner()
+        s = setting_of(owner, name)
+        if maximum is not None:
+            s = replace(s, maximum=maximum)
+        key = s.key or name
+        if self._under:
+            key = key[len(self._under) + 1:]
+        if "." in key:
+            return self.group(key.split(".")[0]).value(name, default, length, maximum)
+        return self.read(s, key, default_of(owner, name) if default is None else default,
+                         length)
+
+    def read(self, s: Setting, key: str, default: Any, length: int | None = None) -> Any:
+        """The value of ``key`` as the setting ``s`` says: its kind, range or choices;
+        ``default`` None: required."""
+        if s.kind == "number":
+            return self.number(key, default, minimum=s.minimum, strict=s.strict,
+                               maximum=s.maximum)
+        if s.kind == "integer" and s.minimum is not None and s.maximum is not None:
+            return self.integer(key, default, int(s.minimum), int(s.maximum))
+        if s.kind == "boolean":
+            return self.boolean(key, default)
+        if s.kind == "choice":
+            return self.choice(key, default, s.choices, s.what)
+        if s.kind == "string":
+            return self.string(key, default)
+        if s.kind == "vector":
+            return self.vector(key, default, length)
+        raise TypeError(f"{self.path(key)}: a {s.kind} setting is read by its section's code")
 
     @staticmethod
     def _join(prefix: str, key: str) -> str:
@@ -53,7 +126,7 @@ class Section:
             raise ConfigError(self.path(key), "is missing", "a value is required here")
         return self._raw[key]
 
-    def section(self, key: str, allowed: set[str]) -> Section:
+    def section(self, key: str, allowed: Collection[str]) -> Section:
         return Section(self._raw.get(key), self.path(key), allowed)
 
     def string(self, key: str, default: str | None) -> str:
