@@ -24,15 +24,8 @@ from tflm_codegen.config.motion import motion_values
 from tflm_codegen.config.name import check_name
 from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
 from tflm_codegen.config.pil import PilConfig, parse_pil
-from tflm_codegen.config.plant import (
-    MODEL_KEYS,
-    PLANT_KEYS,
-    ModelConfig,
-    PlantConfig,
-    parse_model,
-    parse_plant,
-)
-from tflm_codegen.config.scenario import SCENARIO_KEYS, ScenarioConfig, parse_scenario
+from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
+from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
 from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.config.tuning import TUNING_KEYS, TuningConfig, parse_tuning
@@ -68,10 +61,12 @@ class Config:
     """
 
     name: str = setting("string", "prefix of the generated C", default="tflm")
-    plant: PlantConfig = setting("section", "the arm the observer is designed for")
-    model: ModelConfig = setting("section", "the assumed-modes model")
+    plant: PlantConfig = setting("section", "the arm the observer is designed for",
+                                 of=(PlantConfig,))
+    model: ModelConfig = setting("section", "the assumed-modes model", of=(ModelConfig,))
     observer: ObserverConfig = setting("section", "sample time, points, gains, sensor noise")
-    scenario: ScenarioConfig = setting("section", "the checked closed-loop scenario")
+    scenario: ScenarioConfig = setting("section", "the checked closed-loop scenario",
+                                       of=(ScenarioConfig,))
     tuning: TuningConfig = setting("section", "the MPGA search and its scenario set")
     can: CanConfig = setting("section", "the CAN map (keys: tflm_codegen.config.can)",
                              default_factory=CanConfig)
@@ -137,11 +132,10 @@ def parse_config(raw: Any) -> Config:
     top = Section.of(raw, "", Config)
     name = top.value("name")
     check_name(name)
-    plant = parse_plant(top.section("plant", set(PLANT_KEYS)))
-    model = parse_model(top.section("model", MODEL_KEYS))
+    plant = parse_plant(top.part("plant"))
+    model = parse_model(top.part("model"))
     observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)
-    scenario = parse_scenario(top.section("scenario", SCENARIO_KEYS), plant,
-                              observer.sample_time)
+    scenario = parse_scenario(top.part("scenario"), plant, observer.sample_time)
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")

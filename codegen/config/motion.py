@@ -19,21 +19,19 @@ from __future__ import annotations
 from dataclasses import MISSING, dataclass, fields
 from typing import Any, ClassVar, Literal, get_args
 
+from tflm_codegen.config.schema import Setting, keys, setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["MAX_LEGS", "MOTION_KEYS", "MOTION_KINDS", "Motion", "MotionKind", "MoveConfig",
-           "ScanConfig",
-           "TapConfig", "motion_values", "parse_motion"]
+__all__ = ["KIND", "MAX_LEGS", "MOTIONS", "MOTION_KINDS", "Motion", "MotionKind", "MoveConfig",
+           "ScanConfig", "TapConfig", "motion_values", "parse_motion"]
 
 MotionKind = Literal["point_to_point", "scan", "tap"]
 """The kinds of motion, the value of the key ``kind``."""
 MOTION_KINDS: tuple[MotionKind, ...] = get_args(MotionKind)
-MOTION_KEYS: dict[MotionKind, set[str]] = {
-    "point_to_point": {"kind", "distance", "velocity", "acceleration", "jerk", "legs", "dwell"},
-    "scan": {"kind", "amplitude", "start_frequency", "end_frequency"},
-    "tap": {"kind", "impulse", "time", "width"}}
-"""The keys of each kind's mapping."""
+KIND = Setting("choice", "the kind of motion", key="kind", choices=MOTION_KINDS,
+               what="a motion kind")
+"""The key that chooses the kind of a motion's mapping (default ``point_to_point``)."""
 MAX_LEGS = 1000
 
 
@@ -48,12 +46,15 @@ class MoveConfig:
     the start), with ``dwell`` s (>= 0) at rest between two legs.
     """
 
-    distance: float
-    velocity: float
-    acceleration: float
-    jerk: float | None = None
-    legs: int = 1
-    dwell: float = 0.0
+    distance: float = setting("number", "distance of the move (signed, not 0)", "m")
+    velocity: float = setting("number", "peak velocity", "m/s", minimum=0.0, strict=True)
+    acceleration: float = setting("number", "peak acceleration", "m/s^2", minimum=0.0,
+                                  strict=True)
+    jerk: float | None = setting("number", "jerk of an S-curve (none: a trapezoid)", "m/s^3",
+                                 default=None, minimum=0.0, strict=True)
+    legs: int = setting("integer", "legs, alternating in direction", default=1, minimum=1,
+                        maximum=MAX_LEGS)
+    dwell: float = setting("number", "rest between two legs", "s", default=0.0, minimum=0.0)
     kind: ClassVar[MotionKind] = "point_to_point"
 
     def label(self) -> str:
@@ -77,9 +78,12 @@ class ScanConfig:
     ``observer.sample_time``) at t = ``scenario.duration``, faded in smoothly from 0.
     """
 
-    amplitude: float
-    start_frequency: float
-    end_frequency: float
+    amplitude: float = setting("number", "amplitude of the chirp", "m", minimum=0.0,
+                               strict=True)
+    start_frequency: float = setting("number", "frequency at t = 0", "Hz", minimum=0.0,
+                                     strict=True)
+    end_frequency: float = setting("number", "frequency at t = scenario.duration", "Hz",
+                                   minimum=0.0, strict=True)
     kind: ClassVar[MotionKind] = "scan"
 
     def label(self) -> str:
@@ -97,9 +101,10 @@ class TapConfig:
     ``width``) s, inside the scenario; the observer's model does not know it.
     """
 
-    impulse: float
-    time: float
-    width: float = 0.002
+    impulse: float = setting("number", "impulse of the blow (signed, not 0)", "N s")
+    time: float = setting("number", "start of the blow", "s")
+    width: float = setting("number", "length of the blow", "s", default=0.002, minimum=0.0,
+                           strict=True)
     kind: ClassVar[MotionKind] = "tap"
 
     def label(self) -> str:
@@ -111,6 +116,8 @@ class TapConfig:
 
 
 Motion = MoveConfig | ScanConfig | TapConfig
+MOTIONS: tuple[type, ...] = (MoveConfig, ScanConfig, TapConfig)
+"""The dataclasses of the kinds, in the order of :data:`MOTION_KINDS`."""
 
 
 def parse_motion(raw: Any, path: str, duration: float, sample_time: float) -> Motion:
@@ -120,43 +127,40 @@ def parse_motion(raw: Any, path: str, duration: float, sample_time: float) -> Mo
     (``observer.sample_time``, s) a scan's end frequency (below 1 / (2 T)).
     """
     present = set(raw) if isinstance(raw, dict) else set()
-    kind = Section(raw, path, present).choice("kind", "point_to_point", MOTION_KINDS,
-                                              "a motion kind")
-    sec = Section(raw, path, MOTION_KEYS[kind])
+    kind = Section(raw, path, present).read(KIND, str(KIND.key), MoveConfig.kind)
+    motion = MOTIONS[MOTION_KINDS.index(kind)]
+    sec = Section(raw, path, keys(motion) | {str(KIND.key)}, motion)
     if kind == "scan":
         return _parse_scan(sec, sample_time)
     if kind == "tap":
         return _parse_tap(sec, duration)
-    distance = sec.number("distance", None)
+    distance = sec.value("distance")
     if distance == 0.0:
         raise ConfigError(sec.path("distance"), "is 0", "a non-zero distance in m is allowed")
-    return MoveConfig(distance=distance,
-                      velocity=sec.number("velocity", None, minimum=0.0, strict=True),
-                      acceleration=sec.number("acceleration", None, minimum=0.0, strict=True),
-                      jerk=sec.number("jerk", None, minimum=0.0, strict=True)
-                      if sec.has("jerk") else None,
-                      legs=sec.integer("legs", 1, 1, MAX_LEGS),
-                      dwell=sec.number("dwell", 0.0, minimum=0.0))
+    return MoveConfig(distance=distance, velocity=sec.value("velocity"),
+                      acceleration=sec.value("acceleration"),
+                      jerk=sec.value("jerk") if sec.has("jerk") else None,
+                      legs=sec.value("legs"), dwell=sec.value("dwell"))
 
 
 def _parse_scan(sec: Section, sample_time: float) -> ScanConfig:
-    start = sec.number("start_frequency", None, minimum=0.0, strict=True)
-    end = sec.number("end_frequency", None, minimum=0.0, strict=True)
+    start = sec.value("start_frequency")
+    end = sec.value("end_frequency")
     nyquist = 0.5 / sample_time
     if not start < end < nyquist:
         raise ConfigError(sec.path("end_frequency"), f"{end:g} Hz is out of range",
                           f"start_frequency = {start:g} Hz < end_frequency < {nyquist:g} Hz "
                           "(the Nyquist frequency of observer.sample_time) is allowed")
-    return ScanConfig(amplitude=sec.number("amplitude", None, minimum=0.0, strict=True),
-                      start_frequency=start, end_frequency=end)
+    return ScanConfig(amplitude=sec.value("amplitude"), start_frequency=start,
+                      end_frequency=end)
 
 
 def _parse_tap(sec: Section, duration: float) -> TapConfig:
-    impulse = sec.number("impulse", None)
+    impulse = sec.value("impulse")
     if impulse == 0.0:
         raise ConfigError(sec.path("impulse"), "is 0", "a non-zero impulse in N s is allowed")
-    width = sec.number("width", TapConfig.width, minimum=0.0, strict=True, maximum=duration)
-    time = sec.number("time", None)
+    width = sec.value("width", maximum=duration)
+    time = sec.value("time")
     if not 0.0 <= time <= duration - width:
         raise ConfigError(sec.path("time"), f"{time:g} s is not within the scenario",
                           f"0 <= time <= scenario.duration - width = {duration - width:g} s "
@@ -171,7 +175,8 @@ def motion_values(motion: Motion) -> dict[str, Any]:
     hash of a config whose moves use none of the newer keys is what it was before them;
     the other kinds name their ``kind``.
     """
-    values: dict[str, Any] = {} if isinstance(motion, MoveConfig) else {"kind": motion.kind}
+    values: dict[str, Any] = {} if isinstance(motion, MoveConfig) else {
+        str(KIND.key): motion.kind}
     for f in fields(motion):
         value = getattr(motion, f.name)
         if f.default is MISSING or value != f.default:

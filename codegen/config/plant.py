@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
 
+from tflm_codegen.config.schema import default_of, setting, setting_of
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "MODEL_KEYS", "PHYSICAL_KEYS", "PLANT_KEYS",
+__all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "PHYSICAL_KEYS", "PLANT_KEYS",
            "Basis", "Formulation", "ModelConfig", "PlantConfig", "parse_model", "parse_plant",
            "parse_plant_override"]
 
@@ -20,33 +21,20 @@ Basis = Literal["loaded", "cantilever"]
 """The mode bases (see :class:`ModelConfig`)."""
 FORMULATIONS: tuple[Formulation, ...] = get_args(Formulation)
 BASES: tuple[Basis, ...] = get_args(Basis)
-MODEL_KEYS = {"modes", "formulation", "basis", "force_disturbance"}
 
-PHYSICAL_KEYS: dict[str, str] = {
-    "length": "the beam length L_b in m (> 0)",
-    "density": "the beam density rho_b in kg/m^3 (> 0)",
-    "area": "the beam cross-section A_b in m^2 (> 0)",
-    "youngs_modulus": "the beam's Young's modulus E_b in Pa (> 0)",
-    "second_moment": "the beam's area moment I_b in m^4 (> 0)",
-    "slider_mass": "the slider mass m_b in kg (> 0)",
-    "payload_mass": "the payload mass m_t in kg (>= 0)",
-    "guide_friction": "the viscous guide friction v_c in N s/m (>= 0)",
-    "structural_damping": "the structural damping mu_s in N s/m^2 (>= 0)",
-}
-"""The arm's physical parameters: required in ``plant:`` (no defaults: a forgotten key must
-not give the observer of another arm), with what each one is."""
 
-_POSITIVE = frozenset({"length", "density", "area", "youngs_modulus", "second_moment",
-                       "slider_mass"})
-"""The physical parameters that must be > 0 (the others may be 0)."""
+def _physical(doc: str, unit: str, strict: bool) -> Any:
+    """A physical parameter of the arm: a number >= 0 (> 0 when ``strict``), required."""
+    return setting("number", doc, unit, minimum=0.0, strict=strict)
 
 
 @dataclass(frozen=True)
 class PlantConfig:
     """Physical parameters of the arm (paper Table 1 and eq. 3–5), all SI.
 
-    Every physical parameter is required; only ``coulomb_friction`` (truth plant only, 0:
-    the paper's viscous guide) and the truth plant's mesh ``fe_elements`` have defaults.
+    Every physical parameter (:data:`PHYSICAL_KEYS`) is required; only
+    ``coulomb_friction`` (truth plant only, 0: the paper's viscous guide) and the truth
+    plant's mesh ``fe_elements`` have defaults.
 
     Attributes
     ----------
@@ -73,17 +61,19 @@ class PlantConfig:
         Number of Hermite beam elements of the truth plant.
     """
 
-    length: float
-    density: float
-    area: float
-    youngs_modulus: float
-    second_moment: float
-    slider_mass: float
-    payload_mass: float
-    guide_friction: float
-    structural_damping: float
-    coulomb_friction: float = 0.0
-    fe_elements: int = 20
+    length: float = _physical("beam length L_b", "m", True)
+    density: float = _physical("beam density rho_b", "kg/m^3", True)
+    area: float = _physical("beam cross-section A_b", "m^2", True)
+    youngs_modulus: float = _physical("beam's Young's modulus E_b", "Pa", True)
+    second_moment: float = _physical("beam's area moment I_b", "m^4", True)
+    slider_mass: float = _physical("slider mass m_b", "kg", True)
+    payload_mass: float = _physical("payload mass m_t", "kg", False)
+    guide_friction: float = _physical("viscous guide friction v_c", "N s/m", False)
+    structural_damping: float = _physical("structural damping mu_s", "N s/m^2", False)
+    coulomb_friction: float = setting("number", "Coulomb slider friction (truth plant only)",
+                                      "N", default=0.0, minimum=0.0)
+    fe_elements: int = setting("integer", "Hermite elements of the FE truth plant",
+                               default=20, minimum=2, maximum=200)
 
     @property
     def mass_per_length(self) -> float:
@@ -108,8 +98,12 @@ class PlantConfig:
 
 
 PLANT_KEYS = tuple(PlantConfig.__dataclass_fields__)
-"""The keys of ``plant:`` and of ``scenario.truth``: the fields of :class:`PlantConfig`, in
+"""The fields of :class:`PlantConfig` (the keys of ``plant:`` and of ``scenario.truth``), in
 their order."""
+
+PHYSICAL_KEYS = tuple(k for k in PLANT_KEYS if default_of(PlantConfig, k) is None)
+"""The arm's physical parameters: required in ``plant:`` (no defaults: a forgotten key must
+not give the observer of another arm)."""
 
 
 @dataclass(frozen=True)
@@ -130,10 +124,15 @@ class ModelConfig:
         Append the slider force disturbance d (N) to the state.
     """
 
-    modes: int = 1
-    formulation: Formulation = "consistent"
-    basis: Basis = "loaded"
-    force_disturbance: bool = False
+    modes: int = setting("integer", "assumed modes n", default=1, minimum=1,
+                         maximum=MAX_MODES)
+    formulation: Formulation = setting("choice", "assumed-modes formulation",
+                                       default="consistent", choices=FORMULATIONS,
+                                       what="a formulation")
+    basis: Basis = setting("choice", "mode basis", default="loaded", choices=BASES,
+                           what="a mode basis")
+    force_disturbance: bool = setting("boolean", "append the slider force disturbance d "
+                                      "(N) to the state", default=False)
 
     @property
     def state_dim(self) -> int:
@@ -142,7 +141,8 @@ class ModelConfig:
 
 
 def parse_plant(sec: Section) -> PlantConfig:
-    """Validate ``plant:``; every key of :data:`PHYSICAL_KEYS` is required.
+    """Validate ``plant:`` (a section of :class:`PlantConfig`); every key of
+    :data:`PHYSICAL_KEYS` is required.
 
     Raises
     ------
@@ -154,16 +154,17 @@ def parse_plant(sec: Section) -> PlantConfig:
     if missing:
         also = (f"; {', '.join(sec.path(k) for k in missing[1:])} missing too"
                 if missing[1:] else "")
+        s = setting_of(PlantConfig, missing[0])
         raise ConfigError(sec.path(missing[0]), "is missing",
-                          f"{PHYSICAL_KEYS[missing[0]]} is required (no defaults for the arm"
-                          f"{also}; tflm-codegen init writes a complete config)")
-    return _read_plant(sec, {**dict.fromkeys(PHYSICAL_KEYS),
-                             "coulomb_friction": PlantConfig.coulomb_friction,
-                             "fe_elements": PlantConfig.fe_elements})
+                          f"the {s.doc} in {s.unit} ({'>' if s.strict else '>='} 0) is "
+                          f"required (no defaults for the arm{also}; tflm-codegen init "
+                          "writes a complete config)")
+    return PlantConfig(**{k: sec.value(k) for k in PLANT_KEYS})
 
 
 def parse_plant_override(sec: Section, plant: PlantConfig) -> PlantConfig:
-    """Validate a mapping of :data:`PLANT_KEYS` that overrides ``plant`` (``scenario.truth``).
+    """Validate a mapping of :data:`PLANT_KEYS` that overrides ``plant`` (``scenario.truth``,
+    a section of :class:`PlantConfig`).
 
     Every key is optional (a missing one keeps ``plant``'s value) and is validated as in
     ``plant:`` (:func:`parse_plant`), in the same units.
@@ -173,31 +174,18 @@ def parse_plant_override(sec: Section, plant: PlantConfig) -> PlantConfig:
     ConfigError
         E.g. ``scenario.truth.payload_mass: -0.1 is out of range; a number >= 0 is allowed``.
     """
-    return _read_plant(sec, asdict(plant))
-
-
-def _read_plant(sec: Section, defaults: dict[str, Any]) -> PlantConfig:
-    """The :class:`PlantConfig` of ``sec`` under the one set of rules of the arm's values.
-
-    Every value is a finite number >= 0 (> 0 for :data:`_POSITIVE`), ``fe_elements`` an
-    integer 2..200. A key ``sec`` does not give takes ``defaults[key]`` (SI; None: the key
-    is required).
-    """
-    values: dict[str, Any] = {k: sec.number(k, defaults[k], minimum=0.0, strict=k in _POSITIVE)
-                              for k in PLANT_KEYS if k != "fe_elements"}
-    values["fe_elements"] = sec.integer("fe_elements", defaults["fe_elements"], 2, 200)
-    return PlantConfig(**values)
+    return PlantConfig(**{k: sec.value(k, getattr(plant, k)) for k in PLANT_KEYS})
 
 
 def parse_model(sec: Section) -> ModelConfig:
-    d = ModelConfig()
-    modes = sec.integer("modes", d.modes, 1, MAX_MODES)
-    formulation = sec.choice("formulation", d.formulation, FORMULATIONS, "a formulation")
-    basis = sec.choice("basis", d.basis, BASES, "a mode basis")
+    """Validate ``model:`` (a section of :class:`ModelConfig`)."""
+    modes = sec.value("modes")
+    formulation = sec.value("formulation")
+    basis = sec.value("basis")
     if formulation == "paper" and basis != "cantilever":
         raise ConfigError(sec.path("formulation"), "paper (eq. 11 as printed) is written for "
                           f"the cantilever shapes, not the {basis} basis",
                           "formulation: paper with basis: cantilever, or formulation: "
                           "consistent is allowed")
     return ModelConfig(modes=modes, formulation=formulation, basis=basis,
-                       force_disturbance=sec.boolean("force_disturbance", d.force_disturbance))
+                       force_disturbance=sec.value("force_disturbance"))

@@ -8,31 +8,33 @@ overrides ``plant:`` values for the simulated arm only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, get_args
 
-from tflm_codegen.config.motion import Motion, parse_motion
-from tflm_codegen.config.plant import PLANT_KEYS, PlantConfig, parse_plant_override
+from tflm_codegen.config.motion import KIND, MOTIONS, Motion, parse_motion
+from tflm_codegen.config.plant import PlantConfig, parse_plant_override
+from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["OBSERVER_STARTS", "SCENARIO_KEYS", "NoiseConfig", "ObserverStart", "ScenarioConfig",
+__all__ = ["OBSERVER_STARTS", "NoiseConfig", "ObserverStart", "ScenarioConfig",
            "parse_scenario"]
 
 ObserverStart = Literal["measured", "zero"]
 """Where the observers start (see :class:`ScenarioConfig`)."""
 OBSERVER_STARTS: tuple[ObserverStart, ...] = get_args(ObserverStart)
-SCENARIO_KEYS = {"duration", "initial_offset", "acceleration", "acceleration_time", "move",
-                 "controller", "noise", "observer_start", "metrics_start", "truth"}
 
 
 @dataclass(frozen=True)
 class NoiseConfig:
     """Zero-mean Gaussian sensor noise of the scenario (standard deviations in m) and its seed."""
 
-    slider_position: float = 0.0
-    tip_deflection: float = 0.0
-    seed: int = 0
+    slider_position: float = setting("number", "sigma of the Z sensor noise", "m", default=0.0,
+                                     minimum=0.0)
+    tip_deflection: float = setting("number", "sigma of the tip-deflection sensor noise", "m",
+                                    default=0.0, minimum=0.0)
+    seed: int = setting("integer", "seed of the noise generator", default=0, minimum=0,
+                        maximum=2**32 - 1)
 
 
 @dataclass(frozen=True)
@@ -42,9 +44,10 @@ class ScenarioConfig:
     The plant starts at rest with the slider at ``initial_offset`` (m). The observers start
     at x̂ = [first measured Z, 0, ...] (``observer_start: measured``, as firmware would) or
     at x̂ = 0 (``zero``, the paper's initial disturbance). A PD position controller
-    (``controller_stiffness`` N/m, ``controller_damping`` N s/m, plus rigid-body and
-    friction feed-forward) tracks the move from the start position: the ``move`` motion
-    when given (point-to-point, scan or tap), else a uniform-acceleration phase
+    (``controller_stiffness`` N/m, ``controller_damping`` N s/m, the YAML's
+    ``controller.stiffness`` and ``.damping``, plus rigid-body and friction feed-forward)
+    tracks the move from the start position: the ``move`` motion when given
+    (point-to-point, scan or tap), else a uniform-acceleration phase
     (``acceleration`` m/s^2 for ``acceleration_time`` s) followed by constant velocity,
     until ``duration`` s. Errors are scored from ``metrics_start`` s on.
 
@@ -54,26 +57,39 @@ class ScenarioConfig:
     ``plant:``.
     """
 
-    duration: float = 2.5
-    initial_offset: float = 0.3
-    acceleration: float = 1.0
-    acceleration_time: float = 0.25
-    controller_stiffness: float = 400.0
-    controller_damping: float = 40.0
-    noise: NoiseConfig = field(default_factory=NoiseConfig)
-    move: Motion | None = None
-    observer_start: ObserverStart = "measured"
-    metrics_start: float = 0.0
-    truth: PlantConfig | None = None
+    duration: float = setting("number", "simulated time", "s", default=2.5, minimum=0.0,
+                              strict=True, maximum=60.0)
+    initial_offset: float = setting("number", "plant Z(0)", "m", default=0.3)
+    acceleration: float = setting("number", "the paper's profile: acceleration", "m/s^2",
+                                  default=1.0)
+    acceleration_time: float = setting("number", "the paper's profile: uniform-acceleration "
+                                       "phase", "s", default=0.25, minimum=0.0)
+    controller_stiffness: float = setting("number", "PD position controller stiffness", "N/m",
+                                          key="controller.stiffness", default=400.0,
+                                          minimum=0.0, strict=True)
+    controller_damping: float = setting("number", "PD position controller damping", "N s/m",
+                                        key="controller.damping", default=40.0, minimum=0.0,
+                                        strict=True)
+    noise: NoiseConfig = setting("section", "sensor noise of the scenario",
+                                 default_factory=NoiseConfig, of=(NoiseConfig,))
+    move: Motion | None = setting("section", "a motion instead of the paper's profile",
+                                  default=None, of=MOTIONS, tag=KIND)
+    observer_start: ObserverStart = setting("choice", "where the observers start",
+                                            default="measured", choices=OBSERVER_STARTS,
+                                            what="an observer start")
+    metrics_start: float = setting("number", "errors are scored from this time on", "s",
+                                   default=0.0, minimum=0.0)
+    truth: PlantConfig | None = setting("section", "the simulated arm, where it differs from "
+                                        "plant:", default=None, of=(PlantConfig,))
 
 
 def parse_scenario(sec: Section, plant: PlantConfig, sample_time: float) -> ScenarioConfig:
-    """The ``scenario:`` section; ``plant`` (``plant:``) gives the values ``truth`` does not
-    override, ``sample_time`` (``observer.sample_time``, s) bounds a scan's frequencies."""
-    d = ScenarioConfig()
-    ctrl = sec.section("controller", {"stiffness", "damping"})
-    noise = sec.section("noise", {"slider_position", "tip_deflection", "seed"})
-    duration = sec.number("duration", d.duration, minimum=0.0, strict=True, maximum=60.0)
+    """The ``scenario:`` section (of :class:`ScenarioConfig`); ``plant`` (``plant:``) gives
+    the values ``truth`` does not override, ``sample_time`` (``observer.sample_time``, s)
+    bounds a scan's frequencies."""
+    ctrl = sec.group("controller")
+    noise = sec.part("noise")
+    duration = sec.value("duration")
     move = None
     if sec.has("move"):
         for key in ("acceleration", "acceleration_time"):
@@ -82,28 +98,22 @@ def parse_scenario(sec: Section, plant: PlantConfig, sample_time: float) -> Scen
                                   "either move (a point_to_point, scan or tap motion) or the "
                                   "paper's acceleration and acceleration_time is allowed")
         move = parse_motion(sec.require("move"), sec.path("move"), duration, sample_time)
-    metrics_start = sec.number("metrics_start", d.metrics_start, minimum=0.0)
+    metrics_start = sec.value("metrics_start")
     if metrics_start >= duration:
         raise ConfigError(sec.path("metrics_start"), f"{metrics_start:g} s is not before the "
                           "end", f"0 <= metrics_start < duration = {duration:g} s is allowed")
     return ScenarioConfig(
         duration=duration,
         move=move,
-        observer_start=sec.choice("observer_start", d.observer_start, OBSERVER_STARTS,
-                                  "an observer start"),
+        observer_start=sec.value("observer_start"),
         metrics_start=metrics_start,
-        truth=(parse_plant_override(sec.section("truth", set(PLANT_KEYS)), plant)
-               if sec.has("truth") else None),
-        initial_offset=sec.number("initial_offset", d.initial_offset),
-        acceleration=sec.number("acceleration", d.acceleration),
-        acceleration_time=sec.number("acceleration_time", d.acceleration_time, minimum=0.0),
-        controller_stiffness=ctrl.number("stiffness", d.controller_stiffness, minimum=0.0,
-                                         strict=True),
-        controller_damping=ctrl.number("damping", d.controller_damping, minimum=0.0,
-                                       strict=True),
-        noise=NoiseConfig(
-            slider_position=noise.number("slider_position", 0.0, minimum=0.0),
-            tip_deflection=noise.number("tip_deflection", 0.0, minimum=0.0),
-            seed=noise.integer("seed", 0, 0, 2**32 - 1),
-        ),
+        truth=parse_plant_override(sec.part("truth"), plant) if sec.has("truth") else None,
+        initial_offset=sec.value("initial_offset"),
+        acceleration=sec.value("acceleration"),
+        acceleration_time=sec.value("acceleration_time"),
+        controller_stiffness=ctrl.value("controller_stiffness"),
+        controller_damping=ctrl.value("controller_damping"),
+        noise=NoiseConfig(slider_position=noise.value("slider_position"),
+                          tip_deflection=noise.value("tip_deflection"),
+                          seed=noise.value("seed")),
     )
