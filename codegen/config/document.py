@@ -22,7 +22,7 @@ from tflm_codegen.can.settings import CanConfig
 from tflm_codegen.config.can import CAN_KEYS, parse_can
 from tflm_codegen.config.motion import motion_values
 from tflm_codegen.config.name import check_name
-from tflm_codegen.config.observer import OBSERVER_KEYS, ObserverConfig, parse_observer
+from tflm_codegen.config.observer import ObserverConfig, parse_observer
 from tflm_codegen.config.pil import PilConfig, parse_pil
 from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
 from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
@@ -64,7 +64,8 @@ class Config:
     plant: PlantConfig = setting("section", "the arm the observer is designed for",
                                  of=(PlantConfig,))
     model: ModelConfig = setting("section", "the assumed-modes model", of=(ModelConfig,))
-    observer: ObserverConfig = setting("section", "sample time, points, gains, sensor noise")
+    observer: ObserverConfig = setting("section", "sample time, points, gains, sensor noise",
+                                       of=(ObserverConfig,))
     scenario: ScenarioConfig = setting("section", "the checked closed-loop scenario",
                                        of=(ScenarioConfig,))
     tuning: TuningConfig = setting("section", "the MPGA search and its scenario set")
@@ -134,7 +135,7 @@ def parse_config(raw: Any) -> Config:
     check_name(name)
     plant = parse_plant(top.part("plant"))
     model = parse_model(top.part("model"))
-    observer = parse_observer(top.section("observer", OBSERVER_KEYS), plant, model)
+    observer = parse_observer(top.part("observer"), plant, model)
     scenario = parse_scenario(top.part("scenario"), plant, observer.sample_time)
     if scenario.duration < observer.sample_time:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",

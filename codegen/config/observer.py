@@ -12,22 +12,30 @@ Two design routes give the gains (exactly one of ``K_e``, ``riccati`` and ``kalm
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from tflm_codegen.config.plant import ModelConfig, PlantConfig
+from tflm_codegen.config.schema import setting, setting_of
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["OBSERVER_KEYS", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route",
+__all__ = ["WEIGHT_MAX", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route",
            "SensorNoise", "parse_observer", "parse_riccati"]
 
 Route = Literal["paper", "kalman"]
 """The design routes of the gains (module doc): ``paper`` (explicit or Riccati K_e, with
 K_p) or ``kalman``."""
 
-OBSERVER_KEYS = {"sample_time", "points", "K_e", "riccati", "kalman", "K_p", "noise"}
+WEIGHT_MAX = 1e30
+"""Largest noise σ, of a process-noise weight or a sensor: its square stays far from
+overflow."""
+
+
+def _sigma(doc: str, unit: str) -> Any:
+    """A noise σ: a number 0 < σ <= :data:`WEIGHT_MAX`, required."""
+    return setting("number", doc, unit, minimum=0.0, strict=True, maximum=WEIGHT_MAX)
 
 
 @dataclass(frozen=True)
@@ -38,16 +46,16 @@ class RiccatiConfig:
     weight of the slider-position measurement.
     """
 
-    Q: tuple[tuple[float, ...], ...]
-    R: float
+    Q: tuple[tuple[float, ...], ...] = setting("matrix", "state weight of eq. 17")
+    R: float = setting("number", "weight of the slider-position measurement of eq. 17")
 
 
 @dataclass(frozen=True)
 class SensorNoise:
     """Standard deviations (m) of one sample of the slider-position and tip-deflection sensors."""
 
-    slider_position: float
-    tip_deflection: float
+    slider_position: float = _sigma("sigma of one slider-position sample", "m")
+    tip_deflection: float = _sigma("sigma of one tip-deflection sample", "m")
 
 
 @dataclass(frozen=True)
@@ -66,9 +74,12 @@ class KalmanConfig:
         set exactly when ``model.force_disturbance`` is.
     """
 
-    force: float
-    modes: tuple[float, ...]
-    force_drift: float | None
+    force: float = _sigma("sigma of a white force on the slider", "N/√Hz")
+    modes: tuple[float, ...] = setting("vector", "per mode: sigma of a white acceleration of "
+                                       "the tip deflection", "m s^-2/√Hz",
+                                       minimum=0.0, strict=True, maximum=WEIGHT_MAX)
+    force_drift: float | None = _sigma("sigma of the random walk of the force disturbance",
+                                       "N/s/√Hz")
 
     @property
     def weights(self) -> tuple[float, ...]:
@@ -93,13 +104,18 @@ class ObserverConfig:
     where the deflection is estimated; ``noise`` the sensor specs (required by ``kalman``).
     """
 
-    sample_time: float
-    points: tuple[float, ...]
-    K_e: tuple[float, ...] | None
-    riccati: RiccatiConfig | None
-    K_p: tuple[float, ...]
-    kalman: KalmanConfig | None = None
-    noise: SensorNoise | None = None
+    sample_time: float = setting("number", "sample time T (at most 0.1 s)", "s", minimum=0.0,
+                                 strict=True)
+    points: tuple[float, ...] = setting("vector", "x_l where the deflection is estimated",
+                                        "m")
+    K_e: tuple[float, ...] | None = setting("vector", "explicit gain K_e, state order")
+    riccati: RiccatiConfig | None = setting("section", "K_e from the Riccati equation",
+                                            of=(RiccatiConfig,))
+    K_p: tuple[float, ...] = setting("vector", "tip-feedback gain K_p, state order")
+    kalman: KalmanConfig | None = setting("section", "the Kalman route's process noise",
+                                          default=None, of=(KalmanConfig,))
+    noise: SensorNoise | None = setting("section", "the sensor noise", default=None,
+                                        of=(SensorNoise,))
 
     @property
     def route(self) -> Route:
@@ -108,12 +124,14 @@ class ObserverConfig:
 
 
 def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> ObserverConfig:
+    """Validate ``observer:`` (a section of :class:`ObserverConfig`) for the arm ``plant``
+    and the model ``model``."""
     nx = model.state_dim
-    sample_time = sec.number("sample_time", None, minimum=0.0, strict=True)
+    sample_time = sec.value("sample_time")
     if sample_time > 0.1:
         raise ConfigError(sec.path("sample_time"), f"{sample_time} s is too long for a vibration "
                           "observer", "0 < sample_time <= 0.1 s is allowed")
-    points = sec.vector("points", None)
+    points = sec.value("points")
     if not points:
         raise ConfigError(sec.path("points"), "is empty", "1 to 16 positions in m are allowed")
     if len(points) > 16:
@@ -132,8 +150,7 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
                           else "none of K_e, riccati and kalman given",
                           f"exactly one of K_e ({nx} values), riccati {{Q, R}} and kalman "
                           "{force, modes, force_drift} is allowed")
-    noise = _parse_noise(sec.section("noise", {"slider_position", "tip_deflection"})) \
-        if sec.has("noise") else None
+    noise = _parse_noise(sec.part("noise")) if sec.has("noise") else None
     kalman = None
     if routes == ["kalman"]:
         if sec.has("K_p"):
@@ -143,41 +160,34 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
             raise ConfigError(sec.path("noise"), "is missing",
                               "the sensor noise {slider_position, tip_deflection} is required "
                               "by kalman")
-        kalman = _parse_kalman(sec.section("kalman", {"force", "modes", "force_drift"}), model)
-    K_e = sec.vector("K_e", None, length=nx) if routes == ["K_e"] else None
-    riccati = parse_riccati(sec.section("riccati", {"Q", "R"}), nx) \
-        if routes == ["riccati"] else None
-    K_p = sec.vector("K_p", (0.0,) * nx, length=nx)
+        kalman = _parse_kalman(sec.part("kalman"), model)
+    K_e = sec.value("K_e", length=nx) if routes == ["K_e"] else None
+    riccati = parse_riccati(sec.part("riccati"), nx) if routes == ["riccati"] else None
+    K_p = sec.value("K_p", (0.0,) * nx, length=nx)
     return ObserverConfig(sample_time=sample_time, points=points, K_e=K_e, riccati=riccati,
                           K_p=K_p, kalman=kalman, noise=noise)
 
 
-WEIGHT_MAX = 1e30
-"""Largest noise σ, of a process-noise weight or a sensor: its square stays far from
-overflow."""
-
-
 def _parse_noise(sec: Section) -> SensorNoise:
-    return SensorNoise(*(sec.number(key, None, minimum=0.0, strict=True, maximum=WEIGHT_MAX)
-                         for key in ("slider_position", "tip_deflection")))
+    return SensorNoise(slider_position=sec.value("slider_position"),
+                       tip_deflection=sec.value("tip_deflection"))
 
 
 def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
-    modes = sec.vector("modes", None, length=model.modes)
+    modes = sec.value("modes", length=model.modes)
+    bounds = setting_of(KalmanConfig, "modes")
+    low, high = bounds.minimum or 0.0, bounds.maximum or WEIGHT_MAX
     for i, value in enumerate(modes):
-        if not 0.0 < value <= WEIGHT_MAX:
+        if not low < value <= high:
             raise ConfigError(sec.path(f"modes[{i}]"), f"{value:g} is out of range",
-                              f"a number 0 < x <= {WEIGHT_MAX:g} (m s^-3/2) is allowed")
+                              f"a number {low:g} < x <= {high:g} (m s^-3/2) is allowed")
     if sec.has("force_drift") != model.force_disturbance:
         raise ConfigError(sec.path("force_drift"),
                           "is given without model.force_disturbance" if sec.has("force_drift")
                           else "is missing although model.force_disturbance is true",
                           "force_drift exactly when model.force_disturbance is true is allowed")
-    drift = sec.number("force_drift", None, minimum=0.0, strict=True, maximum=WEIGHT_MAX) \
-        if model.force_disturbance else None
-    return KalmanConfig(force=sec.number("force", None, minimum=0.0, strict=True,
-                                         maximum=WEIGHT_MAX),
-                        modes=modes, force_drift=drift)
+    drift = sec.value("force_drift") if model.force_disturbance else None
+    return KalmanConfig(force=sec.value("force"), modes=modes, force_drift=drift)
 
 
 def parse_riccati(sec: Section, nx: int) -> RiccatiConfig:
@@ -198,7 +208,7 @@ def parse_riccati(sec: Section, nx: int) -> RiccatiConfig:
         raise ConfigError(path, f"is not positive definite (smallest eigenvalue "
                           f"{np.linalg.eigvalsh(Q).min():.6g})",
                           "a positive definite weight (all diagonal values > 0) is allowed")
-    R = sec.number("R", None)
+    R = sec.value("R")
     if R <= 0.0:
         raise ConfigError(sec.path("R"), f"{R} is not positive definite",
                           "a scalar R > 0 is allowed")
