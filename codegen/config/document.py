@@ -7,7 +7,8 @@ what is allowed; nothing is partially accepted. Each section has its module
 :mod:`~tflm_codegen.config.scenario`, :mod:`~tflm_codegen.config.tuning`,
 :mod:`~tflm_codegen.config.can`, :mod:`~tflm_codegen.config.pil`); this one holds the whole
 document. The schema (keys, units, docs, defaults, ranges) is the dataclasses' field
-settings (:mod:`~tflm_codegen.config.schema`) for the sections moved there so far.
+settings (:mod:`~tflm_codegen.config.schema`), except the ``can:`` map's keys, which
+:mod:`~tflm_codegen.config.can` keeps.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, par
 from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
 from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
-from tflm_codegen.config.tuning import TUNING_KEYS, TuningConfig, parse_tuning
+from tflm_codegen.config.tuning import TuningConfig, parse_tuning
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.errors import ConfigError
 
@@ -68,7 +69,8 @@ class Config:
                                        of=(ObserverConfig,))
     scenario: ScenarioConfig = setting("section", "the checked closed-loop scenario",
                                        of=(ScenarioConfig,))
-    tuning: TuningConfig = setting("section", "the MPGA search and its scenario set")
+    tuning: TuningConfig = setting("section", "the MPGA search and its scenario set",
+                                   of=(TuningConfig,))
     can: CanConfig = setting("section", "the CAN map (keys: tflm_codegen.config.can)",
                              default_factory=CanConfig)
     pil: PilConfig = setting("section", "what the PIL profile is judged against",
@@ -141,8 +143,7 @@ def parse_config(raw: Any) -> Config:
         raise ConfigError("scenario.duration", f"{scenario.duration} s is shorter than one sample",
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")
     _check_truth_length(scenario, observer)
-    tuning = parse_tuning(top.section("tuning", TUNING_KEYS), plant, observer, scenario,
-                          model.state_dim)
+    tuning = parse_tuning(top.part("tuning"), plant, observer, scenario, model.state_dim)
     can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
                   tuning=tuning, can=can, pil=parse_pil(top.part("pil")))

@@ -9,20 +9,21 @@ and moves the gains must work on).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal, get_args
+from dataclasses import dataclass
+from typing import Any, Literal, get_args
 
 import numpy as np
 
-from tflm_codegen.config.motion import Motion, parse_motion
+from tflm_codegen.config.motion import KIND, MOTIONS, Motion, parse_motion
 from tflm_codegen.config.observer import ObserverConfig
 from tflm_codegen.config.plant import PlantConfig
 from tflm_codegen.config.scenario import ScenarioConfig
+from tflm_codegen.config.schema import default_of, setting, setting_of
 from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
 
 __all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "MAX_SEED",
-           "OBJECTIVES", "SCENARIO_SET_KEYS", "SEARCHES", "TUNING_KEYS", "Aggregate",
+           "OBJECTIVES", "SEARCHES", "Aggregate",
            "MPGASettings", "Objective", "ScenarioSetConfig", "Search", "TuningConfig",
            "parse_tuning"]
 
@@ -44,8 +45,6 @@ KALMAN_SPAN = 1000.0
 """Default box of each Kalman weight: [w / KALMAN_SPAN, w * KALMAN_SPAN] around its value."""
 DEFAULT_ERROR_LIMIT = 0.07
 """Default soft limit of the normalized RMS error of the ``relative`` aggregate."""
-SCENARIO_SET_KEYS = {"payload_mass", "youngs_modulus_scale", "structural_damping",
-                     "coulomb_friction", "tip_noise", "moves", "fe_elements"}
 
 
 def _check_int(name: str, value: object, minimum: int) -> None:
@@ -98,27 +97,38 @@ class MPGASettings:
         A field is out of range; the message names the field.
     """
 
-    populations: int = 10
-    individuals: int = 40
-    crossover_range: tuple[float, float] = (0.7, 0.9)
-    mutation_range: tuple[float, float] = (0.001, 0.05)
-    stall_generations: int = 10
-    max_generations: int = 200
-    seed: int = 0
+    populations: int = setting("integer", "MPGA populations M", default=10, minimum=1,
+                               maximum=100)
+    individuals: int = setting("integer", "individuals per population N", default=40,
+                               minimum=2, maximum=1000)
+    crossover_range: tuple[float, float] = setting(
+        "pair", "range of each population's crossover probability (per pair)",
+        default=(0.7, 0.9), minimum=0.0, maximum=1.0)
+    mutation_range: tuple[float, float] = setting(
+        "pair", "range of each population's mutation probability (per gene)",
+        default=(0.001, 0.05), minimum=0.0, maximum=1.0)
+    stall_generations: int = setting("integer", "stop after this many generations without "
+                                     "improvement", default=10, minimum=1, maximum=1000)
+    max_generations: int = setting("integer", "at most this many generations", default=200,
+                                   minimum=1, maximum=10000)
+    seed: int = setting("integer", "MPGA seed", default=0, minimum=0, maximum=MAX_SEED)
 
     def __post_init__(self) -> None:
-        _check_int("populations", self.populations, 1)
-        _check_int("individuals", self.individuals, 2)
-        # Normalize to tuples of float so the frozen settings stay hashable.
-        object.__setattr__(
-            self, "crossover_range", _check_range("crossover_range", self.crossover_range)
-        )
-        object.__setattr__(
-            self, "mutation_range", _check_range("mutation_range", self.mutation_range)
-        )
-        _check_int("stall_generations", self.stall_generations, 1)
-        _check_int("max_generations", self.max_generations, 1)
-        _check_int("seed", self.seed, 0)
+        """Integers from their settings' minimum up (the YAML's maximums are the config's,
+        not the minimizer's), ranges within [0, 1]."""
+        for name in ("populations", "individuals", "crossover_range", "mutation_range",
+                     "stall_generations", "max_generations", "seed"):
+            if setting_of(MPGASettings, name).kind == "pair":
+                # Normalize to tuples of float so the frozen settings stay hashable.
+                object.__setattr__(self, name, _check_range(name, getattr(self, name)))
+            else:
+                _check_int(name, getattr(self, name),
+                           int(setting_of(MPGASettings, name).minimum or 0))
+
+
+def _levels(doc: str, unit: str, strict: bool) -> Any:
+    """A non-empty list of levels, each a number >= 0 (> 0 when ``strict``)."""
+    return setting("vector", doc, unit, minimum=0.0, strict=strict)
 
 
 @dataclass(frozen=True)
@@ -148,13 +158,18 @@ class ScenarioSetConfig:
         Beam elements of the set's truth plants (a numerical setting).
     """
 
-    payload_mass: tuple[float, ...]
-    youngs_modulus_scale: tuple[float, ...]
-    structural_damping: tuple[float, ...]
-    coulomb_friction: tuple[float, ...]
-    tip_noise: tuple[float, ...]
-    moves: tuple[Motion, ...] | None
-    fe_elements: int
+    payload_mass: tuple[float, ...] = _levels("levels of the truth plant's m_t", "kg", False)
+    youngs_modulus_scale: tuple[float, ...] = _levels("levels of E_b as a multiple of "
+                                                      "plant.youngs_modulus", "", True)
+    structural_damping: tuple[float, ...] = _levels("levels of mu_s", "N s/m^2", False)
+    coulomb_friction: tuple[float, ...] = _levels("levels of the Coulomb guide friction", "N",
+                                                  False)
+    tip_noise: tuple[float, ...] = _levels("levels of sigma of the tip-deflection sensor",
+                                           "m", False)
+    moves: tuple[Motion, ...] | None = setting("sections", "motions of the set", of=MOTIONS,
+                                               tag=KIND)
+    fe_elements: int = setting("integer", "beam elements of the set's truth plants",
+                               minimum=2, maximum=200)
 
     @property
     def size(self) -> int:
@@ -196,44 +211,47 @@ class TuningConfig:
         Soft limit of the normalized RMS error of the ``relative`` aggregate.
     """
 
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    final_time: float
-    mpga: MPGASettings = field(default_factory=MPGASettings)
-    objective: Objective = "tip"
-    search: Search = "K_p"
-    scenarios: ScenarioSetConfig | None = None
-    aggregate: Aggregate = "mean"
-    error_limit: float = DEFAULT_ERROR_LIMIT
-
-
-TUNING_KEYS = {"populations", "individuals", "crossover_range", "mutation_range", "bounds",
-               "stall_generations", "max_generations", "seed", "objective", "final_time",
-               "search", "scenarios", "aggregate", "error_limit"}
+    lower: tuple[float, ...] = setting("vector", "lower ends of the search box",
+                                       key="bounds.lower")
+    upper: tuple[float, ...] = setting("vector", "upper ends of the search box",
+                                       key="bounds.upper")
+    final_time: float = setting("number", "t_f of eq. 23", "s", minimum=0.0, strict=True)
+    mpga: MPGASettings = setting("inline", "the minimizer's settings",
+                                 default_factory=MPGASettings, of=(MPGASettings,))
+    objective: Objective = setting("choice", "what the tuning scores", default="tip",
+                                   choices=OBJECTIVES, what="an objective")
+    search: Search = setting("choice", "what the MPGA searches", default="K_p",
+                             choices=SEARCHES, what="a search")
+    scenarios: ScenarioSetConfig | None = setting("section", "the scenario set", default=None,
+                                                  of=(ScenarioSetConfig,))
+    aggregate: Aggregate = setting("choice", "how the set's scenarios combine",
+                                   default="mean", choices=AGGREGATES, what="an aggregate")
+    error_limit: float = setting("number", "soft limit of the normalized RMS error of "
+                                 "relative", default=DEFAULT_ERROR_LIMIT, minimum=0.0,
+                                 strict=True)
 
 
 def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
                  scenario: ScenarioConfig, nx: int) -> TuningConfig:
+    """Validate ``tuning:`` (a section of :class:`TuningConfig`) for the config's arm,
+    observer and scenario; ``nx`` is the observer's state dimension."""
     duration, sample_time = scenario.duration, observer.sample_time
-    d = TuningConfig(lower=(), upper=(), final_time=duration)
-    objective = sec.choice("objective", d.objective, OBJECTIVES, "an objective")
-    search = sec.choice("search", "kalman" if observer.route == "kalman" else "K_p",
-                        SEARCHES, "a search")
+    objective = sec.value("objective")
+    search = sec.value("search", "kalman" if observer.route == "kalman" else "K_p")
     if (search == "kalman") != (observer.route == "kalman"):
         raise ConfigError(sec.path("search"), f"{search} does not fit the observer's design "
                           "route", "search: kalman with observer.kalman, search: K_p with "
                           "observer.K_e or observer.riccati is allowed")
-    scenarios = _parse_scenario_set(sec.section("scenarios", SCENARIO_SET_KEYS), plant,
-                                    scenario, sample_time) if sec.has("scenarios") else None
-    default_aggregate: Aggregate = ("relative" if scenarios and objective == "points"
-                                    else d.aggregate)
-    aggregate = sec.choice("aggregate", default_aggregate, AGGREGATES, "an aggregate")
+    scenarios = _parse_scenario_set(sec.part("scenarios"), plant, scenario,
+                                    sample_time) if sec.has("scenarios") else None
+    aggregate = sec.value("aggregate", "relative" if scenarios and objective == "points"
+                          else None)
     if aggregate == "relative" and objective != "points":
         raise ConfigError(sec.path("aggregate"), "relative needs objective: points (the "
                           "static estimate is of the points)", "objective: points with "
                           "aggregate: relative, or aggregate: mean or worst is allowed")
-    error_limit = sec.number("error_limit", d.error_limit, minimum=0.0, strict=True)
-    final_time = sec.number("final_time", duration, minimum=0.0, strict=True)
+    error_limit = sec.value("error_limit")
+    final_time = sec.value("final_time", duration)
     if not sample_time <= final_time <= duration:
         raise ConfigError(sec.path("final_time"), f"{final_time:g} s is out of range",
                           f"observer.sample_time = {sample_time:g} s <= final_time <= "
@@ -246,15 +264,15 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
         lower, upper = _parse_weight_bounds(sec, observer.kalman.weights)
     else:
         lower, upper = _parse_bounds(sec, nx)
-    m = d.mpga
+    m = sec.inline("mpga")
     mpga = MPGASettings(
-        populations=sec.integer("populations", m.populations, 1, 100),
-        individuals=sec.integer("individuals", m.individuals, 2, 1000),
-        crossover_range=_parse_range(sec, "crossover_range", m.crossover_range, 0.0, 1.0),
-        mutation_range=_parse_range(sec, "mutation_range", m.mutation_range, 0.0, 1.0),
-        stall_generations=sec.integer("stall_generations", m.stall_generations, 1, 1000),
-        max_generations=sec.integer("max_generations", m.max_generations, 1, 10000),
-        seed=sec.integer("seed", m.seed, 0, MAX_SEED),
+        populations=m.value("populations"),
+        individuals=m.value("individuals"),
+        crossover_range=_parse_range(m, "crossover_range"),
+        mutation_range=_parse_range(m, "mutation_range"),
+        stall_generations=m.value("stall_generations"),
+        max_generations=m.value("max_generations"),
+        seed=m.value("seed"),
     )
     return TuningConfig(lower=lower, upper=upper, final_time=final_time, mpga=mpga,
                         objective=objective, search=search, scenarios=scenarios,
@@ -263,13 +281,14 @@ def parse_tuning(sec: Section, plant: PlantConfig, observer: ObserverConfig,
 
 def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConfig,
                         sample_time: float) -> ScenarioSetConfig:
-    def levels(key: str, nominal: float, minimum: float, strict: bool) -> tuple[float, ...]:
-        values = sec.vector(key, (nominal,))
+    def levels(key: str, nominal: float) -> tuple[float, ...]:
+        values: tuple[float, ...] = sec.value(key, (nominal,))
         if not values:
             raise ConfigError(sec.path(key), "is empty", "a list of at least one level is "
                               "allowed")
+        s = setting_of(ScenarioSetConfig, key)
         for i, v in enumerate(values):
-            Section.as_number(v, sec.path(f"{key}[{i}]"), minimum=minimum, strict=strict)
+            Section.as_number(v, sec.path(f"{key}[{i}]"), minimum=s.minimum, strict=s.strict)
         return values
 
     moves = None
@@ -281,13 +300,13 @@ def _parse_scenario_set(sec: Section, plant: PlantConfig, scenario: ScenarioConf
         moves = tuple(parse_motion(item, sec.path(f"moves[{i}]"), scenario.duration,
                                    sample_time) for i, item in enumerate(raw))
     return ScenarioSetConfig(
-        payload_mass=levels("payload_mass", plant.payload_mass, 0.0, False),
-        youngs_modulus_scale=levels("youngs_modulus_scale", 1.0, 0.0, True),
-        structural_damping=levels("structural_damping", plant.structural_damping, 0.0, False),
-        coulomb_friction=levels("coulomb_friction", plant.coulomb_friction, 0.0, False),
-        tip_noise=levels("tip_noise", scenario.noise.tip_deflection, 0.0, False),
+        payload_mass=levels("payload_mass", plant.payload_mass),
+        youngs_modulus_scale=levels("youngs_modulus_scale", 1.0),
+        structural_damping=levels("structural_damping", plant.structural_damping),
+        coulomb_friction=levels("coulomb_friction", plant.coulomb_friction),
+        tip_noise=levels("tip_noise", scenario.noise.tip_deflection),
         moves=moves,
-        fe_elements=sec.integer("fe_elements", plant.fe_elements, 2, 200),
+        fe_elements=sec.value("fe_elements", plant.fe_elements),
     )
 
 
@@ -306,11 +325,14 @@ def _parse_weight_bounds(sec: Section, weights: tuple[float, ...]
     return lower, upper
 
 
-def _parse_range(sec: Section, key: str, default: tuple[float, float], lo: float,
-                 hi: float) -> tuple[float, float]:
-    """A pair [low, high] with lo <= low <= high <= hi."""
+def _parse_range(sec: Section, key: str) -> tuple[float, float]:
+    """The pair ``key`` of :class:`MPGASettings`: [low, high] with lo <= low <= high <= hi,
+    the ends of its setting."""
+    s = setting_of(MPGASettings, key)
+    lo, hi = s.minimum or 0.0, s.maximum or 1.0
     allowed = f"a list [low, high] with {lo:g} <= low <= high <= {hi:g} is allowed"
     if not sec.has(key):
+        default: tuple[float, float] = default_of(MPGASettings, key)
         return default
     value = sec.require(key)
     if not isinstance(value, list) or len(value) != 2:
@@ -328,8 +350,8 @@ def _parse_bounds(sec: Section, nx: int) -> tuple[tuple[float, ...], tuple[float
     path = sec.path("bounds")
     raw = sec.require("bounds") if sec.has("bounds") else [-DEFAULT_BOUND, DEFAULT_BOUND]
     if isinstance(raw, dict):
-        box = sec.section("bounds", {"lower", "upper"})
-        lower, upper = box.vector("lower", None, length=nx), box.vector("upper", None, length=nx)
+        box = sec.group("bounds")
+        lower, upper = box.value("lower", length=nx), box.value("upper", length=nx)
     elif isinstance(raw, list) and len(raw) == 2:
         low, high = (Section.as_number(v, f"{path}[{i}]") for i, v in enumerate(raw))
         lower, upper = (low,) * nx, (high,) * nx

@@ -20,6 +20,10 @@ from __future__ import annotations
 from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
+from tflm_codegen.config.document import Config
+from tflm_codegen.config.plant import PlantConfig
+from tflm_codegen.config.schema import key_path
+from tflm_codegen.config.tuning import ScenarioSetConfig, TuningConfig
 from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import comment_block, set_values, without_block
 from tflm_codegen.identify.identify import Identification
@@ -30,10 +34,15 @@ HEADER = "Plant values identified by tflm-codegen"
 """How the first comment line of the block starts: the mark a later identify replaces."""
 
 
-ENVELOPE_LEVELS = {"payload_mass": "payload_mass", "youngs_modulus": "youngs_modulus_scale",
-                   "structural_damping": "structural_damping",
-                   "coulomb_friction": "coulomb_friction"}
-"""Identified value -> the ``tuning.scenarios`` key of its levels."""
+ENVELOPE_LEVELS = {name: key_path(ScenarioSetConfig, levels) for name, levels in (
+    ("payload_mass", "payload_mass"), ("youngs_modulus", "youngs_modulus_scale"),
+    ("structural_damping", "structural_damping"), ("coulomb_friction", "coulomb_friction"))}
+"""Identified value (a field of :class:`PlantConfig`) -> the ``tuning.scenarios`` key of its
+levels."""
+
+_PLANT, _TUNING = key_path(Config, "plant"), key_path(Config, "tuning")
+_SCENARIOS = key_path(TuningConfig, "scenarios")
+"""The YAML keys of the identified values (:mod:`tflm_codegen.config.schema`)."""
 
 
 def identified_envelope(result: Identification,
@@ -50,7 +59,7 @@ def identified_envelope(result: Identification,
         key = ENVELOPE_LEVELS.get(e.name)
         if key is None or key not in present:
             continue
-        value, half = (1.0, e.half_width / e.value) if key == "youngs_modulus_scale" else (
+        value, half = (1.0, e.half_width / e.value) if e.name == "youngs_modulus" else (
             e.value, e.half_width)
         ends = [max(0.0, value - half), value + half]
         envelope[key] = ends if ends[0] < ends[1] else [value]
@@ -71,13 +80,13 @@ def identified_yaml(text: str, raw: dict[str, Any], result: Identification,
         The spliced text does not read back as the input with those values (a bug, never
         a user error: nothing is written then).
     """
-    values = {e.name: e.value for e in result.estimates}
-    spliced = set_values(text, "plant", values)
-    expected = {**raw, "plant": {**raw["plant"], **values}}
+    values = {key_path(PlantConfig, e.name): e.value for e in result.estimates}
+    spliced = set_values(text, _PLANT, values)
+    expected = {**raw, _PLANT: {**raw[_PLANT], **values}}
     if envelope:
-        spliced = set_values(spliced, "tuning.scenarios", envelope)
-        tuning = raw["tuning"]
-        expected["tuning"] = {**tuning, "scenarios": {**tuning["scenarios"], **envelope}}
+        spliced = set_values(spliced, f"{_TUNING}.{_SCENARIOS}", envelope)
+        tuning = raw[_TUNING]
+        expected[_TUNING] = {**tuning, _SCENARIOS: {**tuning[_SCENARIOS], **envelope}}
     identified = comment_block(comments) + "\n" + without_block(spliced, HEADER)
     if parse_yaml(identified) != expected:
         raise RuntimeError("the identified config does not read back as the input with the "

@@ -22,11 +22,14 @@ replaced, not stacked. :func:`tuned_yaml` reads its result back and requires it 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
 
-from tflm_codegen.config.observer import KalmanConfig
+from tflm_codegen.config.document import Config
+from tflm_codegen.config.observer import KalmanConfig, ObserverConfig
+from tflm_codegen.config.schema import key_path
 from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import (
     comment_block,
@@ -41,6 +44,11 @@ from tflm_codegen.tuning.tune import TuningResult
 
 __all__ = ["HEADER", "tuned_document", "tuned_yaml"]
 
+_OBSERVER = key_path(Config, "observer")
+_K_E, _K_P, _RICCATI, _KALMAN = (key_path(ObserverConfig, name)
+                                 for name in ("K_e", "K_p", "riccati", "kalman"))
+"""The YAML keys the tuned gains go to (:mod:`tflm_codegen.config.schema`)."""
+
 
 def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
     """Copy of the parsed config ``raw`` with the tuned gains of ``result``.
@@ -54,18 +62,18 @@ def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:
         ``search: kalman``: the process-noise weights.
     """
     observer: dict[str, Any] = {}
-    for key, value in (raw.get("observer") or {}).items():
-        if key in ("riccati", "K_e") and result.K_e is not None:
-            observer["K_e"] = _floats(result.K_e)
-        elif key == "K_p" and result.K_p is not None:
-            observer["K_p"] = _floats(result.K_p)
-        elif key == "kalman" and result.kalman is not None:
-            observer["kalman"] = _kalman(value, result.kalman)
+    for key, value in (raw.get(_OBSERVER) or {}).items():
+        if key in (_RICCATI, _K_E) and result.K_e is not None:
+            observer[_K_E] = _floats(result.K_e)
+        elif key == _K_P and result.K_p is not None:
+            observer[_K_P] = _floats(result.K_p)
+        elif key == _KALMAN and result.kalman is not None:
+            observer[_KALMAN] = _kalman(value, result.kalman)
         else:
             observer[key] = value
     if result.K_p is not None:
-        observer.setdefault("K_p", _floats(result.K_p))
-    return {key: observer if key == "observer" else value for key, value in raw.items()}
+        observer.setdefault(_K_P, _floats(result.K_p))
+    return {key: observer if key == _OBSERVER else value for key, value in raw.items()}
 
 
 HEADER = "Tuned gains written by tflm-codegen"
@@ -98,29 +106,30 @@ def _edits(text: str, raw: dict[str, Any], result: TuningResult
            ) -> list[tuple[int, int, str]]:
     """(start, end, new text) of every change in ``text`` (parsed: ``raw``): the tuned
     values' places."""
-    observer = section_node(text, "observer")
+    observer = section_node(text, _OBSERVER)
     entries = {key.value: (key, value) for key, value in observer.value}
     edits = []
     if result.kalman is not None:
-        tuned = _kalman(raw["observer"]["kalman"], result.kalman)
-        for key, value in entries["kalman"][1].value:
+        tuned = _kalman(raw[_OBSERVER][_KALMAN], result.kalman)
+        for key, value in entries[_KALMAN][1].value:
             edits.append(replacement(key, value, flow_text(tuned[key.value])))
         return edits
-    gains = {"K_e": result.K_e, "K_p": result.K_p}
+    gains = {_K_E: result.K_e, _K_P: result.K_p}
     for name, (key, value) in entries.items():
-        if name == "riccati":              # the K_e the tuning used, in riccati's place
+        if name == _RICCATI:               # the K_e the tuning used, in riccati's place
             end = node_end(value) if observer.flow_style else line_end(text, node_end(value))
-            edits.append((key.start_mark.index, end, f"K_e: {flow_text(result.K_e)}"))
+            edits.append((key.start_mark.index, end, f"{_K_E}: {flow_text(result.K_e)}"))
         elif name in gains and gains[name] is not None:
             edits.append(replacement(key, value, flow_text(gains[name])))
-    if "K_p" not in entries:
+    if _K_P not in entries:
         column = observer.value[0][0].start_mark.column
         where = node_end(observer.value[-1][1])
+        added = f"{_K_P}: {flow_text(result.K_p)}"
         if observer.flow_style:
-            edits.append((where, where, f", K_p: {flow_text(result.K_p)}"))
+            edits.append((where, where, f", {added}"))
         else:                              # a line of its own after the last entry's line
             where = line_end(text, where)
-            edits.append((where, where, "\n" + " " * column + f"K_p: {flow_text(result.K_p)}"))
+            edits.append((where, where, "\n" + " " * column + added))
     return edits
 
 
@@ -129,7 +138,12 @@ def _floats(values: Sequence[float] | np.ndarray) -> list[float]:
 
 
 def _kalman(raw: dict[str, Any], weights: KalmanConfig) -> dict[str, Any]:
-    """The ``observer.kalman`` mapping with the tuned weights, key order kept."""
-    tuned = {"force": float(weights.force), "modes": _floats(weights.modes),
-             "force_drift": None if weights.force_drift is None else float(weights.force_drift)}
+    """The ``observer.kalman`` mapping with the tuned weights (each field at its key),
+    key order kept."""
+    tuned: dict[str, Any] = {}
+    for f in fields(KalmanConfig):
+        value = getattr(weights, f.name)
+        tuned[key_path(KalmanConfig, f.name)] = (
+            None if value is None else _floats(value) if isinstance(value, tuple)
+            else float(value))
     return {key: tuned[key] for key in raw}

@@ -36,8 +36,9 @@ DOCS = ROOT / "docs" / "configuration.md"
 SAME_KEYS_AS = ((re.compile(r"^tuning\.scenarios\.moves\[\d*\]"), "scenario.move"),
                 (re.compile(r"^scenario\.truth(?=\.|$)"), "plant"))
 """Sections documented as taking the keys of another one."""
-NOT_IN_SCHEMA = re.compile(r"^(tuning|can)\.")
-"""Sections whose keys the reader still keeps in sets of its own."""
+NOT_IN_SCHEMA = re.compile(r"^(can)\.")
+"""Sections whose keys the reader still keeps in sets of its own (the ``can:`` map's
+dataclasses live in :mod:`tflm_codegen.can.settings`, a stage below config)."""
 UNICODE_POWERS = str.maketrans({"²": "^2", "³": "^3", "⁴": "^4"})
 """The docs write m²; the schema's units, as the error messages, m^2."""
 
@@ -200,7 +201,7 @@ def test_the_reader_reads_every_value_of_the_schema(read: set[str]) -> None:
               if s.kind not in ("section", "sections", "inline")}
     assert values - read == set()
     assert "scenario.controller.stiffness" in read and "scenario.move.kind" in read
-    assert "observer.K_e" in read
+    assert "observer.K_e" in read and "tuning.populations" in read
 
 
 def test_every_accepted_key_is_in_the_key_table(accepted: set[str]) -> None:
