@@ -34,9 +34,10 @@ from scipy.signal import dlsim
 from tflm_codegen.config.document import load_config
 from tflm_codegen.design.discretize import observer_matrices
 from tflm_codegen.design.observer import design_observer, measurement_matrix
+from tflm_codegen.model.numerics import single_threaded_blas
 from tflm_codegen.sim.scenario import estimate, simulate_truth
 from tflm_codegen.sim.scenario_set import stack
-from tflm_codegen.tuning.tune import Fitness, single_threaded_blas, tune
+from tflm_codegen.tuning.tune import Fitness, tune
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_section4.yaml"

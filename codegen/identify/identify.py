@@ -23,6 +23,7 @@ from tflm_codegen.identify.beam_fit import BEAM_PARAMETERS, BeamModel, SliderMot
 from tflm_codegen.identify.friction_fit import FRICTION_PARAMETERS, fit_friction
 from tflm_codegen.identify.record import Record
 from tflm_codegen.model.fe_plant import FEPlant
+from tflm_codegen.model.numerics import single_threaded_blas
 
 __all__ = ["DEFAULT_FREE", "FREE_PARAMETERS", "PARAMETERS", "RELATIVE_LIMIT", "Estimate",
            "Identification", "fit_percent", "identify", "score"]
@@ -131,39 +132,41 @@ def identify(plant: PlantConfig, record: Record, free: Sequence[str] = DEFAULT_F
              progress: Callable[[str], None] | None = None) -> Identification:
     """Fit the values ``free`` (of :data:`FREE_PARAMETERS`) of ``plant`` to ``record``;
     score the result on ``validation`` too when given."""
-    motion = SliderMotion.from_samples(record.slider_position, record.sample_time)
-    beam = fit_beam(plant, free, motion, record.tip_deflection, progress)
-    guide = fit_friction(beam.plant, free, motion, record.force, beam.momentum)
-    fitted = guide.plant
-    names = beam.names + guide.names
-    values = np.concatenate([beam.values, guide.values])
-    covariance = _blocks(beam.covariance, guide.covariance)
-    deviations = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    estimates = tuple(_estimate(n, getattr(plant, n), v, _Z95 * s)
-                      for n, v, s in zip(names, values, deviations, strict=True))
-    order = sorted(range(len(names)), key=lambda i: FREE_PARAMETERS.index(names[i]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        correlation = covariance / np.outer(deviations, deviations)
-    correlation = np.nan_to_num(correlation[np.ix_(order, order)])
-    fit = {"tip_deflection": fit_percent(record.tip_deflection, beam.simulated),
-           "force_impulse": fit_percent(guide.impulse, guide.predicted)}
-    return Identification(
-        estimates=tuple(estimates[i] for i in order), correlation=correlation, plant=fitted,
-        frequencies=_frequencies(plant, beam.plant, beam.names, beam.covariance),
-        fit=fit, validation=None if validation is None else score(fitted, validation),
-        tip_measured=record.tip_deflection, tip_simulated=beam.simulated,
-        tip_residual_rms=beam.residual_rms, encoder_noise=beam.encoder_noise,
-        record=record, evaluations=beam.evaluations)
+    with single_threaded_blas():   # tiny matrices: see single_threaded_blas
+        motion = SliderMotion.from_samples(record.slider_position, record.sample_time)
+        beam = fit_beam(plant, free, motion, record.tip_deflection, progress)
+        guide = fit_friction(beam.plant, free, motion, record.force, beam.momentum)
+        fitted = guide.plant
+        names = beam.names + guide.names
+        values = np.concatenate([beam.values, guide.values])
+        covariance = _blocks(beam.covariance, guide.covariance)
+        deviations = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+        estimates = tuple(_estimate(n, getattr(plant, n), v, _Z95 * s)
+                          for n, v, s in zip(names, values, deviations, strict=True))
+        order = sorted(range(len(names)), key=lambda i: FREE_PARAMETERS.index(names[i]))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            correlation = covariance / np.outer(deviations, deviations)
+        correlation = np.nan_to_num(correlation[np.ix_(order, order)])
+        fit = {"tip_deflection": fit_percent(record.tip_deflection, beam.simulated),
+               "force_impulse": fit_percent(guide.impulse, guide.predicted)}
+        return Identification(
+            estimates=tuple(estimates[i] for i in order), correlation=correlation, plant=fitted,
+            frequencies=_frequencies(plant, beam.plant, beam.names, beam.covariance),
+            fit=fit, validation=None if validation is None else score(fitted, validation),
+            tip_measured=record.tip_deflection, tip_simulated=beam.simulated,
+            tip_residual_rms=beam.residual_rms, encoder_noise=beam.encoder_noise,
+            record=record, evaluations=beam.evaluations)
 
 
 def score(plant: PlantConfig, record: Record) -> dict[str, float]:
     """Fit % of ``plant``'s model on ``record``: w(L) simulated from rest by the measured
     slider motion, and the windows' force impulse."""
-    motion = SliderMotion.from_samples(record.slider_position, record.sample_time)
-    tip, momentum = BeamModel(plant, record.sample_time).response(motion)
-    guide = fit_friction(plant, (), motion, record.force, momentum)
-    return {"tip_deflection": fit_percent(record.tip_deflection, tip),
-            "force_impulse": fit_percent(guide.impulse, guide.predicted)}
+    with single_threaded_blas():
+        motion = SliderMotion.from_samples(record.slider_position, record.sample_time)
+        tip, momentum = BeamModel(plant, record.sample_time).response(motion)
+        guide = fit_friction(plant, (), motion, record.force, momentum)
+        return {"tip_deflection": fit_percent(record.tip_deflection, tip),
+                "force_impulse": fit_percent(guide.impulse, guide.predicted)}
 
 
 def _estimate(name: str, nominal: float, value: float, half_width: float) -> Estimate:

@@ -365,12 +365,14 @@ def fe_matrices(plant: PlantConfig, ne: int) -> tuple[np.ndarray, np.ndarray, np
     stiffness = np.zeros((n, n))
     coupling = np.zeros(n)
     for element in range(ne):
-        dofs = np.array(_element_dofs(element))
-        free = dofs >= 0
-        idx = np.ix_(dofs[free], dofs[free])
-        beam_mass[idx] += mass_e[np.ix_(free, free)]
-        stiffness[idx] += stiffness_e[np.ix_(free, free)]
-        coupling[dofs[free]] += coupling_e[free]
+        # the DOFs of _element_dofs(element) are contiguous, those of the clamp left out:
+        # slices (an index grid per element cost 14 µs, most of a model of the identify fit)
+        local = slice(2, 4) if element == 0 else slice(0, 4)
+        first = 2 * element - 1 + local.start
+        span = slice(first, first + 4 - local.start)
+        beam_mass[span, span] += mass_e[local, local]
+        stiffness[span, span] += stiffness_e[local, local]
+        coupling[span] += coupling_e[local]
     tip = np.zeros(n)
     tip[0] = 1.0
     tip[n - 2] = 1.0

@@ -24,12 +24,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig
 from tflm_codegen.config.tuning import MAX_SEED, Aggregate, MPGASettings, Objective, Search
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.model.numerics import single_threaded_blas
 from tflm_codegen.sim.executor import Executor
 from tflm_codegen.sim.scenario import simulate_truth
 from tflm_codegen.sim.scenario_set import expand, simulate_cases, stack
@@ -37,7 +37,7 @@ from tflm_codegen.tuning.fitness import Fitness
 from tflm_codegen.tuning.mpga import minimize
 
 __all__ = ["BOUND_MARGIN", "Fitness", "TuningResult", "mpga_settings", "prepare_fitness",
-           "run_seeds", "single_threaded_blas", "spread", "tune"]
+           "run_seeds", "spread", "tune"]
 
 Progress = Callable[[int, float], None]
 
@@ -119,16 +119,6 @@ class TuningResult:
             elif high < BOUND_MARGIN:
                 found.append((i, "upper"))
         return found
-
-
-def single_threaded_blas() -> threadpool_limits:
-    """Context limiting BLAS to one thread while populations are evaluated.
-
-    The evaluator's matrices are tiny (nx <= 15); a multi-threaded OpenBLAS only hands
-    them between threads, and on a loaded 2-core machine those hand-offs stall: the full
-    default run measured 7.8 s median (30 s worst) with threads, 0.85 s without.
-    """
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def mpga_settings(config: Config, seed: int | None = None) -> MPGASettings:

@@ -17,12 +17,13 @@ from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.errors import DesignError
+from tflm_codegen.model.numerics import single_threaded_blas
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import DaskExecutor
 from tflm_codegen.sim.scenario import estimate
 from tflm_codegen.sim.scenario_set import expand, simulate_cases, stack
 from tflm_codegen.tuning.fitness import Fitness
-from tflm_codegen.tuning.tune import prepare_fitness, single_threaded_blas, tune
+from tflm_codegen.tuning.tune import prepare_fitness, tune
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
 SMALL_SET = {"payload_mass": [0.1, 0.4], "tip_noise": [0.0, 1e-4],
