@@ -5,8 +5,11 @@ Besides the mutants, :data:`FINDINGS` holds every config finding of the hostile 
 that names the key and what is allowed, with nothing written.
 
 From the shipped example (its scenario shortened to keep a run cheap), :data:`MUTANTS`
-mutants are drawn with :data:`SEED` (``TFLM_FUZZ_SEED`` and ``TFLM_FUZZ_MUTANTS`` override
-them to explore): one to three edits each of the parsed document (a hostile value for a
+mutants are drawn with :data:`SEED`, a new seed on every run (named in every failure's
+message), so that successive runs explore new mutants rather than repeat the same ones;
+``TFLM_FUZZ_SEED`` fixes it and ``TFLM_FUZZ_MUTANTS`` sets the count (100 by default, 17 s
+of CPU; ``TFLM_FUZZ_SEED=20261220 TFLM_FUZZ_MUTANTS=300`` is the fixed run this test made
+before, 71 s): one to three edits each of the parsed document (a hostile value for a
 key or a whole section, a key deleted, an unknown key, a number scaled by 0.3..3 or by
 decades and negated, a list grown, shrunk or emptied) and, for some, of its YAML text (a character
 inserted, deleted or a line doubled). Each mutant goes through ``check`` and ``generate``
@@ -34,8 +37,8 @@ from helpers.cli_runs import assert_one_line_refusal, run_quiet
 from tflm_codegen.config.yaml_loader import load_yaml
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
-SEED = int(os.environ.get("TFLM_FUZZ_SEED", "20261220"))
-MUTANTS = int(os.environ.get("TFLM_FUZZ_MUTANTS", "300"))
+SEED = int(os.environ.get("TFLM_FUZZ_SEED", str(random.SystemRandom().randrange(2**32))))
+MUTANTS = int(os.environ.get("TFLM_FUZZ_MUTANTS", "100"))
 
 HOSTILE: tuple[Any, ...] = (
     0, -1, 1, 0.0, -0.0, 1e-320, 1e308, -1e308, 3.5e38, math.nan, math.inf, -math.inf,
@@ -143,7 +146,7 @@ def test_hostile_configs_get_one_line_and_check_agrees_with_generate(tmp_path: P
             assert (out / ".tflm-codegen-manifest").is_file(), what
         statuses.append(checked)
     # the mutants reach past the validation too: some designs are accepted, most refused
-    assert 0.05 * MUTANTS <= statuses.count(0) <= 0.9 * MUTANTS, statuses.count(0)
+    assert 0.05 * MUTANTS <= statuses.count(0) <= 0.9 * MUTANTS, (statuses.count(0), SEED)
 
 
 @pytest.mark.parametrize("seed", [1, 2])
