@@ -5,12 +5,18 @@ Besides the mutants, :data:`FINDINGS` holds every config finding of the hostile 
 that names the key and what is allowed, with nothing written.
 
 From the shipped example (its scenario shortened to keep a run cheap), :data:`MUTANTS`
-mutants are drawn with :data:`SEED` (``TFLM_FUZZ_SEED`` and ``TFLM_FUZZ_MUTANTS`` override
-them to explore): one to three edits each of the parsed document (a hostile value for a
-key or a whole section, a key deleted, an unknown key, a number scaled by 0.3..3 or by
-decades and negated, a list grown, shrunk or emptied) and, for some, of its YAML text (a character
-inserted, deleted or a line doubled). Each mutant goes through ``check`` and ``generate``
-as a user runs them (the CLI's ``main``, in this process for speed), and
+mutants are drawn with :data:`SEED` (printed, so a failing run's output names it).
+``TFLM_FUZZ_MUTANTS`` sets the count: 100 by default (23 s of CPU; the first 100 of the
+former 300), ``TFLM_FUZZ_MUTANTS=300`` the former full run (71 s). ``TFLM_FUZZ_SEED`` sets
+the seed, ``TFLM_FUZZ_SEED=random`` draws a new one per run to explore new mutants (a
+random seed found a config for which ``check`` raises a ValueError from
+``design_report.scenario_metrics``, not yet fixed; until it is, the default stays fixed so
+that the suite is deterministic): one to three edits each of the parsed document (a
+hostile value for a key or a whole section, a key deleted, an unknown key, a number scaled
+by 0.3..3 or by decades and negated, a list grown, shrunk or emptied) and, for some, of
+its YAML text (a character inserted, deleted or a line doubled). Each mutant goes through
+``check`` and ``generate`` as a user runs them (the CLI's ``main``, in this process for
+speed), and
 
 * neither raises (no traceback) and each exits 0 or 2;
 * a refusal (2) prints exactly one ``error:`` line on stderr (besides ``warning:`` lines),
@@ -34,8 +40,9 @@ from helpers.cli_runs import assert_one_line_refusal, run_quiet
 from tflm_codegen.config.yaml_loader import load_yaml
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_table1.yaml"
-SEED = int(os.environ.get("TFLM_FUZZ_SEED", "20261220"))
-MUTANTS = int(os.environ.get("TFLM_FUZZ_MUTANTS", "300"))
+_SEED = os.environ.get("TFLM_FUZZ_SEED", "20261220")
+SEED = random.SystemRandom().randrange(2**32) if _SEED == "random" else int(_SEED)
+MUTANTS = int(os.environ.get("TFLM_FUZZ_MUTANTS", "100"))
 
 HOSTILE: tuple[Any, ...] = (
     0, -1, 1, 0.0, -0.0, 1e-320, 1e308, -1e308, 3.5e38, math.nan, math.inf, -math.inf,
@@ -125,6 +132,7 @@ def _mutants(count: int, seed: int) -> list[str]:
 
 def test_hostile_configs_get_one_line_and_check_agrees_with_generate(tmp_path: Path) -> None:
     statuses = []
+    print(f"config fuzzer: seed {SEED}, {MUTANTS} mutants")   # shown when the test fails
     for i, text in enumerate(_mutants(MUTANTS, SEED)):
         config = tmp_path / f"m{i}.yaml"
         config.write_text(text)
@@ -143,7 +151,7 @@ def test_hostile_configs_get_one_line_and_check_agrees_with_generate(tmp_path: P
             assert (out / ".tflm-codegen-manifest").is_file(), what
         statuses.append(checked)
     # the mutants reach past the validation too: some designs are accepted, most refused
-    assert 0.05 * MUTANTS <= statuses.count(0) <= 0.9 * MUTANTS, statuses.count(0)
+    assert 0.05 * MUTANTS <= statuses.count(0) <= 0.9 * MUTANTS, (statuses.count(0), SEED)
 
 
 @pytest.mark.parametrize("seed", [1, 2])
