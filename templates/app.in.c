@@ -22,8 +22,8 @@ typedef struct {
     uint32_t id;
     uint8_t flags;
     uint8_t len;
-    uint16_t data_id;
     ${{ name }}_app_kind_t kind;
+    uint8_t data_ids[16]; /* E2E profile 2 DataIDList (E2EDataIDList), by counter */
 } ${{ name }}_app_rx_spec_t;
 
 /* What the DBC says about a sent frame (its index also picks its alive counter). */
@@ -31,7 +31,7 @@ typedef struct {
     uint32_t id;
     uint8_t flags;
     uint8_t len;
-    uint16_t data_id;
+    uint8_t data_ids[16]; /* E2E profile 2 DataIDList (E2EDataIDList), by counter */
 } ${{ name }}_app_tx_spec_t;
 
 /* The signals of one received frame, decoded (rx side, before the store). */
@@ -51,25 +51,29 @@ typedef struct {
 
 static const ${{ name }}_app_rx_spec_t ${{ name }}_app_rx_specs[${{ NAME }}_APP_NRX] = {
 {% for f in rx_frames %}
-    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}, ${{ NAME }}_APP_KIND_${{ f.kind }}}${{ "," if not loop.last else "" }}
+    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ NAME }}_APP_KIND_${{ f.kind }},  /* ${{ f.name }}, E2EDataID ${{ f.data_id }} */
+     ${{ f.data_ids }}}${{ "," if not loop.last else "" }}
 {% endfor %}
 };
 
-uint8_t ${{ name }}_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len)
+uint8_t ${{ name }}_app_e2e_crc(const uint8_t data_ids[16], const uint8_t *data, uint8_t len)
 {
-    /* CRC-8 SAE J1850 (polynomial 0x1D), table from codegen/can/e2e.py. */
+    /* AUTOSAR E2E profile 2: CRC-8H2F (polynomial 0x2F), table from codegen/can/e2e.py. */
     static const uint8_t table[256] = {
 {% for row in crc_table|batch(8) %}
         ${{ row|join(", ") }}${{ "," if not loop.last else "" }}
 {% endfor %}
     };
     uint8_t crc = 0xFFu;
+    uint8_t counter = 0u;
     uint8_t i;
-    crc = table[crc ^ (uint8_t)(data_id & 0xFFu)];
-    crc = table[crc ^ (uint8_t)(data_id >> 8u)];
     for (i = 1u; i < len; ++i) {
         crc = table[crc ^ data[i]];
     }
+    if (len > 1u) {
+        counter = (uint8_t)(data[1] & 0x0Fu);
+    }
+    crc = table[crc ^ data_ids[counter]];
     return (uint8_t)(crc ^ 0xFFu);
 }
 
@@ -170,7 +174,7 @@ static ${{ name }}_app_rx_t ${{ name }}_app_check(const ${{ name }}_app_rx_spec_
     if ((frame->len != spec->len)
         || ((frame->flags & ${{ NAME }}_FRAME_FD) != (spec->flags & ${{ NAME }}_FRAME_FD))) {
         result = ${{ NAME }}_APP_RX_BAD_DLC;
-    } else if (frame->data[0] != ${{ name }}_app_e2e_crc(spec->data_id, frame->data, frame->len)) {
+    } else if (frame->data[0] != ${{ name }}_app_e2e_crc(spec->data_ids, frame->data, frame->len)) {
         result = ${{ NAME }}_APP_RX_BAD_CRC;
     } else {
         switch (spec->kind) {
@@ -413,7 +417,8 @@ static bool ${{ name }}_app_transmit(${{ name }}_app_t *app, uint8_t index, ${{ 
 {
     static const ${{ name }}_app_tx_spec_t specs[${{ NAME }}_APP_NTX] = {
 {% for f in tx_frames %}
-        {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}}  /* ${{ f.name }} */${{ "," if not loop.last else "" }}
+        {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u,  /* ${{ f.name }}, E2EDataID ${{ f.data_id }} */
+         ${{ f.data_ids }}}${{ "," if not loop.last else "" }}
 {% endfor %}
     };
     const ${{ name }}_app_tx_spec_t *spec = &specs[index];
@@ -421,7 +426,7 @@ static bool ${{ name }}_app_transmit(${{ name }}_app_t *app, uint8_t index, ${{ 
     frame->id = spec->id;
     frame->flags = spec->flags;
     frame->len = spec->len;
-    frame->data[0] = ${{ name }}_app_e2e_crc(spec->data_id, frame->data, spec->len);
+    frame->data[0] = ${{ name }}_app_e2e_crc(spec->data_ids, frame->data, spec->len);
     sent = ${{ name }}_port_send(app->port, frame);
     if (!sent) {
         ${{ name }}_app_count(&app->tx_failed);

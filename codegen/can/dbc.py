@@ -2,7 +2,11 @@
 
 The DBC text is the single source of truth of the layout and of the E2E parameters:
 the C codecs, the C application and the Python codec all read it back with
-:func:`load_dbc`.
+:func:`load_dbc`. Every frame carries ``E2EProfile`` (``PROFILE_02``), its 16-bit
+``E2EDataID`` and the profile 2 ``E2EDataIDList`` derived from it
+(:func:`tflm_codegen.can.e2e.data_id_list`), written as 16 comma-separated hex bytes,
+entry ``c`` for counter ``c`` (:func:`format_data_id_list`, read by
+:func:`message_data_id_list`).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from cantools.database.can.formats.dbc.dbc_attribute_definition import DbcAttrib
 from cantools.database.can.formats.dbc.dbc_specifics import DbcSpecifics
 from cantools.database.conversion import BaseConversion
 
+from tflm_codegen.can.e2e import COUNTER_MODULUS, PROFILE, data_id_list
 from tflm_codegen.can.layout import (
     NODE_CONTROLLER,
     NODE_OBSERVER,
@@ -25,7 +30,8 @@ from tflm_codegen.can.layout import (
     SignalLayout,
 )
 
-__all__ = ["build_database", "dbc_text", "load_dbc", "message_attribute"]
+__all__ = ["build_database", "dbc_text", "format_data_id_list", "load_dbc", "message_attribute",
+           "message_data_id_list"]
 
 
 def _definitions() -> OrderedDict[str, DbcAttributeDefinition]:
@@ -33,7 +39,9 @@ def _definitions() -> OrderedDict[str, DbcAttributeDefinition]:
     for name, kind, type_name, default, lo, hi in (
             ("BusType", None, "STRING", "CAN", None, None),
             ("DBName", None, "STRING", "", None, None),
+            ("E2EProfile", "BO_", "STRING", "", None, None),
             ("E2EDataID", "BO_", "INT", 0, 0, 0xFFFF),
+            ("E2EDataIDList", "BO_", "STRING", "", None, None),
             ("E2EMaxDeltaCounter", "BO_", "INT", 0, 0, 14),
             ("GenMsgTimeoutTime", "BO_", "INT", 0, 0, 65_535)):
         definitions[name] = DbcAttributeDefinition(name, default_value=default, kind=kind,
@@ -71,7 +79,8 @@ def build_database(layout: tuple[FrameLayout, ...], name: str,
     Returns
     -------
     Database
-        Messages in layout order; attributes ``E2EDataID`` (every frame),
+        Messages in layout order; attributes ``E2EProfile``, ``E2EDataID`` and
+        ``E2EDataIDList`` (every frame),
         ``E2EMaxDeltaCounter`` (received frames), ``GenMsgTimeoutTime`` (supervised inputs),
         ``GenMsgCycleTime`` (cyclic frames), ``BusType`` and ``DBName``.
     """
@@ -84,7 +93,10 @@ def build_database(layout: tuple[FrameLayout, ...], name: str,
     messages = []
     for frame in layout:
         attributes: OrderedDict[str, DbcAttribute] = OrderedDict()
+        attributes["E2EProfile"] = attribute("E2EProfile", PROFILE)
         attributes["E2EDataID"] = attribute("E2EDataID", frame.data_id)
+        attributes["E2EDataIDList"] = attribute("E2EDataIDList",
+                                                format_data_id_list(data_id_list(frame.data_id)))
         if NODE_OBSERVER in frame.receivers:
             attributes["E2EMaxDeltaCounter"] = attribute("E2EMaxDeltaCounter", max_counter_delta)
         if frame.timeout_ms is not None:
@@ -136,3 +148,29 @@ def message_attribute(message: Message, name: str) -> int:
     if message.dbc is None:
         raise KeyError(f"{message.name}: no DBC attributes")
     return int(message.dbc.attributes[name].value)
+
+
+def format_data_id_list(data_ids: tuple[int, ...]) -> str:
+    """The DBC text of a DataIDList: ``0x71,0x5E,...`` (16 bytes, entry ``c`` for counter c)."""
+    return ",".join(f"0x{d:02X}" for d in data_ids)
+
+
+def message_data_id_list(message: Message) -> tuple[int, ...]:
+    """The profile 2 DataIDList of a frame of a DBC read by :func:`load_dbc` (attribute
+    ``E2EDataIDList``).
+
+    Raises
+    ------
+    KeyError
+        The frame has no ``E2EDataIDList``.
+    ValueError
+        It is not 16 comma-separated bytes.
+    """
+    if message.dbc is None:
+        raise KeyError(f"{message.name}: no DBC attributes")
+    text = str(message.dbc.attributes["E2EDataIDList"].value)
+    data_ids = tuple(int(item, 0) for item in text.split(","))
+    if len(data_ids) != COUNTER_MODULUS or not all(0 <= d <= 0xFF for d in data_ids):
+        raise ValueError(f"{message.name}: E2EDataIDList {text!r} is not "
+                         f"{COUNTER_MODULUS} comma-separated bytes")
+    return data_ids

@@ -1,27 +1,37 @@
-"""End-to-end protection of the CAN frames: CRC-8 SAE J1850 and the 4-bit alive counter.
+"""End-to-end protection of the CAN frames: AUTOSAR E2E profile 2 and the receiver's counter rule.
 
-The one Python definition of the protection, used by the generator (the CRC table of the
-C application, :func:`crc8_table`) and by the plant/test-side codec
+The one Python definition of the protection, used by the generator (the DataIDList of each
+frame in the DBC, :func:`data_id_list`; the CRC table of the C application,
+:func:`crc8_table`) and by the plant/test-side codec
 (:mod:`tflm_codegen.firmware_sim.hil.can_codec`), so that Python and C cannot disagree silently.
 
-In the spirit of AUTOSAR E2E profiles 1 and 11 (not claimed bit-compatible with either):
+What is AUTOSAR E2E profile 2 (checked against cantools'
+``cantools.autosar.end_to_end.check_profile2_crc``):
 
-* byte 0 of every protected frame is the CRC, the low nibble of byte 1 the alive counter;
-* the CRC is CRC-8/SAE-J1850 (polynomial 0x1D, initial value 0xFF, no reflection, final
-  XOR 0xFF; check value 0x4B for the ASCII bytes ``123456789``) over the 16-bit data ID,
-  low byte first, followed by the payload bytes 1 .. len-1 (all but the CRC byte);
-* the counter counts 0..15 and wraps; a receiver accepts a frame when
-  ``1 <= (received - last) mod 16 <= max_counter_delta``, calls a difference of 0 a
-  repetition, one of ``16 - late_window(max_counter_delta)`` .. 15 a late frame (behind the
-  last accepted one: reordered or delayed on the bus; the reference stays) and anything
-  between a jump. The first frame after start-up (or after a timeout) is accepted whatever
-  its counter; after a jump the received counter becomes the new reference (the frame
-  itself is rejected), so one lost burst does not lock a stream out.
+* byte 0 of every protected frame is the CRC, the low nibble of byte 1 the counter
+  (0..15, +1 per frame sent, wrapping);
+* the CRC is CRC-8H2F (the AUTOSAR CRC-8: polynomial 0x2F, initial value 0xFF, no
+  reflection, final XOR 0xFF; check value 0xDF for the ASCII bytes ``123456789``) over the
+  payload bytes 1 .. len-1 followed by one data-ID byte, ``DataIDList[counter]``;
+* the DataIDList is 16 bytes per frame. Here it is derived from the frame's 16-bit data ID
+  (``can.frames.<role>.data_id``, DBC ``E2EDataID``), :func:`data_id_list`:
+  ``DataIDList[c]`` = CRC-8H2F of (data ID low byte, data ID high byte, c). The 16 entries of
+  one list are distinct, and the lists of two data IDs are either equal (their XOR is a
+  multiple of the polynomial 0x12F, which the config refuses) or differ at every counter.
+
+What is this project's own (the receiver's state machine, in the spirit of profile 2's
+``MaxDeltaCounter`` but not its ``E2E_P02Check`` status machine): a receiver accepts a frame
+when ``1 <= (received - last) mod 16 <= max_counter_delta``, calls a difference of 0 a
+repetition, one of ``16 - late_window(max_counter_delta)`` .. 15 a late frame (behind the
+last accepted one: reordered or delayed on the bus; the reference stays) and anything
+between a jump. The first frame after start-up (or after a timeout) is accepted whatever
+its counter; after a jump the received counter becomes the new reference (the frame
+itself is rejected), so one lost burst does not lock a stream out.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from enum import Enum
 
 __all__ = [
@@ -30,17 +40,22 @@ __all__ = [
     "CRC_INIT",
     "CRC_POLYNOMIAL",
     "CRC_XOR_OUT",
+    "PROFILE",
     "CounterCheck",
     "check_counter",
-    "crc8_sae_j1850",
+    "crc8_h2f",
     "crc8_table",
+    "data_id_list",
     "frame_crc",
     "late_window",
     "next_counter",
 ]
 
-CRC_POLYNOMIAL = 0x1D
-"""x^8 + x^4 + x^3 + x^2 + 1 (SAE J1850)."""
+PROFILE = "PROFILE_02"
+"""The AUTOSAR E2E profile of every frame (DBC ``E2EProfile``; the ARXML category name)."""
+
+CRC_POLYNOMIAL = 0x2F
+"""x^8 + x^5 + x^3 + x^2 + x + 1 (CRC-8H2F, the AUTOSAR CRC-8 of profile 2)."""
 
 CRC_INIT = 0xFF
 """Initial register value."""
@@ -48,11 +63,11 @@ CRC_INIT = 0xFF
 CRC_XOR_OUT = 0xFF
 """Final XOR."""
 
-CRC_CHECK_VALUE = 0x4B
-"""CRC-8/SAE-J1850 of ``b"123456789"`` (the catalogue check value)."""
+CRC_CHECK_VALUE = 0xDF
+"""CRC-8H2F (CRC-8/AUTOSAR) of ``b"123456789"`` (the catalogue check value)."""
 
 COUNTER_MODULUS = 16
-"""The alive counter is 4 bits wide."""
+"""The counter is 4 bits wide; the DataIDList has one entry per counter value."""
 
 
 class CounterCheck(Enum):
@@ -86,8 +101,8 @@ def crc8_table() -> tuple[int, ...]:
 _TABLE = crc8_table()
 
 
-def crc8_sae_j1850(data: Iterable[int]) -> int:
-    """CRC-8/SAE-J1850 of a byte string.
+def crc8_h2f(data: Iterable[int]) -> int:
+    """CRC-8H2F (CRC-8/AUTOSAR) of a byte string.
 
     Parameters
     ----------
@@ -101,8 +116,8 @@ def crc8_sae_j1850(data: Iterable[int]) -> int:
 
     Examples
     --------
-    >>> hex(crc8_sae_j1850(b"123456789"))
-    '0x4b'
+    >>> hex(crc8_h2f(b"123456789"))
+    '0xdf'
     """
     register = CRC_INIT
     for byte in data:
@@ -110,15 +125,41 @@ def crc8_sae_j1850(data: Iterable[int]) -> int:
     return register ^ CRC_XOR_OUT
 
 
-def frame_crc(data_id: int, payload: bytes | bytearray) -> int:
-    """The E2E CRC of a frame: over the data ID (low byte first) and ``payload[1:]``.
+def data_id_list(data_id: int) -> tuple[int, ...]:
+    """The profile 2 DataIDList of a frame with the 16-bit data ID ``data_id``.
 
     Parameters
     ----------
     data_id : int
-        16-bit E2E data ID of the frame (from the DBC attribute ``E2EDataID``).
+        The frame's data ID (0..0xFFFF; DBC ``E2EDataID``).
+
+    Returns
+    -------
+    tuple of int
+        16 bytes; entry ``c`` (the data ID of a frame with counter ``c``) is
+        ``crc8_h2f((data_id & 0xFF, data_id >> 8, c))``.
+
+    Raises
+    ------
+    ValueError
+        If ``data_id`` is not 16 bits.
+    """
+    if not 0 <= data_id <= 0xFFFF:
+        raise ValueError(f"data ID {data_id} is not a 16-bit value")
+    return tuple(crc8_h2f((data_id & 0xFF, data_id >> 8, counter))
+                 for counter in range(COUNTER_MODULUS))
+
+
+def frame_crc(data_ids: Sequence[int], payload: bytes | bytearray) -> int:
+    """The profile 2 CRC of a frame: over ``payload[1:]`` and ``data_ids[counter]``.
+
+    Parameters
+    ----------
+    data_ids : sequence of int
+        The frame's DataIDList (16 bytes, DBC ``E2EDataIDList``).
     payload : bytes or bytearray
-        The whole frame payload; byte 0 (the CRC itself) is not covered.
+        The whole frame payload (at least 2 bytes); byte 0 (the CRC itself) is not covered,
+        the low nibble of byte 1 is the counter that picks the data ID.
 
     Returns
     -------
@@ -128,13 +169,13 @@ def frame_crc(data_id: int, payload: bytes | bytearray) -> int:
     Raises
     ------
     ValueError
-        If ``data_id`` is not 16 bits or the payload is empty.
+        If ``data_ids`` is not 16 bytes or the payload is shorter than 2 bytes.
     """
-    if not 0 <= data_id <= 0xFFFF:
-        raise ValueError(f"data ID {data_id} is not a 16-bit value")
-    if not payload:
-        raise ValueError("an E2E-protected frame has at least the CRC byte")
-    return crc8_sae_j1850(bytes((data_id & 0xFF, data_id >> 8)) + bytes(payload[1:]))
+    if len(data_ids) != COUNTER_MODULUS or not all(0 <= d <= 0xFF for d in data_ids):
+        raise ValueError(f"a DataIDList is {COUNTER_MODULUS} bytes, not {list(data_ids)}")
+    if len(payload) < 2:
+        raise ValueError("a profile 2 frame has at least the CRC and counter bytes")
+    return crc8_h2f(bytes(payload[1:]) + bytes((data_ids[payload[1] & 0x0F],)))
 
 
 def next_counter(counter: int) -> int:

@@ -238,8 +238,8 @@ def counter_signal(frame: str) -> str:
 def _e2e_signals(frame: str,
                  counter: str = "E2E alive counter, +1 (mod 16) per frame sent"
                  ) -> list[SignalLayout]:
-    return [_counter(crc_signal(frame), 0, 8, "E2E CRC-8 SAE J1850 over E2EDataID (low byte "
-                     "first) and bytes 1..len-1"),
+    return [_counter(crc_signal(frame), 0, 8, "AUTOSAR E2E profile 2 CRC-8H2F over bytes "
+                     "1..len-1 and E2EDataIDList[counter]"),
             _counter(counter_signal(frame), 8, 4, counter)]
 
 

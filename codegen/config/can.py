@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from tflm_codegen.can.e2e import data_id_list
 from tflm_codegen.can.layout import FrameLayout, frame_layout
 from tflm_codegen.can.settings import (
     DEFAULT_FRAMES,
@@ -191,9 +192,12 @@ def _parse_fault(sec: Section) -> FaultConfig:
 
 
 def _check_unique(layout: tuple[FrameLayout, ...], prefix: str) -> None:
-    """Distinct identifiers (11- and 29-bit alike: tools key frames by number) and data IDs."""
+    """Distinct identifiers (11- and 29-bit alike: tools key frames by number), data IDs and
+    profile 2 DataIDLists (:func:`~tflm_codegen.can.e2e.data_id_list` maps the 65,536 data
+    IDs onto 256 lists, each two of them different at every counter value)."""
     ids: dict[int, str] = {}
     data_ids: dict[int, str] = {}
+    lists: dict[tuple[int, ...], FrameLayout] = {}
     for frame in layout:
         role_path = f"{prefix}frames.{frame.role}"
         for table, value, key, what in ((ids, frame.frame_id, "id", "identifier"),
@@ -203,3 +207,10 @@ def _check_unique(layout: tuple[FrameLayout, ...], prefix: str) -> None:
                                   f"the {what} of {table[value]}", f"a distinct {what} "
                                   "for every frame is allowed")
             table[value] = frame.name
+        other = lists.setdefault(data_id_list(frame.data_id), frame)
+        if other is not frame:
+            raise ConfigError(f"{role_path}.data_id", f"0x{frame.data_id:X} ({frame.name}) "
+                              f"gives the same E2E DataIDList as 0x{other.data_id:X} "
+                              f"({other.name})", "a data ID whose DataIDList "
+                              "(tflm_codegen.can.e2e.data_id_list) is that of no other frame "
+                              "is allowed")

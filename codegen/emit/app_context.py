@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from cantools.database.can import Database, Message
 from cantools.database.can.c_source import camel_to_snake_case
 
-from tflm_codegen.can.dbc import dbc_text, load_dbc, message_attribute
+from tflm_codegen.can.dbc import dbc_text, load_dbc, message_attribute, message_data_id_list
 from tflm_codegen.can.e2e import crc8_table, late_window
 from tflm_codegen.can.layout import (
     CAUSE_CHOICES,
@@ -100,7 +100,10 @@ class Frame:
     length: int
     """Payload bytes."""
     data_id: str
-    """E2E data ID as a C literal, e.g. ``0x0100u``."""
+    """16-bit E2E data ID in hex (comments), e.g. ``0x0101``."""
+    data_ids: str
+    """Its AUTOSAR E2E profile 2 DataIDList (DBC ``E2EDataIDList``) as a C initializer,
+    ``{0x71u, 0x5Eu, ...}`` (16 entries, one per counter value)."""
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,7 @@ class TxFrame(Frame):
         return any(s.estimate is None for s in self.signals)
 
 
-def _frame_fields(message: Message, NAME: str) -> tuple[str, str, str, str, int, str]:
+def _frame_fields(message: Message, NAME: str) -> tuple[str, str, str, str, int, str, str]:
     """The :class:`Frame` fields of ``message``, in order (its E2E bits checked)."""
     crc = message.get_signal_by_name(crc_signal(message.name))
     counter = message.get_signal_by_name(counter_signal(message.name))
@@ -153,7 +156,8 @@ def _frame_fields(message: Message, NAME: str) -> tuple[str, str, str, str, int,
              f"{NAME}_FRAME_FD" if message.is_fd else ""]
     return (message.name, camel_to_snake_case(message.name), f"0x{message.frame_id:X}",
             " | ".join(filter(None, flags)) or "0u", message.length,
-            f"0x{message_attribute(message, 'E2EDataID'):04X}u")
+            f"0x{message_attribute(message, 'E2EDataID'):04X}",
+            "{" + ", ".join(f"0x{d:02X}u" for d in message_data_id_list(message)) + "}")
 
 
 def _rx_frame(message: Message, NAME: str) -> RxFrame:

@@ -1,8 +1,9 @@
 """Plant/test-side codec of the observer's CAN frames, from the generated ``<name>.dbc``.
 
 Signals are encoded and decoded by cantools from the same DBC the C codecs are generated
-from, and the E2E protection comes from :mod:`tflm_codegen.can.e2e`, the one Python definition of
-it, so Python and C cannot disagree silently. Frames are python-can :class:`can.Message`
+from, and the E2E protection (AUTOSAR profile 2, the DataIDList of each frame read from that
+DBC) comes from :mod:`tflm_codegen.can.e2e`, the one Python definition of it, so Python and C
+cannot disagree silently. Frames are python-can :class:`can.Message`
 objects, ready for any :class:`can.BusABC`.
 
 Example
@@ -25,7 +26,7 @@ from pathlib import Path
 import can
 from cantools.database.can import Database, Message
 
-from tflm_codegen.can.dbc import load_dbc, message_attribute
+from tflm_codegen.can.dbc import load_dbc, message_attribute, message_data_id_list
 from tflm_codegen.can.e2e import CounterCheck, check_counter, frame_crc, next_counter
 from tflm_codegen.can.layout import counter_signal, crc_signal
 from tflm_codegen.firmware_sim.toolchain.programs import folder_name
@@ -87,9 +88,10 @@ class CanCodec:
         """Identifiers of the frames ``node`` sends (DBC senders, e.g. ``Observer``)."""
         return frozenset(m.frame_id for m in self.db.messages if node in m.senders)
 
-    def data_id(self, name: str) -> int:
-        """E2E data ID of a frame (DBC attribute ``E2EDataID``)."""
-        return message_attribute(self.message(name), "E2EDataID")
+    def data_ids(self, name: str) -> tuple[int, ...]:
+        """The AUTOSAR E2E profile 2 DataIDList of a frame (DBC attribute ``E2EDataIDList``):
+        16 bytes, entry ``c`` is the data ID a frame with counter ``c`` is protected with."""
+        return message_data_id_list(self.message(name))
 
     def encode(self, name: str, values: Mapping[str, float | int | str], counter: int,
                strict: bool = True) -> can.Message:
@@ -122,7 +124,7 @@ class CanCodec:
         message = self.message(name)
         header = {crc_signal(name): 0, counter_signal(name): counter}
         payload = bytearray(message.encode({**values, **header}, scaling=True, strict=strict))
-        payload[0] = frame_crc(self.data_id(name), payload)
+        payload[0] = frame_crc(self.data_ids(name), payload)
         return can.Message(arbitration_id=message.frame_id,
                            is_extended_id=message.is_extended_frame, is_fd=message.is_fd,
                            data=bytes(payload))
@@ -145,7 +147,7 @@ class CanCodec:
             raise E2EError(f"{message.name}: {len(data)} bytes, fd={msg.is_fd}, "
                            f"extended={msg.is_extended_id}; the DBC says {message.length} "
                            f"bytes, fd={message.is_fd}, extended={message.is_extended_frame}")
-        expected = frame_crc(self.data_id(message.name), data)
+        expected = frame_crc(self.data_ids(message.name), data)
         if data[0] != expected:
             raise E2EError(f"{message.name}: CRC 0x{data[0]:02X}, expected 0x{expected:02X}")
         # cantools' hint covers container frames too; a plain frame decoded without choices

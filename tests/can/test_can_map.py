@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cantools
 import pytest
+from crccheck.crc import Crc8Autosar
 
 from helpers.table1 import PLANT
 from tflm_codegen.can.dbc import dbc_text, load_dbc
@@ -56,6 +57,11 @@ def test_cantools_loads_the_generated_dbc_file(dbc_file: Path) -> None:
         assert message.length <= 8 and not message.is_fd and not message.is_extended_frame
         attributes = message.dbc.attributes
         assert 0 <= attributes["E2EDataID"].value <= 0xFFFF
+        assert attributes["E2EProfile"].value == "PROFILE_02"
+        # profile 2's DataIDList: 16 bytes, entry c = CRC-8/AUTOSAR(data ID lo, hi, c)
+        data_id = attributes["E2EDataID"].value
+        assert [int(b, 16) for b in attributes["E2EDataIDList"].value.split(",")] == [
+            Crc8Autosar().calc(bytes((data_id & 0xFF, data_id >> 8, c))) for c in range(16)]
         crc = message.get_signal_by_name(crc_signal(message.name))
         counter = message.get_signal_by_name(counter_signal(message.name))
         assert (crc.start, crc.length, counter.start, counter.length) == (0, 8, 8, 4)
@@ -132,6 +138,10 @@ def test_finer_resolution_that_does_not_fit_shared_frame_needs_own_force_frame()
      "can.frames.estimate.id: 0x201 (Estimate2) is already the identifier of Command"),
     ({"frames": {"status": {"data_id": 0x0101}}},
      "can.frames.status.data_id: 0x101 (Status) is already the E2E data ID of Sensor"),
+    ({"frames": {"status": {"data_id": 0x2E00}}},       # 0x0101's DataIDList (test_e2e.py)
+     "can.frames.status.data_id: 0x2E00 (Status) gives the same E2E DataIDList as 0x101 "
+     "(Sensor); a data ID whose DataIDList (tflm_codegen.can.e2e.data_id_list) is that of no "
+     "other frame is allowed"),
     ({"frames": {"sensor": {"id": 0x800}}},
      "can.frames.sensor.id: 0x800 does not fit an 11-bit identifier; 0..0x7FF is allowed"),
     ({"frames": {"sensor": {"id": 0x2000_0000, "extended": True}}},

@@ -130,7 +130,7 @@ class RxModel:
         data = bytes(msg.data)
         if len(data) != message.length or bool(msg.is_fd) != message.is_fd:
             return "BAD_DLC", []
-        if data[0] != frame_crc(self.codec.data_id(message.name), data):
+        if data[0] != frame_crc(self.codec.data_ids(message.name), data):
             return "BAD_CRC", []
         counter = data[1] & 0x0F
         verdict = check_counter(self._last[message.name], counter,
@@ -209,7 +209,7 @@ class _Context:
     def resign(self, msg: can.Message, data: bytes) -> can.Message:
         """``msg`` with payload ``data`` and the right CRC (only the intended check fails)."""
         data = bytearray(data)
-        data[0] = frame_crc(self.codec.data_id(self.name), bytes(data))
+        data[0] = frame_crc(self.codec.data_ids(self.name), bytes(data))
         return _like(msg, bytes(data))
 
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import can
+import cantools
 import pytest
+from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 
 from tflm_codegen.cli import main
 from tflm_codegen.firmware_sim.hil.bus_log import log_writer
@@ -58,6 +60,40 @@ def test_encode_gives_the_candump_text_of_the_protected_frame(folder: Path, caps
     assert float(values["SliderPosition"]) == pytest.approx(0.25, abs=2e-6)
     assert float(values["TipDeflection"]) == pytest.approx(-0.0012, abs=2e-6)
     assert float(values["Force"]) == pytest.approx(3.5, abs=0.01)
+
+
+def _dbc_data_ids(folder: Path, name: str) -> list[int]:
+    """The frame's DataIDList as the DBC states it, read by cantools alone."""
+    message = cantools.database.load_file(folder / "tflm.dbc").get_message_by_name(name)
+    return [int(item, 16) for item in message.dbc.attributes["E2EDataIDList"].value.split(",")]
+
+
+def test_encoded_frames_pass_cantools_profile2_check(folder: Path, capsys) -> None:
+    """What ``frame encode`` prints (for cansend) is a valid AUTOSAR E2E profile 2 frame."""
+    capsys.readouterr()
+    for name, values in (("Sensor", SENSOR), ("Command", ["Reset=RESET", "Mode=0",
+                                                          "ResetPosition=0.1"])):
+        data_ids = _dbc_data_ids(folder, name)
+        for counter in (0, 7, 15):
+            text = _out(capsys, ["frame", str(folder), "encode", name, *values, "--counter",
+                                 str(counter)]).strip()
+            payload = bytes.fromhex(text.split("#")[1])
+            assert payload[1] & 0x0F == counter
+            assert check_profile2_crc(payload, data_ids[counter]) is True, (name, counter)
+            flipped = bytes([payload[0], payload[1], payload[2] ^ 0x10, *payload[3:]])
+            assert check_profile2_crc(flipped, data_ids[counter]) is False
+
+
+def test_decode_accepts_a_frame_protected_by_cantools_alone(folder: Path, capsys) -> None:
+    """A Sensor frame packed and protected with cantools only (no project code) passes."""
+    message = cantools.database.load_file(folder / "tflm.dbc").get_message_by_name("Sensor")
+    payload = message.encode({"SensorCRC": 0, "SensorCounter": 9, "SliderPosition": -0.5,
+                              "TipDeflection": 0.01, "Force": -20.0})
+    protected = apply_profile2_crc(payload, _dbc_data_ids(folder, "Sensor")[9])
+    capsys.readouterr()
+    lines = _out(capsys, ["frame", str(folder), "decode", f"100#{protected.hex()}"]).splitlines()
+    assert lines[0] == "Sensor (0x100), counter 9, CRC ok"
+    assert float(lines[1].split(" = ")[1]) == pytest.approx(-0.5, abs=2e-6)
 
 
 def test_the_multiplexed_status_frame_takes_its_page_and_choice_names(folder: Path,

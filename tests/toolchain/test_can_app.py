@@ -20,6 +20,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from cantools.autosar.end_to_end import check_profile2_crc, compute_profile2_crc
 
 from helpers.can_plant import Plant
 from helpers.faults import RxModel
@@ -194,7 +195,7 @@ def _resign(built: Built, msg: can.Message, data: bytes) -> can.Message:
     """``msg`` with payload ``data`` and a correct CRC (so only the intended check fails)."""
     name = built.codec.db.get_message_by_frame_id(msg.arbitration_id).name
     data = bytearray(data)
-    data[0] = frame_crc(built.codec.data_id(name), bytes(data))
+    data[0] = frame_crc(built.codec.data_ids(name), bytes(data))
     return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
                        is_fd=msg.is_fd, data=bytes(data))
 
@@ -246,6 +247,46 @@ def test_bad_crc_is_rejected(built: Built) -> None:
     _assert_rejected(built, can.Message(arbitration_id=msg.arbitration_id, is_fd=msg.is_fd,
                                         is_extended_id=msg.is_extended_id, data=bytes(data)),
                      "BAD_CRC", 5000)
+
+
+def _dbc_data_ids(built: Built, name: str) -> list[int]:
+    """The frame's profile 2 DataIDList as the DBC text states it (not through the codec)."""
+    message = built.codec.message(name)
+    return [int(item, 16) for item in message.dbc.attributes["E2EDataIDList"].value.split(",")]
+
+
+def test_the_c_crc_routine_has_the_catalogue_check_value(built: Built) -> None:
+    # CRC-8H2F over data[1..8] = "12345678" and DataIDList[counter]: data[1] = '1' picks
+    # counter 1, whose entry is '9', so the routine sees "123456789": check value 0xDF
+    data_ids = [0] * 16
+    data_ids[1] = ord("9")
+    assert built.app.e2e_crc(data_ids, b"\x00" + b"12345678") == 0xDF
+    rng = np.random.default_rng(5)
+    for length in (2, 5, 8, 64):
+        payload = bytes(rng.integers(0, 256, length, dtype=np.uint8))
+        ids = [int(v) for v in rng.integers(0, 256, 16)]
+        assert built.app.e2e_crc(ids, payload) == compute_profile2_crc(payload,
+                                                                       ids[payload[1] & 15])
+
+
+def test_frames_the_c_application_sends_pass_cantools_profile2_check(built: Built) -> None:
+    plant = _prime(built)
+    sent = []
+    for k in range(5, 25):              # counters run past a wrap of the 16 data IDs
+        sent += _step_one(built, plant, (2.0, 0.001 * k, 1e-4), k * PERIOD_US)
+        built.app.process(k * PERIOD_US + 500)
+        sent += built.app.sent()
+    names = {built.codec.db.get_message_by_frame_id(m.arbitration_id).name for m in sent}
+    assert names == {m.name for m in built.codec.db.messages if "Observer" in m.senders}
+    counters = set()
+    for msg in sent:
+        name = built.codec.db.get_message_by_frame_id(msg.arbitration_id).name
+        data, data_ids = bytes(msg.data), _dbc_data_ids(built, name)
+        counters.add(data[1] & 0x0F)
+        assert check_profile2_crc(data, data_ids[data[1] & 0x0F]) is True, name
+        flipped = bytes([data[0] ^ 0x04, *data[1:]])
+        assert check_profile2_crc(flipped, data_ids[data[1] & 0x0F]) is False
+    assert counters == set(range(16))
 
 
 def test_repeated_counter_is_rejected(built: Built) -> None:

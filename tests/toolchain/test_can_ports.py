@@ -12,7 +12,7 @@ import can
 import numpy as np
 import pytest
 
-from tflm_codegen.can.e2e import frame_crc
+from tflm_codegen.can.e2e import data_id_list, frame_crc
 from tflm_codegen.emit.pipeline import generate
 from tflm_codegen.firmware_sim.hil.can_codec import CanCodec, E2EReceiver, E2ESender
 from tflm_codegen.firmware_sim.toolchain import toolchain
@@ -213,7 +213,7 @@ def test_cmake_builds_the_can_library_and_the_host_ports(out: Path, tmp_path: Pa
 
 def test_replay_output_parses_frames_and_final_state() -> None:
     payload = bytearray(6)
-    payload[0] = frame_crc(0x0111, bytes(payload))
+    payload[0] = frame_crc(data_id_list(0x0111), bytes(payload))
     text = (f"rx 0 100 2\ntx 1000 201 0 6 {payload.hex()}\ntick 1500\n"
             "end 2 7 3f800000 00000000\n")
     log = parse_replay(text)

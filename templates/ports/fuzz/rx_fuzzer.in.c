@@ -30,20 +30,24 @@ typedef struct {
     uint32_t id;
     uint8_t flags;
     uint8_t len;
-    uint16_t data_id;
     int kind;
+    uint8_t data_ids[16];
 } fuzz_rx_spec_t;
 
 enum { ${{ NAME }}_APP_KIND_COMMAND = 0, ${{ NAME }}_APP_KIND_SENSOR = 1, ${{ NAME }}_APP_KIND_FORCE = 2 };
 
 static const fuzz_rx_spec_t fuzz_rx_specs[${{ NAME }}_APP_NRX] = {
 {% for f in rx_frames %}
-    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ f.data_id }}, ${{ NAME }}_APP_KIND_${{ f.kind }}}${{ "," if not loop.last else "" }}
+    {${{ f.id_hex }}u, ${{ f.flags }}, ${{ f.length }}u, ${{ NAME }}_APP_KIND_${{ f.kind }}, ${{ f.data_ids }}}${{ "," if not loop.last else "" }}
 {% endfor %}
 };
 
 static const uint32_t fuzz_tx_ids[${{ NAME }}_APP_NTX] = {${{ tx_frames|map(attribute="id_hex")|join("u, ") }}u};
-static const uint16_t fuzz_tx_data_ids[${{ NAME }}_APP_NTX] = {${{ tx_frames|join(", ", attribute="data_id") }}};
+static const uint8_t fuzz_tx_data_ids[${{ NAME }}_APP_NTX][16] = {
+{% for f in tx_frames %}
+    ${{ f.data_ids }}${{ "," if not loop.last else "" }}
+{% endfor %}
+};
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -119,7 +123,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 frame.id = fuzz_rx_specs[index].id;
                 frame.flags = (uint8_t)(fuzz_rx_specs[index].flags ^ (h[3] & 3u));
                 if (kind == 3u && len <= ${{ NAME }}_FRAME_MAX_LEN) {
-                    frame.data[0] = ${{ name }}_app_e2e_crc(fuzz_rx_specs[index].data_id,
+                    frame.data[0] = ${{ name }}_app_e2e_crc(fuzz_rx_specs[index].data_ids,
                                                         frame.data, len);
                 }
             } else {

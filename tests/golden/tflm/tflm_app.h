@@ -11,7 +11,8 @@
  * counted in rx_count[reason]; a rejected frame never reaches the observer:
  *   1. identifier and format  (unknown: TFLM_APP_RX_UNKNOWN_ID)
  *   2. length equal to the DBC length, FD flag as in the DBC  (TFLM_APP_RX_BAD_DLC)
- *   3. E2E CRC-8 SAE J1850 over the data ID and bytes 1..len-1  (TFLM_APP_RX_BAD_CRC)
+ *   3. AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and the frame's
+ *      E2EDataIDList[counter]  (TFLM_APP_RX_BAD_CRC)
  *   4. alive counter step d = (counter - last) mod 16 against the last accepted frame of
  *      its stream: d == 0 repeated (TFLM_APP_RX_REPEATED_COUNTER); d >= 16 -
  *      TFLM_APP_LATE_WINDOW late, behind the last accepted one: reordered or delayed on
@@ -285,9 +286,11 @@ void tflm_app_reset(tflm_app_t *app, float slider_pos);
  * grid restarts at the next process call; queued samples are used in the new mode. */
 void tflm_app_set_mode(tflm_app_t *app, tflm_app_mode_t mode);
 
-/* Any context (pure). The E2E CRC of a frame: CRC-8 SAE J1850 (polynomial 0x1D, initial 0xFF, final XOR
- * 0xFF) over data_id (low byte first) and data[1..len-1]; it belongs in data[0]. */
-uint8_t tflm_app_e2e_crc(uint16_t data_id, const uint8_t *data, uint8_t len);
+/* Any context (pure). The AUTOSAR E2E profile 2 CRC of a frame of len bytes (len >= 2):
+ * CRC-8H2F (polynomial 0x2F, initial 0xFF, final XOR 0xFF) over data[1..len-1] followed by
+ * data_ids[data[1] & 0x0F], data_ids being the frame's DataIDList (the DBC's E2EDataIDList);
+ * it belongs in data[0]. (len < 2: the CRC of data_ids[0] alone; no frame is that short.) */
+uint8_t tflm_app_e2e_crc(const uint8_t data_ids[16], const uint8_t *data, uint8_t len);
 
 #ifdef __cplusplus
 }

@@ -58,7 +58,7 @@ extern "C" {
  */
 struct tflm_can_command_t {
     /**
-     * E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and bytes 1..len-1
+     * AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and E2EDataIDList[counter]
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -112,7 +112,7 @@ struct tflm_can_command_t {
  */
 struct tflm_can_sensor_t {
     /**
-     * E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and bytes 1..len-1
+     * AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and E2EDataIDList[counter]
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -166,7 +166,7 @@ struct tflm_can_sensor_t {
  */
 struct tflm_can_estimate1_t {
     /**
-     * E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and bytes 1..len-1
+     * AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and E2EDataIDList[counter]
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -220,7 +220,7 @@ struct tflm_can_estimate1_t {
  */
 struct tflm_can_estimate2_t {
     /**
-     * E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and bytes 1..len-1
+     * AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and E2EDataIDList[counter]
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -274,7 +274,7 @@ struct tflm_can_estimate2_t {
  */
 struct tflm_can_status_t {
     /**
-     * E2E CRC-8 SAE J1850 over E2EDataID (low byte first) and bytes 1..len-1
+     * AUTOSAR E2E profile 2 CRC-8H2F over bytes 1..len-1 and E2EDataIDList[counter]
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1

@@ -30,19 +30,23 @@ typedef struct {
     uint32_t id;
     uint8_t flags;
     uint8_t len;
-    uint16_t data_id;
     int kind;
+    uint8_t data_ids[16];
 } fuzz_rx_spec_t;
 
 enum { TFLM_APP_KIND_COMMAND = 0, TFLM_APP_KIND_SENSOR = 1, TFLM_APP_KIND_FORCE = 2 };
 
 static const fuzz_rx_spec_t fuzz_rx_specs[TFLM_APP_NRX] = {
-    {0x80u, 0u, 5u, 0x0103u, TFLM_APP_KIND_COMMAND},
-    {0x100u, 0u, 8u, 0x0101u, TFLM_APP_KIND_SENSOR}
+    {0x80u, 0u, 5u, TFLM_APP_KIND_COMMAND, {0x6Du, 0x42u, 0x33u, 0x1Cu, 0xD1u, 0xFEu, 0x8Fu, 0xA0u, 0x3Au, 0x15u, 0x64u, 0x4Bu, 0x86u, 0xA9u, 0xD8u, 0xF7u}},
+    {0x100u, 0u, 8u, TFLM_APP_KIND_SENSOR, {0x71u, 0x5Eu, 0x2Fu, 0x00u, 0xCDu, 0xE2u, 0x93u, 0xBCu, 0x26u, 0x09u, 0x78u, 0x57u, 0x9Au, 0xB5u, 0xC4u, 0xEBu}}
 };
 
 static const uint32_t fuzz_tx_ids[TFLM_APP_NTX] = {0x200u, 0x201u, 0x300u};
-static const uint16_t fuzz_tx_data_ids[TFLM_APP_NTX] = {0x0110u, 0x0111u, 0x0120u};
+static const uint8_t fuzz_tx_data_ids[TFLM_APP_NTX][16] = {
+    {0x9Fu, 0xB0u, 0xC1u, 0xEEu, 0x23u, 0x0Cu, 0x7Du, 0x52u, 0xC8u, 0xE7u, 0x96u, 0xB9u, 0x74u, 0x5Bu, 0x2Au, 0x05u},
+    {0x91u, 0xBEu, 0xCFu, 0xE0u, 0x2Du, 0x02u, 0x73u, 0x5Cu, 0xC6u, 0xE9u, 0x98u, 0xB7u, 0x7Au, 0x55u, 0x24u, 0x0Bu},
+    {0x90u, 0xBFu, 0xCEu, 0xE1u, 0x2Cu, 0x03u, 0x72u, 0x5Du, 0xC7u, 0xE8u, 0x99u, 0xB6u, 0x7Bu, 0x54u, 0x25u, 0x0Au}
+};
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -118,7 +122,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 frame.id = fuzz_rx_specs[index].id;
                 frame.flags = (uint8_t)(fuzz_rx_specs[index].flags ^ (h[3] & 3u));
                 if (kind == 3u && len <= TFLM_FRAME_MAX_LEN) {
-                    frame.data[0] = tflm_app_e2e_crc(fuzz_rx_specs[index].data_id,
+                    frame.data[0] = tflm_app_e2e_crc(fuzz_rx_specs[index].data_ids,
                                                         frame.data, len);
                 }
             } else {
