@@ -56,7 +56,7 @@ static const ${{ name }}_app_rx_spec_t ${{ name }}_app_rx_specs[${{ NAME }}_APP_
 {% endfor %}
 };
 
-uint8_t ${{ name }}_app_e2e_crc(const uint8_t data_ids[16], const uint8_t *data, uint8_t len)
+uint8_t ${{ name }}_app_e2e_crc(const uint8_t *data, uint8_t len, const uint8_t data_ids[16])
 {
     /* AUTOSAR E2E profile 2: CRC-8H2F (polynomial 0x2F), table from codegen/can/e2e.py. */
     static const uint8_t table[256] = {
@@ -174,7 +174,7 @@ static ${{ name }}_app_rx_t ${{ name }}_app_check(const ${{ name }}_app_rx_spec_
     if ((frame->len != spec->len)
         || ((frame->flags & ${{ NAME }}_FRAME_FD) != (spec->flags & ${{ NAME }}_FRAME_FD))) {
         result = ${{ NAME }}_APP_RX_BAD_DLC;
-    } else if (frame->data[0] != ${{ name }}_app_e2e_crc(spec->data_ids, frame->data, frame->len)) {
+    } else if (frame->data[0] != ${{ name }}_app_e2e_crc(frame->data, frame->len, spec->data_ids)) {
         result = ${{ NAME }}_APP_RX_BAD_CRC;
     } else {
         switch (spec->kind) {
@@ -426,7 +426,7 @@ static bool ${{ name }}_app_transmit(${{ name }}_app_t *app, uint8_t index, ${{ 
     frame->id = spec->id;
     frame->flags = spec->flags;
     frame->len = spec->len;
-    frame->data[0] = ${{ name }}_app_e2e_crc(spec->data_ids, frame->data, spec->len);
+    frame->data[0] = ${{ name }}_app_e2e_crc(frame->data, spec->len, spec->data_ids);
     sent = ${{ name }}_port_send(app->port, frame);
     if (!sent) {
         ${{ name }}_app_count(&app->tx_failed);

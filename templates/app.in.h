@@ -286,11 +286,11 @@ void ${{ name }}_app_reset(${{ name }}_app_t *app, float slider_pos);
  * grid restarts at the next process call; queued samples are used in the new mode. */
 void ${{ name }}_app_set_mode(${{ name }}_app_t *app, ${{ name }}_app_mode_t mode);
 
-/* Any context (pure). The AUTOSAR E2E profile 2 CRC of a frame of len bytes (len >= 2):
+/* Any context (pure). The AUTOSAR E2E profile 2 CRC of the frame data[0..len-1] (len >= 2):
  * CRC-8H2F (polynomial 0x2F, initial 0xFF, final XOR 0xFF) over data[1..len-1] followed by
  * data_ids[data[1] & 0x0F], data_ids being the frame's DataIDList (the DBC's E2EDataIDList);
  * it belongs in data[0]. (len < 2: the CRC of data_ids[0] alone; no frame is that short.) */
-uint8_t ${{ name }}_app_e2e_crc(const uint8_t data_ids[16], const uint8_t *data, uint8_t len);
+uint8_t ${{ name }}_app_e2e_crc(const uint8_t *data, uint8_t len, const uint8_t data_ids[16]);
 
 #ifdef __cplusplus
 }

@@ -243,8 +243,8 @@ class CanApp:
         self._reset = getattr(lib, f"{self.name}_app_reset")
         self._reset.argtypes = [ctypes.c_void_p, ctypes.c_float]
         self._e2e_crc = getattr(lib, f"{self.name}_app_e2e_crc")
-        self._e2e_crc.argtypes = [ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(ctypes.c_uint8),
-                                  ctypes.c_uint8]
+        self._e2e_crc.argtypes = [ctypes.POINTER(ctypes.c_uint8), ctypes.c_uint8,
+                                  ctypes.POINTER(ctypes.c_uint8)]
         self._e2e_crc.restype = ctypes.c_uint8
 
     def init(self, mode: Scheduling = "event", slider_pos0: float = 0.0) -> None:
@@ -277,12 +277,12 @@ class CanApp:
         """``<name>_app_reset``."""
         self._reset(self._app, slider_pos)
 
-    def e2e_crc(self, data_ids: Sequence[int], payload: bytes) -> int:
+    def e2e_crc(self, payload: bytes, data_ids: Sequence[int]) -> int:
         """``<name>_app_e2e_crc``: the C routine's AUTOSAR E2E profile 2 CRC of ``payload``
         (up to 255 bytes) with the DataIDList ``data_ids`` (16 bytes)."""
         ids = (ctypes.c_uint8 * 16)(*data_ids)
         data = (ctypes.c_uint8 * max(1, len(payload)))(*payload)
-        return int(self._e2e_crc(ids, data, len(payload)))
+        return int(self._e2e_crc(data, len(payload), ids))
 
     def set_xhat(self, index: int, value: float) -> None:
         """Overwrite one observer state (fault injection, e.g. a NaN)."""

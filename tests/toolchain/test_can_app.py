@@ -260,12 +260,12 @@ def test_the_c_crc_routine_has_the_catalogue_check_value(built: Built) -> None:
     # counter 1, whose entry is '9', so the routine sees "123456789": check value 0xDF
     data_ids = [0] * 16
     data_ids[1] = ord("9")
-    assert built.app.e2e_crc(data_ids, b"\x00" + b"12345678") == 0xDF
+    assert built.app.e2e_crc(b"\x00" + b"12345678", data_ids) == 0xDF
     rng = np.random.default_rng(5)
     for length in (2, 5, 8, 64):
         payload = bytes(rng.integers(0, 256, length, dtype=np.uint8))
         ids = [int(v) for v in rng.integers(0, 256, 16)]
-        assert built.app.e2e_crc(ids, payload) == compute_profile2_crc(payload,
+        assert built.app.e2e_crc(payload, ids) == compute_profile2_crc(payload,
                                                                        ids[payload[1] & 15])
 
 

@@ -62,8 +62,8 @@ bool ${{ name }}_port_send(void *port, const ${{ name }}_frame_t *frame)
     for (i = 0; i < ${{ NAME }}_APP_NTX; ++i) {
         if (frame->id == fuzz_tx_ids[i]) {
             known = true;
-            if (frame->data[0] != ${{ name }}_app_e2e_crc(fuzz_tx_data_ids[i], frame->data,
-                                                      frame->len)) {
+            if (frame->data[0] != ${{ name }}_app_e2e_crc(frame->data, frame->len,
+                                                      fuzz_tx_data_ids[i])) {
                 __builtin_trap();
             }
         }
@@ -123,8 +123,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 frame.id = fuzz_rx_specs[index].id;
                 frame.flags = (uint8_t)(fuzz_rx_specs[index].flags ^ (h[3] & 3u));
                 if (kind == 3u && len <= ${{ NAME }}_FRAME_MAX_LEN) {
-                    frame.data[0] = ${{ name }}_app_e2e_crc(fuzz_rx_specs[index].data_ids,
-                                                        frame.data, len);
+                    frame.data[0] = ${{ name }}_app_e2e_crc(frame.data, len,
+                                                        fuzz_rx_specs[index].data_ids);
                 }
             } else {
                 frame.id = (uint32_t)h[6] | ((uint32_t)h[7] << 8);

@@ -56,7 +56,7 @@ static const tflm_app_rx_spec_t tflm_app_rx_specs[TFLM_APP_NRX] = {
      {0x71u, 0x5Eu, 0x2Fu, 0x00u, 0xCDu, 0xE2u, 0x93u, 0xBCu, 0x26u, 0x09u, 0x78u, 0x57u, 0x9Au, 0xB5u, 0xC4u, 0xEBu}}
 };
 
-uint8_t tflm_app_e2e_crc(const uint8_t data_ids[16], const uint8_t *data, uint8_t len)
+uint8_t tflm_app_e2e_crc(const uint8_t *data, uint8_t len, const uint8_t data_ids[16])
 {
     /* AUTOSAR E2E profile 2: CRC-8H2F (polynomial 0x2F), table from codegen/can/e2e.py. */
     static const uint8_t table[256] = {
@@ -201,7 +201,7 @@ static tflm_app_rx_t tflm_app_check(const tflm_app_rx_spec_t *spec,
     if ((frame->len != spec->len)
         || ((frame->flags & TFLM_FRAME_FD) != (spec->flags & TFLM_FRAME_FD))) {
         result = TFLM_APP_RX_BAD_DLC;
-    } else if (frame->data[0] != tflm_app_e2e_crc(spec->data_ids, frame->data, frame->len)) {
+    } else if (frame->data[0] != tflm_app_e2e_crc(frame->data, frame->len, spec->data_ids)) {
         result = TFLM_APP_RX_BAD_CRC;
     } else {
         switch (spec->kind) {
@@ -453,7 +453,7 @@ static bool tflm_app_transmit(tflm_app_t *app, uint8_t index, tflm_frame_t *fram
     frame->id = spec->id;
     frame->flags = spec->flags;
     frame->len = spec->len;
-    frame->data[0] = tflm_app_e2e_crc(spec->data_ids, frame->data, spec->len);
+    frame->data[0] = tflm_app_e2e_crc(frame->data, spec->len, spec->data_ids);
     sent = tflm_port_send(app->port, frame);
     if (!sent) {
         tflm_app_count(&app->tx_failed);
