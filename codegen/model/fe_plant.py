@@ -57,13 +57,18 @@ import numpy as np
 import scipy.linalg
 
 from tflm_codegen.config.plant import PlantConfig
+from tflm_codegen.errors import DesignError
 
-__all__ = ["V_EPS", "FEPlant", "PlantOutputs", "fe_matrices"]
+__all__ = ["MAX_SUBSTEPS", "V_EPS", "FEPlant", "PlantOutputs", "fe_matrices"]
 
 V_EPS = 1e-4
 """Velocity scale in m/s of the tanh regularization of sign(Ż) in the Coulomb friction."""
 
 _FRICTION_STEP_LIMIT = 0.5
+
+MAX_SUBSTEPS = 1_000_000
+"""Most sub-steps per sample a truth plant takes (200 elements with friction need ~12,000);
+beyond it a run would not finish, so the plant is refused instead."""
 
 
 class PlantOutputs(NamedTuple):
@@ -297,14 +302,37 @@ class FEPlant:
         return states
 
     def _friction_substeps(self) -> int:
-        """Sub-steps per sample meeting the friction-gain and no-aliasing rules (module doc)."""
+        """Sub-steps per sample meeting the friction-gain and no-aliasing rules (module doc).
+
+        Raises
+        ------
+        DesignError
+            More than :data:`MAX_SUBSTEPS` would be needed (a Coulomb friction or a
+            stiffness far beyond the arm's scale).
+        """
         effective_mass = 1.0 / np.linalg.solve(self._mass, self._force_input)[0]
-        gain_limit = _FRICTION_STEP_LIMIT * effective_mass * V_EPS / self._plant.coulomb_friction
+        friction = self._plant.coulomb_friction
         omega_max = math.sqrt(scipy.linalg.eigh(self._stiffness, self._mass, eigvals_only=True,
                                                 subset_by_index=[self.n_dof - 1,
                                                                  self.n_dof - 1])[0])
-        return max(1, math.ceil(self._sample_time / gain_limit),
-                   math.ceil(omega_max * self._sample_time / math.pi))
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            gain_limit = _FRICTION_STEP_LIMIT * effective_mass * V_EPS / friction
+            by_gain = self._sample_time / gain_limit
+        by_aliasing = omega_max * self._sample_time / math.pi
+        if not by_gain <= MAX_SUBSTEPS:                      # also NaN and inf
+            largest = (MAX_SUBSTEPS * _FRICTION_STEP_LIMIT * effective_mass * V_EPS
+                       / self._sample_time)
+            raise DesignError(f"the truth plant's Coulomb friction {friction:g} N needs "
+                              f"{by_gain:.3g} sub-steps per sample; at most {MAX_SUBSTEPS} are "
+                              f"allowed: a friction up to {largest:.3g} N "
+                              "(tflm_codegen.model.fe_plant)")
+        if not by_aliasing <= MAX_SUBSTEPS:
+            raise DesignError(f"the truth plant's highest element mode "
+                              f"({omega_max / (2 * math.pi):.3g} Hz) needs {by_aliasing:.3g} "
+                              f"sub-steps per sample with Coulomb friction; at most "
+                              f"{MAX_SUBSTEPS} are allowed: fewer fe_elements or an arm of "
+                              "physical scale (tflm_codegen.model.fe_plant)")
+        return max(1, math.ceil(by_gain), math.ceil(by_aliasing))
 
     def _zoh(self, dt: float, generalized_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact ZOH transition matrix and input column over ``dt`` seconds of the input

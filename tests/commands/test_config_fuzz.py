@@ -85,10 +85,13 @@ def _mutate(doc: Any, rng: random.Random) -> None:
         if isinstance(target, dict):
             target[rng.choice(KEYS)] = rng.choice(HOSTILE)
     elif kind == 3 and isinstance(value, int | float) and not isinstance(value, bool):
-        if rng.random() < 0.5:          # a plausible other arm or design: reaches the design
-            parent[key] = type(value)(value * rng.uniform(0.3, 3.0))
-        else:
-            parent[key] = value * 10.0 ** rng.randint(-40, 40) * rng.choice((1, -1))
+        try:                            # OverflowError: an earlier edit put 10**400 here
+            if rng.random() < 0.5:      # a plausible other arm or design: reaches the design
+                parent[key] = type(value)(value * rng.uniform(0.3, 3.0))
+            else:
+                parent[key] = value * 10.0 ** rng.randint(-40, 40) * rng.choice((1, -1))
+        except OverflowError:
+            pass                        # the value stays: it is hostile already
     elif kind == 4 and isinstance(value, list):
         edit = rng.randrange(3)
         if edit == 0:

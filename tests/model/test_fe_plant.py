@@ -12,7 +12,8 @@ from scipy.optimize import brentq
 
 from helpers.table1 import plant_config
 from tflm_codegen.config.plant import PlantConfig
-from tflm_codegen.model.fe_plant import V_EPS, FEPlant
+from tflm_codegen.errors import DesignError
+from tflm_codegen.model.fe_plant import MAX_SUBSTEPS, V_EPS, FEPlant
 
 DT = 1e-3
 CANTILEVER_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382])
@@ -388,3 +389,18 @@ def test_sub_steps_hold_the_tip_force_with_the_sub_step_column() -> None:
         tip_force = 5.0 if k < 2 else 0.0
         a, b = sub_stepped.step(a, 0.0, tip_force), single.step(b, 0.0, tip_force)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("friction", [1e308, 1e12])
+def test_a_friction_beyond_any_sub_step_count_is_refused_with_the_largest_allowed(
+        friction: float) -> None:
+    # 1e308 N made the sub-step count infinite (an OverflowError traceback from `check`
+    # before), 1e12 N finite but beyond what a run can take
+    with pytest.raises(DesignError, match=r"Coulomb friction .* N needs .* sub-steps per "
+                                          r"sample; at most 1000000 are allowed: a friction "
+                                          r"up to (\S+) N") as refused:
+        FEPlant(dataclasses.replace(PLANT, coulomb_friction=friction), DT)
+    largest = float(refused.value.args[0].split("up to ")[1].split(" N")[0])
+    # the largest friction it names is taken (just below it), not refused
+    near = FEPlant(dataclasses.replace(PLANT, coulomb_friction=0.99 * largest), DT, elements=2)
+    assert 0.9 * MAX_SUBSTEPS < near.substeps <= MAX_SUBSTEPS
