@@ -128,8 +128,11 @@ class DiscreteObserver:
         xs = np.empty((steps + 1, self.Phi.shape[0]))
         xs[0] = x0
         PhiT = self.Phi.T
-        for k in range(steps):
-            xs[k + 1] = np.einsum("i,ij->j", xs[k], PhiT) + drive[k]
+        # inputs beyond float64's scale overflow to inf and NaN in the result, without a
+        # warning line: the design report refuses a non-finite estimate in one line
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(steps):
+                xs[k + 1] = np.einsum("i,ij->j", xs[k], PhiT) + drive[k]
         return xs
 
     def run(self, steps: list[Step], x0: np.ndarray) -> np.ndarray:

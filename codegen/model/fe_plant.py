@@ -322,16 +322,16 @@ class FEPlant:
         if not by_gain <= MAX_SUBSTEPS:                      # also NaN and inf
             largest = (MAX_SUBSTEPS * _FRICTION_STEP_LIMIT * effective_mass * V_EPS
                        / self._sample_time)
-            raise DesignError(f"the truth plant's Coulomb friction {friction:g} N needs "
-                              f"{by_gain:.3g} sub-steps per sample; at most {MAX_SUBSTEPS} are "
-                              f"allowed: a friction up to {largest:.3g} N "
+            raise DesignError(f"the truth plant's Coulomb friction {friction:g} N needs more "
+                              f"sub-steps per sample than the {MAX_SUBSTEPS} allowed; a "
+                              f"friction up to {largest:.3g} N is allowed "
                               "(tflm_codegen.model.fe_plant)")
         if not by_aliasing <= MAX_SUBSTEPS:
             raise DesignError(f"the truth plant's highest element mode "
-                              f"({omega_max / (2 * math.pi):.3g} Hz) needs {by_aliasing:.3g} "
-                              f"sub-steps per sample with Coulomb friction; at most "
-                              f"{MAX_SUBSTEPS} are allowed: fewer fe_elements or an arm of "
-                              "physical scale (tflm_codegen.model.fe_plant)")
+                              f"({omega_max / (2 * math.pi):.3g} Hz) needs more sub-steps per "
+                              f"sample with Coulomb friction than the {MAX_SUBSTEPS} allowed; "
+                              "fewer fe_elements or an arm of physical scale are allowed "
+                              "(tflm_codegen.model.fe_plant)")
         return max(1, math.ceil(by_gain), math.ceil(by_aliasing))
 
     def _zoh(self, dt: float, generalized_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -69,6 +69,7 @@ from tflm_codegen.design.observer import (
     conventional_design,
     design_observer,
 )
+from tflm_codegen.errors import ConfigError
 from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.scenario import (
@@ -117,9 +118,19 @@ def scenario_metrics(config: Config, truth: Trajectory, est: Estimates,
 
 def _given(metrics: dict[str, float] | None, name: str) -> dict[str, float]:
     """The metrics of a signal every estimator gives on the scored rows (the deflection at
-    the points), or ValueError."""
+    the points).
+
+    Raises
+    ------
+    ConfigError
+        The estimate is NaN there: a finite truth whose values are so large that the
+        observer's products overflow float64 (a slider started 1e305 m off).
+    """
     if metrics is None:
-        raise ValueError(f"{name}: the estimate is not finite on the scored rows")
+        raise ConfigError("scenario", f"an estimate of {name} is not finite on the scored rows "
+                          "(the scenario's values overflow float64 in the observer)",
+                          "a scenario of physical scale is required (scenario.initial_offset "
+                          "and the motion within the slider's range)")
     return metrics
 
 

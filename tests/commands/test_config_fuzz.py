@@ -8,10 +8,11 @@ From the shipped example (its scenario shortened to keep a run cheap), :data:`MU
 mutants are drawn with :data:`SEED` (printed, so a failing run's output names it).
 ``TFLM_FUZZ_MUTANTS`` sets the count: 100 by default (23 s of CPU; the first 100 of the
 former 300), ``TFLM_FUZZ_MUTANTS=300`` the former full run (71 s). ``TFLM_FUZZ_SEED`` sets
-the seed, ``TFLM_FUZZ_SEED=random`` draws a new one per run to explore new mutants (a
-random seed found a config for which ``check`` raises a ValueError from
-``design_report.scenario_metrics``, not yet fixed; until it is, the default stays fixed so
-that the suite is deterministic): one to three edits each of the parsed document (a
+the seed, ``TFLM_FUZZ_SEED=random`` draws a new one per run to explore new mutants (random
+seeds found three tracebacks, all mended and each now a case of ``test_cli_check.py``: a
+slider started 1e305 m off, a Coulomb friction of 1e308 N, and this file's own scaling of
+10**400; the default stays fixed so that a run of the suite does not depend on luck): one
+to three edits each of the parsed document (a
 hostile value for a key or a whole section, a key deleted, an unknown key, a number scaled
 by 0.3..3 or by decades and negated, a list grown, shrunk or emptied) and, for some, of
 its YAML text (a character inserted, deleted or a line doubled). Each mutant goes through

@@ -396,9 +396,9 @@ def test_a_friction_beyond_any_sub_step_count_is_refused_with_the_largest_allowe
         friction: float) -> None:
     # 1e308 N made the sub-step count infinite (an OverflowError traceback from `check`
     # before), 1e12 N finite but beyond what a run can take
-    with pytest.raises(DesignError, match=r"Coulomb friction .* N needs .* sub-steps per "
-                                          r"sample; at most 1000000 are allowed: a friction "
-                                          r"up to (\S+) N") as refused:
+    with pytest.raises(DesignError, match=r"Coulomb friction .* N needs more sub-steps per "
+                                          r"sample than the 1000000 allowed; a friction up "
+                                          r"to (\S+) N is allowed") as refused:
         FEPlant(dataclasses.replace(PLANT, coulomb_friction=friction), DT)
     largest = float(refused.value.args[0].split("up to ")[1].split(" N")[0])
     # the largest friction it names is taken (just below it), not refused
