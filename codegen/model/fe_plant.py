@@ -66,9 +66,11 @@ V_EPS = 1e-4
 
 _FRICTION_STEP_LIMIT = 0.5
 
-MAX_SUBSTEPS = 1_000_000
-"""Most sub-steps per sample a truth plant takes (200 elements with friction need ~12,000);
-beyond it a run would not finish, so the plant is refused instead."""
+MAX_SUBSTEPS = 10_000
+"""Most sub-steps per sample a truth plant takes. The shipped arm needs 119 with 20 elements
+and a Coulomb friction up to ~3 N, 3,984 at 100 N, 1,072 with 60 elements; 2,047 N (a
+fuzzer's value) would need 81,542, and a 0.3 s scenario then ran for 8 minutes: the plant
+is refused instead."""
 
 
 class PlantOutputs(NamedTuple):

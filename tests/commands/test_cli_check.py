@@ -145,7 +145,7 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
      "scenario's values overflow float64 in the observer)"),
     (EXAMPLE.read_text().replace("coulomb_friction: 0.0 ", "coulomb_friction: 1.0e+308 ", 1),
      "error: the truth plant's Coulomb friction 1e+308 N needs more sub-steps per sample than "
-     "the 1000000 allowed; a friction up to "),
+     "the 10000 allowed; a friction up to "),
     (EXAMPLE.read_text().replace("area: 2.83e-5 ", "area: 2.83e-41 "),
      "error: the assumed-modes model (eq. 11-12) of plant is singular or not finite (rho A = "
      "2.22155e-37 kg/m"),

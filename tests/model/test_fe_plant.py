@@ -391,13 +391,13 @@ def test_sub_steps_hold_the_tip_force_with_the_sub_step_column() -> None:
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * np.abs(b).max())
 
 
-@pytest.mark.parametrize("friction", [1e308, 1e12])
+@pytest.mark.parametrize("friction", [1e308, 2047.0])
 def test_a_friction_beyond_any_sub_step_count_is_refused_with_the_largest_allowed(
         friction: float) -> None:
     # 1e308 N made the sub-step count infinite (an OverflowError traceback from `check`
-    # before), 1e12 N finite but beyond what a run can take
+    # before), 2047 N finite (81,542 sub-steps) but a 0.3 s scenario ran for 8 minutes
     with pytest.raises(DesignError, match=r"Coulomb friction .* N needs more sub-steps per "
-                                          r"sample than the 1000000 allowed; a friction up "
+                                          r"sample than the 10000 allowed; a friction up "
                                           r"to (\S+) N is allowed") as refused:
         FEPlant(dataclasses.replace(PLANT, coulomb_friction=friction), DT)
     largest = float(refused.value.args[0].split("up to ")[1].split(" N")[0])
