@@ -74,6 +74,7 @@ class CanCodec:
             self.db = load_dbc(Path(dbc).read_text(encoding="utf-8"))
         else:
             self.db = load_dbc(dbc)
+        self._data_ids: dict[str, tuple[int, ...]] = {}
 
     @classmethod
     def from_folder(cls, out: str | PathLike[str]) -> CanCodec:
@@ -90,8 +91,11 @@ class CanCodec:
 
     def data_ids(self, name: str) -> tuple[int, ...]:
         """The AUTOSAR E2E profile 2 DataIDList of a frame (DBC attribute ``E2EDataIDList``):
-        16 bytes, entry ``c`` is the data ID a frame with counter ``c`` is protected with."""
-        return message_data_id_list(self.message(name))
+        16 bytes, entry ``c`` is the data ID a frame with counter ``c`` is protected with.
+        Parsed from the DBC once per frame, not on every encode and decode."""
+        if name not in self._data_ids:
+            self._data_ids[name] = message_data_id_list(self.message(name))
+        return self._data_ids[name]
 
     def encode(self, name: str, values: Mapping[str, float | int | str], counter: int,
                strict: bool = True) -> can.Message:
