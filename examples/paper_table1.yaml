@@ -56,6 +56,15 @@ observer:
     force: 0.00025216741774767285                    # white force on the slider, N/sqrt(Hz)
     modes: [0.3633711695440822, 0.009300470602285692]  # white tip accel. per mode, m/s^2/sqrt(Hz)
     force_drift: 1.2701735030539834                 # random walk of d, N/s/sqrt(Hz)
+  schedule:                 # a second gain for a slow slider (stick-slip, reversals, holds)
+    slow:                   # its process noise: tflm-codegen tune's result on the widened
+                            # set of benchmarks/stick_slip_designs.py (a reversing S-curve,
+                            # 0.1 and 1 mm scans and a tap added; J 0.510)
+      force: 0.006498283936654323
+      modes: [0.28778095539915344, 0.004919769869301236]
+      force_drift: 2.4633542839702867
+    speeds: [0.01, 0.03]    # m/s: the slow gain at |dZ/dt| <= 0.01, observer.kalman's at
+                            # >= 0.03, blended linearly between (a certificate: check)
 scenario:
   duration: 2.0             # s
   initial_offset: 0.0       # m, plant Z(0)

@@ -22,9 +22,29 @@ void ${{ name }}_init(${{ name }}_state_t *s, float slider_pos0)
 void ${{ name }}_step(${{ name }}_state_t *s, float force, float slider_pos, float tip_deflection)
 {
     float y[2];
+{% if schedule %}
+    float speed = s->xhat[${{ schedule.velocity_state }}];
+    float beta;
+{% endif %}
     y[0] = slider_pos;
     y[1] = tip_deflection;
+{% if schedule %}
+    /* Gain schedule: beta, the weight of the slow gain, is 1 at |dZ/dt| <= ${{ schedule.slow_speed }} m/s,
+     * 0 at >= ${{ schedule.moving_speed }} m/s and linear between (continuous in the estimate). */
+    if (speed < 0.0f) {
+        speed = -speed;
+    }
+    if (speed <= ${{ schedule.slow_literal }}) {
+        beta = 1.0f;
+    } else if (speed >= ${{ schedule.moving_literal }}) {
+        beta = 0.0f;
+    } else {
+        beta = (${{ schedule.moving_literal }} - speed) * ${{ schedule.inverse_span_literal }};
+    }
+    ${{ name }}_casadi_step(s->xhat, force, y, beta, s->xhat);
+{% else %}
     ${{ name }}_casadi_step(s->xhat, force, y, s->xhat);
+{% endif %}
 }
 
 void ${{ name }}_predict(${{ name }}_state_t *s, float force)

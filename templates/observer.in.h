@@ -21,6 +21,15 @@
  *   spectral radius:    ${{ spectral_radius }}
  *   Lyapunov:           ${{ lyapunov }}
  *   points x_l (m):     ${{ points }}
+{% if schedule %}
+ *
+ * Gain schedule (observer.schedule): the gain above is the moving one; the slow gain
+ * (K_e ${{ schedule.K_e }},
+ *  K_p ${{ schedule.K_p }},
+ *  spectral radius ${{ schedule.spectral_radius }}) holds at |dZ/dt| <= ${{ schedule.slow_speed }} m/s,
+ * the moving one at >= ${{ schedule.moving_speed }} m/s, blended linearly between. Every blend
+ * converges: a common Lyapunov function P of both gains gives ||Phi||_P = ${{ schedule.norms }}.
+{% endif %}
  *
  * Bound for unlimited operation (MISRA C:2012 Dir 4.1; report.json "bound"): for every
  * input sequence inside the DBC ranges (|force| <= ${{ bound_force }} N, |Z| <= ${{ bound_z }} m,

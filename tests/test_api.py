@@ -32,9 +32,13 @@ def report(config: Config) -> dict:
     return api.check(config)
 
 
-def _small_tuning(text: str) -> Config:
+def _small_tuning(text: str, schedule: bool = False) -> Config:
+    """``text`` with a two-generation tuning of its own scenario (and without the gain
+    schedule unless ``schedule``: so short a tuning's gain need not certify with it)."""
     raw = api.read_yaml(text)
     del raw["tuning"]["scenarios"]
+    if not schedule:
+        raw["observer"].pop("schedule", None)
     raw["tuning"].update(populations=2, individuals=6, max_generations=2, stall_generations=2)
     return api.config_from_dict(raw)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from tflm_codegen.errors import DesignError
@@ -104,13 +105,37 @@ def format_report(report: dict[str, Any]) -> str:
         (f"Lyapunov:         {report['lyapunov_min_eig']:.6g} (discrete decrease of "
          f"V = x~' P^-1 x~, eq. 18-21: {'holds' if report['eq22_satisfied'] else 'fails'})"
          if report["route"] == "kalman" else f"eq. 22 min eig:   {_eq22_text(report)}"),
+        *_schedule_lines(report.get("schedule"), vec),
         f"verdict:          {report['verdict']}",
     ]
     if report["error_bars"]:
         lines += _error_bar_table(report["error_bars"])
+    schedule = report.get("schedule")
+    if schedule and schedule["slow_error_bars"]:
+        lines += ["slow gain's " + line if i == 0 else line for i, line in
+                  enumerate(_error_bar_table(schedule["slow_error_bars"])[:-1])]
     if report["metrics"]:
         lines += _error_table(report)
     return "\n".join(lines)
+
+
+def _schedule_lines(schedule: dict[str, Any] | None,
+                    vec: Callable[[list[float]], str]) -> list[str]:
+    """The gain schedule's lines of the report (none without one)."""
+    if not schedule:
+        return []
+    slow, moving = schedule["speeds_m_s"]
+    certificate = schedule["certificate"]
+    found = ("not searched (a gain is not stable)" if certificate is None else
+             f"||Phi||_P = {certificate['norms'][0]:.6f} (moving), "
+             f"{certificate['norms'][1]:.6f} (slow): "
+             + ("every blend converges" if certificate["certified"] else "NOT certified"))
+    return [f"gain schedule:    the gain above at |dZ/dt| >= {moving:g} m/s, the slow gain at "
+            f"<= {slow:g} m/s, blended between",
+            f"  slow K_e:       {vec(schedule['slow']['K_e'])}",
+            f"  slow K_p:       {vec(schedule['slow']['K_p'])}",
+            f"  slow spectral radius: {schedule['slow']['spectral_radius']:.12f}",
+            f"  certificate:    common Lyapunov function P of both gains, {found}"]
 
 
 def _error_bar_table(bars: dict[str, Any]) -> list[str]:

@@ -14,7 +14,11 @@ Writes, atomically:
 * ``TUNED.yaml`` (default ``<CONFIG without .yaml>.tuned.yaml`` beside CONFIG): the input
   config (comments, layout and number spellings kept) with the tuned gains (``search:
   K_p``: K_p and the K_e used, explicit, in ``riccati``'s place) and a comment block with
-  J, generations, seed and objective (an earlier tune's block is replaced).
+  J, generations, seed and objective (an earlier tune's block is replaced). With a gain
+  schedule (``observer.schedule``) the search tunes ``observer.kalman``'s weights alone,
+  scored as a time-invariant observer, and keeps the schedule's slow weights (both say so);
+  a tuned gain that has no certificate with the slow gain is refused (exit 2, nothing
+  written: the tuned config would be refused by every other command).
   ``tflm-codegen check`` and ``tflm-codegen`` accept it as it is.
 * ``<TUNED without .yaml>.convergence.png``: best J per generation of every run (Fig. 4).
 
@@ -140,6 +144,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         executor.close()
     best = min(results, key=lambda r: r.J)
+    _require_certified(config, best)
     comments = _comments(_command(args, seed, runs), config_path, config, results, best)
     text = tuned_yaml(config_path.read_text(encoding="utf-8"), raw, best, comments)
     png = convergence_png([(r.seed, r.history) for r in results], best.J_conventional,
@@ -147,7 +152,7 @@ def _run(args: argparse.Namespace) -> int:
                           f"aggregate {best.aggregate}, {best.scenarios} scenario(s), "
                           f"t_f = {best.final_time:g} s", _unit(best).strip())
     write_files({out: text.encode(), plot: png}, "-o")
-    print("\n".join(_summary(results, best)))
+    print("\n".join(_summary(results, best) + _schedule_lines(config)))
     print(f"wrote {out}")
     print(f"wrote {plot}")
     return 0
@@ -217,6 +222,7 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
         f"(stopped by {best.stopped_by}), {best.evaluations} evaluations.",
         f"  {_what(best)}: {_gains(best)}",
         *(f"  {line}" for line in _bound_lines(best)),
+        *_schedule_lines(config),
     ]
     if len(results) > 1:
         from tflm_codegen.tuning.tune import spread
@@ -230,6 +236,30 @@ def _comments(command: str, config_path: Path, config: Config, results: list[Tun
         lines += [f"K_e: the values the tuning used (from {source} of the input), explicit;",
                   "  riccati is left out (exactly one of K_e and riccati is allowed)."]
     return lines
+
+
+def _require_certified(config: Config, best: TuningResult) -> None:
+    """Refuse (nothing written) a tuned gain that the config's gain schedule cannot blend
+    with its slow gain: the tuned config would be refused by every other command."""
+    if config.observer.schedule is None or best.kalman is None:
+        return
+    from tflm_codegen.design.observer import design_observer
+    from tflm_codegen.errors import DesignError
+
+    reason = design_observer(config, kalman=best.kalman).refusal()
+    if reason is not None:
+        raise DesignError(f"tune: the tuned observer.kalman ({_gains(best)}, J {best.J:.6g}) "
+                          f"is refused with observer.schedule: {reason}; nothing written "
+                          "(tune without observer.schedule, then give it slow weights that "
+                          "certify with the tuned ones)")
+
+
+def _schedule_lines(config: Config) -> list[str]:
+    """What a tuning does with a gain schedule (module doc); none without one."""
+    if config.observer.schedule is None:
+        return []
+    return ["observer.schedule is kept as given: the search scored observer.kalman's gain",
+            "  alone (time-invariant; the tuner does not simulate the blend)."]
 
 
 def _bound_lines(best: TuningResult) -> list[str]:

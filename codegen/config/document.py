@@ -95,6 +95,8 @@ class Config:
         a plain trapezoid move keeps the config hash it had before the newer keys.
         """
         values = asdict(self)
+        if self.observer.schedule is None:      # a config without one keeps its hash
+            del values["observer"]["schedule"]
         if self.scenario.move is not None:
             values["scenario"]["move"] = motion_values(self.scenario.move)
         scenarios = self.tuning.scenarios

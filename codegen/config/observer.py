@@ -21,8 +21,8 @@ from tflm_codegen.config.schema import setting, setting_of
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 
-__all__ = ["WEIGHT_MAX", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route",
-           "SensorNoise", "parse_observer", "parse_riccati"]
+__all__ = ["MAX_SCHEDULE_SPEED", "WEIGHT_MAX", "GainSchedule", "KalmanConfig", "ObserverConfig",
+           "RiccatiConfig", "Route", "SensorNoise", "parse_observer", "parse_riccati"]
 
 Route = Literal["paper", "kalman"]
 """The design routes of the gains (module doc): ``paper`` (explicit or Riccati K_e, with
@@ -94,6 +94,36 @@ class KalmanConfig:
                             force_drift=None if self.force_drift is None else weights[1 + n])
 
 
+MAX_SCHEDULE_SPEED = 100.0
+"""Largest ``observer.schedule.speeds`` end, m/s (far above any linear guide's speed)."""
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """A second Kalman gain for a slow slider, blended with ``observer.kalman``'s.
+
+    Every sample the gain is L = (1 − β) L_moving + β L_slow, where β, the weight of the
+    slow gain, follows the estimated slider speed v = |dẐ/dt| before the step: 1 at
+    v <= ``speeds[0]``, 0 at v >= ``speeds[1]``, linear in between
+    (:mod:`tflm_codegen.design.schedule`).
+
+    Attributes
+    ----------
+    slow : KalmanConfig
+        The process noise of the gain at and below ``speeds[0]`` (same structure as
+        ``observer.kalman``): a slider that sticks, reverses or holds while the beam rings.
+    speeds : tuple of float
+        (v_slow, v_moving), m/s, 0 <= v_slow < v_moving.
+    """
+
+    slow: KalmanConfig = setting("section", "the Kalman weights at and below speeds[0]",
+                                 of=(KalmanConfig,))
+    speeds: tuple[float, float] = setting("pair", "estimated slider speeds |dZ/dt| at and "
+                                          "below which the slow gain holds, and at and above "
+                                          "which observer.kalman's (linear in between)",
+                                          "m/s", minimum=0.0, maximum=MAX_SCHEDULE_SPEED)
+
+
 @dataclass(frozen=True)
 class ObserverConfig:
     """Observer settings.
@@ -116,6 +146,9 @@ class ObserverConfig:
                                           default=None, of=(KalmanConfig,))
     noise: SensorNoise | None = setting("section", "the sensor noise", default=None,
                                         of=(SensorNoise,))
+    schedule: GainSchedule | None = setting("section", "a second Kalman gain for a slow "
+                                            "slider (kalman route only)", default=None,
+                                            of=(GainSchedule,))
 
     @property
     def route(self) -> Route:
@@ -161,11 +194,18 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
                               "the sensor noise {slider_position, tip_deflection} is required "
                               "by kalman")
         kalman = _parse_kalman(sec.part("kalman"), model)
+    schedule = None
+    if sec.has("schedule"):
+        if kalman is None:
+            raise ConfigError(sec.path("schedule"), f"is given with {routes[0]}",
+                              "a gain schedule with kalman only (it blends two Kalman "
+                              "gains) is allowed")
+        schedule = _parse_schedule(sec.part("schedule"), model)
     K_e = sec.value("K_e", length=nx) if routes == ["K_e"] else None
     riccati = parse_riccati(sec.part("riccati"), nx) if routes == ["riccati"] else None
     K_p = sec.value("K_p", (0.0,) * nx, length=nx)
     return ObserverConfig(sample_time=sample_time, points=points, K_e=K_e, riccati=riccati,
-                          K_p=K_p, kalman=kalman, noise=noise)
+                          K_p=K_p, kalman=kalman, noise=noise, schedule=schedule)
 
 
 def _parse_noise(sec: Section) -> SensorNoise:
@@ -188,6 +228,20 @@ def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
                           "force_drift exactly when model.force_disturbance is true is allowed")
     drift = sec.value("force_drift") if model.force_disturbance else None
     return KalmanConfig(force=sec.value("force"), modes=modes, force_drift=drift)
+
+
+def _parse_schedule(sec: Section, model: ModelConfig) -> GainSchedule:
+    slow = _parse_kalman(sec.part("slow"), model)
+    path = sec.path("speeds")
+    raw = sec.require("speeds")
+    allowed = (f"[v_slow, v_moving] in m/s with 0 <= v_slow < v_moving <= "
+               f"{MAX_SCHEDULE_SPEED:g} is allowed")
+    if not isinstance(raw, list) or len(raw) != 2:
+        raise ConfigError(path, "is not a list of two numbers", allowed)
+    speeds = Section.as_vector(raw, path, 2)
+    if not 0.0 <= speeds[0] < speeds[1] <= MAX_SCHEDULE_SPEED:
+        raise ConfigError(path, f"[{speeds[0]:g}, {speeds[1]:g}] is out of range", allowed)
+    return GainSchedule(slow=slow, speeds=(float(speeds[0]), float(speeds[1])))
 
 
 def parse_riccati(sec: Section, nx: int) -> RiccatiConfig:

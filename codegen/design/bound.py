@@ -21,6 +21,11 @@ beyond N is bounded by Σ_k |(c V)_k| |(V⁻¹ Φ^N e_0)_k| z̄. N grows until t
 1e-6 of the bound (at most 50,000 terms; any N gives a valid bound, the report states the
 tail fraction). The float32 rounding of the C step adds at most the L1 error bound of
 :mod:`tflm_codegen.firmware_sim.toolchain.float_error` on top (tested).
+
+A gain-scheduled observer (``observer.schedule``) is not time-invariant: its bound comes
+from the common Lyapunov function of its two gains
+(:func:`tflm_codegen.design.schedule.blend_state_bound`), valid for every blend sequence
+and larger than the exact bound of either gain alone.
 """
 
 from __future__ import annotations
@@ -33,10 +38,11 @@ from tflm_codegen.can.layout import frame_layout
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.discretize import DiscreteObserver
 from tflm_codegen.design.observer import ObserverDesign
+from tflm_codegen.design.schedule import blend_state_bound
 from tflm_codegen.errors import DesignError
 
 __all__ = ["OperationBound", "design_bound", "estimate_names", "input_bounds",
-           "operation_bound", "output_map"]
+           "operation_bound", "output_map", "scheduled_bound"]
 
 _TAIL_TOLERANCE = 1e-6
 _MAX_MODE_CONDITION = 1e8
@@ -72,6 +78,8 @@ class OperationBound:
         ρ = max |λ_k| < 1, the contraction of the modal norm of the tail bound.
     tail : float
         Largest tail added, relative to its bound.
+    method : str
+        How the bound was found (report.json's ``method``).
     """
 
     inputs: np.ndarray
@@ -81,11 +89,12 @@ class OperationBound:
     terms: int
     contraction: float
     tail: float
+    method: str = ("l-infinity: explicit sum of |Phi^m Gamma| w plus a modal tail bound "
+                   "(tflm_codegen.design.bound)")
 
     def report(self, names: tuple[str, ...]) -> dict[str, object]:
         """The ``bound`` entry of report.json (``names``: :func:`estimate_names`)."""
-        return {"method": "l-infinity: explicit sum of |Phi^m Gamma| w plus a modal tail "
-                          "bound (tflm_codegen.design.bound)",
+        return {"method": self.method,
                 "inputs": {"force_N": float(self.inputs[0]),
                            "slider_position_m": float(self.inputs[1]),
                            "tip_deflection_m": float(self.inputs[2]),
@@ -174,7 +183,29 @@ def estimate_names(points: tuple[float, ...]) -> tuple[str, ...]:
 
 
 def design_bound(config: Config, design: ObserverDesign) -> OperationBound:
-    """:func:`operation_bound` of a usable design with the DBC input ranges of ``config``."""
+    """:func:`operation_bound` of a usable design with the DBC input ranges of ``config``
+    (a gain-scheduled design: :func:`scheduled_bound`)."""
     inputs, initial = input_bounds(config)
-    return operation_bound(design.discrete, output_map(design, config.observer.points),
-                           inputs, initial)
+    H = output_map(design, config.observer.points)
+    if design.slow is not None:
+        return scheduled_bound(design, H, inputs, initial)
+    return operation_bound(design.discrete, H, inputs, initial)
+
+
+def scheduled_bound(design: ObserverDesign, H: np.ndarray, inputs: np.ndarray,
+                    initial: float) -> OperationBound:
+    """The bound of a usable gain-scheduled design from its certificate (module doc); the
+    ``contraction`` is the certificate's c, ``terms`` 0 and ``tail`` 0 (no series)."""
+    certificate = design.certificate
+    assert design.slow is not None and certificate is not None and certificate.certified, \
+        "a usable gain-scheduled design"
+    drives = [np.column_stack((d.discrete.Gamma_u, d.discrete.Gamma_y))
+              for d in (design, design.slow)]
+    nx = design.model.state_dim
+    bound = blend_state_bound(certificate, drives, inputs, initial,
+                              rows=np.vstack((np.eye(nx), H)))
+    return OperationBound(inputs=np.asarray(inputs, dtype=float), initial=float(initial),
+                          state=bound[:nx], estimate=bound[nx:], terms=0,
+                          contraction=certificate.contraction, tail=0.0,
+                          method="P-norm: a common Lyapunov function of both gains of the "
+                                 "schedule bounds every blend (tflm_codegen.design.schedule)")

@@ -32,6 +32,7 @@ from scipy.linalg import expm
 
 __all__ = [
     "DiscreteObserver",
+    "GainBlend",
     "Step",
     "discretize_observer",
     "observer_matrices",
@@ -69,6 +70,36 @@ class Step:
 
 
 @dataclass(frozen=True)
+class GainBlend:
+    """The gain schedule of a discrete observer (``observer.schedule``).
+
+    The gain of every step is L + β ΔL, where β = :meth:`weight` of the estimate before
+    the step: 1 at the slow speed and below, 0 at the moving speed and above, linear in
+    the estimated slider speed |dẐ/dt| between. With Φ = A_d − L C of the moving gain the
+    step is x̂⁺ = Φ x̂ + Γ_u u + Γ_y y + β ΔL (y − C x̂).
+
+    Attributes
+    ----------
+    gain_step : ndarray (nx, 2)
+        ΔL = L_slow − L_moving, state units per m of measurement.
+    velocity_state : int
+        Index of dẐ/dt in the state.
+    speeds : tuple of float
+        (v_slow, v_moving), m/s, v_slow < v_moving.
+    """
+
+    gain_step: np.ndarray
+    velocity_state: int
+    speeds: tuple[float, float]
+
+    def weight(self, state: np.ndarray) -> float:
+        """β of the estimate ``state`` (the weight of the slow gain, 0..1)."""
+        slow, moving = self.speeds
+        return min(max((moving - abs(float(state[self.velocity_state]))) / (moving - slow),
+                       0.0), 1.0)
+
+
+@dataclass(frozen=True)
 class DiscreteObserver:
     """Discrete observer x̂[k+1] = Φ x̂[k] + Γ_u u[k] + Γ_y y[k], and its predict-only step.
 
@@ -87,6 +118,9 @@ class DiscreteObserver:
         The model's transition over one sample, e^{AT} (the predict-only step).
     B_d : ndarray (nx,)
         The model's force column over one sample (ZOH, per N).
+    blend : GainBlend or None
+        A gain schedule: Φ, Γ_y are then those of the moving gain (β = 0), and every step
+        adds β ΔL (y − C x̂) (:class:`GainBlend`).
     """
 
     sample_time: float
@@ -96,6 +130,7 @@ class DiscreteObserver:
     C: np.ndarray
     A_d: np.ndarray
     B_d: np.ndarray
+    blend: GainBlend | None = None
 
     @property
     def F(self) -> np.ndarray:
@@ -133,7 +168,18 @@ class DiscreteObserver:
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(steps):
                 xs[k + 1] = np.einsum("i,ij->j", xs[k], PhiT) + drive[k]
+                if self.blend is not None:
+                    xs[k + 1] += self._blended(xs[k], y[k])
         return xs
+
+    def _blended(self, state: np.ndarray, measurements: np.ndarray) -> np.ndarray:
+        """The schedule's part of a step, β ΔL (y − C x̂) (zero without a blend)."""
+        if self.blend is None:
+            return np.zeros_like(state)
+        weight = self.blend.weight(state)
+        if weight == 0.0:
+            return np.zeros_like(state)
+        return weight * (self.blend.gain_step @ (measurements - self.C @ state))
 
     def run(self, steps: list[Step], x0: np.ndarray) -> np.ndarray:
         """The float64 reference of a sequence of update and predict-only steps.
@@ -157,8 +203,9 @@ class DiscreteObserver:
             if step.measurements is None:
                 xs[k + 1] = self.A_d @ xs[k] + self.B_d * step.force
             else:
+                y = np.asarray(step.measurements, dtype=float)
                 xs[k + 1] = (self.Phi @ xs[k] + self.Gamma_u * step.force
-                             + self.Gamma_y @ np.asarray(step.measurements, dtype=float))
+                             + self.Gamma_y @ y + self._blended(xs[k], y))
         return xs
 
 

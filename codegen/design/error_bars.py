@@ -29,7 +29,7 @@ accuracy benchmark prints predicted against measured σ for that reason.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
@@ -41,7 +41,8 @@ from tflm_codegen.design.observer import ObserverDesign
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.numerics import checked_numerics
 
-__all__ = ["LYAPUNOV_RESIDUAL", "SENSORS", "ErrorBars", "error_bars", "error_covariance"]
+__all__ = ["LYAPUNOV_RESIDUAL", "SENSORS", "ErrorBars", "error_bars", "error_covariance",
+           "slow_with_moving_noise"]
 
 LYAPUNOV_RESIDUAL = 1e-8
 """Largest accepted |residual_ij| / sqrt(X_ii X_jj) of an error covariance."""
@@ -155,6 +156,13 @@ def error_bars(config: Config, design: ObserverDesign) -> ErrorBars | None:
         process_part = _row_sigma(H, error_covariance(disc.Phi, Qd))
     return ErrorBars(names=estimate_names(config.observer.points), sensor_sigma=sigma,
                      sensor_part=sensor_part, process_part=process_part)
+
+
+def slow_with_moving_noise(design: ObserverDesign) -> ObserverDesign:
+    """A gain-scheduled design's slow gain under the process noise of its moving gain's
+    weights (``observer.kalman``): the error bars of the slow gain in the same world."""
+    assert design.slow is not None, "a gain-scheduled design"
+    return replace(design.slow, kalman=design.kalman)
 
 
 def _row_sigma(H: np.ndarray, X: np.ndarray) -> np.ndarray:

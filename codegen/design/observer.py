@@ -29,6 +29,12 @@ The ``kalman`` route (:mod:`.kalman`) computes both columns as the steady-state 
 Kalman gain of y = [Z, ω(L)]; its error eigenvalues are reported as their continuous
 equivalents ln(z)/T and its Lyapunov figure is the discrete decrease of V = x̃ᵀP⁻¹x̃.
 
+A gain schedule (``observer.schedule``, kalman route) adds the design of its slow weights,
+``slow``, and blends the two gains every sample (:class:`.discretize.GainBlend`). Each gain
+being stable is not enough for a gain that changes every sample: the design is usable
+only with a certificate, a common quadratic Lyapunov function of both error dynamics
+(:func:`.schedule.common_lyapunov`); without one it is refused.
+
 Error modes: each error eigenvalue s (1/s) is also given as a frequency |s|/2π (Hz) and a
 damping ratio ζ = −Re s/|s|; a design with an error mode below :data:`UNDAMPED_RATIO`
 corrects that mode so slowly that its estimate rings (``check`` warns).
@@ -36,7 +42,7 @@ corrects that mode so slowly that its estimate rings (``check`` warns).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -44,8 +50,9 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig, Route
-from tflm_codegen.design.discretize import DiscreteObserver, discretize_observer
+from tflm_codegen.design.discretize import DiscreteObserver, GainBlend, discretize_observer
 from tflm_codegen.design.kalman import kalman_gain, lyapunov_decrease
+from tflm_codegen.design.schedule import BlendCertificate, common_lyapunov
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel, build_model
 
@@ -197,10 +204,16 @@ class ObserverDesign:
         Paper's route: smallest eigenvalue of the eq. 22 matrix (>= 0 means eq. 22
         holds), None without P. ``kalman``: :func:`.kalman.lyapunov_decrease`.
     discrete : DiscreteObserver
+        With a gain schedule, the moving gain's matrices and the blend.
     route : Route
         ``paper`` or ``kalman``.
     kalman : KalmanConfig or None
         The process-noise weights of a ``kalman`` design.
+    slow : ObserverDesign or None
+        A gain schedule's slow design (``observer.schedule.slow``; the same model).
+    certificate : BlendCertificate or None
+        The common Lyapunov function of this design's and ``slow``'s error dynamics; None
+        without a schedule, or when either is not stable (no search).
     """
 
     model: ModalModel
@@ -214,6 +227,8 @@ class ObserverDesign:
     discrete: DiscreteObserver
     route: Route = "paper"
     kalman: KalmanConfig | None = None
+    slow: ObserverDesign | None = None
+    certificate: BlendCertificate | None = None
 
     @property
     def error_modes(self) -> list[tuple[float, float]]:
@@ -236,6 +251,11 @@ class ObserverDesign:
         """Largest |z| of the discrete observer's eigenvalues (of Φ); < 1 - 1e-9 is stable."""
         return self.discrete.spectral_radius
 
+    def without_schedule(self) -> ObserverDesign:
+        """This design's moving gain alone, time-invariant (what ``tune`` scores)."""
+        return replace(self, discrete=replace(self.discrete, blend=None), slow=None,
+                       certificate=None)
+
     def refusal(self) -> str | None:
         """Why this design must not be used, or None when it is usable."""
         obs = self.observability
@@ -251,6 +271,23 @@ class ObserverDesign:
             return (f"unstable: discrete observer eigenvalue {_fmt_complex(z[worst])} has "
                     f"|z| = {abs(z[worst]):.12f} (continuous {_fmt_complex(s)} 1/s); "
                     f"spectral radius < 1 - {STABILITY_MARGIN:g} is required")
+        if self.slow is not None:
+            return self._schedule_refusal(self.slow)
+        return None
+
+    def _schedule_refusal(self, slow: ObserverDesign) -> str | None:
+        reason = slow.refusal()
+        if reason is not None:
+            return f"the slow gain of observer.schedule is {reason}"
+        certificate = self.certificate
+        if certificate is None or not certificate.certified:
+            found = ("" if certificate is None else
+                     f" (best found: ||Phi||_P = {certificate.norms[0]:.6g} moving, "
+                     f"{certificate.norms[1]:.6g} slow)")
+            return ("observer.schedule: no common Lyapunov function of the two gains' error "
+                    f"dynamics was found{found}, so a gain blended every sample is not known "
+                    "to converge; slow weights nearer observer.kalman's (a certificate with "
+                    "both norms < 1) are required")
         return None
 
     def require_usable(self) -> None:
@@ -277,7 +314,11 @@ def design_observer(config: Config, model: ModalModel | None = None,
     check_sampling(model, obs_cfg.sample_time)
     C = measurement_matrix(model)
     if obs_cfg.kalman is not None:
-        return _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
+        moving = _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
+        schedule = obs_cfg.schedule
+        return moving if schedule is None else _scheduled(
+            moving, _kalman_design(config, model, C, schedule.slow, slice(None)),
+            schedule.speeds)
     P: np.ndarray | None
     P_source: PSource
     if obs_cfg.riccati is not None:
@@ -336,6 +377,20 @@ def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: Kal
                                   C=C, A_d=gain.A_d, B_d=gain.B_d),
         route="kalman", kalman=kalman,
     )
+
+
+def _scheduled(moving: ObserverDesign, slow: ObserverDesign,
+               speeds: tuple[float, float]) -> ObserverDesign:
+    """``moving`` with the gain schedule towards ``slow`` (module doc)."""
+    vertices = (moving.discrete.Phi, slow.discrete.Phi)
+    stable = all(d.refusal() is None for d in (moving, slow))
+    velocity = np.flatnonzero(moving.model.velocity_row)
+    assert velocity.size == 1 and moving.model.velocity_row[velocity[0]] == 1.0, \
+        "dZ/dt is a state of the model"
+    blend = GainBlend(gain_step=slow.discrete.Gamma_y - moving.discrete.Gamma_y,
+                      velocity_state=int(velocity[0]), speeds=speeds)
+    return replace(moving, discrete=replace(moving.discrete, blend=blend), slow=slow,
+                   certificate=common_lyapunov(vertices) if stable else None)
 
 
 def check_sampling(model: ModalModel, sample_time: float) -> None:

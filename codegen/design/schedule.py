@@ -20,11 +20,12 @@ the caller decides (all < 1: certified). Not finding P does not prove that none 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import matrix_balance, solve_discrete_lyapunov
+from scipy.linalg import LinAlgWarning, matrix_balance, solve_discrete_lyapunov
 from scipy.optimize import minimize
 
 __all__ = ["BlendCertificate", "blend_state_bound", "common_lyapunov"]
@@ -98,27 +99,56 @@ def common_lyapunov(vertices: Sequence[np.ndarray]) -> BlendCertificate:
         inverse = np.linalg.inv(factor.T)
         return np.array([np.linalg.norm(factor.T @ Phi @ inverse, 2) for Phi in balanced])
 
-    def smooth_max(theta: np.ndarray) -> float:
-        return float(np.log(np.exp(_SMOOTHNESS * norms(theta)).sum()) / _SMOOTHNESS)
+    def smooth_max(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """The log-sum-exp of the vertex norms and its gradient: with M = Fᵀ Φ F⁻ᵀ = σ u vᵀ
+        + ..., dσ = aᵀ dF u − σ bᵀ dF v, a = Φ F⁻ᵀ v, b = F⁻ᵀ v (the top singular pair)."""
+        factor = factor_of(theta)
+        inverse = np.linalg.inv(factor.T)
+        sigmas, gradients = [], []
+        for Phi in balanced:
+            left, singular, right = np.linalg.svd(factor.T @ Phi @ inverse)
+            u, v = left[:, 0], right[0]
+            b = inverse @ v
+            sigmas.append(singular[0])
+            gradients.append(np.outer(Phi @ b, u) - singular[0] * np.outer(b, v))
+        shifted = np.exp(_SMOOTHNESS * (np.array(sigmas) - max(sigmas)))
+        weights = shifted / shifted.sum()
+        value = max(sigmas) + float(np.log(shifted.sum())) / _SMOOTHNESS
+        return value, sum(w * g for w, g in zip(weights, gradients, strict=True))[lower]
 
-    start = sum(solve_discrete_lyapunov(Phi.T, np.eye(n)) for Phi in balanced)
-    theta = minimize(smooth_max, np.linalg.cholesky(start)[lower], method="BFGS",
+    theta = minimize(smooth_max, _start(balanced)[lower], jac=True, method="BFGS",
                      options={"maxiter": _MAX_ITERATIONS}).x
     factor = factor_of(theta)
     P = (factor @ factor.T) / scale[:, None] / scale[None, :]
     return BlendCertificate(P=(P + P.T) / 2.0, norms=tuple(float(v) for v in norms(theta)))
 
 
+def _start(vertices: Sequence[np.ndarray]) -> np.ndarray:
+    """The Cholesky factor of Σ_i P_i, P_i the vertices' own Lyapunov solutions (Φᵀ P Φ − P
+    = −I); the identity when that sum is too ill-conditioned to factor. Only a starting
+    point: the search's result is judged by its norms, so SciPy's conditioning warnings on
+    a far-apart pair say nothing the norms do not."""
+    n = vertices[0].shape[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LinAlgWarning)
+        start = sum(solve_discrete_lyapunov(Phi.T, np.eye(n)) for Phi in vertices)
+    try:
+        return np.linalg.cholesky(start)
+    except np.linalg.LinAlgError:
+        return np.eye(n)
+
+
 def blend_state_bound(certificate: BlendCertificate, drives: Sequence[np.ndarray],
-                      inputs: np.ndarray, initial: float) -> np.ndarray:
-    r"""A bound on every state of the blended observer for all time.
+                      inputs: np.ndarray, initial: float,
+                      rows: np.ndarray | None = None) -> np.ndarray:
+    r"""A bound on every state (or every row ``rows`` x̂) of the blended observer for all time.
 
     With the input columns Γ_i = [Γ_u, Γ_y] of each vertex and inputs |w_j| ≤ w̄_j, from
     x̂[0] = (z_0, 0, ..., 0), |z_0| ≤ z̄:
 
     .. math:: \|\hat x[k]\|_P \le \bar z \|e_0\|_P
               + \frac{\sum_j \bar w_j \max_i \|\Gamma_{i,j}\|_P}{1 - c},
-              \qquad |\hat x_s| \le \sqrt{(P^{-1})_{ss}}\, \|\hat x\|_P.
+              \qquad |h \hat x| \le \sqrt{h P^{-1} h^T}\, \|\hat x\|_P.
 
     Parameters
     ----------
@@ -130,11 +160,13 @@ def blend_state_bound(certificate: BlendCertificate, drives: Sequence[np.ndarray
         w̄: |force| (N), |Z| (m), |ω(L)| (m).
     initial : float
         z̄, m.
+    rows : ndarray (r, nx), optional
+        The rows h bounded (default the identity: every state).
 
     Returns
     -------
-    ndarray (nx,)
-        Bound on |x̂_s[k]| for all k, SI, state order.
+    ndarray (nx,) or (r,)
+        Bound on |x̂_s[k]| (or |h x̂[k]|) for all k, SI, state order.
 
     Raises
     ------
@@ -148,4 +180,6 @@ def blend_state_bound(certificate: BlendCertificate, drives: Sequence[np.ndarray
     drive = sum(w * max(float(np.linalg.norm(root @ g[:, j])) for g in drives)
                 for j, w in enumerate(np.asarray(inputs, dtype=float)))
     radius = initial * float(np.linalg.norm(root[:, 0])) + drive / (1.0 - certificate.contraction)
-    return np.sqrt(np.diag(np.linalg.inv(certificate.P))) * radius
+    rows = np.eye(certificate.P.shape[0]) if rows is None else np.asarray(rows, dtype=float)
+    spread = np.einsum("ij,jk,ik->i", rows, np.linalg.inv(certificate.P), rows)
+    return np.sqrt(spread) * radius

@@ -11,7 +11,9 @@ The observer is in innovation (predictor) form,
     \\hat z[k] = H \\hat x[k],
 
 and a sample whose measurements are missing gets the model's time update alone, the
-predict-only step :math:`\\hat x[k+1] = A_d \\hat x[k] + B_d u[k]`,
+predict-only step :math:`\\hat x[k+1] = A_d \\hat x[k] + B_d u[k]`. A gain schedule
+(``observer.schedule``) adds :math:`\\beta\\,\\Delta G\\, e[k]` to the step, with the
+weight β in [0, 1] an argument (the caller computes it from the estimate),
 
 with ``nx = 2 n + 2`` states ``[Z, q_1..q_n, Ż, q̇_1..q̇_n]`` (m and modal coordinates,
 their rates), one input ``u`` (slider force, N) and ``NY = 2`` measurements
@@ -28,6 +30,9 @@ function with the plain signature
 .. code-block:: c
 
     void <prefix>_casadi_step(const float *x, float u, const float *y, float *xnext);
+    /* with a gain schedule: */
+    void <prefix>_casadi_step(const float *x, float u, const float *y, float beta,
+                              float *xnext);
     void <prefix>_casadi_predict(const float *x, float u, float *xnext);
     void <prefix>_casadi_output(const float *x, float *out);
 
@@ -146,6 +151,8 @@ class ObserverC:
         Number of states, ``2 n + 2``.
     n_out : int
         Number of estimated outputs (rows of H).
+    scheduled : bool
+        The step takes the schedule's weight β (``float beta`` after ``y``).
     """
 
     prefix: str
@@ -157,6 +164,7 @@ class ObserverC:
     output_function: str
     nx: int
     n_out: int
+    scheduled: bool = False
 
 
 @dataclass(frozen=True)
@@ -244,29 +252,31 @@ def _linear_combination(coefficients: Sequence[float], terms: Sequence[ca.SX]) -
 
 def _build_functions(
     prefix: str, F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray, C: np.ndarray, H: np.ndarray,
-    A_d: np.ndarray, B_d: np.ndarray
+    A_d: np.ndarray, B_d: np.ndarray, gain_step: np.ndarray | None
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """The step, predict and output maps as SX functions with the numbers as constants."""
+    """The step, predict and output maps as SX functions with the numbers as constants
+    (the step with the weight ``beta`` of ``gain_step`` when that is given)."""
     nx = F.shape[0]
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u")
     y = ca.SX.sym("y", NY)
+    beta = ca.SX.sym("beta")
     states = [x[j] for j in range(nx)]
     innovation = [y[k] - _linear_combination(C[k], states) for k in range(NY)]
     drivers = [*states, u, *innovation]
     gains = np.hstack([F, G_u, G_y])
-    xnext = ca.densify(ca.vertcat(*(_linear_combination(row, drivers) for row in gains)))
+    rows = [_linear_combination(row, drivers) for row in gains]
+    if gain_step is not None:
+        rows = [row if not np.any(step) else row + beta * _linear_combination(step, innovation)
+                for row, step in zip(rows, gain_step, strict=True)]
+    xnext = ca.densify(ca.vertcat(*rows))
     out = ca.densify(ca.vertcat(*(_linear_combination(row, states) for row in H)))
     predicted = ca.densify(ca.vertcat(*(_linear_combination(row, [*states, u])
                                         for row in np.hstack([A_d, B_d]))))
-    step = ca.Function(
-        f"{prefix}_casadi_step",
-        [x, u, y],
-        [xnext],
-        ["x", "u", "y"],
-        ["xnext"],
-        _FUNCTION_OPTIONS,
-    )
+    arguments, names = ([x, u, y], ["x", "u", "y"]) if gain_step is None else (
+        [x, u, y, beta], ["x", "u", "y", "beta"])
+    step = ca.Function(f"{prefix}_casadi_step", arguments, [xnext], names, ["xnext"],
+                       _FUNCTION_OPTIONS)
     predict = ca.Function(f"{prefix}_casadi_predict", [x, u], [predicted], ["x", "u"],
                           ["xnext"], _FUNCTION_OPTIONS)
     output = ca.Function(f"{prefix}_casadi_output", [x], [out], ["x"], ["out"], _FUNCTION_OPTIONS)
@@ -429,21 +439,27 @@ def _interpret(
 
 
 def _step_probes(
-    F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray, C: np.ndarray
+    F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray, C: np.ndarray,
+    gain_step: np.ndarray | None
 ) -> Iterator[tuple[list, np.ndarray]]:
     """(arguments, exact result) pairs of the step that pin down all its coefficients.
 
     Every rounding on these probes is exact (products with 0 and 1, sums with zeros, an
     innovation y - C e_j that is exactly 0), so the result is the float32 constant itself.
+    With a schedule every probe runs at β = 0, and the unit innovations again at β = 1,
+    whose result is G_y + ΔG (one float64 addition, as the interpreter does it).
     """
     nx = F.shape[0]
     zero_x, zero_y = np.zeros(nx), np.zeros(NY)
-    yield [zero_x, [0.0], zero_y], np.zeros(nx)
-    yield [zero_x, [1.0], zero_y], G_u[:, 0]
+    weight = [] if gain_step is None else [[0.0]]
+    yield [zero_x, [0.0], zero_y, *weight], np.zeros(nx)
+    yield [zero_x, [1.0], zero_y, *weight], G_u[:, 0]
     for k in range(NY):
-        yield [zero_x, [0.0], np.eye(NY)[k]], G_y[:, k]
+        yield [zero_x, [0.0], np.eye(NY)[k], *weight], G_y[:, k]
+        if gain_step is not None:
+            yield [zero_x, [0.0], np.eye(NY)[k], [1.0]], G_y[:, k] + gain_step[:, k]
     for j in range(nx):
-        yield [np.eye(nx)[j], [0.0], C[:, j]], F[:, j]
+        yield [np.eye(nx)[j], [0.0], C[:, j], *weight], F[:, j]
 
 
 def _predict_probes(A_d: np.ndarray, B_d: np.ndarray) -> Iterator[tuple[list, np.ndarray]]:
@@ -465,9 +481,10 @@ def _verify(
     H: np.ndarray,
     A_d: np.ndarray,
     B_d: np.ndarray,
+    gain_step: np.ndarray | None,
 ) -> None:
     """Interpret the bodies (``step``, ``predict``, ``output``) and compare them with the
-    float32-rounded matrices.
+    float32-rounded matrices (and the schedule's ΔG).
 
     Unit probes must reproduce every coefficient exactly (an affine map is determined by
     them); one random probe must agree to float64 rounding, which rules out any product
@@ -475,9 +492,11 @@ def _verify(
     """
     F, G_u, G_y, C, H, A_d, B_d = (m.astype(np.float32).astype(np.float64)
                                    for m in (F, G_u, G_y, C, H, A_d, B_d))
+    if gain_step is not None:
+        gain_step = gain_step.astype(np.float32).astype(np.float64)
     nx: int = F.shape[0]
     checks = [("step", arguments, expected)
-              for arguments, expected in _step_probes(F, G_u, G_y, C)]
+              for arguments, expected in _step_probes(F, G_u, G_y, C, gain_step)]
     checks.extend(("predict", arguments, expected)
                   for arguments, expected in _predict_probes(A_d, B_d))
     checks.append(("output", [np.zeros(nx)], np.zeros(H.shape[0])))
@@ -489,12 +508,17 @@ def _verify(
 
     probe = np.random.default_rng(20240611)
     x, u, y = probe.uniform(-1.0, 1.0, nx), probe.uniform(-1.0, 1.0, 1), probe.uniform(-1, 1, NY)
+    weight = probe.uniform(0.0, 1.0, 1)
+    gain, step_arguments = (G_y, [x, u, y]) if gain_step is None else (
+        G_y + weight[0] * gain_step, [x, u, y, weight])
     random_checks: list[tuple[str, list[np.ndarray], np.ndarray, np.ndarray]] = [
         (
             "step",
-            [x, u, y],
-            F @ x + G_u[:, 0] * u[0] + G_y @ (y - C @ x),
-            np.abs(F) @ np.abs(x) + np.abs(G_u[:, 0]) + np.abs(G_y) @ (1 + np.abs(C) @ np.abs(x)),
+            step_arguments,
+            F @ x + G_u[:, 0] * u[0] + gain @ (y - C @ x),
+            np.abs(F) @ np.abs(x) + np.abs(G_u[:, 0])
+            + (np.abs(G_y) + (0.0 if gain_step is None else np.abs(gain_step)))
+            @ (1 + np.abs(C) @ np.abs(x)),
         ),
         ("predict", [x, u], A_d @ x + B_d[:, 0] * u[0],
          np.abs(A_d) @ np.abs(x) + np.abs(B_d[:, 0])),
@@ -506,9 +530,22 @@ def _verify(
             raise CasadiOutputError(f"{prefix}: translated body is not the linear map")
 
 
-def _render_header(prefix: str, guard: str, nx: int, n_out: int) -> str:
+def _render_header(prefix: str, guard: str, nx: int, n_out: int, scheduled: bool) -> str:
     """Header text: guard, dimensions, prototypes with their contract."""
     upper = prefix.upper()
+    if scheduled:
+        step = ("/* xnext = F x + G_u u + (G_y + beta dG) (y - C x): the gain schedule's "
+                "weight beta\n * (0 moving .. 1 slow) blends the two gains. x[NX], y[NY] are "
+                "read completely before\n * xnext[NX] is written, so xnext may be the same "
+                "array as x (in-place update). */\n"
+                f"void {prefix}_casadi_step(const float *x, float u, const float *y, "
+                "float beta, float *xnext);")
+    else:
+        step = ("/* xnext = F x + G_u u + G_y (y - C x). x[NX], y[NY] are read completely "
+                "before\n * xnext[NX] is written, so xnext may be the same array as x "
+                "(in-place update). */\n"
+                f"void {prefix}_casadi_step(const float *x, float u, const float *y, "
+                "float *xnext);")
     return f"""\
 /* {prefix}_casadi: observer step, predict-only step and output map, emitted by
  * tflm-codegen through the CasADi {CASADI_VERSION} code generator. Do not edit.
@@ -527,9 +564,7 @@ def _render_header(prefix: str, guard: str, nx: int, n_out: int) -> str:
 extern "C" {{
 #endif
 
-/* xnext = F x + G_u u + G_y (y - C x). x[NX], y[NY] are read completely before
- * xnext[NX] is written, so xnext may be the same array as x (in-place update). */
-void {prefix}_casadi_step(const float *x, float u, const float *y, float *xnext);
+{step}
 
 /* xnext = A_d x + B_d u: the model's time update alone (a sample without measurements).
  * x[NX] is read completely before xnext[NX] is written (in-place update allowed). */
@@ -573,6 +608,7 @@ def emit_observer(
     B_d: ArrayLike,
     *,
     header_name: str | None = None,
+    gain_step: ArrayLike | None = None,
 ) -> ObserverC:
     """Emit the observer step, the predict-only step and the output map as dependency-free
     C99 (float32).
@@ -600,6 +636,9 @@ def emit_observer(
         The model's force column over one sample (state units per N).
     header_name : str, optional
         File name the source includes; default ``<prefix>_casadi.h``.
+    gain_step : array_like, shape (nx, 2), optional
+        A gain schedule's ΔG (state units per m): the step then takes a weight β and its
+        gain is G_y + β ΔG.
 
     Returns
     -------
@@ -632,13 +671,17 @@ def emit_observer(
         )
     matrices = _validated(F, G_u, G_y, C, H, A_d, B_d)
     nx, n_out = matrices[0].shape[0], matrices[4].shape[0]
-    functions = _build_functions(prefix, *matrices)
+    step_gain = None if gain_step is None else _checked_matrix("gain_step", gain_step, nx, NY)
+    functions = _build_functions(prefix, *matrices, step_gain)
     text = _casadi_text(prefix, functions)
     kinds = ("step", "predict", "output")
     sizes = {"step": nx, "predict": nx, "output": n_out}
-    inputs = {"step": [("x", nx), ("u", 1), ("y", NY)], "predict": [("x", nx), ("u", 1)],
-              "output": [("x", nx)]}
-    signatures = {"step": "(const float *x, float u, const float *y, float *xnext)",
+    weight = [] if step_gain is None else [("beta", 1)]
+    inputs = {"step": [("x", nx), ("u", 1), ("y", NY), *weight],
+              "predict": [("x", nx), ("u", 1)], "output": [("x", nx)]}
+    signatures = {"step": "(const float *x, float u, const float *y, float *xnext)"
+                  if step_gain is None else
+                  "(const float *x, float u, const float *y, float beta, float *xnext)",
                   "predict": "(const float *x, float u, float *xnext)",
                   "output": "(const float *x, float *out)"}
     parsed = {}
@@ -650,10 +693,10 @@ def emit_observer(
         rendered.append((comment, f"void {function.name()}{signatures[kind]}",
                          _render_body(parsed[kind], inputs[kind],
                                       "out" if kind == "output" else "xnext")))
-    _verify(prefix, parsed, *matrices)
+    _verify(prefix, parsed, *matrices, step_gain)
     source = _render_source(header_name, rendered)
     guard = re.sub(r"[^A-Z0-9]", "_", header_name.upper())
-    header = _render_header(prefix, guard, nx, n_out)
+    header = _render_header(prefix, guard, nx, n_out, step_gain is not None)
     step, predict, output = functions
     return ObserverC(
         prefix=prefix,
@@ -665,6 +708,7 @@ def emit_observer(
         output_function=output.name(),
         nx=nx,
         n_out=n_out,
+        scheduled=step_gain is not None,
     )
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.bound import design_bound, output_map
-from tflm_codegen.design.error_bars import error_bars
+from tflm_codegen.design.error_bars import error_bars, slow_with_moving_noise
 from tflm_codegen.design.observer import ObserverDesign, design_observer
 from tflm_codegen.emit.app_context import can_files, codec_files
 from tflm_codegen.emit.c_literals import format_float32
@@ -113,7 +113,33 @@ def _error_bar_text(config: Config, design: ObserverDesign) -> str:
         f" *   {'sigma':<28}{_bound_vector(bars.sigma)}",
         f" *   {encoder:<28}{_bound_vector(bars.noise_gain[:, 0])}",
         f" *   {tip:<28}{_bound_vector(bars.noise_gain[:, 1])}",
+        *_slow_bar_lines(config, design),
         " * The bars hold no model error (an arm off the nominal plant, friction)."))
+
+
+def _slow_bar_lines(config: Config, design: ObserverDesign) -> list[str]:
+    """The slow gain's sigma of a gain schedule (none without one)."""
+    if design.slow is None:
+        return []
+    bars = error_bars(config, slow_with_moving_noise(design))
+    assert bars is not None, "a gain schedule has observer.noise (kalman route)"
+    return [" * These are the moving gain's; the slow gain's (observer.schedule):",
+            f" *   {'sigma':<28}{_bound_vector(bars.sigma)}"]
+
+
+def _schedule_context(design: ObserverDesign) -> dict[str, str] | None:
+    """The gain schedule's values of the templates, None without one."""
+    blend, slow, certificate = design.discrete.blend, design.slow, design.certificate
+    if blend is None or slow is None or certificate is None:
+        return None
+    v_slow, v_moving = blend.speeds
+    return {"velocity_state": str(blend.velocity_state),
+            "slow_speed": f"{v_slow:g}", "moving_speed": f"{v_moving:g}",
+            "slow_literal": format_float32(v_slow), "moving_literal": format_float32(v_moving),
+            "inverse_span_literal": format_float32(1.0 / (v_moving - v_slow)),
+            "K_e": _vector(slow.K_e), "K_p": _vector(slow.K_p),
+            "spectral_radius": f"{slow.spectral_radius:.12f}",
+            "norms": f"{certificate.norms[0]:.6f} (moving), {certificate.norms[1]:.6f} (slow)"}
 
 
 def render_context(config: Config, design: ObserverDesign) -> dict[str, object]:
@@ -121,8 +147,8 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, object]:
 
     Strings, and the lists ``observer.in.c`` loops over: ``zeroed_states`` (the state
     indices ``<name>_init`` zeroes) and ``deflection_outputs`` ((point, output) index pairs
-    ``<name>_estimate`` copies). :func:`tflm_codegen.emit.app_context.app_context` adds the
-    CAN application's.
+    ``<name>_estimate`` copies); ``schedule`` the gain schedule's strings or None.
+    :func:`tflm_codegen.emit.app_context.app_context` adds the CAN application's.
     """
     name = config.name
     bound = design_bound(config, design)
@@ -160,6 +186,7 @@ def render_context(config: Config, design: ObserverDesign) -> dict[str, object]:
         "bound_state": _bound_vector(bound.state),
         "bound_estimate": _bound_vector(bound.estimate),
         "error_bars": _error_bar_text(config, design),
+        "schedule": _schedule_context(design),
     }
     return dict(sorted(context.items()))
 
@@ -175,7 +202,8 @@ def emit_files(config: Config, design: ObserverDesign,
     disc = design.discrete
     step = emit_observer(config.name, without_roundoff(disc.F), disc.Gamma_u, disc.Gamma_y,
                          disc.C, output_map(design, config.observer.points),
-                         without_roundoff(disc.A_d), disc.B_d)
+                         without_roundoff(disc.A_d), disc.B_d,
+                         gain_step=None if disc.blend is None else disc.blend.gain_step)
     db, can, can_context = can_files(config)
     context = {**render_context(config, design), **can_context}
     root = template_dir()

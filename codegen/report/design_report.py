@@ -51,6 +51,12 @@ Keys (units SI; frequencies in Hz, eigenvalues in 1/s as [real, imag]):
     ``from_sensor`` is each sensor's part (the estimate's unit), ``noise_gain`` that part
     per unit σ of the sensor; ``from_process_noise`` only on the ``kalman`` route
     (``null`` for a refused design or a config without ``observer.noise``).
+``schedule``
+    the gain schedule (``observer.schedule``; ``null`` without one): ``{speeds_m_s: [slow,
+    moving], slow: {K_e, K_p, spectral_radius}, certificate: {norms: [moving, slow],
+    contraction, certified}, slow_error_bars}``; the top-level gains, error modes and
+    ``error_bars`` are the moving gain's, ``slow_error_bars`` the slow gain's (as
+    ``error_bars``, with the process noise of ``observer.kalman``).
 """
 
 from __future__ import annotations
@@ -62,7 +68,7 @@ import numpy as np
 from tflm_codegen import __version__
 from tflm_codegen.config.document import Config
 from tflm_codegen.design.bound import design_bound, estimate_names
-from tflm_codegen.design.error_bars import error_bars
+from tflm_codegen.design.error_bars import error_bars, slow_with_moving_noise
 from tflm_codegen.design.observer import (
     STABILITY_MARGIN,
     ObserverDesign,
@@ -211,7 +217,23 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         estimate_names(config.observer.points))
     bars = None if refusal else error_bars(config, design)
     report["error_bars"] = None if bars is None else bars.report()
+    report["schedule"] = _schedule(config, design, refusal is None)
     return report
+
+
+def _schedule(config: Config, design: ObserverDesign, usable: bool) -> dict[str, Any] | None:
+    """The ``schedule`` entry (module doc)."""
+    slow, certificate, blend = design.slow, design.certificate, design.discrete.blend
+    if slow is None or blend is None:
+        return None
+    bars = error_bars(config, slow_with_moving_noise(design)) if usable else None
+    return {"speeds_m_s": list(blend.speeds),
+            "slow": {"K_e": slow.K_e.tolist(), "K_p": slow.K_p.tolist(),
+                     "spectral_radius": slow.spectral_radius},
+            "certificate": None if certificate is None else {
+                "norms": list(certificate.norms), "contraction": certificate.contraction,
+                "certified": certificate.certified},
+            "slow_error_bars": None if bars is None else bars.report()}
 
 
 def _modes(modes: list[tuple[float, float]]) -> list[dict[str, float]]:

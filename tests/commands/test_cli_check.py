@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -108,6 +109,34 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
                                "eigenvalue 1 has |z| = 1.000000000000")
 
 
+def _without_schedule(text: str) -> str:
+    """The example's YAML without its ``observer.schedule`` block."""
+    cut = re.sub(r"\n  schedule:.*?\n(?=scenario:)", "\n", text, flags=re.DOTALL)
+    assert cut != text and "schedule" not in cut.split("scenario:")[0]
+    return cut
+
+
+def test_a_gain_schedule_without_certificate_is_refused_with_its_report(tmp_path: Path) -> None:
+    """A moving gain so far from the slow one (force 1e6 N/√Hz) that no common Lyapunov
+    function is found: the report with both gains' norms, exit 2, the reason in one line,
+    and no firmware."""
+    cfg = tmp_path / "far.yaml"
+    cfg.write_text(EXAMPLE.read_text().replace("force: 0.00025216741774767285 ",
+                                               "force: 1.0e6 "))
+    result = run("check", str(cfg), "--json")
+    assert result.returncode == 2
+    report = json.loads(result.stdout)
+    assert report["usable"] is False and report["bound"] is None
+    certificate = report["schedule"]["certificate"]
+    assert certificate["certified"] is False and max(certificate["norms"]) >= 1.0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "error: observer design refused: observer.schedule: no common Lyapunov function of "
+        "the two gains' error dynamics was found (best found: ||Phi||_P = "), lines
+    generated = run("generate", str(cfg), "-o", str(tmp_path / "out"))
+    assert generated.returncode == 2 and not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize(("text", "expected"), [
     (PLANT_YAML.replace("length: 0.635", "length: -1")
      + "observer: {sample_time: 0.001, points: [0.4], K_e: [1,2,3,4]}\n",
@@ -134,7 +163,8 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
     (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 1.0e13 "),
      "error: observer.kalman: the discrete Riccati equation has no accurate stabilizing "
      "solution"),
-    (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 1.0e6 "),
+    (_without_schedule(EXAMPLE.read_text()).replace("force: 0.00025216741774767285 ",
+                                                     "force: 1.0e6 "),
      "error: the observer's error dynamics Phi are not stable or have no well-conditioned "
      "modal basis"),
     (EXAMPLE.read_text().replace("stiffness: 400.0 ", "stiffness: 4e8 "),

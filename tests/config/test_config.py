@@ -451,3 +451,58 @@ def test_the_truth_override_is_not_in_the_config_hash() -> None:
     for truth in ({"payload_mass": 0.35}, {"length": 0.7, "coulomb_friction": 0.5}):
         assert parse_config(_with("scenario.truth", truth)).config_hash == nominal
     assert parse_config(_with("plant.payload_mass", 0.35)).config_hash != nominal
+
+
+SLOW = {"force": 0.0065, "modes": [0.29, 0.0049], "force_drift": 2.46}
+
+
+def _example_observer(**schedule: object) -> dict:
+    """The example's YAML with ``observer.schedule`` replaced (absent when empty)."""
+    from tflm_codegen.config.yaml_loader import load_yaml
+
+    raw = load_yaml(EXAMPLE)
+    raw["observer"].pop("schedule", None)
+    if schedule:
+        raw["observer"]["schedule"] = schedule
+    return raw
+
+
+def test_a_gain_schedule_parses_and_is_part_of_the_hash() -> None:
+    plain = parse_config(_example_observer())
+    scheduled = parse_config(_example_observer(slow=SLOW, speeds=[0.01, 0.03]))
+    assert plain.observer.schedule is None
+    schedule = scheduled.observer.schedule
+    assert schedule is not None and schedule.speeds == (0.01, 0.03)
+    assert schedule.slow.weights == (0.0065, 0.29, 0.0049, 2.46)
+    assert "schedule" not in plain.to_dict()["observer"]     # the hash of a config without one
+    other = parse_config(_example_observer(slow=SLOW, speeds=[0.01, 0.04]))
+    assert len({plain.config_hash, scheduled.config_hash, other.config_hash}) == 3
+
+
+@pytest.mark.parametrize(("schedule", "message"), [
+    ({"slow": SLOW}, "observer.schedule.speeds: is missing"),
+    ({"speeds": [0.01, 0.03]}, "observer.schedule.slow.modes: is missing"),
+    ({"slow": SLOW, "speeds": [0.03, 0.01]},
+     "observer.schedule.speeds: [0.03, 0.01] is out of range; [v_slow, v_moving] in m/s with "
+     "0 <= v_slow < v_moving <= 100 is allowed"),
+    ({"slow": SLOW, "speeds": [-0.01, 0.03]}, "observer.schedule.speeds: [-0.01, 0.03] is out"),
+    ({"slow": SLOW, "speeds": 0.02}, "observer.schedule.speeds: is not a list of two numbers"),
+    ({"slow": SLOW, "speeds": [0.01, "fast"]}, "observer.schedule.speeds[1]: is a string"),
+    ({"slow": SLOW | {"modes": [0.29]}, "speeds": [0.01, 0.03]},
+     "observer.schedule.slow.modes: has 1 values"),
+    ({"slow": {k: v for k, v in SLOW.items() if k != "force_drift"}, "speeds": [0.01, 0.03]},
+     "observer.schedule.slow.force_drift: is missing although model.force_disturbance is true"),
+    ({"slow": SLOW, "speeds": [0.01, 0.03], "gain": 2}, "observer.schedule.gain: unknown key"),
+])
+def test_gain_schedule_errors(schedule: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_config(_example_observer(**schedule))
+    assert str(info.value).startswith(message), str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_a_gain_schedule_needs_the_kalman_route() -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_config(_with("observer.schedule", {"slow": SLOW, "speeds": [0.01, 0.03]}))
+    assert str(info.value).startswith(
+        "observer.schedule: is given with riccati; a gain schedule with kalman only"), info.value

@@ -12,7 +12,7 @@ from helpers.table1 import with_plant
 from tflm_codegen.config.document import load_config, parse_config
 from tflm_codegen.config.observer import SensorNoise
 from tflm_codegen.design.bound import output_map
-from tflm_codegen.design.error_bars import error_bars
+from tflm_codegen.design.error_bars import error_bars, slow_with_moving_noise
 from tflm_codegen.design.observer import design_observer
 
 ROOT = Path(__file__).parents[2]
@@ -41,21 +41,38 @@ def test_kalman_bars_are_the_designs_covariance() -> None:
                           "w(0.4 m)", "w(0.5 m)")
 
 
-def test_sensor_parts_match_a_monte_carlo_run_of_the_observer() -> None:
-    """The arm at rest, only sensor noise: the float64 observer's estimates have the
-    predicted standard deviation of each sensor's part (60 000 samples: within 4 %)."""
-    config = load_config(EXAMPLE)
-    design = design_observer(config)
-    bars = error_bars(config, design)
-    H = output_map(design, config.observer.points)
+def _monte_carlo_sensor_parts(design, H: np.ndarray, sensor_sigma: np.ndarray) -> np.ndarray:
+    """σ of each estimate of the float64 observer at rest under each sensor's noise alone
+    (60 000 samples, 2 000 to settle), column per sensor."""
     rng = np.random.default_rng(7)
     steps, settle = 60_000, 2_000
-    for j, sigma in enumerate(bars.sensor_sigma):
+    parts = []
+    for j, sigma in enumerate(sensor_sigma):
         y = np.zeros((steps, 2))
         y[:, j] = rng.standard_normal(steps) * sigma
         xs = design.discrete.simulate(np.zeros(steps), y, np.zeros(design.model.state_dim))
-        measured = (xs[settle:] @ H.T).std(axis=0)
-        assert measured == pytest.approx(bars.sensor_part[:, j], rel=0.04)
+        parts.append((xs[settle:] @ H.T).std(axis=0))
+    return np.column_stack(parts)
+
+
+def test_sensor_parts_match_a_monte_carlo_run_of_the_observer() -> None:
+    """The arm at rest, only sensor noise: the float64 observer's estimates have the
+    predicted standard deviation of each sensor's part (within 4 %). The example's gain
+    schedule holds the slow gain at rest (the estimated speed stays far below 0.01 m/s),
+    so its run has the slow gain's bars; the moving gain alone has the top-level ones."""
+    config = load_config(EXAMPLE)
+    design = design_observer(config)
+    assert design.slow is not None
+    H = output_map(design, config.observer.points)
+    moving_alone = replace(design, discrete=replace(design.discrete, blend=None), slow=None)
+    for observer, bars in ((moving_alone, error_bars(config, design)),
+                           (design, error_bars(config, slow_with_moving_noise(design)))):
+        measured = _monte_carlo_sensor_parts(observer, H, bars.sensor_sigma)
+        assert measured == pytest.approx(bars.sensor_part, rel=0.04)
+    # the two gains' bars differ by more than the tolerance: the check tells them apart
+    slow_bars = error_bars(config, slow_with_moving_noise(design))
+    assert np.max(np.abs(slow_bars.sensor_part / error_bars(config, design).sensor_part
+                         - 1)) > 0.2
 
 
 def test_paper_route_states_sensor_noise_only_and_gains_scale() -> None:

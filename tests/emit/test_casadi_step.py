@@ -486,3 +486,103 @@ def test_format_float32_round_trips_correctly_rounded():
         assert np.float32(text[:-1]) == np.float32(value), (value, text)
     with pytest.raises(ValueError, match="constant"):
         format_float32(float("inf"))
+
+
+SCHEDULED_HARNESS = r"""
+#include <stdio.h>
+#include <string.h>
+#include "obs_casadi.h"
+
+enum { NX = OBS_CASADI_NX };
+
+/* IN holds records (x[NX], u, y0, y1, beta); writes the step of each, and checks that the
+ * in-place step gives the same bits. */
+int main(int argc, char **argv) {
+  float r[NX + 4], xnext[NX], xin[NX];
+  FILE *in, *res;
+  if (argc != 3) return 2;
+  in = fopen(argv[1], "rb");
+  res = fopen(argv[2], "wb");
+  if (in == NULL || res == NULL) return 2;
+  while (fread(r, sizeof r[0], NX + 4, in) == NX + 4) {
+    obs_casadi_step(r, r[NX], r + NX + 1, r[NX + 3], xnext);
+    memcpy(xin, r, sizeof xin);
+    obs_casadi_step(xin, r[NX], r + NX + 1, r[NX + 3], xin);
+    if (memcmp(xnext, xin, sizeof xin) != 0) return 3;
+    fwrite(xnext, sizeof xnext[0], NX, res);
+  }
+  fclose(in);
+  return fclose(res) == 0 ? 0 : 2;
+}
+"""
+
+
+def _scheduled(n_modes: int, seed: int):
+    """observer_matrices with a gain schedule: ΔG of the size of G_y's rows, a few rows 0."""
+    matrices = observer_matrices(n_modes, seed=seed)
+    G_y = matrices[2]
+    rng = np.random.default_rng(seed + 1)
+    gain_step = rng.uniform(-0.5, 0.5, G_y.shape) * np.abs(G_y).max(axis=1, keepdims=True)
+    gain_step[1] = 0.0
+    return matrices, gain_step
+
+
+def test_scheduled_step_is_the_blended_gain_at_every_weight(tmp_path):
+    """With ``gain_step`` the step takes β: xnext = F x + G_u u + (G_y + β ΔG)(y − C x).
+    β = 0 and 1 with unit innovations give G_y and G_y + ΔG exactly (to the float32 sum);
+    random states, inputs and weights agree with float64 to the rounding of ~2 nx terms."""
+    (F, G_u, G_y, C, H, A_d, B_d), gain_step = _scheduled(2, seed=21)
+    nx = F.shape[0]
+    emitted = emit_observer(PREFIX, F, G_u, G_y, C, H, A_d, B_d, gain_step=gain_step)
+    assert emitted.scheduled and "float beta, float *xnext" in emitted.header
+    assert "beta" in emitted.source
+    source = write_emitted(tmp_path, emitted)
+    run(["gcc", *WARNINGS, "-O2", "-c", source.name, "-o", "step.o"], tmp_path)
+    (tmp_path / "harness.c").write_text(SCHEDULED_HARNESS)
+    run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c", "harness.c"], tmp_path)
+    run(["gcc", "harness.o", "step.o", "-o", "harness"], tmp_path)
+    rng = np.random.default_rng(22)
+    probes = [np.r_[np.zeros(nx), 0.0, np.eye(NY)[k], beta] for beta in (0.0, 1.0)
+              for k in range(NY)]
+    randoms = [np.r_[rng.uniform(-1, 1, nx), rng.uniform(-5, 5), rng.uniform(-1e-3, 1e-3, NY),
+                     rng.uniform()] for _ in range(50)]
+    records = np.array(probes + randoms, dtype=np.float32)
+    (tmp_path / "in.bin").write_bytes(records.tobytes())
+    run([str(tmp_path / "harness"), "in.bin", "out.bin"], tmp_path)
+    got = np.fromfile(tmp_path / "out.bin", dtype=np.float32).reshape(len(records), nx)
+    single = [m.astype(np.float32) for m in (G_y, gain_step)]
+    np.testing.assert_array_equal(got[:NY], single[0].T)
+    np.testing.assert_array_equal(got[NY:2 * NY], (single[0] + single[1]).T)
+    for record, value in zip(records[len(probes):].astype(float), got[len(probes):],
+                             strict=True):
+        x, u, y, beta = record[:nx], record[nx], record[nx + 1:nx + 3], record[nx + 3]
+        gain = G_y + beta * gain_step
+        expected = F @ x + G_u[:, 0] * u + gain @ (y - C @ x)
+        scale = (np.abs(F) @ np.abs(x) + np.abs(G_u[:, 0] * u)
+                 + (np.abs(G_y) + np.abs(gain_step)) @ (np.abs(y) + np.abs(C) @ np.abs(x)))
+        assert np.all(np.abs(value - expected) <= 4 * nx * 2**-24 * scale + 1e-30)
+    # not vacuous: the weight moves the result well beyond that rounding
+    assert np.max(np.abs(got[NY:2 * NY] - got[:NY])) > 1e-3
+
+
+@needs_arm
+def test_scheduled_step_costs_the_gain_step_and_stays_straight_line(tmp_path):
+    """The schedule adds at most 5 instructions per non-zero row of ΔG (two constant
+    loads, two multiply-adds of the innovations, one of β) and no branch, call or stack
+    frame."""
+    (F, G_u, G_y, C, H, A_d, B_d), gain_step = _scheduled(3, seed=31)
+    plain = emit_observer(PREFIX, F, G_u, G_y, C, H, A_d, B_d)
+    scheduled = emit_observer(PREFIX, F, G_u, G_y, C, H, A_d, B_d, gain_step=gain_step)
+    counts = []
+    for folder, emitted in (("plain", plain), ("scheduled", scheduled)):
+        (tmp_path / folder).mkdir()
+        source = write_emitted(tmp_path / folder, emitted)
+        run([ARM_GCC, *WARNINGS, *ARM_FLAGS, "-c", source.name, "-o", "step.o"],
+            tmp_path / folder)
+        mnemonics = step_instructions(tmp_path / folder / "step.o", emitted.step_function)
+        assert mnemonics[-1] == "bx"
+        assert not any(m.startswith(("bl", "cbz", "cbnz", "push", "vpush")) for m in mnemonics)
+        counts.append(len(mnemonics))
+    rows = int(np.count_nonzero(np.any(gain_step != 0, axis=1)))
+    print(f"nx=8: {counts[0]} instructions plain, {counts[1]} scheduled ({rows} rows of dG)")
+    assert counts[0] < counts[1] <= counts[0] + 5 * rows + 4

@@ -17,7 +17,12 @@ from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
-from tflm_codegen.firmware_sim.toolchain.float_error import output_error_bound, state_error_bound
+from tflm_codegen.firmware_sim.toolchain.float_error import (
+    blended_state_error_bound,
+    output_error_bound,
+    reference_on_weights,
+    state_error_bound,
+)
 from tflm_codegen.sim.scenario import simulate_truth
 
 pytestmark = pytest.mark.toolchain
@@ -35,6 +40,11 @@ def _three_modes_four_points(tmp: Path) -> Path:
     if load_config(path).model.modes != 3:
         raise AssertionError("the rewrite of the paper's example no longer applies")
     return path
+
+
+SCHEDULE_BRANCH_INSTRUCTIONS = 8
+"""Largest difference in executed instructions between two calls of a gain-scheduled step:
+the weight's clamp takes one of three branches (the example: 5)."""
 
 
 class Built:
@@ -62,6 +72,25 @@ def built(request, tmp_path_factory) -> Built:
     return Built(path, work)
 
 
+def _compared(built: Built, states: np.ndarray,
+              records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(float64 reference the C is compared with, its float32 error bound) (float_error):
+    the time-invariant step and its bound, or, with a gain schedule, the float64 step on the
+    weights of the C's own states and the bound in the norm of the schedule's certificate."""
+    disc = built.design.discrete
+    F_emitted = without_roundoff(disc.F)
+    if disc.blend is None:
+        reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
+                                  np.zeros(built.nx))[1:]
+        return reference, state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C,
+                                            states, records, F_emitted=F_emitted)
+    certificate = built.design.certificate
+    matrices = (disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, disc.blend)
+    return (reference_on_weights(*matrices, states, records),
+            blended_state_error_bound(*matrices, certificate.P, certificate.contraction,
+                                      states, records, F_emitted=F_emitted))
+
+
 def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: Built,
                                                                          tmp_path: Path) -> None:
     """L0 -> L1 over 10,000 steps of the scenario (10 s at 1 kHz).
@@ -69,16 +98,15 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     L0 is the Python float64 predictor-form observer x[k+1] = Φ x + Γ_u u + Γ_y y on the
     same float32 inputs; the bound is derived in tflm_codegen.firmware_sim.toolchain.float_error
     from float32 precision and the observer's conditioning Σ|A^m|, evaluated on this trajectory.
+    With a gain schedule L0 runs on the weights of the C's states (the bound then comes from
+    the schedule's certificate), and the float64 observer on its own weights is measured
+    against the C as well: the weights are continuous in the state, so the two stay close.
     """
     records = built.records(10.0)
     assert len(records) >= 10_000
     path = replay.write_input(tmp_path / "in.bin", 0.0, records)
     host = replay.parse_output(programs.run_host(built.host, [path]), built.nx)
-    disc = built.design.discrete
-    reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
-                              np.zeros(built.nx))[1:]
-    bound = state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, host.states, records,
-                              F_emitted=without_roundoff(disc.F))
+    reference, bound = _compared(built, host.states, records)
     error = np.abs(host.states.astype(float) - reference)
     assert np.all(error <= bound), f"worst error/bound {np.max(error / bound):.3g}"
 
@@ -87,12 +115,21 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     out_error = np.abs(host.estimates.astype(float) - reference @ H.T)
     assert np.all(out_error <= out_bound)
     # Not vacuous: the bound pins each estimated signal to a small fraction of its range
-    # (the shipped example: <= 4.8e-2; the 3-mode paper design: <= 5.1e-2).
+    # (the 3-mode paper design: <= 5.1e-2; the shipped example, whose gain schedule's slow
+    # gain contracts more slowly (0.978 against 0.894 a sample): <= 0.121, where its
+    # moving gain alone gave <= 4.8e-2).
+    disc = built.design.discrete
     signal_range = np.ptp(reference @ H.T, axis=0)
     relative_bound = out_bound.max(axis=0) / signal_range
     relative_error = out_error.max(axis=0) / signal_range
     print("L0->L1 max error / range:", relative_error, "bound / range:", relative_bound)
-    assert np.all(relative_bound < 0.1)
+    assert np.all(relative_bound < (0.1 if disc.blend is None else 0.2))
+    if disc.blend is not None:
+        own = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
+                            np.zeros(built.nx))[1:] @ H.T
+        drift = np.abs(host.estimates.astype(float) - own).max(axis=0) / signal_range
+        print("C against the float64 observer on its own weights, max error / range:", drift)
+        assert np.all(drift < 1e-3)
 
 
 def _edge_inputs(built: Built, segment: int, seed: int) -> np.ndarray:
@@ -134,8 +171,7 @@ def test_l1_long_runs_at_the_range_edges_stay_inside_the_unlimited_operation_bou
     H = output_map(built.design, built.config.observer.points)
     assert np.all(np.abs(reference) <= bound.state)
     assert np.all(np.abs(reference @ H.T) <= bound.estimate)
-    error = state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, host.states, records,
-                              F_emitted=without_roundoff(disc.F))
+    _, error = _compared(built, host.states, records)
     assert np.all(np.abs(host.states.astype(float)) <= bound.state + error)
     out_error = output_error_bound(H, error, host.states)
     assert np.all(np.abs(host.estimates.astype(float)) <= bound.estimate + out_error)
@@ -190,4 +226,7 @@ def test_l3_emulated_cortex_m4_is_bit_identical_to_the_host_build(built: Built,
     assert len(arm.states) == len(records)
     assert arm.text == host.text
     # the instruction counter worked and the straight-line step costs the same every call
-    assert 0 < arm.counts["step_min"] == arm.counts["step_max"] < 10_000
+    # (with a gain schedule, but for the few instructions of the weight's branches)
+    spread = 0 if built.design.discrete.blend is None else SCHEDULE_BRANCH_INSTRUCTIONS
+    assert 0 < arm.counts["step_min"] <= arm.counts["step_max"] < 10_000
+    assert arm.counts["step_max"] - arm.counts["step_min"] <= spread

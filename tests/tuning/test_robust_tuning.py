@@ -40,8 +40,12 @@ def _config(tuning: dict | None = None, **scenario: object):
 
 
 def _reference(config, runs, weights) -> float:
-    """The relative aggregate of one candidate, the slow way."""
+    """The relative aggregate of one candidate, the slow way: the float64 reference of its
+    gain alone (the example's gain schedule is kept in the config, and the tuner scores
+    observer.kalman's gain as a time-invariant observer)."""
     design = design_observer(config, kalman=config.observer.kalman.with_weights(weights))
+    assert design.slow is not None
+    design = design.without_schedule()
     T = config.observer.sample_time
     start = round(config.scenario.metrics_start / T)
     n = round(config.tuning.final_time / T)
@@ -81,7 +85,7 @@ def test_relative_fitness_equals_the_per_candidate_reference(small) -> None:
 def test_mean_and_worst_aggregates_are_eq_23_per_scenario(small) -> None:
     config, runs, _ = small
     x = np.log10(config.observer.kalman.weights)[None]
-    design = design_observer(config)
+    design = design_observer(config).without_schedule()
     T = config.observer.sample_time
     start = round(config.scenario.metrics_start / T)
     per_scenario = [np.abs(t.deflection[start:] - estimate(design, t, config.observer.points,

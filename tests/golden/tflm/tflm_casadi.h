@@ -15,9 +15,10 @@
 extern "C" {
 #endif
 
-/* xnext = F x + G_u u + G_y (y - C x). x[NX], y[NY] are read completely before
+/* xnext = F x + G_u u + (G_y + beta dG) (y - C x): the gain schedule's weight beta
+ * (0 moving .. 1 slow) blends the two gains. x[NX], y[NY] are read completely before
  * xnext[NX] is written, so xnext may be the same array as x (in-place update). */
-void tflm_casadi_step(const float *x, float u, const float *y, float *xnext);
+void tflm_casadi_step(const float *x, float u, const float *y, float beta, float *xnext);
 
 /* xnext = A_d x + B_d u: the model's time update alone (a sample without measurements).
  * x[NX] is read completely before xnext[NX] is written (in-place update allowed). */
