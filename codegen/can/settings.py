@@ -1,22 +1,27 @@
 """The CAN map's settings: identifiers, data IDs, signal ranges and fault bounds.
 
 The typed form of the ``can:`` section of ``gains.yaml`` (parsed and validated by
-:func:`tflm_codegen.config.can.parse_can`) with the defaults of every key; the frame
-layout (:mod:`tflm_codegen.can.layout`) is computed from it.
+:func:`tflm_codegen.config.can.parse_can`): its part of the schema (every field declared
+with :func:`~tflm_codegen.schema.setting`: YAML key, unit, doc, default, range), with the
+defaults of every key; the frame layout (:mod:`tflm_codegen.can.layout`) is computed from it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from tflm_codegen.schema import setting
 
 __all__ = [
     "DEFAULT_FRAMES",
     "FLOAT32_MAX",
+    "FRAME_ROLES",
     "MAX_11BIT_ID",
     "MAX_29BIT_ID",
     "MAX_SIGNAL_BITS",
     "SEPARATE_FORCE_DATA_ID",
+    "SIGNALS",
     "CanConfig",
     "FaultConfig",
     "FrameConfig",
@@ -47,9 +52,12 @@ class SignalRange:
         Value of one raw step, the DBC scale (offset 0, signed raw integer).
     """
 
-    minimum: float
-    maximum: float
-    resolution: float
+    minimum: float = setting("number", "lower end of the range, in the signal's unit",
+                             key="min")
+    maximum: float = setting("number", "upper end of the range, in the signal's unit",
+                             key="max")
+    resolution: float = setting("number", "value of one raw step (DBC scale), in the "
+                                "signal's unit", minimum=0.0, strict=True)
 
     @property
     def raw_limits(self) -> tuple[int, int]:
@@ -82,9 +90,9 @@ class FrameConfig:
         16-bit E2E data ID (the first of consecutive ones for ``estimate``).
     """
 
-    id: int
-    extended: bool
-    data_id: int
+    id: int = setting("integer", "CAN identifier", minimum=0, maximum=MAX_29BIT_ID)
+    extended: bool = setting("boolean", "29-bit identifier; else 11-bit")
+    data_id: int = setting("integer", "16-bit E2E data ID", minimum=0, maximum=0xFFFF)
 
 
 @dataclass(frozen=True)
@@ -101,9 +109,14 @@ class FaultConfig:
         FAULT after this many consecutive samples with either bound exceeded.
     """
 
-    innovation_slider_position: float = 0.5
-    innovation_tip_deflection: float = 0.05
-    samples: int = 100
+    innovation_slider_position: float = setting(
+        "number", "FAULT bound of |Z - Z_hat|", "m", default=0.5, minimum=0.0, strict=True,
+        maximum=FLOAT32_MAX)
+    innovation_tip_deflection: float = setting(
+        "number", "FAULT bound of |w(L) - w_hat(L)|", "m", default=0.05, minimum=0.0,
+        strict=True, maximum=FLOAT32_MAX)
+    samples: int = setting("integer", "consecutive samples beyond a bound before FAULT",
+                           default=100, minimum=1, maximum=65_535)
 
 
 def default_signals() -> dict[str, SignalRange]:
@@ -124,6 +137,14 @@ DEFAULT_FRAMES = {
     "estimate": FrameConfig(0x200, False, 0x0110),
     "status": FrameConfig(0x300, False, 0x0120),
 }
+"""Identifier and data ID of each frame when ``can.frames`` leaves it out (``force`` in the
+sensor frame)."""
+FRAME_ROLES = tuple(DEFAULT_FRAMES)
+"""The frames, the keys of ``can.frames``: ``sensor``, ``force``, ``command``, ``estimate``,
+``status``."""
+SIGNALS = tuple(default_signals())
+"""The signals, the keys of ``can.signals``: ``slider_position``, ``tip_deflection``,
+``force``, ``slider_velocity``, ``deflection``."""
 SEPARATE_FORCE_DATA_ID = 0x0102
 """E2E data ID of a force frame of its own when ``data_id`` is left out."""
 
@@ -156,13 +177,21 @@ class CanConfig:
         Innovation bounds of the FAULT state.
     """
 
-    fd: bool = False
-    timeout_ms: int = 10
-    max_counter_delta: int = 4
-    status_cycle_ms: int = 10
-    frames: dict[str, FrameConfig] = field(default_factory=lambda: dict(DEFAULT_FRAMES))
-    signals: dict[str, SignalRange] = field(default_factory=default_signals)
-    fault: FaultConfig = field(default_factory=FaultConfig)
+    fd: bool = setting("boolean", "CAN FD frames; else classic CAN", default=False)
+    timeout_ms: int = setting("integer", "an input sample older than this is stale", "ms",
+                              default=10, minimum=1, maximum=60_000)
+    max_counter_delta: int = setting("integer", "largest accepted alive-counter step",
+                                     default=4, minimum=1, maximum=14)
+    status_cycle_ms: int = setting("integer", "period of the status frame", "ms", default=10,
+                                   minimum=1, maximum=10_000)
+    frames: dict[str, FrameConfig] = setting(
+        "named", "identifier and E2E data ID of a frame",
+        default_factory=lambda: dict(DEFAULT_FRAMES), choices=FRAME_ROLES, of=(FrameConfig,))
+    signals: dict[str, SignalRange] = setting(
+        "named", "range and resolution of a signal", default_factory=default_signals,
+        choices=SIGNALS, of=(SignalRange,))
+    fault: FaultConfig = setting("section", "innovation bounds of the FAULT state",
+                                 default_factory=FaultConfig, of=(FaultConfig,))
 
     @property
     def force_shared(self) -> bool:

@@ -7,8 +7,8 @@ what is allowed; nothing is partially accepted. Each section has its module
 :mod:`~tflm_codegen.config.scenario`, :mod:`~tflm_codegen.config.tuning`,
 :mod:`~tflm_codegen.config.can`, :mod:`~tflm_codegen.config.pil`); this one holds the whole
 document. The schema (keys, units, docs, defaults, ranges) is the dataclasses' field
-settings (:mod:`~tflm_codegen.config.schema`), except the ``can:`` map's keys, which
-:mod:`~tflm_codegen.config.can` keeps.
+settings (:mod:`~tflm_codegen.schema`); those of the ``can:`` map are the fields of
+:mod:`~tflm_codegen.can.settings`.
 """
 
 from __future__ import annotations
@@ -20,18 +20,18 @@ from pathlib import Path
 from typing import Any
 
 from tflm_codegen.can.settings import CanConfig
-from tflm_codegen.config.can import CAN_KEYS, parse_can
+from tflm_codegen.config.can import parse_can
 from tflm_codegen.config.motion import motion_values
 from tflm_codegen.config.name import check_name
 from tflm_codegen.config.observer import ObserverConfig, parse_observer
 from tflm_codegen.config.pil import PilConfig, parse_pil
 from tflm_codegen.config.plant import ModelConfig, PlantConfig, parse_model, parse_plant
 from tflm_codegen.config.scenario import ScenarioConfig, parse_scenario
-from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.config.tuning import TuningConfig, parse_tuning
 from tflm_codegen.config.yaml_loader import load_yaml
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import setting
 
 __all__ = ["Config", "load_config", "parse_config"]
 
@@ -71,8 +71,8 @@ class Config:
                                        of=(ScenarioConfig,))
     tuning: TuningConfig = setting("section", "the MPGA search and its scenario set",
                                    of=(TuningConfig,))
-    can: CanConfig = setting("section", "the CAN map (keys: tflm_codegen.config.can)",
-                             default_factory=CanConfig)
+    can: CanConfig = setting("section", "the CAN map", default_factory=CanConfig,
+                             of=(CanConfig,))
     pil: PilConfig = setting("section", "what the PIL profile is judged against",
                              default_factory=PilConfig, of=(PilConfig,))
 
@@ -144,7 +144,7 @@ def parse_config(raw: Any) -> Config:
                           f"at least observer.sample_time = {observer.sample_time} s is allowed")
     _check_truth_length(scenario, observer)
     tuning = parse_tuning(top.part("tuning"), plant, observer, scenario, model.state_dim)
-    can = parse_can(top.section("can", CAN_KEYS), observer.points, observer.sample_time)
+    can = parse_can(top.part("can"), observer.points, observer.sample_time)
     return Config(name=name, plant=plant, model=model, observer=observer, scenario=scenario,
                   tuning=tuning, can=can, pil=parse_pil(top.part("pil")))
 

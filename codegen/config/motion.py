@@ -19,9 +19,9 @@ from __future__ import annotations
 from dataclasses import MISSING, dataclass, fields
 from typing import Any, ClassVar, Literal, get_args
 
-from tflm_codegen.config.schema import Setting, keys, setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import Setting, keys, setting
 
 __all__ = ["KIND", "MAX_LEGS", "MOTIONS", "MOTION_KINDS", "Motion", "MotionKind", "MoveConfig",
            "ScanConfig", "TapConfig", "motion_values", "parse_motion"]

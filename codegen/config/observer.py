@@ -17,9 +17,9 @@ from typing import Any, Literal
 import numpy as np
 
 from tflm_codegen.config.plant import ModelConfig, PlantConfig
-from tflm_codegen.config.schema import setting, setting_of
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import setting, setting_of
 
 __all__ = ["WEIGHT_MAX", "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route",
            "SensorNoise", "parse_observer", "parse_riccati"]

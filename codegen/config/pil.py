@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
+from tflm_codegen.schema import setting
 
 __all__ = ["PilConfig", "parse_pil"]
 

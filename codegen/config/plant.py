@@ -6,9 +6,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
 
-from tflm_codegen.config.schema import default_of, setting, setting_of
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import default_of, setting, setting_of
 
 __all__ = ["BASES", "FORMULATIONS", "MAX_MODES", "PHYSICAL_KEYS", "PLANT_KEYS",
            "Basis", "Formulation", "ModelConfig", "PlantConfig", "parse_model", "parse_plant",

@@ -13,9 +13,9 @@ from typing import Literal, get_args
 
 from tflm_codegen.config.motion import KIND, MOTIONS, Motion, parse_motion
 from tflm_codegen.config.plant import PlantConfig, parse_plant_override
-from tflm_codegen.config.schema import setting
 from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import setting
 
 __all__ = ["OBSERVER_STARTS", "NoiseConfig", "ObserverStart", "ScenarioConfig",
            "parse_scenario"]

@@ -1,7 +1,7 @@
 """Typed reading of one mapping of the ``gains.yaml`` document, with its key path.
 
-Every section parser of :mod:`tflm_codegen.config` (and the ``can:`` parser) reads its
-values through :class:`Section`, so every error names the full dotted key path, what is
+Every section parser of :mod:`tflm_codegen.config` reads its values through
+:class:`Section`, so every error names the full dotted key path, what is
 wrong and what is allowed (:class:`~tflm_codegen.errors.ConfigError`).
 """
 
@@ -12,8 +12,8 @@ from collections.abc import Collection
 from dataclasses import replace
 from typing import Any, TypeVar
 
-from tflm_codegen.config.schema import Setting, default_of, keys, setting_of
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import Setting, default_of, keys, setting_of
 
 __all__ = ["Section", "type_name"]
 
@@ -24,12 +24,13 @@ class Section:
     """A mapping of the YAML document with its key path, read with typed accessors.
 
     Unknown keys are rejected on construction; each accessor names the full key path in
-    its error. A section of the schema (:meth:`of`, :mod:`~tflm_codegen.config.schema`)
+    its error. A section of the schema (:meth:`of`, :mod:`~tflm_codegen.schema`)
     allows the keys of its dataclass and reads a field with :meth:`value`.
     """
 
     def __init__(self, raw: Any, prefix: str, allowed: Collection[str],
-                 schema: type | None = None, under: str = "") -> None:
+                 schema: type | None = None, under: str = "", *,
+                 entries: type | None = None) -> None:
         where = prefix or "top level"
         if raw is None:
             raw = {}
@@ -43,6 +44,7 @@ class Section:
         self._prefix = prefix
         self._schema = schema
         self._under = under
+        self._entries = entries
 
     @classmethod
     def of(cls, raw: Any, prefix: str, schema: type, under: str = "") -> Section:
@@ -56,11 +58,21 @@ class Section:
         return self._schema
 
     def part(self, name: str) -> Section:
-        """The mapping of the nested dataclass field ``name`` (a ``section`` of one
-        dataclass)."""
+        """The mapping of the nested dataclass field ``name``: a ``section`` of one
+        dataclass, or a ``named`` field's mapping of its names (each entry read by
+        :meth:`entry`)."""
         s = setting_of(self._owner(), name)
         key = s.key or name
+        if s.kind == "named":
+            return Section(self._raw.get(key), self.path(key), s.choices, entries=s.of[0])
         return Section.of(self._raw.get(key), self.path(key), s.of[0])
+
+    def entry(self, name: str) -> Section:
+        """The entry ``name`` of a ``named`` field's mapping (:meth:`part`): a section of
+        the field's dataclass."""
+        if self._entries is None:
+            raise TypeError(f"{self._prefix or 'top level'}: not the mapping of a named field")
+        return Section.of(self._raw.get(name), self.path(name), self._entries)
 
     def inline(self, name: str) -> Section:
         """The fields of the ``inline`` field ``name``'s dataclass, read from this

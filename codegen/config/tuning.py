@@ -18,9 +18,9 @@ from tflm_codegen.config.motion import KIND, MOTIONS, Motion, parse_motion
 from tflm_codegen.config.observer import ObserverConfig
 from tflm_codegen.config.plant import PlantConfig
 from tflm_codegen.config.scenario import ScenarioConfig
-from tflm_codegen.config.schema import default_of, setting, setting_of
 from tflm_codegen.config.section import Section, type_name
 from tflm_codegen.errors import ConfigError
+from tflm_codegen.schema import default_of, setting, setting_of
 
 __all__ = ["AGGREGATES", "DEFAULT_BOUND", "DEFAULT_ERROR_LIMIT", "KALMAN_SPAN", "MAX_SEED",
            "OBJECTIVES", "SEARCHES", "Aggregate",

@@ -22,11 +22,11 @@ from typing import Any
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.plant import PlantConfig
-from tflm_codegen.config.schema import key_path
 from tflm_codegen.config.tuning import ScenarioSetConfig, TuningConfig
 from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import comment_block, set_values, without_block
 from tflm_codegen.identify.identify import Identification
+from tflm_codegen.schema import key_path
 
 __all__ = ["ENVELOPE_LEVELS", "HEADER", "identified_envelope", "identified_yaml"]
 
@@ -42,7 +42,7 @@ levels."""
 
 _PLANT, _TUNING = key_path(Config, "plant"), key_path(Config, "tuning")
 _SCENARIOS = key_path(TuningConfig, "scenarios")
-"""The YAML keys of the identified values (:mod:`tflm_codegen.config.schema`)."""
+"""The YAML keys of the identified values (:mod:`tflm_codegen.schema`)."""
 
 
 def identified_envelope(result: Identification,

@@ -29,7 +29,6 @@ import numpy as np
 
 from tflm_codegen.config.document import Config
 from tflm_codegen.config.observer import KalmanConfig, ObserverConfig
-from tflm_codegen.config.schema import key_path
 from tflm_codegen.config.yaml_loader import parse_yaml
 from tflm_codegen.config.yaml_splice import (
     comment_block,
@@ -40,6 +39,7 @@ from tflm_codegen.config.yaml_splice import (
     section_node,
     without_block,
 )
+from tflm_codegen.schema import key_path
 from tflm_codegen.tuning.tune import TuningResult
 
 __all__ = ["HEADER", "tuned_document", "tuned_yaml"]
@@ -47,7 +47,7 @@ __all__ = ["HEADER", "tuned_document", "tuned_yaml"]
 _OBSERVER = key_path(Config, "observer")
 _K_E, _K_P, _RICCATI, _KALMAN = (key_path(ObserverConfig, name)
                                  for name in ("K_e", "K_p", "riccati", "kalman"))
-"""The YAML keys the tuned gains go to (:mod:`tflm_codegen.config.schema`)."""
+"""The YAML keys the tuned gains go to (:mod:`tflm_codegen.schema`)."""
 
 
 def tuned_document(raw: dict[str, Any], result: TuningResult) -> dict[str, Any]:

@@ -162,7 +162,7 @@ def test_finer_resolution_that_does_not_fit_shared_frame_needs_own_force_frame()
      "can.signals.force.max: -10 is not above min = 10; max > min is allowed"),
     ({"timeout_ms": 0}, "can.timeout_ms: 0 is out of range; an integer 1..60000 is allowed"),
     ({"max_counter_delta": 15}, "can.max_counter_delta: 15 is out of range; an integer 1..14"),
-    ({"fd": "yes"}, "can.fd: is 'yes'; true or false is allowed"),
+    ({"fd": "yes"}, "can.fd: is a string; true or false is allowed"),
     ({"fault": {"samples": 0}}, "can.fault.samples: 0 is out of range"),
     ({"baudrate": 500000}, "can.baudrate: unknown key; keys allowed here: fault, fd, frames"),
 ])

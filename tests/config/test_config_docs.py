@@ -1,9 +1,9 @@
 """docs/configuration.md lists every key of the schema and every key the reader accepts.
 
-The schema (:mod:`tflm_codegen.config.schema`) is walked from the config dataclasses:
+The schema (:mod:`tflm_codegen.schema`) is walked from the config dataclasses:
 every key path it has must be a row of the key table, with the unit of its setting in that
 row; the walk refuses a field declared without a setting. The reader takes its keys from
-the schema, so for the sections in it the reader's keys are the schema's.
+the schema, so the reader's keys are the schema's.
 
 The keys of the reader are not copied here from it: every :class:`Section` the reader builds
 while it parses configs that reach each part of it (both routes, every kind of motion,
@@ -28,17 +28,14 @@ import pytest
 
 from tflm_codegen.config import section as section_module
 from tflm_codegen.config.document import Config, parse_config
-from tflm_codegen.config.schema import Setting, keys, setting, walk
 from tflm_codegen.config.yaml_loader import load_yaml
+from tflm_codegen.schema import Setting, keys, setting, walk
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs" / "configuration.md"
 SAME_KEYS_AS = ((re.compile(r"^tuning\.scenarios\.moves\[\d*\]"), "scenario.move"),
                 (re.compile(r"^scenario\.truth(?=\.|$)"), "plant"))
 """Sections documented as taking the keys of another one."""
-NOT_IN_SCHEMA = re.compile(r"^(can)\.")
-"""Sections whose keys the reader still keeps in sets of its own (the ``can:`` map's
-dataclasses live in :mod:`tflm_codegen.can.settings`, a stage below config)."""
 UNICODE_POWERS = str.maketrans({"²": "^2", "³": "^3", "⁴": "^4"})
 """The docs write m²; the schema's units, as the error messages, m^2."""
 
@@ -89,9 +86,9 @@ def accepted() -> set[str]:
     original = section_module.Section.__init__
 
     def recording(self: section_module.Section, raw: object, prefix: str,
-                  allowed: Collection[str], *schema: Any) -> None:
+                  allowed: Collection[str], *schema: Any, **entries: Any) -> None:
         found.update(f"{prefix}.{key}" if prefix else key for key in allowed)
-        original(self, raw, prefix, allowed, *schema)
+        original(self, raw, prefix, allowed, *schema, **entries)
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(section_module.Section, "__init__", recording)
@@ -154,7 +151,7 @@ def _schema_gaps(owner: type, rows: dict[str, str]) -> list[str]:
     row lacks the unit of their setting."""
     documented = set(rows)
     gaps = []
-    for path, s in walk(owner):
+    for path, s, _ in walk(owner):
         path = _normalized(path)
         if not _is_documented(path, documented):
             gaps.append(f"{path}: no row")
@@ -197,8 +194,8 @@ def test_the_configs_reach_every_part_of_the_reader(accepted: set[str]) -> None:
 
 def test_the_reader_reads_every_value_of_the_schema(read: set[str]) -> None:
     """A key of the schema that no reader reads would be allowed and silently ignored."""
-    values = {_normalized(path) for path, s in walk(Config)
-              if s.kind not in ("section", "sections", "inline")}
+    values = {_normalized(path) for path, s, _ in walk(Config)
+              if s.kind not in ("section", "sections", "inline", "named")}
     assert values - read == set()
     assert "scenario.controller.stiffness" in read and "scenario.move.kind" in read
     assert "observer.K_e" in read and "tuning.populations" in read
@@ -224,9 +221,9 @@ def test_every_schema_key_is_in_the_key_table_with_its_unit() -> None:
 
 
 def test_the_reader_allows_exactly_the_keys_of_the_schema(accepted: set[str]) -> None:
-    schema = {_normalized(path) for path, _ in walk(Config)}
-    reader = {path for path in accepted if not NOT_IN_SCHEMA.match(path)}
-    assert reader == {path for path in schema if not NOT_IN_SCHEMA.match(path)}
+    schema = {_normalized(key.path) for key in walk(Config)}
+    assert accepted == schema
+    assert "can.frames.estimate.data_id" in schema and "can.signals.force.max" in schema
 
 
 @dataclass(frozen=True)
