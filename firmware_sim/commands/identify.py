@@ -43,7 +43,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from tflm_codegen import __version__
 from tflm_codegen.commands.helpers import check_yaml_output, choice_option
@@ -118,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
                           "value identify fits", f"one or more of {', '.join(FREE_PARAMETERS)}"
                           " (comma-separated) is allowed")
     narrow = choice_option("--envelope", args.envelope, _ENVELOPES) == "identified"
-    if narrow and not isinstance((raw.get("tuning") or {}).get("scenarios"), dict):
+    if narrow and not isinstance(_scenario_set(raw), dict):
         raise ConfigError("--envelope", f"identified: {config_path} has no tuning.scenarios "
                           "to narrow", "kept, or a config with a tuning.scenarios mapping, is "
                           "allowed")
@@ -140,7 +140,7 @@ def _run(args: argparse.Namespace) -> int:
 
     result = identify(config.plant, record, free, validation,
                       lambda step: stage(sys.stderr, "identify", f"fitting the beam on {step}"))
-    envelope = identified_envelope(result, raw["tuning"]["scenarios"]) if narrow else None
+    envelope = identified_envelope(result, _scenario_set(raw)) if narrow else None
     envelope_line = _envelope_line(out, raw, envelope)
     if args.json:
         print(json.dumps({**result.to_json(), "envelope": envelope}, indent=2))
@@ -210,7 +210,7 @@ def _command(args: argparse.Namespace) -> str:
 
 def _envelope_line(out: Path, raw: dict, envelope: dict[str, list[float]] | None) -> str:
     """What became of ``tuning.scenarios`` (and of the weights tuned over it)."""
-    scenarios = (raw.get("tuning") or {}).get("scenarios")
+    scenarios = _scenario_set(raw)
     if envelope is None:
         return ("envelope: tuning.scenarios " + ("kept as in the config (--envelope identified "
                 "narrows it to this arm, to retune)" if isinstance(scenarios, dict) else
@@ -221,6 +221,18 @@ def _envelope_line(out: Path, raw: dict, envelope: dict[str, list[float]] | None
             "the fitted values: its arm is the identified plant")
     return (f"envelope: tuning.scenarios {what}; the observer weights are still those tuned "
             f"for the config's envelope: retune them with tflm-codegen tune {out}")
+
+
+def _scenario_set(raw: dict) -> Any:
+    """The ``tuning.scenarios`` of the (valid) config document ``raw`` as written, None
+    when absent, at the schema's key paths (:func:`~tflm_codegen.schema.key_path`, as the
+    writers of ``tune`` and ``identify`` find theirs)."""
+    from tflm_codegen.config.document import Config
+    from tflm_codegen.config.tuning import TuningConfig
+    from tflm_codegen.schema import key_path
+
+    tuning = raw.get(key_path(Config, "tuning")) or {}
+    return tuning.get(key_path(TuningConfig, "scenarios"))
 
 
 def _share(estimate: Estimate) -> str:
