@@ -2,8 +2,9 @@
 
 The schema (:mod:`tflm_codegen.schema`) is walked from the config dataclasses:
 every key path it has must be a row of the key table, with the unit of its setting in that
-row; the walk refuses a field declared without a setting. The reader takes its keys from
-the schema, so the reader's keys are the schema's.
+row and its default in the row's default column (:func:`_default_gaps`); the walk refuses a
+field declared without a setting. The reader takes its keys from the schema, so the
+reader's keys are the schema's.
 
 The keys of the reader are not copied here from it: every :class:`Section` the reader builds
 while it parses configs that reach each part of it (both routes, every kind of motion,
@@ -20,12 +21,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Collection
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tflm_codegen.can.layout import frame_layout
+from tflm_codegen.can.settings import SEPARATE_FORCE_DATA_ID, CanConfig, default_signals
 from tflm_codegen.config import section as section_module
 from tflm_codegen.config.document import Config, parse_config
 from tflm_codegen.config.yaml_loader import load_yaml
@@ -33,6 +36,7 @@ from tflm_codegen.schema import Setting, keys, setting, walk
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs" / "configuration.md"
+CAN_DOCS = ROOT / "docs" / "can.md"
 SAME_KEYS_AS = ((re.compile(r"^tuning\.scenarios\.moves\[\d*\]"), "scenario.move"),
                 (re.compile(r"^scenario\.truth(?=\.|$)"), "plant"))
 """Sections documented as taking the keys of another one."""
@@ -162,6 +166,105 @@ def _schema_gaps(owner: type, rows: dict[str, str]) -> list[str]:
     return gaps
 
 
+_REQUIRED, _DESCRIBED = object(), object()
+"""What a default column says besides a value: ``required``, or words (``see below``,
+``zeros``, ``[plant's]``, ``the scenario's``: a default the reader computes)."""
+SIGNAL_UNITS = {"m": 1.0, "µm": 1e-6, "N": 1.0, "m/s": 1.0, "mm/s": 1e-3}
+"""The units the docs write the signals' default ranges and resolutions in, in SI."""
+
+
+def _stated_default(row: str) -> Any:
+    """The default the default column of ``row`` states, read from its start (a conditional
+    default, ``X with ..., else Y``, from its ``else`` value): ``required``
+    (:data:`_REQUIRED`), ``—`` (None: the key is absent), a `` `string` ``, true or false,
+    a number (``168e6``) or a list of numbers (``[0.7, 0.9]``, a tuple of floats);
+    anything else :data:`_DESCRIBED`."""
+    cell = row.split(" | ")[1].rpartition(", else ")[2].strip()
+    if cell.startswith("`"):
+        return cell[1:].partition("`")[0]
+    if cell.startswith("["):
+        try:
+            return tuple(float(v) for v in cell[1:].partition("]")[0].split(","))
+        except ValueError:
+            return _DESCRIBED
+    word = re.split(r"[\s,;]", cell, maxsplit=1)[0]
+    words = {"required": _REQUIRED, "—": None, "true": True, "false": False}
+    if word in words:
+        return words[word]
+    try:
+        return float(word)
+    except ValueError:
+        return _DESCRIBED
+
+
+def _states(stated: Any, default: Any) -> bool:
+    """``stated`` (:func:`_stated_default`) is the schema's ``default`` (a number whatever
+    its spelling, a boolean only as true or false)."""
+    if default is None or isinstance(default, bool):
+        return stated is default
+    if isinstance(default, str):
+        return stated == default
+    if isinstance(default, int | float):
+        return isinstance(stated, float) and stated == default
+    return isinstance(stated, tuple) and stated == tuple(float(v) for v in default)
+
+
+def _row_name(path: str, rows: dict[str, str]) -> str | None:
+    """The name of the row of ``path``: its own, or the one whose placeholders match it
+    (``can.frames.<frame>.id`` of ``can.frames.sensor.id``)."""
+    if path in rows:
+        return path
+    for name in rows:
+        if "<" in name and re.fullmatch(re.sub(r"<[a-z]+>", "[a-z_]+", re.escape(name)), path):
+            return name
+    return None
+
+
+def _default_gaps(owner: type, rows: dict[str, str]) -> list[str]:
+    """The rows of ``rows`` whose default column does not state the default of ``owner``'s
+    schema: a key with a default must show it, one whose default is None (absent) ``—``;
+    a row of keys with different defaults (a placeholder row: ``can.frames.<frame>.id``)
+    must say in words where they are. A key without a default in the schema (required, or
+    computed by its reader) may say anything; a section's default is its keys'."""
+    defaults: dict[str, list[Any]] = {}
+    for key in walk(owner):
+        name = _row_name(_normalized(key.path), rows)
+        if name is not None and key.default is not MISSING and (
+                key.default is None or isinstance(key.default, bool | int | float | str | tuple)):
+            defaults.setdefault(name, []).append(key.default)
+    gaps = []
+    for name, found in defaults.items():
+        stated = _stated_default(rows[name])
+        cell = rows[name].split(" | ")[1]
+        distinct = list(dict.fromkeys(found))
+        if len(distinct) > 1:
+            if stated is not _DESCRIBED:
+                gaps.append(f"{name}: says {cell!r} for keys whose defaults differ: {distinct}")
+        elif not _states(stated, distinct[0]):
+            gaps.append(f"{name}: says {cell!r}, the schema's default is {distinct[0]!r}")
+    return gaps
+
+
+def _signal_defaults(row: str) -> dict[str, tuple[float, float, float]]:
+    """The default range and resolution of each signal as the row of
+    ``can.signals.<signal>.resolution`` spells it (`` `force` ±300 N at 0.01 N``), in SI."""
+    found = {}
+    for name, span, unit, step, step_unit in re.findall(
+            r"`(\w+)`(?: \([^)]*\))? ±([\d.]+) (\S+) at ([\d.]+) (\S+?)(?=[,\s]|$)", row):
+        half = float(span) * SIGNAL_UNITS[unit]
+        found[name] = (-half, half, float(step) * SIGNAL_UNITS[step_unit])
+    return found
+
+
+def _frame_table() -> dict[str, tuple[str, str]]:
+    """Frame name -> its id and data ID cells in the frame table of docs/can.md (its
+    section ``## Frames``), where the rows of ``can.frames.<frame>.id`` and ``.data_id``
+    send their defaults."""
+    text = CAN_DOCS.read_text(encoding="utf-8").split("\n## Frames\n")[1].split("\n## ")[0]
+    return {m[1]: (m[2], m[3]) for m in re.finditer(r"^\| `(\w+)`[^|]* \| (\S+) \| (\S+) \|",
+                                                   text, re.MULTILINE)}
+
+
 def _has_unit(row: str, unit: str) -> bool:
     """``unit`` is a word of ``row`` (``m`` is not a part of ``m/s`` or ``mm``)."""
     return re.search(rf"(?<![\w/^·]){re.escape(unit)}(?![\w/^])",
@@ -220,6 +323,32 @@ def test_every_schema_key_is_in_the_key_table_with_its_unit() -> None:
     assert not gaps, f"{DOCS.name} does not document the schema's {gaps}"
 
 
+def test_every_schema_default_is_in_the_key_table() -> None:
+    gaps = _default_gaps(Config, _rows())
+    assert not gaps, f"{DOCS.name} does not state the schema's defaults: {gaps}"
+
+
+def test_the_key_table_states_the_default_of_every_signal() -> None:
+    """The defaults of ``can.signals`` differ per signal: the resolution row spells them."""
+    stated = _signal_defaults(_rows()["can.signals.<signal>.resolution"])
+    expected = {name: (d.minimum, d.maximum, d.resolution)
+                for name, d in default_signals().items()}
+    assert stated.keys() == expected.keys()
+    for name, values in expected.items():
+        assert stated[name] == pytest.approx(values, rel=1e-12), name
+
+
+def test_the_frame_table_states_the_default_identifiers_and_data_ids() -> None:
+    """The defaults of ``can.frames`` differ per frame: docs/can.md's frame table states
+    them (two points: Estimate1 and Estimate2; a force frame of its own has no default
+    identifier, its data ID :data:`SEPARATE_FORCE_DATA_ID`)."""
+    assert "can.md#frames" in _rows()["can.frames.<frame>.id"]
+    expected = {f.name: (f"0x{f.frame_id:03X}", f"0x{f.data_id:04X}")
+                for f in frame_layout(CanConfig(), (0.4, 0.5), 1e-3)}
+    expected["ForceCommand"] = ("—", f"0x{SEPARATE_FORCE_DATA_ID:04X}")
+    assert _frame_table() == expected
+
+
 def test_the_reader_allows_exactly_the_keys_of_the_schema(accepted: set[str]) -> None:
     schema = {_normalized(key.path) for key in walk(Config)}
     assert accepted == schema
@@ -248,6 +377,41 @@ def test_the_schema_check_finds_an_undocumented_key_and_a_missing_unit() -> None
                                           "no_such_key: no row"]
     assert _has_unit("| `a` | 1 | n, kg/m³ (> 0) |", "kg/m^3")
     assert not _has_unit("| `a` | 1 | speed, m/s |", "m")
+
+
+@dataclass(frozen=True)
+class _Defaults:
+    """A section whose defaults the docs (those of ``pil:``) do not state."""
+
+    cpu_hz: float = setting("number", "clock", "Hz", default=100e6)
+    load_warning: float | None = setting("number", "share", default=None)
+
+
+@dataclass(frozen=True)
+class _Named:
+    """A named field whose entries' defaults differ, documented by one placeholder row."""
+
+    frames: dict = setting("named", "frames", default_factory=lambda: {
+        "a": _Defaults(), "b": _Defaults(cpu_hz=50e6)}, choices=("a", "b"), of=(_Defaults,))
+
+
+def test_the_default_check_finds_a_wrong_default() -> None:
+    rows = {name.removeprefix("pil."): row for name, row in _rows().items()}
+    assert _default_gaps(_Defaults, rows) == [
+        "cpu_hz: says '168e6', the schema's default is 100000000.0",
+        "load_warning: says '0.5', the schema's default is None"]
+    placeholder = {"frames.<f>.cpu_hz": "| `frames.<f>.cpu_hz` | 100e6 | clock, Hz |",
+                   "frames.<f>.load_warning": "| `frames.<f>.load_warning` | — | share |"}
+    assert _default_gaps(_Named, placeholder) == [
+        "frames.<f>.cpu_hz: says '100e6' for keys whose defaults differ: "
+        "[100000000.0, 50000000.0]"]
+    assert [_stated_default(f"| `k` | {cell} | m |") for cell in (
+        "required (`scan`)", "— (a trapezoid)", "`kalman` with `observer.kalman`, else `K_p`",
+        "10, at least one sample", "[0.7, 0.9]", "false", "[plant's]", "see below")] == [
+        _REQUIRED, None, "K_p", 10.0, (0.7, 0.9), False, _DESCRIBED, _DESCRIBED]
+    assert not _states(0.0, False) and not _states(False, 0) and _states(400.0, 400)
+    assert _signal_defaults("`force` ±300 N at 0.01 N, `v` (the speed) ±5 m/s at 0.2 mm/s |") \
+        == {"force": (-300.0, 300.0, 0.01), "v": (-5.0, 5.0, 0.0002)}
 
 
 def test_a_field_without_a_setting_is_refused() -> None:
