@@ -178,8 +178,9 @@ def _default(f: Field[Any], instance: Any) -> Any:
     default) when given."""
     if instance is not MISSING:
         return getattr(instance, f.name)
-    if f.default_factory is not MISSING:
-        return f.default_factory()
+    factory = f.default_factory
+    if callable(factory):                               # not MISSING
+        return factory()
     return f.default
 
 
