@@ -121,7 +121,7 @@ def _parse_frames(sec: Section) -> dict[str, FrameConfig]:
     keys default to :data:`DEFAULT_FRAMES`' values; the force to the sensor frame's, and a
     force frame of its own to the data ID :data:`SEPARATE_FORCE_DATA_ID`."""
     frames = {}
-    for role in ("sensor", "command", "estimate", "status"):
+    for role in (r for r in FRAME_ROLES if r != "force"):       # the force after the sensor
         frames[role] = _parse_frame(sec.entry(role), DEFAULT_FRAMES[role])
     force_sec = sec.entry("force")
     sensor = frames["sensor"]
