@@ -233,6 +233,14 @@ def main(argv: list[str] | None = None) -> int:
           f"ILO/static {summary['gmean_ilo_static']:.3f}, worst {summary['worst_ilo_static']:.3f}; "
           f"geometric mean ILO/CO {summary['gmean_ilo_co']:.3f}; largest ILO error "
           f"{100 * summary['max_ilo']:.2f} % (static: {100 * summary['max_static']:.2f} %)")
+    point_to_point = summarize(scores[:len(issue_cases(config)) + args.cases])
+    print(f"of them the {len(issue_cases(config)) + args.cases} point-to-point cases of issue 9 "
+          f"(its table and the drawn ones): geometric mean ILO/static "
+          f"{point_to_point['gmean_ilo_static']:.3f}, worst "
+          f"{point_to_point['worst_ilo_static']:.3f}; geometric mean ILO/CO "
+          f"{point_to_point['gmean_ilo_co']:.3f}; largest ILO error "
+          f"{100 * point_to_point['max_ilo']:.2f} % (static: "
+          f"{100 * point_to_point['max_static']:.2f} %)")
     classes = _print_classes(cases, scores)
     _print_calibration(config, design, cases, scores)
     print("\nlow excitation at the tip sensor's noise limit (not scored: outside the spread)")

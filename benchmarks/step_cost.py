@@ -6,12 +6,13 @@ disturbance state, Kalman gains, nx = 7) the benchmark generates the firmware fo
 writes a hand-written dense C implementation
 of the same innovation-form predictor step,
 
-    x[k+1] = F x[k] + G_u u[k] + G_y (y[k] - C x[k]),
+    x[k+1] = F x[k] + G_u u[k] + G_y (y[k] - C x[k])
 
-with the same float32 constants (``const float`` arrays, loops, no hand optimization),
-the same API shape (``init``/``step``) and exactly the same compiler flags
-(:mod:`tflm_codegen.firmware_sim.toolchain.toolchain`). It then measures, per configuration and
-implementation:
+(with the shipped design's gain schedule, (G_y + β ΔG) in place of G_y and β computed from
+x[k] as the generated ``<name>_step`` does) with the same float32 constants (``const
+float`` arrays, loops, no hand optimization), the same API shape (``init``/``step``) and
+exactly the same compiler flags (:mod:`tflm_codegen.firmware_sim.toolchain.toolchain`). It
+then measures, per configuration and implementation:
 
 * instructions per ``step`` call on the emulated Cortex-M4 (qemu ``-icount shift=0`` and
   the port's exact instruction counter; emulated instructions, not cycles);
@@ -27,8 +28,9 @@ implementation:
 
 Both implementations are checked to agree within the rigorous float32 error bound of
 :mod:`tflm_codegen.firmware_sim.toolchain.float_error` (each lies within its bound of the float64
-reference). It prints a Markdown table with ratios generated / dense, then PASS/FAIL against the
-targets and exits with status 1 when one is missed.
+reference; with the gain schedule, each within its bound of the float64 step on its own
+weights, and their difference is printed). It prints a Markdown table with ratios
+generated / dense, then PASS/FAIL against the targets and exits with status 1 when one is missed.
 
 Run: ``python3 benchmarks/step_cost.py [--keep DIR]``.
 """
@@ -55,7 +57,11 @@ from tflm_codegen.emit.casadi_step import NY
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.emit.render import render
 from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
-from tflm_codegen.firmware_sim.toolchain.float_error import state_error_bound
+from tflm_codegen.firmware_sim.toolchain.float_error import (
+    blended_state_error_bound,
+    reference_on_weights,
+    state_error_bound,
+)
 from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +70,8 @@ BASE = ROOT / "examples" / "paper_section4.yaml"
 SHIPPED = ROOT / "examples" / "paper_table1.yaml"
 MODES = (1, 2, 3)
 QEMU_STEPS = 1000
-"""Records replayed on qemu (the step is branch-free, so every call costs the same)."""
+"""Records replayed on qemu (the step is branch-free, so every call costs the same; with a
+gain schedule the weight's branches vary it by a few instructions, the max is quoted)."""
 HOST_STEPS = 1_000_000
 REPEATS = 7
 DENSE = "dense"
@@ -111,7 +118,7 @@ static const float F[DENSE_NX][DENSE_NX] = $F;
 static const float G_u[DENSE_NX] = $G_u;
 static const float G_y[DENSE_NX][DENSE_NY] = $G_y;
 static const float C[DENSE_NY][DENSE_NX] = $C;
-
+$blend_constants
 void dense_init(dense_state_t *s, float slider_pos0)
 {
     int i;
@@ -128,6 +135,7 @@ void dense_step(dense_state_t *s, float force, float slider_pos, float tip_defle
     float xnext[DENSE_NX];
     int i;
     int j;
+$blend_weight
     y[0] = slider_pos;
     y[1] = tip_deflection;
     for (i = 0; i < DENSE_NY; ++i) {
@@ -143,7 +151,7 @@ void dense_step(dense_state_t *s, float force, float slider_pos, float tip_defle
         }
         xnext[i] += G_u[i] * force;
         for (j = 0; j < DENSE_NY; ++j) {
-            xnext[i] += G_y[i][j] * e[j];
+            xnext[i] += $gain * e[j];
         }
     }
     for (i = 0; i < DENSE_NX; ++i) {
@@ -327,6 +335,28 @@ def _c_array(values: np.ndarray) -> str:
     return "{\n    " + ",\n    ".join(_c_array(row) for row in values) + "\n}"
 
 
+def _blend_parts(disc) -> dict[str, str]:
+    """The dense step's gain-schedule parts (empty without one): ΔG, β as ``<name>_step``
+    computes it, and the gain expression."""
+    blend = disc.blend
+    if blend is None:
+        return {"blend_constants": "", "blend_weight": "", "gain": "G_y[i][j]"}
+    slow, moving = (format_float32(v) for v in blend.speeds)
+    inverse = format_float32(1.0 / (blend.speeds[1] - blend.speeds[0]))
+    return {
+        "blend_constants": f"static const float dG[DENSE_NX][DENSE_NY] = "
+                           f"{_c_array(blend.gain_step)};\n",
+        "blend_weight": (f"    float speed = s->xhat[{blend.velocity_state}];\n"
+                         "    float beta;\n"
+                         "    if (speed < 0.0f) {\n        speed = -speed;\n    }\n"
+                         f"    if (speed <= {slow}) {{\n        beta = 1.0f;\n"
+                         f"    }} else if (speed >= {moving}) {{\n        beta = 0.0f;\n"
+                         f"    }} else {{\n        beta = ({moving} - speed) * {inverse};\n"
+                         "    }"),
+        "gain": "(G_y[i][j] + beta * dG[i][j])",
+    }
+
+
 def write_dense(variant: Variant) -> Path:
     """Write dense.h, dense.c, dense_estimate.c and the bare-metal main; returns their folder.
 
@@ -344,7 +374,7 @@ def write_dense(variant: Variant) -> Path:
     (folder / "dense.h").write_text(_DENSE_HEADER.substitute(nx=nx, ny=NY, npoints=len(points)))
     (folder / "dense.c").write_text(_DENSE_SOURCE.substitute(
         F=_c_array(without_roundoff(disc.F)), G_u=_c_array(disc.Gamma_u),
-        G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C)))
+        G_y=_c_array(disc.Gamma_y), C=_c_array(disc.C), **_blend_parts(disc)))
     (folder / "dense_estimate.c").write_text(_DENSE_ESTIMATE.substitute(
         H=_c_array(output_map(variant.design, points))))
     (folder / "dense_replay_bm.c").write_text(render(
@@ -488,20 +518,43 @@ def agreement(variant: Variant, generated: Cost, baseline: Cost) -> tuple[bool, 
     """Whether the two implementations agree within their float32 error bounds.
 
     Each computed trajectory lies within :func:`state_error_bound` of the float64
-    reference, so |generated − dense| <= bound(generated) + bound(dense).
+    reference, so |generated − dense| <= bound(generated) + bound(dense). With a gain
+    schedule each must lie within :func:`blended_state_error_bound` of the float64 step on
+    its own weights (the weights follow each one's state, so there is no common
+    reference), and their largest difference is printed.
     """
     disc = variant.design.discrete
     records = variant.records[:QEMU_STEPS]
     emitted = without_roundoff(disc.F)
-    bound = sum(state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, cost.states,
-                                  records, F_emitted=emitted)
-                for cost in (generated, baseline))
     diff = np.abs(generated.states.astype(float) - baseline.states.astype(float))
     identical = float(np.mean(generated.states.view(np.uint32) == baseline.states.view(np.uint32)))
-    worst = float(np.max(diff / np.maximum(bound, np.finfo(float).tiny)))
-    ok = bool(np.all(diff <= bound)) and generated.states.shape == baseline.states.shape
-    return ok, (f"{variant.label}: generated vs dense on qemu: {identical:.1%} of "
-                f"states bit-identical, worst |diff| / float32 bound = {worst:.3g}")
+    same_shape = generated.states.shape == baseline.states.shape
+    if disc.blend is None:
+        bound = sum(state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, cost.states,
+                                      records, F_emitted=emitted)
+                    for cost in (generated, baseline))
+        worst = float(np.max(diff / np.maximum(bound, np.finfo(float).tiny)))
+        ok = bool(np.all(diff <= bound)) and same_shape
+        return ok, (f"{variant.label}: generated vs dense on qemu: {identical:.1%} of "
+                    f"states bit-identical, worst |diff| / float32 bound = {worst:.3g}")
+    certificate = variant.design.certificate
+    matrices = (disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, disc.blend)
+    ratios = []
+    for cost in (generated, baseline):
+        reference = reference_on_weights(*matrices, cost.states, records)
+        bound = blended_state_error_bound(*matrices, certificate.P, certificate.contraction,
+                                          cost.states, records, F_emitted=emitted)
+        error = np.abs(cost.states.astype(float) - reference)
+        ratios.append(float(np.max(error / np.maximum(bound, np.finfo(float).tiny))))
+    H = output_map(variant.design, variant.config.observer.points)
+    estimates = [cost.states.astype(float) @ H.T for cost in (generated, baseline)]
+    spread = float(np.max(np.abs(estimates[0] - estimates[1]).max(axis=0)
+                          / np.ptp(estimates[0], axis=0)))
+    ok = max(ratios) <= 1.0 and same_shape
+    return ok, (f"{variant.label}: generated vs dense on qemu: {identical:.1%} of states "
+                f"bit-identical, worst |error| / float32 bound of each against the float64 "
+                f"step on its own weights = {ratios[0]:.3g} / {ratios[1]:.3g}, largest "
+                f"|diff| of an estimate / its range {spread:.3g}")
 
 
 def _ratio(a: float, b: float) -> str:

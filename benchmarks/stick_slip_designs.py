@@ -8,33 +8,36 @@ largest ILO error, each next to the shipped design measured in the same run.
 
 Candidates (the weights are the results stated; the shipped example's model and noise):
 
-* ``shipped``: ``examples/paper_table1.yaml`` as it is;
-* ``drift x8`` / ``drift x24``: its force-disturbance random walk at 10 and 30 N/s/√Hz;
-* ``retuned``: the weights ``tflm-codegen tune`` found (J 0.510, 39 s) with the example's
-  ``tuning.scenarios.moves`` extended by ``{distance: 0.2, velocity: 0.6, acceleration:
-  20, jerk: 1000, legs: 3}``, scans ``{kind: scan, amplitude: 1e-4 / 1e-3,
-  start_frequency: 1, end_frequency: 30}`` and ``{kind: tap, impulse: 0.005, time: 0.8}``
-  (112 cases) and ``error_limit: 100`` (at 0.1 mm every estimator passes 100 %, and the
-  soft limit then decides alone);
-* ``three modes``: the example with a third assumed mode (model.modes 3), its Kalman weight
-  1e-3 m/s²/√Hz (of 1e-4 .. 0.1, the best point-to-point score; none changed the taps by
-  more than 0.8 points): whether the taps' error is the modes above the model's two;
+* ``shipped``: ``examples/paper_table1.yaml`` as it is, with its gain schedule
+  (``observer.schedule``): the Kalman gain L = (1 − β) L_moving + β L_slow, β falling
+  linearly from 1 at |dẐ/dt| = 0.01 m/s to 0 at 0.03 m/s, from the estimate before the
+  step (:class:`tflm_codegen.design.discretize.GainBlend`);
+* ``moving gain alone``: ``observer.kalman``'s gain without the schedule (the design
+  shipped until 2026-12-25, tuned on point-to-point moves);
+* ``drift x8`` / ``drift x24``: that gain's force-disturbance random walk at 10 and 30
+  N/s/√Hz;
+* ``slow gain alone``: the schedule's slow gain, the weights ``tflm-codegen tune`` found
+  (J 0.510, 39 s) with the example's ``tuning.scenarios.moves`` extended by ``{distance:
+  0.2, velocity: 0.6, acceleration: 20, jerk: 1000, legs: 3}``, scans ``{kind: scan,
+  amplitude: 1e-4 / 1e-3, start_frequency: 1, end_frequency: 30}`` and ``{kind: tap,
+  impulse: 0.005, time: 0.8}`` (112 cases) and ``error_limit: 100`` (at 0.1 mm every
+  estimator passes 100 %, and the soft limit then decides alone);
+* ``three modes``: the moving gain's model with a third assumed mode (model.modes 3), its
+  Kalman weight 1e-3 m/s²/√Hz (of 1e-4 .. 0.1, the best point-to-point score; none changed
+  the taps by more than 0.8 points): whether the taps' error is the modes above the
+  model's two;
 * ``kinematic``: the slider as a kinematic chain (Z̈ = a, a a random walk of 2.5e4 m/s³/√Hz,
   the beam driven by a through its inertial coupling, the force not used), mode weights
   0.82 and 0.069 (Nelder–Mead on every fourth case of that set);
-* ``scheduled``: the shipped gains while |dẐ/dt| ≥ 0.02 m/s, the ``retuned`` gains below
-  (the gain set chosen each sample from the estimate before the step);
-* ``blended``: the Kalman gain L = L_retuned + α (L_shipped − L_retuned), α = clamp((|dẐ/dt|
-  − 0.01 m/s) / 0.02 m/s, 0, 1) from the estimate before the step: the schedule without a
-  jump, so a float32 and a float64 run cannot take different branches. Both designs are
-  of the ``kalman`` route, x̂⁺ = A_d x̂ + B_d u + L (y − C x̂), so only L is blended.
+* ``switched``: the moving gain while |dẐ/dt| ≥ 0.02 m/s, the slow gain below (the gain
+  set chosen each sample from the estimate before the step): the schedule with a jump.
 
-Then a certificate for the blend (``tflm_codegen.design.schedule``): a common quadratic
-Lyapunov function V = x̃ᵀ P x̃ of both vertices Φ = A_d − L C. When ‖Φ‖_P < 1 for both,
-every blend ‖Φ(α)‖_P ≤ α ‖Φ_shipped‖_P + (1 − α) ‖Φ_retuned‖_P < 1 contracts too, whatever
-the sequence of α: the error of the scheduled observer decays at least by that factor per
-sample, and every state has a bound for unlimited operation (printed next to the shipped
-design's exact one, ``tflm_codegen.design.bound``).
+Then the certificate of the shipped schedule (``tflm_codegen.design.schedule``): a common
+quadratic Lyapunov function V = x̃ᵀ P x̃ of both gains' Φ = A_d − L C. With ‖Φ‖_P < 1 for
+both, every blend ‖Φ(β)‖_P ≤ (1 − β) ‖Φ_moving‖_P + β ‖Φ_slow‖_P < 1 contracts too,
+whatever the sequence of β: the error decays at least by that factor per sample, and
+every state has a bound for unlimited operation (printed next to the moving gain's exact
+one, ``tflm_codegen.design.bound``).
 
 Run: ``python3 benchmarks/stick_slip_designs.py [--workers W]`` (~9 min on 2 busy cores).
 """
@@ -54,27 +57,19 @@ import accuracy
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.config.observer import KalmanConfig
-from tflm_codegen.design.bound import design_bound, input_bounds
-from tflm_codegen.design.discretize import spectral_radius
+from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import ObserverDesign, design_observer
-from tflm_codegen.design.schedule import blend_state_bound, common_lyapunov
 from tflm_codegen.model.modal import ModalModel, build_model
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import open_executor
 from tflm_codegen.sim.scenario import Trajectory, estimate, initial_estimate
 from tflm_codegen.sim.scenario_set import simulate_cases
 
-RETUNED = KalmanConfig(force=0.006498283936654323,
-                       modes=(0.28778095539915344, 0.004919769869301236),
-                       force_drift=2.4633542839702867)
 KINEMATIC = KalmanConfig(force=1e-9, modes=(10**-0.0837, 10**-1.1591), force_drift=10**4.3936)
 THIRD_MODE = 1e-3
 """Kalman weight of the ``three modes`` candidate's third mode, m/s²/√Hz."""
 SWITCH_VELOCITY = 0.02
-"""|dẐ/dt| in m/s below which the scheduled observer uses the retuned gains."""
-BLEND_VELOCITIES = (0.01, 0.03)
-"""|dẐ/dt| in m/s at and below which the blended observer has the retuned gain, and at and
-above which the shipped one (linear in between)."""
+"""|dẐ/dt| in m/s below which the switched observer uses the slow gain."""
 
 Estimator = Callable[[Trajectory], np.ndarray]
 """A candidate: the deflection estimates (N, n_points) of a truth run."""
@@ -100,7 +95,7 @@ def fixed(config: Config, design: ObserverDesign) -> Estimator:
     return lambda truth: estimate(design, truth, config.observer.points, "measured").deflection
 
 
-def scheduled(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Estimator:
+def switched(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Estimator:
     """The gains of ``slow`` while |dẐ/dt| of the estimate is below :data:`SWITCH_VELOCITY`."""
     model = moving.model
     rows = model.deflection_rows(config.observer.points)
@@ -117,27 +112,6 @@ def scheduled(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> E
     return run
 
 
-def blended(config: Config, moving: ObserverDesign, slow: ObserverDesign) -> Estimator:
-    """The Kalman gain blended from ``slow`` to ``moving`` over :data:`BLEND_VELOCITIES`."""
-    model = moving.model
-    rows = model.deflection_rows(config.observer.points)
-    low, high = BLEND_VELOCITIES
-    d_moving, d_slow = moving.discrete, slow.discrete
-    gain_step = d_moving.Gamma_y - d_slow.Gamma_y
-
-    def run(truth: Trajectory) -> np.ndarray:
-        x = initial_estimate(model.state_dim, truth.measurements[0], "measured")
-        out = np.empty((truth.steps, rows.shape[0]))
-        for k in range(truth.steps):
-            out[k] = rows @ x
-            alpha = min(max((abs(model.velocity_row @ x) - low) / (high - low), 0.0), 1.0)
-            innovation = truth.measurements[k] - d_slow.C @ x
-            x = (d_slow.A_d @ x + d_slow.B_d * truth.force[k]
-                 + (d_slow.Gamma_y + alpha * gain_step) @ innovation)
-        return out
-    return run
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=None,
@@ -145,20 +119,22 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     config = load_config(accuracy.EXAMPLE)
     shipped = design_observer(config)
-    retuned = design_observer(config, kalman=RETUNED)
-    three_modes = replace(config, model=replace(config.model, modes=3))
+    assert shipped.slow is not None, "the example has a gain schedule"
+    moving, slow = shipped.without_schedule(), shipped.slow
+    alone = replace(config, observer=replace(config.observer, schedule=None))
+    three_modes = replace(alone, model=replace(config.model, modes=3))
     drift = {f"drift x{round(v / config.observer.kalman.force_drift)}": design_observer(
-        config, kalman=replace(config.observer.kalman, force_drift=v)) for v in (10.0, 30.0)}
+        alone, kalman=replace(config.observer.kalman, force_drift=v)) for v in (10.0, 30.0)}
     candidates: dict[str, Estimator] = {
         "shipped": fixed(config, shipped),
+        "moving gain alone": fixed(config, moving),
         **{name: fixed(config, d) for name, d in drift.items()},
-        "retuned": fixed(config, retuned),
+        "slow gain alone": fixed(config, slow),
         "three modes": fixed(three_modes, design_observer(three_modes, kalman=replace(
             config.observer.kalman, modes=(*config.observer.kalman.modes, THIRD_MODE)))),
-        "kinematic": fixed(config, design_observer(config, model=kinematic_model(config),
+        "kinematic": fixed(config, design_observer(alone, model=kinematic_model(config),
                                                    kalman=KINEMATIC)),
-        "scheduled": scheduled(config, shipped, retuned),
-        "blended": blended(config, shipped, retuned),
+        "switched": switched(config, moving, slow),
     }
     cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
              + accuracy.motion_cases(config))
@@ -186,27 +162,25 @@ def main(argv: list[str] | None = None) -> int:
         cells = [f"{g:.3f} / {w:.3f} / {100 * m:.2f} % (x{g / results['shipped'][c][0]:.2f})"
                  for c, (g, w, m) in by_class.items()]
         print(f"| {name} | " + " | ".join(cells) + " |")
-    _print_certificate(config, shipped, retuned)
+    _print_certificate(config, shipped)
     return 0
 
 
-def _print_certificate(config: Config, shipped: ObserverDesign, retuned: ObserverDesign) -> None:
-    vertices = [shipped.discrete.Phi, retuned.discrete.Phi]
-    certificate = common_lyapunov(vertices)
+def _print_certificate(config: Config, shipped: ObserverDesign) -> None:
+    certificate, slow = shipped.certificate, shipped.slow
+    assert certificate is not None and slow is not None
     norms = certificate.norms
-    radii = [float(spectral_radius(Phi)) for Phi in vertices]
-    print(f"blend certificate: ||Phi||_P = {norms[0]:.4f} (shipped), {norms[1]:.4f} "
-          f"(retuned); spectral radii {radii[0]:.4f}, {radii[1]:.4f}; cond(P) "
+    radii = [shipped.spectral_radius, slow.spectral_radius]
+    print(f"blend certificate: ||Phi||_P = {norms[0]:.4f} (moving), {norms[1]:.4f} "
+          f"(slow); spectral radii {radii[0]:.4f}, {radii[1]:.4f}; cond(P) "
           f"{np.linalg.cond(certificate.P):.3g}: "
           + ("every blend contracts" if certificate.certified else "NO common P found"))
     if certificate.certified:
-        drives = [np.column_stack((d.discrete.Gamma_u, d.discrete.Gamma_y))
-                  for d in (shipped, retuned)]
-        bound = blend_state_bound(certificate, drives, *input_bounds(config))
-        exact = design_bound(config, shipped).state
+        bound = design_bound(config, shipped).state
+        exact = design_bound(config, shipped.without_schedule()).state
         print("state bound of the blend (SI, state order): "
               + ", ".join(f"{b:.3g}" for b in bound)
-              + "; over the shipped design's exact bound: "
+              + "; over the moving gain's exact bound: "
               + ", ".join(f"{b / e:.3g}" for b, e in zip(bound, exact, strict=True)))
 
 

@@ -9,23 +9,28 @@
 #   payload 0.1-0.4 kg; Young's modulus +-10 %; Coulomb guide friction up to 0.6 N;
 #   point-to-point moves up to a = 100 m/s^2, v = 1 m/s;
 #   the observer started at the measured slider position (<name>_init(s, Z measured)).
-#   Checked, not tuned, on the motions a drive makes besides (python3
-#   benchmarks/accuracy.py: S-curves, reversing moves, scans of 0.05-3 mm and tip taps,
-#   with Coulomb friction): reversing moves hold like point-to-point ones; scans and taps
-#   are the weakest class (a 0.056 mm scan 1.44x the static estimate's error, a tap 1.30x;
-#   docs/benchmarks.md).
+#   Checked on the motions a drive makes besides (python3 benchmarks/accuracy.py:
+#   S-curves, reversing moves, scans of 0.05-3 mm and tip taps, with Coulomb friction;
+#   the slow gain of observer.schedule was tuned with one of each kind, the moving gain
+#   without): every case beats the static estimate (worst 0.97x, a tap); reversing moves
+#   hold like point-to-point ones (<= 0.8 %, <= 4.4 %); scans and taps are the weakest
+#   class: scans of 0.15 mm and less, their vibration near the encoder's error bar, keep
+#   67-73 % errors, a tap under a 1e-4 m tip sensor 15 % (docs/benchmarks.md).
 #   Every estimate's error bar (check; the header tflm.h) is its noise floor: the 1 um
-#   encoder alone gives 7.2 / 5.4 um at 0.4 / 0.5 m, the tip sensor 0.30 / 0.44 of its
-#   sigma; a motion whose deflection is not well above that floor is not estimated to a
+#   encoder alone gives 7.2 / 5.4 um at 0.4 / 0.5 m with the moving gain (2.7 / 1.9 um
+#   with the slow one), the tip sensor 0.30 / 0.44 of its sigma (0.28 / 0.41); a motion whose deflection is not well above that floor is not estimated to a
 #   small normalized error (nor by the static estimate when sigma_w is large).
 # Design: the modes of the beam carrying its payload (model.basis: loaded), 2 of them, a
 # force-disturbance state for friction, and the steady-state discrete Kalman gains of the
-# two measurements (observer.kalman) whose process-noise weights were tuned by the MPGA:
+# two measurements, blended by the estimated slider speed between a moving gain
+# (observer.kalman) and a slow one (observer.schedule); the moving gain's process-noise
+# weights were tuned by the MPGA:
 #   tflm-codegen tune THIS.yaml -o THIS.tuned.yaml
-# writes a copy with the tuned observer.kalman (comments kept); the weights below are its result on the
-# machine that tuned them (J 0.3507). The search follows the last digits of the BLAS
-# build, so elsewhere it can end at other weights of about the same J (0.3466-0.3471 on
-# four CPU kernels of another machine).
+# writes a copy with the tuned observer.kalman (comments kept; the schedule's slow weights
+# are kept, and a tuned gain without a certificate with them is refused); the weights below
+# are its result on the machine that tuned them (J 0.3507). The search follows the last
+# digits of the BLAS build, so elsewhere it can end at other weights of about the same J
+# (0.3466-0.3471 on four CPU kernels of another machine).
 # The paper's own section 4 (cantilever basis, noise-free, 0.3 m offset):
 # examples/paper_section4.yaml.
 name: tflm
