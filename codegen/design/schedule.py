@@ -114,7 +114,7 @@ def common_lyapunov(vertices: Sequence[np.ndarray]) -> BlendCertificate:
         shifted = np.exp(_SMOOTHNESS * (np.array(sigmas) - max(sigmas)))
         weights = shifted / shifted.sum()
         value = max(sigmas) + float(np.log(shifted.sum())) / _SMOOTHNESS
-        return value, sum(w * g for w, g in zip(weights, gradients, strict=True))[lower]
+        return value, np.tensordot(weights, np.array(gradients), axes=1)[lower]
 
     theta = minimize(smooth_max, _start(balanced)[lower], jac=True, method="BFGS",
                      options={"maxiter": _MAX_ITERATIONS}).x

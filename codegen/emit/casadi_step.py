@@ -669,10 +669,10 @@ def emit_observer(
         raise ValueError(
             f"header_name: expected a file name [A-Za-z][A-Za-z0-9_]*.h but found {header_name!r}"
         )
-    matrices = _validated(F, G_u, G_y, C, H, A_d, B_d)
-    nx, n_out = matrices[0].shape[0], matrices[4].shape[0]
+    F, G_u, G_y, C, H, A_d, B_d = _validated(F, G_u, G_y, C, H, A_d, B_d)
+    nx, n_out = F.shape[0], H.shape[0]
     step_gain = None if gain_step is None else _checked_matrix("gain_step", gain_step, nx, NY)
-    functions = _build_functions(prefix, *matrices, step_gain)
+    functions = _build_functions(prefix, F, G_u, G_y, C, H, A_d, B_d, step_gain)
     text = _casadi_text(prefix, functions)
     kinds = ("step", "predict", "output")
     sizes = {"step": nx, "predict": nx, "output": n_out}
@@ -693,7 +693,7 @@ def emit_observer(
         rendered.append((comment, f"void {function.name()}{signatures[kind]}",
                          _render_body(parsed[kind], inputs[kind],
                                       "out" if kind == "output" else "xnext")))
-    _verify(prefix, parsed, *matrices, step_gain)
+    _verify(prefix, parsed, F, G_u, G_y, C, H, A_d, B_d, step_gain)
     source = _render_source(header_name, rendered)
     guard = re.sub(r"[^A-Z0-9]", "_", header_name.upper())
     header = _render_header(prefix, guard, nx, n_out, step_gain is not None)
