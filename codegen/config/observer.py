@@ -21,7 +21,7 @@ from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.schema import setting, setting_of
 
-__all__ = ["MAX_SCHEDULE_SPEED", "WEIGHT_MAX", "GainSchedule", "KalmanConfig", "ObserverConfig",
+__all__ = ["MAX_SCHEDULE_SPEED", "MIN_SCHEDULE_SPAN", "WEIGHT_MAX", "GainSchedule", "KalmanConfig", "ObserverConfig",
            "RiccatiConfig", "Route", "SensorNoise", "parse_observer", "parse_riccati"]
 
 Route = Literal["paper", "kalman"]
@@ -97,6 +97,10 @@ class KalmanConfig:
 MAX_SCHEDULE_SPEED = 100.0
 """Largest ``observer.schedule.speeds`` end, m/s (far above any linear guide's speed)."""
 
+MIN_SCHEDULE_SPAN = 1e-6
+"""Smallest v_moving − v_slow of ``observer.schedule.speeds``, m/s: the blend's slope
+1 / span (s/m) stays a float32 the C can hold, and a narrower band is a switch."""
+
 
 @dataclass(frozen=True)
 class GainSchedule:
@@ -113,7 +117,8 @@ class GainSchedule:
         The process noise of the gain at and below ``speeds[0]`` (same structure as
         ``observer.kalman``): a slider that sticks, reverses or holds while the beam rings.
     speeds : tuple of float
-        (v_slow, v_moving), m/s, 0 <= v_slow < v_moving.
+        (v_slow, v_moving), m/s, 0 <= v_slow, v_slow + :data:`MIN_SCHEDULE_SPAN` <= v_moving
+        <= :data:`MAX_SCHEDULE_SPEED`.
     """
 
     slow: KalmanConfig = setting("section", "the Kalman weights at and below speeds[0]",
@@ -234,12 +239,13 @@ def _parse_schedule(sec: Section, model: ModelConfig) -> GainSchedule:
     slow = _parse_kalman(sec.part("slow"), model)
     path = sec.path("speeds")
     raw = sec.require("speeds")
-    allowed = (f"[v_slow, v_moving] in m/s with 0 <= v_slow < v_moving <= "
-               f"{MAX_SCHEDULE_SPEED:g} is allowed")
+    allowed = (f"[v_slow, v_moving] in m/s with 0 <= v_slow, v_slow + {MIN_SCHEDULE_SPAN:g} "
+               f"<= v_moving <= {MAX_SCHEDULE_SPEED:g} is allowed")
     if not isinstance(raw, list) or len(raw) != 2:
         raise ConfigError(path, "is not a list of two numbers", allowed)
     speeds = Section.as_vector(raw, path, 2)
-    if not 0.0 <= speeds[0] < speeds[1] <= MAX_SCHEDULE_SPEED:
+    if not (0.0 <= speeds[0] and speeds[0] + MIN_SCHEDULE_SPAN <= speeds[1]
+            <= MAX_SCHEDULE_SPEED):
         raise ConfigError(path, f"[{speeds[0]:g}, {speeds[1]:g}] is out of range", allowed)
     return GainSchedule(slow=slow, speeds=(float(speeds[0]), float(speeds[1])))
 

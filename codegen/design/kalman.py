@@ -106,12 +106,13 @@ class KalmanGain:
 
 
 def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: SensorNoise,
-                sample_time: float, measured: slice = slice(None)) -> KalmanGain:
+                sample_time: float, measured: slice = slice(None),
+                key: str = "observer.kalman") -> KalmanGain:
     """The steady-state predictor gain for the rows ``C[measured]`` (module doc).
 
     ``measured`` selects the measurements the filter uses (``slice(0, 1)``: the slider
     only, the conventional observer); the returned L always has both columns, zero for a
-    measurement left out.
+    measurement left out. ``key`` is the config key of the weights, as an error names it.
 
     Raises
     ------
@@ -126,7 +127,7 @@ def kalman_gain(model: ModalModel, C: np.ndarray, kalman: KalmanConfig, noise: S
     # checked and refused as a DesignError
     with checked_numerics():
         Qd = discrete_process_noise(model.A, process_noise_density(model, kalman), sample_time)
-        P = _riccati(A_d, Cm, Qd, sigma)
+        P = _riccati(A_d, Cm, Qd, sigma, key)
     L = np.zeros((model.state_dim, C.shape[0]))
     L[:, measured] = A_d @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R)
     return KalmanGain(A_d=A_d, B_d=B_d[:, 0], P=P, L=L)
@@ -136,10 +137,12 @@ RICCATI_RESIDUAL = 1e-8
 """Largest accepted |residual_ij| / sqrt(P_ii P_jj) of the discrete Riccati solution."""
 
 
-def _riccati(A_d: np.ndarray, C: np.ndarray, Qd: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+def _riccati(A_d: np.ndarray, C: np.ndarray, Qd: np.ndarray, sigma: np.ndarray,
+             key: str) -> np.ndarray:
     """The stabilizing P, from the scaled equation (module doc) or, should that fail (an
     extreme weight makes √diag(Q_d) itself span too much), the unscaled one; the first
-    that solves the equation to :data:`RICCATI_RESIDUAL` is returned."""
+    that solves the equation to :data:`RICCATI_RESIDUAL` is returned (``key``: of the
+    weights, for the error)."""
     diagonal = np.diag(Qd)
     scales = (np.sqrt(np.maximum(diagonal, np.finfo(float).eps * diagonal.max())),
               np.ones_like(diagonal))
@@ -162,9 +165,9 @@ def _riccati(A_d: np.ndarray, C: np.ndarray, Qd: np.ndarray, sigma: np.ndarray) 
         if np.isfinite(P).all() and worst <= RICCATI_RESIDUAL:
             return P
         problem = f"relative residual {worst:.3g}"
-    raise DesignError(f"observer.kalman: the discrete Riccati equation has no accurate "
+    raise DesignError(f"{key}: the discrete Riccati equation has no accurate "
                       f"stabilizing solution for these weights ({problem}); other "
-                      "observer.kalman weights are required")
+                      f"{key} weights are required")
 
 
 def lyapunov_decrease(Phi: np.ndarray, P: np.ndarray) -> float:

@@ -317,7 +317,8 @@ def design_observer(config: Config, model: ModalModel | None = None,
         moving = _kalman_design(config, model, C, kalman or obs_cfg.kalman, slice(None))
         schedule = obs_cfg.schedule
         return moving if schedule is None else _scheduled(
-            moving, _kalman_design(config, model, C, schedule.slow, slice(None)),
+            moving, _kalman_design(config, model, C, schedule.slow, slice(None),
+                                   key="observer.schedule.slow"),
             schedule.speeds)
     P: np.ndarray | None
     P_source: PSource
@@ -360,11 +361,11 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
 
 
 def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: KalmanConfig,
-                   measured: slice) -> ObserverDesign:
+                   measured: slice, key: str = "observer.kalman") -> ObserverDesign:
     T = config.observer.sample_time
     noise = config.observer.noise
     assert noise is not None, "the config requires observer.noise with kalman"
-    gain = kalman_gain(model, C, kalman, noise, T, measured)
+    gain = kalman_gain(model, C, kalman, noise, T, measured, key)
     Phi = gain.A_d - gain.L @ C
     z = np.linalg.eigvals(Phi).astype(complex)
     s = np.log(z) / T

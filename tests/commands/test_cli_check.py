@@ -112,7 +112,7 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
 def _without_schedule(text: str) -> str:
     """The example's YAML without its ``observer.schedule`` block."""
     cut = re.sub(r"\n  schedule:.*?\n(?=scenario:)", "\n", text, flags=re.DOTALL)
-    assert cut != text and "schedule" not in cut.split("scenario:")[0]
+    assert cut != text and "\n  schedule:" not in cut
     return cut
 
 
@@ -163,6 +163,9 @@ def test_a_gain_schedule_without_certificate_is_refused_with_its_report(tmp_path
     (EXAMPLE.read_text().replace("force: 0.00025216741774767285 ", "force: 1.0e13 "),
      "error: observer.kalman: the discrete Riccati equation has no accurate stabilizing "
      "solution"),
+    (EXAMPLE.read_text().replace("force: 0.006498283936654323", "force: 1.0e12"),
+     "error: observer.schedule.slow: the discrete Riccati equation has no accurate "
+     "stabilizing solution for these weights"),
     (_without_schedule(EXAMPLE.read_text()).replace("force: 0.00025216741774767285 ",
                                                      "force: 1.0e6 "),
      "error: the observer's error dynamics Phi are not stable or have no well-conditioned "

@@ -484,7 +484,12 @@ def test_a_gain_schedule_parses_and_is_part_of_the_hash() -> None:
     ({"speeds": [0.01, 0.03]}, "observer.schedule.slow.modes: is missing"),
     ({"slow": SLOW, "speeds": [0.03, 0.01]},
      "observer.schedule.speeds: [0.03, 0.01] is out of range; [v_slow, v_moving] in m/s with "
-     "0 <= v_slow < v_moving <= 100 is allowed"),
+     "0 <= v_slow, v_slow + 1e-06 <= v_moving <= 100 is allowed"),
+    ({"slow": SLOW, "speeds": [1e-300, 2e-300]}, "observer.schedule.speeds: [1e-300, 2e-300] "
+     "is out of range"),
+    ({"slow": SLOW, "speeds": [0.01, 0.0100001]}, "observer.schedule.speeds: [0.01, 0.0100001] "
+     "is out of range"),
+    ({"slow": SLOW, "speeds": [0.01, 100.5]}, "observer.schedule.speeds: [0.01, 100.5] is out"),
     ({"slow": SLOW, "speeds": [-0.01, 0.03]}, "observer.schedule.speeds: [-0.01, 0.03] is out"),
     ({"slow": SLOW, "speeds": 0.02}, "observer.schedule.speeds: is not a list of two numbers"),
     ({"slow": SLOW, "speeds": [0.01, "fast"]}, "observer.schedule.speeds[1]: is a string"),
