@@ -57,11 +57,7 @@ from tflm_codegen.emit.casadi_step import NY
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.emit.render import render
 from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
-from tflm_codegen.firmware_sim.toolchain.float_error import (
-    blended_state_error_bound,
-    reference_on_weights,
-    state_error_bound,
-)
+from tflm_codegen.firmware_sim.toolchain.float_error import reference_and_bound
 from tflm_codegen.sim.scenario import simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -517,35 +513,31 @@ def measure(variant: Variant) -> tuple[Cost, Cost]:
 def agreement(variant: Variant, generated: Cost, baseline: Cost) -> tuple[bool, str]:
     """Whether the two implementations agree within their float32 error bounds.
 
-    Each computed trajectory lies within :func:`state_error_bound` of the float64
-    reference, so |generated − dense| <= bound(generated) + bound(dense). With a gain
-    schedule each must lie within :func:`blended_state_error_bound` of the float64 step on
-    its own weights (the weights follow each one's state, so there is no common
-    reference), and their largest difference is printed.
+    Each computed trajectory lies within its bound of the float64 reference
+    (:func:`reference_and_bound`), so without a gain schedule, whose reference is common,
+    |generated − dense| <= bound(generated) + bound(dense). With one each must lie within
+    its bound of the float64 step on its own weights (the weights follow each one's state,
+    so there is no common reference), and the largest difference of their estimates is
+    printed.
     """
     disc = variant.design.discrete
     records = variant.records[:QEMU_STEPS]
-    emitted = without_roundoff(disc.F)
+    compared = [reference_and_bound(disc, variant.design.certificate, cost.states, records,
+                                    F_emitted=without_roundoff(disc.F))
+                for cost in (generated, baseline)]
     diff = np.abs(generated.states.astype(float) - baseline.states.astype(float))
     identical = float(np.mean(generated.states.view(np.uint32) == baseline.states.view(np.uint32)))
     same_shape = generated.states.shape == baseline.states.shape
+    tiny = np.finfo(float).tiny
     if disc.blend is None:
-        bound = sum(state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, cost.states,
-                                      records, F_emitted=emitted)
-                    for cost in (generated, baseline))
-        worst = float(np.max(diff / np.maximum(bound, np.finfo(float).tiny)))
+        bound = compared[0][1] + compared[1][1]
+        worst = float(np.max(diff / np.maximum(bound, tiny)))
         ok = bool(np.all(diff <= bound)) and same_shape
         return ok, (f"{variant.label}: generated vs dense on qemu: {identical:.1%} of "
                     f"states bit-identical, worst |diff| / float32 bound = {worst:.3g}")
-    certificate = variant.design.certificate
-    matrices = (disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, disc.blend)
-    ratios = []
-    for cost in (generated, baseline):
-        reference = reference_on_weights(*matrices, cost.states, records)
-        bound = blended_state_error_bound(*matrices, certificate.P, certificate.contraction,
-                                          cost.states, records, F_emitted=emitted)
-        error = np.abs(cost.states.astype(float) - reference)
-        ratios.append(float(np.max(error / np.maximum(bound, np.finfo(float).tiny))))
+    ratios = [float(np.max(np.abs(cost.states.astype(float) - reference)
+                           / np.maximum(bound, tiny)))
+              for cost, (reference, bound) in zip((generated, baseline), compared, strict=True)]
     H = output_map(variant.design, variant.config.observer.points)
     estimates = [cost.states.astype(float) @ H.T for cost in (generated, baseline)]
     spread = float(np.max(np.abs(estimates[0] - estimates[1]).max(axis=0)

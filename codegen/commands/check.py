@@ -105,15 +105,15 @@ def format_report(report: dict[str, Any]) -> str:
         (f"Lyapunov:         {report['lyapunov_min_eig']:.6g} (discrete decrease of "
          f"V = x~' P^-1 x~, eq. 18-21: {'holds' if report['eq22_satisfied'] else 'fails'})"
          if report["route"] == "kalman" else f"eq. 22 min eig:   {_eq22_text(report)}"),
-        *_schedule_lines(report.get("schedule"), vec),
+        *_schedule_lines(report["schedule"], vec),
         f"verdict:          {report['verdict']}",
     ]
     if report["error_bars"]:
         lines += _error_bar_table(report["error_bars"])
-    schedule = report.get("schedule")
+    schedule = report["schedule"]
     if schedule and schedule["slow_error_bars"]:
-        lines += ["slow gain's " + line if i == 0 else line for i, line in
-                  enumerate(_error_bar_table(schedule["slow_error_bars"])[:-1])]
+        lines += _error_bar_table(schedule["slow_error_bars"], "slow gain's error bars",
+                                  legend=False)
     if report["metrics"]:
         lines += _error_table(report)
     return "\n".join(lines)
@@ -138,10 +138,12 @@ def _schedule_lines(schedule: dict[str, Any] | None,
             f"  certificate:    common Lyapunov function P of both gains, {found}"]
 
 
-def _error_bar_table(bars: dict[str, Any]) -> list[str]:
-    """The predicted σ of every estimate, its parts and the noise gain of each sensor."""
+def _error_bar_table(bars: dict[str, Any], title: str = "error bars",
+                     legend: bool = True) -> list[str]:
+    """The predicted σ of every estimate, its parts and the noise gain of each sensor
+    (``legend``: the line on units and gains after it)."""
     process = "from_process_noise" in next(iter(bars["estimates"].values()))
-    lines = [f"error bars (predicted steady-state sigma of the estimate error; "
+    lines = [f"{title} (predicted steady-state sigma of the estimate error; "
              f"{bars['sources']}):",
              f"  {'estimate':<17} {'sigma':<12}{'from Z':<12}{'from w(L)':<12}"
              + (f"{'process':<12}" if process else "")
@@ -152,6 +154,7 @@ def _error_bar_table(bars: dict[str, Any]) -> list[str]:
             parts.append(bar["from_process_noise"])
         lines.append((f"  {name:<17} " + "".join(f"{v:<12.4g}" for v in parts)
                       + "".join(f"{g:<11.4g}" for g in bar["noise_gain"].values())).rstrip())
-    lines.append("  (units of the estimate: m, slider_velocity m/s; gain = part per unit "
-                 "sensor sigma; model errors are not in the bars)")
+    if legend:
+        lines.append("  (units of the estimate: m, slider_velocity m/s; gain = part per unit "
+                     "sensor sigma; model errors are not in the bars)")
     return lines

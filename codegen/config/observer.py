@@ -21,8 +21,9 @@ from tflm_codegen.config.section import Section
 from tflm_codegen.errors import ConfigError
 from tflm_codegen.schema import setting, setting_of
 
-__all__ = ["MAX_SCHEDULE_SPEED", "MIN_SCHEDULE_SPAN", "WEIGHT_MAX", "GainSchedule", "KalmanConfig", "ObserverConfig",
-           "RiccatiConfig", "Route", "SensorNoise", "parse_observer", "parse_riccati"]
+__all__ = ["MAX_SCHEDULE_SPEED", "MIN_SCHEDULE_SPAN", "WEIGHT_MAX", "GainSchedule",
+           "KalmanConfig", "ObserverConfig", "RiccatiConfig", "Route", "SensorNoise",
+           "parse_observer", "parse_riccati"]
 
 Route = Literal["paper", "kalman"]
 """The design routes of the gains (module doc): ``paper`` (explicit or Riccati K_e, with

@@ -52,10 +52,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import fftconvolve
 
-from tflm_codegen.design.discretize import GainBlend
+from tflm_codegen.design.discretize import DiscreteObserver, GainBlend
+from tflm_codegen.design.schedule import BlendCertificate
 
 __all__ = ["FLOAT32_UNIT", "blended_state_error_bound", "output_error_bound",
-           "reference_on_weights", "state_error_bound"]
+           "reference_and_bound", "reference_on_weights", "state_error_bound"]
 
 FLOAT32_UNIT = 2.0**-24 + 2.0**-53
 """Unit roundoff of float32 plus that of the float64 reference (first order)."""
@@ -199,6 +200,42 @@ def blended_state_error_bound(F: np.ndarray, G_u: np.ndarray, G_y: np.ndarray,
         step = F - (G_y + weights[min(k + 1, len(local) - 1)] * blend.gain_step) @ C
         generators = step @ generators
     return bound
+
+
+def reference_and_bound(discrete: DiscreteObserver, certificate: BlendCertificate | None,
+                        computed: np.ndarray, inputs: np.ndarray,
+                        F_emitted: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The float64 reference the C's states are compared with and the bound on the
+    difference: the time-invariant step and :func:`state_error_bound`, or, with a gain
+    schedule, :func:`reference_on_weights` and :func:`blended_state_error_bound` in the
+    norm of ``certificate`` (required then).
+
+    Parameters
+    ----------
+    discrete : DiscreteObserver
+        The emitted observer (Φ, Γ of its moving gain and its blend, if any).
+    certificate : BlendCertificate or None
+        The gain schedule's certificate.
+    computed, inputs, F_emitted
+        As for :func:`state_error_bound`, from x̂[0] = 0.
+
+    Returns
+    -------
+    tuple of ndarray (K, nx)
+        x[1..K] of the reference, and the bound on |x̃[k] − x[k]|.
+    """
+    records = inputs.astype(float)
+    if discrete.blend is None:
+        reference = discrete.simulate(records[:, 0], records[:, 1:],
+                                      np.zeros(discrete.Phi.shape[0]))[1:]
+        return reference, state_error_bound(discrete.F, discrete.Gamma_u, discrete.Gamma_y,
+                                            discrete.C, computed, inputs, F_emitted)
+    if certificate is None:
+        raise ValueError("a gain-scheduled observer's bound needs its certificate")
+    matrices = (discrete.F, discrete.Gamma_u, discrete.Gamma_y, discrete.C, discrete.blend)
+    return (reference_on_weights(*matrices, computed, inputs),
+            blended_state_error_bound(*matrices, certificate.P, certificate.contraction,
+                                      computed, inputs, F_emitted))
 
 
 def output_error_bound(H: np.ndarray, state_bound: np.ndarray,

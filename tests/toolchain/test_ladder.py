@@ -18,10 +18,8 @@ from tflm_codegen.design.observer import design_observer
 from tflm_codegen.emit.pipeline import generate, output_map, without_roundoff
 from tflm_codegen.firmware_sim.toolchain import programs, replay, toolchain
 from tflm_codegen.firmware_sim.toolchain.float_error import (
-    blended_state_error_bound,
     output_error_bound,
-    reference_on_weights,
-    state_error_bound,
+    reference_and_bound,
 )
 from tflm_codegen.sim.scenario import simulate_truth
 
@@ -78,17 +76,8 @@ def _compared(built: Built, states: np.ndarray,
     the time-invariant step and its bound, or, with a gain schedule, the float64 step on the
     weights of the C's own states and the bound in the norm of the schedule's certificate."""
     disc = built.design.discrete
-    F_emitted = without_roundoff(disc.F)
-    if disc.blend is None:
-        reference = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
-                                  np.zeros(built.nx))[1:]
-        return reference, state_error_bound(disc.F, disc.Gamma_u, disc.Gamma_y, disc.C,
-                                            states, records, F_emitted=F_emitted)
-    certificate = built.design.certificate
-    matrices = (disc.F, disc.Gamma_u, disc.Gamma_y, disc.C, disc.blend)
-    return (reference_on_weights(*matrices, states, records),
-            blended_state_error_bound(*matrices, certificate.P, certificate.contraction,
-                                      states, records, F_emitted=F_emitted))
+    return reference_and_bound(disc, built.design.certificate, states, records,
+                               F_emitted=without_roundoff(disc.F))
 
 
 def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: Built,
