@@ -18,6 +18,12 @@ structural damping x3; the shipped example's noise: tip 5e-5 m, encoder 1 µm):
    wrong arm. Normalized RMS errors at the observer points after 0.5 s, with the example's
    sensor noise and without; target: identified and retuned <= 0.7x the nominal per arm.
 
+The configs are the shipped example without its gain schedule (``observer.schedule``):
+``tune`` tunes ``observer.kalman``'s gain alone, and a gain retuned for another arm need
+not keep a certificate with the example's slow gain (``tune`` refuses it then), so the
+benchmark compares time-invariant observers, the nominal one being the example's moving
+gain.
+
 Then the coverage of the 95 % intervals over more noise seeds (Python closed loop, the same
 plant node the hil lane runs): the share of true values outside their interval.
 
@@ -44,7 +50,7 @@ import numpy as np
 from tflm_codegen.cli import main as cli
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.config.motion import MoveConfig
-from tflm_codegen.config.yaml_splice import set_values
+from tflm_codegen.config.yaml_splice import set_values, without_key
 from tflm_codegen.design.observer import design_observer
 from tflm_codegen.identify.identify import identify
 from tflm_codegen.identify.record import Record
@@ -52,7 +58,7 @@ from tflm_codegen.model.fe_plant import FEPlant
 from tflm_codegen.sim.scenario import estimate, scored_rows, simulate_truth
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "paper_table1.yaml"
+SHIPPED = ROOT / "examples" / "paper_table1.yaml"
 E = 197e9
 ARMS = {"payload 0.12 kg": {"payload_mass": 0.12}, "payload 0.35 kg": {"payload_mass": 0.35},
         "E x0.9": {"youngs_modulus": 0.9 * E}, "E x1.08": {"youngs_modulus": 1.08 * E},
@@ -79,20 +85,29 @@ def _timed(argv: list[str], repeats: int = 3) -> tuple[float, str]:
     return statistics.median(times), printed
 
 
-def plan_config(folder: Path) -> Path:
-    _, plan = _quiet(["identify", str(EXAMPLE), "--plan"])
+def example_config(folder: Path) -> Path:
+    """The shipped example without its gain schedule (module doc), written into ``folder``."""
+    path = folder / "example.yaml"
+    path.write_text(without_key(SHIPPED.read_text(encoding="utf-8"), "observer", "schedule"),
+                    encoding="utf-8")
+    return path
+
+
+def plan_config(folder: Path, example: Path) -> Path:
+    _, plan = _quiet(["identify", str(example), "--plan"])
     keys = plan[plan.index("\nscenario:\n") + len("\nscenario:\n"):]
-    text = EXAMPLE.read_text(encoding="utf-8").replace("  duration: 2.0             # s\n", "")
+    text = example.read_text(encoding="utf-8").replace("  duration: 2.0             # s\n", "")
     text = text.replace("  move: {distance: 0.5, velocity: 0.5, acceleration: 2.0}\n", keys)
     path = folder / "plan.yaml"
     path.write_text(text, encoding="utf-8")
     return path
 
 
-def observer_error(design_config: Config, truth: dict[str, float], noisy: bool) -> float:
+def observer_error(design_config: Config, base: Config, truth: dict[str, float],
+                   noisy: bool) -> float:
     """Mean normalized RMS error (points, validation moves) of the observer designed from
-    ``design_config`` on the arm ``truth``, with the example's sensor noise or without."""
-    base = load_config(EXAMPLE)
+    ``design_config`` on the arm ``truth``, with the sensor noise of ``base`` (the example)
+    or without."""
     design = design_observer(design_config)
     noise = base.scenario.noise if noisy else replace(base.scenario.noise, slider_position=0.0,
                                                       tip_deflection=0.0)
@@ -110,10 +125,10 @@ def observer_error(design_config: Config, truth: dict[str, float], noisy: bool) 
     return float(np.mean(errors))
 
 
-def coverage(seeds: int) -> tuple[int, int]:
+def coverage(seeds: int, example: Path) -> tuple[int, int]:
     """(values outside their 95 % interval, values) over ``seeds`` noise seeds x arms."""
     with tempfile.TemporaryDirectory() as tmp:
-        base = load_config(plan_config(Path(tmp)))
+        base = load_config(plan_config(Path(tmp), example))
     outside = total = 0
     for seed in range(1, seeds + 1):
         for truth in ARMS.values():
@@ -131,9 +146,9 @@ def coverage(seeds: int) -> tuple[int, int]:
     return outside, total
 
 
-def _nominal_narrowed(folder: Path) -> Config:
+def _nominal_narrowed(folder: Path, example: Path) -> Config:
     """The sceptic's control: the example retuned over its own arm's levels only."""
-    text = set_values(EXAMPLE.read_text(encoding="utf-8"), "tuning.scenarios",
+    text = set_values(example.read_text(encoding="utf-8"), "tuning.scenarios",
                       {"payload_mass": [0.2], "youngs_modulus_scale": [1.0],
                        "coulomb_friction": [0.0]})
     source, tuned = folder / "nominal_narrowed.yaml", folder / "nominal_narrowed.tuned.yaml"
@@ -147,7 +162,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=3,
                         help="noise seeds of the coverage run (default 3)")
     args = parser.parse_args(argv)
-    nominal = load_config(EXAMPLE)
     missed = 0
     print("| arm | payload kg (true) | E / E_nom (true) | f1 Hz (true) | f2 Hz (true) | "
           "identify s | check s | tune s | observer error %: nominal | identified, nominal "
@@ -156,8 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        plan = plan_config(work)
-        control = _nominal_narrowed(work)
+        example = example_config(work)
+        nominal = load_config(example)
+        plan = plan_config(work, example)
+        control = _nominal_narrowed(work, example)
         for label, truth in ARMS.items():
             folder = work / label.replace(" ", "_")
             folder.mkdir()
@@ -181,8 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             found_f = result["frequencies_hz"]["identified"]
             designs = {"nominal": nominal, "identified": load_config(out),
                        "retuned": load_config(retuned), "control": control}
-            noisy = {name: observer_error(c, truth, True) for name, c in designs.items()}
-            clean = {name: observer_error(designs[name], truth, False)
+            noisy = {name: observer_error(c, nominal, truth, True)
+                     for name, c in designs.items()}
+            clean = {name: observer_error(designs[name], nominal, truth, False)
                      for name in ("nominal", "retuned")}
             ratio = noisy["retuned"] / noisy["nominal"]
             print(f"| {label} | {values['payload_mass']:.5f} ({arm.payload_mass:g}) | "
@@ -198,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
                 if value > limit:
                     missed += 1
                     print(f"FAIL: {label}: {name} {value:.3g} (target <= {limit:g})")
-    outside, total = coverage(args.seeds)
+        outside, total = coverage(args.seeds, example)
     print(f"\ncoverage: {outside} of {total} true values outside their 95 % interval "
           f"({100.0 * outside / total:.1f} %; {args.seeds} seeds x {len(ARMS)} arms)")
     print("PASS" if not missed else f"FAIL: {missed} target(s) missed")

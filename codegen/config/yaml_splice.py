@@ -18,7 +18,7 @@ from tflm_codegen.config.yaml_loader import compose_yaml
 from tflm_codegen.errors import one_line
 
 __all__ = ["comment_block", "flow_text", "line_end", "mapping_value", "node_end",
-           "replacement", "section_node", "set_values", "without_block"]
+           "replacement", "section_node", "set_values", "without_block", "without_key"]
 
 
 def replacement(key: yaml.Node, value: yaml.Node, new: str) -> tuple[int, int, str]:
@@ -102,6 +102,23 @@ def set_values(text: str, section: str, values: Mapping[str, Any]) -> str:
     for start, end, new in sorted(edits, reverse=True):
         text = text[:start] + new + text[end:]
     return text
+
+
+def without_key(text: str, section: str, name: str) -> str:
+    """``text`` without the key ``name`` of the block mapping ``section`` (which has it):
+    its lines from the key's to its value's last, and the comment lines indented deeper
+    than the key that follow them."""
+    key, value = next((k, v) for k, v in section_node(text, section).value if k.value == name)
+    start = text.rfind("\n", 0, key.start_mark.index) + 1
+    end = line_end(text, node_end(value)) + 1
+    column = key.start_mark.column
+    while end < len(text):
+        line = text[end:line_end(text, end)]
+        stripped = line.lstrip(" ")
+        if not stripped.startswith("#") or len(line) - len(stripped) <= column:
+            break
+        end = line_end(text, end) + 1
+    return text[:start] + text[min(end, len(text)):]
 
 
 def comment_block(lines: Sequence[str]) -> str:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 from helpers.table1 import PLANT_YAML
+from tflm_codegen.config.yaml_splice import without_key
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 EXAMPLE = EXAMPLES / "paper_table1.yaml"
@@ -111,9 +111,7 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
 
 def _without_schedule(text: str) -> str:
     """The example's YAML without its ``observer.schedule`` block."""
-    cut = re.sub(r"\n  schedule:.*?\n(?=scenario:)", "\n", text, flags=re.DOTALL)
-    assert cut != text and "\n  schedule:" not in cut
-    return cut
+    return without_key(text, "observer", "schedule")
 
 
 def test_a_gain_schedule_without_certificate_is_refused_with_its_report(tmp_path: Path) -> None:
