@@ -112,7 +112,7 @@ def test_refused_design_exits_2_with_the_reason(tmp_path: Path) -> None:
 def _without_schedule(text: str) -> str:
     """The example's YAML without its ``observer.schedule`` block."""
     cut = re.sub(r"\n  schedule:.*?\n(?=scenario:)", "\n", text, flags=re.DOTALL)
-    assert cut != text and "schedule" not in cut.split("scenario:")[0]
+    assert cut != text and "\n  schedule:" not in cut
     return cut
 
 
