@@ -8,6 +8,7 @@ agree, and the shipped example's weights are a tuned, interior optimum.
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -100,8 +101,14 @@ def test_every_kalman_candidate_is_stable(small) -> None:
     """Spectral radius < 1 for every weight in the box; a candidate whose drift weight is so
     small that d is corrected more slowly than the refusal margin (|z| >= 1 - 1e-9) allows
     gets J = inf like any unusable design, and so does one whose Riccati equation has no
-    accurate solution (an extreme corner of the box); only those."""
+    accurate solution (an extreme corner of the box); only those.
+
+    The radii are those of the time-invariant design of each candidate (the gain the fitness
+    scores, ``design.without_schedule()`` in :func:`_reference`): designed from the config
+    without its gain schedule, which gives the same moving gain and the same DesignError
+    without the schedule's certificate (a BFGS search, 0.8 s per candidate here)."""
     config, _, fitness = small
+    time_invariant = replace(config, observer=replace(config.observer, schedule=None))
     rng = np.random.default_rng(4)
     candidates = rng.uniform(np.log10(config.tuning.lower), np.log10(config.tuning.upper),
                              (40, 4))
@@ -109,7 +116,7 @@ def test_every_kalman_candidate_is_stable(small) -> None:
     radii = []
     for c in candidates:
         try:
-            design = design_observer(config, kalman=config.observer.kalman.with_weights(
+            design = design_observer(time_invariant, kalman=config.observer.kalman.with_weights(
                 tuple(10.0**c)))
         except DesignError:          # no accurate Riccati solution for these weights
             radii.append(np.inf)
