@@ -26,3 +26,17 @@ def assert_one_line_refusal(stderr: str, what: str,
     errors = [line for line in lines if line.startswith("error: ")]
     assert len(errors) == 1, f"{what}: {stderr!r}"
     assert all(line.startswith(("error: ", *other_lines)) for line in lines), f"{what}: {stderr!r}"
+
+
+def run_in_turn(argvs: Sequence[Sequence[str]]) -> list[tuple[int, str]]:
+    """``main(argv)`` for each of ``argvs`` in turn, stdout captured; (status, stdout) each.
+
+    A module-level function, so that a fixture can hand independent runs to the processes
+    of a :class:`concurrent.futures.ProcessPoolExecutor`."""
+    results = []
+    for argv in argvs:
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            status = main(list(argv))
+        results.append((status, out.getvalue()))
+    return results

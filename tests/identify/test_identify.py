@@ -11,12 +11,15 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers.cli_runs import run_in_turn
 from tflm_codegen.cli import main
 from tflm_codegen.config.document import load_config
 from tflm_codegen.config.yaml_loader import load_yaml
@@ -71,19 +74,26 @@ def _truth_config(plan: Path, folder: Path, truth: dict[str, float]) -> Path:
 @pytest.fixture(scope="module")
 def identified(plan_config: Path, tmp_path_factory: pytest.TempPathFactory
                ) -> dict[str, tuple[dict, Path]]:
-    """Per arm: identify's JSON on the hil log of that arm, and the identified config."""
-    results = {}
+    """Per arm: identify's JSON on the hil log of that arm, and the identified config.
+
+    The six arms are independent (hil then identify, each ~7 s): two processes run them,
+    three arms each, with the same command lines as in this process."""
+    jobs, outs = [], {}
     for label, truth in ARMS.items():
         folder = tmp_path_factory.mktemp("arm")
         recording = _truth_config(plan_config, folder, truth)
-        status, _ = _run(["hil", str(recording), "--lane", "inproc", "--out",
-                          str(folder / "hil"), "--exit-zero"])
-        assert status == 0
-        out = folder / "identified.yaml"
-        status, printed = _run(["identify", str(plan_config), str(folder / "hil" / "bus.log"),
-                                "-o", str(out), "--json"])
+        outs[label] = folder / "identified.yaml"
+        jobs.append([["hil", str(recording), "--lane", "inproc", "--out", str(folder / "hil"),
+                      "--exit-zero"],
+                     ["identify", str(plan_config), str(folder / "hil" / "bus.log"),
+                      "-o", str(outs[label]), "--json"]])
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        done = list(pool.map(run_in_turn, jobs))
+    results = {}
+    for label, ((hil_status, _), (status, printed)) in zip(ARMS, done, strict=True):
+        assert hil_status == 0
         assert status == 0, label
-        results[label] = (json.loads(printed[:printed.rindex("}") + 1]), out)
+        results[label] = (json.loads(printed[:printed.rindex("}") + 1]), outs[label])
     return results
 
 
