@@ -6,6 +6,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -69,7 +70,14 @@ def _as_golden_releases(produced: dict[str, bytes], golden: dict[str, bytes]) ->
     return ours != theirs
 
 
-def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One folder generated from the example, shared by the tests that only read it (a test
+    that changes a folder works on a copy of it)."""
+    return generate(EXAMPLE, tmp_path_factory.mktemp("generated") / "tflm")
+
+
+def test_generated_folder_matches_the_golden_files(generated: Path) -> None:
     """The C in the repository is exactly what the generator produces.
 
     Every file is compared byte for byte except report.json, whose scenario metrics are
@@ -80,7 +88,7 @@ def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
     releases than the golden files name, the files are compared with the release names
     rewritten, and the manifest by its paths.
     """
-    out = generate(EXAMPLE, tmp_path / "tflm")
+    out = generated
     produced, golden = _tree(out), _tree(GOLDEN)
     assert sorted(produced) == sorted(golden), GOLDEN_NOTE
     other_releases = _as_golden_releases(produced, golden)
@@ -95,8 +103,8 @@ def test_generated_folder_matches_the_golden_files(tmp_path: Path) -> None:
             assert produced[name] == golden[name], f"{name} differs; {GOLDEN_NOTE}"
 
 
-def test_output_folder_layout(tmp_path: Path) -> None:
-    out = generate(EXAMPLE, tmp_path / "x")
+def test_output_folder_layout(generated: Path) -> None:
+    out = generated
     names = set(_tree(out))
     for expected in ("tflm.h", "tflm.c", "tflm_casadi.h", "tflm_casadi.c", "tflm.mk",
                      "CMakeLists.txt", "report.json", "ports/host/tflm_replay.c",
@@ -110,11 +118,12 @@ def test_output_folder_layout(tmp_path: Path) -> None:
                   "Lyapunov:", "CasADi 3.", report["config_hash"], "#define TFLM_NX 7",
                   "#define TFLM_NPOINTS 2"):
         assert field in header
-    assert str(tmp_path) not in "".join(p.decode(errors="replace") for p in _tree(out).values())
+    assert str(out.parent) not in "".join(p.decode(errors="replace")
+                                          for p in _tree(out).values())
 
 
-def test_two_runs_give_identical_bytes(tmp_path: Path) -> None:
-    first = _tree(generate(EXAMPLE, tmp_path / "a"))
+def test_two_runs_give_identical_bytes(generated: Path, tmp_path: Path) -> None:
+    first = _tree(generated)
     second = _tree(generate(EXAMPLE, tmp_path / "b"))
     assert first == second
 
@@ -128,8 +137,9 @@ def test_name_prefix_follows_the_config(tmp_path: Path) -> None:
     assert "tflm_" not in (out / "axis2.c").read_text()
 
 
-def test_refused_design_writes_nothing_and_keeps_the_old_folder(tmp_path: Path) -> None:
-    out = generate(EXAMPLE, tmp_path / "keep")
+def test_refused_design_writes_nothing_and_keeps_the_old_folder(generated: Path,
+                                                               tmp_path: Path) -> None:
+    out = Path(shutil.copytree(generated, tmp_path / "keep"))
     before = _tree(out)
     bad = tmp_path / "unstable.yaml"
     bad.write_text(PLANT_YAML
@@ -145,9 +155,10 @@ def test_refused_design_writes_nothing_and_keeps_the_old_folder(tmp_path: Path) 
 
 @pytest.mark.parametrize("failing_rename", [1, 5, 40])
 def test_failure_while_writing_leaves_the_folder_as_it_was(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failing_rename: int) -> None:
+        generated: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        failing_rename: int) -> None:
     """A rename that fails half-way (disk full) is rolled back: every file as it was."""
-    out = generate(EXAMPLE, tmp_path / "keep")
+    out = Path(shutil.copytree(generated, tmp_path / "keep"))
     (out / "notes.txt").write_text("mine")
     (out / "tflm_port.h").unlink()
     before = _tree(out)
