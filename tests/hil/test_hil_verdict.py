@@ -66,12 +66,24 @@ def test_a_1000_sample_run_scores_its_500_rows_from_metrics_start() -> None:
         assert point["rms"] < point["max"]            # not one row: rms == max
 
 
+def _host_stalled(realtime: HilRun) -> bool:
+    """Whether the plant node's sends were held up longer than the firmware bridges
+    (``can.max_counter_delta`` samples): a silence of the host, which no bus model makes,
+    after which the firmware must restart and samples are lost (module doc)."""
+    bridged = realtime.config.can.max_counter_delta * realtime.config.observer.sample_time
+    return realtime.records.summary["lateness"]["max_us"] >= 1e6 * bridged
+
+
 def _check_realtime_run(realtime: HilRun, lockstep: HilRun) -> int:
     """Assert what every realtime run over :data:`HARSH` must hold; return how many rows
-    before its first prediction were compared with the lockstep run (and were equal)."""
+    before its first prediction were compared with the lockstep run (and were equal), or
+    -1 for a run that lost samples to a host stall (:func:`_host_stalled`): it is repeated."""
     samples = realtime.records.summary["samples"]
     counts = realtime.records.summary["counts"]
-    assert samples["lost"] == 0 and counts["answered_twice"] == 0
+    assert counts["answered_twice"] == 0
+    if samples["lost"] and _host_stalled(realtime):
+        return -1
+    assert samples["lost"] == 0, (samples, realtime.records.summary["lateness"])
     assert counts["bus_lost"] >= 30 and counts["bus_duplicated"] >= 10
     assert counts["bus_reordered"] >= 10
     assert samples["predicted_missing"] >= counts["bus_lost"] - 2   # a lost force frame too
@@ -99,7 +111,10 @@ def test_realtime_rows_are_the_answers_to_their_samples(lockstep: HilRun) -> Non
     ±300 µs jitter about 25 of 2,000 are late in a quiet run, and one of them can be the
     15th (seen in CI), where the state history parts from the lockstep run's. Every run
     must hold everything else; for the comparison the run is repeated, at most five times
-    in all, until one has 20 rows before its first prediction."""
+    in all, until one has 20 rows before its first prediction; a run that lost samples to a
+    host stall (its plant node's sends held up past what the firmware bridges, which no bus
+    model makes; seen in CI on a slow machine) is repeated too, and lost samples without
+    such a stall fail."""
     compared = [_check_realtime_run(run_hil(EXAMPLE, "inproc", "realtime", bus_model=HARSH),
                                     lockstep)]
     while compared[-1] < 20 and len(compared) < 5:
