@@ -5,24 +5,40 @@ sample they answer (x̂[k+1] after sample k; see :mod:`tflm_codegen.can.layout`)
 frame of one set carries the same counter. :class:`AnswerBook` assembles the frames of a
 set (they go out back to back) and maps its 4-bit counter to a sample index k:
 
-* **in sequence** (``max_lag`` > 0, the realtime runs): the firmware answers its samples
+* **in sequence** (``in_sequence``, the realtime runs): the firmware answers its samples
   one after the other (an update or a prediction answers the sample after the one it
   answered last), so a set whose counter is the last answered sample's + 1 answers that
-  sample + 1, however far behind the bus it comes (a firmware task held up for 20 samples
-  answers them all afterwards), unless that is more than ``max_lag`` samples behind the
-  latest sample on the bus; a set that says it restarted (``restarted``) answers a sample
-  the firmware had: the latest one on the bus with its counter after the last answered
-  one (the restarted sample may lie up to 15 behind the bus when the task was held up);
-* **by the bus** otherwise: the answer lies at most 8 samples after or 7 before the latest
-  sample on the bus (a prediction for a sample that never came can run ahead of it), so
+  sample + 1, however far behind the bus it comes: a firmware task held up for 20 samples
+  answers them all afterwards, and a plant node held up sends its late samples in a burst
+  (60 in 8 ms on a loaded host) long before the firmware has read them. The sequence
+  starts over at three points only:
+
+  - the first answer of the run answers the oldest sample with its counter (the firmware
+    listens from before the first sensor frame and takes its samples in order), not the
+    one nearest the latest on the bus, which a firmware that started late lies 8 or more
+    behind;
+  - a set that says it restarted (``restarted``) answers a sample the firmware had: the
+    latest one on the bus with its counter after the last answered one (the restarted
+    sample may lie up to 15 behind the bus when the task was held up);
+  - after :meth:`AnswerBook.on_firmware_start` (a status frame of a firmware that started
+    again), the next set answers the oldest sample with its counter from 7 before the
+    latest one on the bus when that status came;
+
+  a set whose counter skips ahead (sets lost on the way) answers the next sample after
+  the last answered one with that counter;
+* **by the bus** otherwise (lockstep): the answer lies at most 8 samples after or 7 before
+  the latest sample on the bus (a prediction for a sample that never came can run ahead
+  of it), so
 
       k = j + d  if d <= 8,  else  j - (16 - d),    d = (counter - counter_j) mod 16,
 
-  with j that latest sample and counter_j its frame's counter (a restart, the first answer
-  of a firmware started again, every lockstep answer).
+  with j that latest sample and counter_j its frame's counter.
 
 Nothing depends on arrival times, so a realtime run is scored by content, not by when the
-answers came.
+answers came. (The latest sample on the bus alone misplaced the answers of realtime runs on
+a loaded host by 16 samples, when the firmware's first answer came 8 behind it or a burst of
+the plant node ran 77 ahead of the firmware: ILO 23 % and 51 % where the firmware's
+estimates, matched to the samples by their slider position, were right.)
 """
 
 from __future__ import annotations
@@ -65,19 +81,19 @@ class AnswerBook(Generic[Part]):
     ----------
     frames : frozenset of str
         Names of the estimate frames of one set.
-    max_lag : int
-        How far behind the latest sample on the bus an answer in sequence may be (0: every
-        set is mapped by the bus).
+    in_sequence : bool
+        Answers in sequence (realtime runs); False: every set is placed by the bus.
     restarted : callable or None
         ``restarted(parts) -> bool``: the set answers a sample the firmware restarted at
         (mapped by the bus).
     """
 
     frames: frozenset[str]
-    max_lag: int = 0
+    in_sequence: bool = False
     restarted: Callable[[tuple[Part | None, ...]], bool] | None = None
     _latest: tuple[int, int] | None = None
     _answered: tuple[int, int] | None = None
+    _floor: int = 0
     _counter: int | None = None
     _parts: dict[str, Part | None] = field(default_factory=dict)
 
@@ -86,21 +102,31 @@ class AnswerBook(Generic[Part]):
         if self._latest is None or sample >= self._latest[0]:
             self._latest = (sample, counter)
 
+    def on_firmware_start(self) -> None:
+        """A firmware started (again) after answers of another: in sequence, its first
+        answer starts the sequence over (see the module doc); before any answer, and by
+        the bus, nothing changes."""
+        if self.in_sequence and self._answered is not None:
+            self._answered = None
+            self._floor = self._latest[0] - (COUNTER_MODULUS // 2 - 1) if self._latest else 0
+
     def sample_of(self, counter: int, restarted: bool = False) -> int | None:
         """The sample an answer with ``counter`` belongs to (None before any sensor frame);
         ``restarted``: the answer is a restart's (see the module doc)."""
         if self._latest is None:
             return None
         latest, latest_counter = self._latest
-        if self._answered is not None and self.max_lag > 0:
+        if self.in_sequence:
+            if self._answered is None:        # the sensor counter steps by 1 per sample
+                floor_counter = latest_counter - (latest - self._floor)
+                return self._floor + (counter - floor_counter) % COUNTER_MODULUS
             last, last_counter = self._answered
-            if not restarted and (counter == (last_counter + 1) % COUNTER_MODULUS
-                                  and latest - (last + 1) <= self.max_lag):
-                return last + 1
             if restarted:
                 behind = latest - (latest_counter - counter) % COUNTER_MODULUS
                 if behind > last:
                     return behind
+            elif counter != last_counter:
+                return last + 1 + (counter - last_counter - 1) % COUNTER_MODULUS
         delta = (counter - latest_counter) % COUNTER_MODULUS
         return latest + delta if delta <= _AHEAD else latest - (COUNTER_MODULUS - delta)
 

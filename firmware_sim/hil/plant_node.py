@@ -64,9 +64,8 @@ import can
 import numpy as np
 from cantools.database import EncodeError
 
-from tflm_codegen.can.layout import ESTIMATE_PREFIX, STEP_CHOICES, STEP_SIGNAL
+from tflm_codegen.can.layout import ESTIMATE_PREFIX, STATE_CHOICES, STEP_CHOICES, STEP_SIGNAL
 from tflm_codegen.config.document import Config
-from tflm_codegen.emit.app_context import QUEUE_LEN
 from tflm_codegen.firmware_sim.hil.answers import AnswerBook, CompletedSet
 from tflm_codegen.firmware_sim.hil.bus_model import BusModel, ScheduledFrame
 from tflm_codegen.firmware_sim.hil.can_codec import (
@@ -322,6 +321,9 @@ class PlantNode(can.Listener):
             return
         self._counts["received"] += 1
         self.status.append((msg.timestamp, frame))
+        if STATE_CHOICES.get(int(frame.signals.get("State", -1))) == "INIT":  # no step yet
+            with self._lock:
+                self._answers.on_firmware_start()
         for listener in self.status_listeners:
             listener(msg.timestamp, frame)
 
@@ -606,7 +608,7 @@ class PlantNode(can.Listener):
         log.counts.update(deadline_misses=0)
         self._log = log
         if mode == "realtime":          # answers in sequence: a held-up task answers late
-            self._answers = AnswerBook(self._estimate_frames, max_lag=2 * QUEUE_LEN,
+            self._answers = AnswerBook(self._estimate_frames, in_sequence=True,
                                        restarted=_restarted)
         else:
             self._answers = AnswerBook(self._estimate_frames)
