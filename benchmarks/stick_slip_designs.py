@@ -145,12 +145,12 @@ def main(argv: list[str] | None = None) -> int:
         executor.close()
     classes = [accuracy.motion_class(case) for _, case in cases]
     rows = [t.time >= 0.5 for t in truths]
-    static = [_nrms(static_deflection(config, t), t, r) for t, r in zip(truths, rows,
+    static = [nrms(static_deflection(config, t), t, r) for t, r in zip(truths, rows,
                                                                        strict=True)]
     results = {}
     for name, run in candidates.items():
-        ilo = [_nrms(run(t), t, r) for t, r in zip(truths, rows, strict=True)]
-        results[name] = {c: _summary([i for i, k in zip(ilo, classes, strict=True) if k == c],
+        ilo = [nrms(run(t), t, r) for t, r in zip(truths, rows, strict=True)]
+        results[name] = {c: summary([i for i, k in zip(ilo, classes, strict=True) if k == c],
                                      [s for s, k in zip(static, classes, strict=True) if k == c])
                          for c in accuracy.CLASSES}
     print(f"{len(cases)} cases x {len(config.observer.points)} points; per class: geometric "
@@ -184,13 +184,13 @@ def _print_certificate(config: Config, shipped: ObserverDesign) -> None:
               + ", ".join(f"{b / e:.3g}" for b, e in zip(bound, exact, strict=True)))
 
 
-def _nrms(estimated: np.ndarray, truth: Trajectory, rows: np.ndarray) -> np.ndarray:
+def nrms(estimated: np.ndarray, truth: Trajectory, rows: np.ndarray) -> np.ndarray:
     true = truth.deflection[rows]
     return (np.sqrt(np.mean((estimated[rows] - true) ** 2, axis=0))
             / np.sqrt(np.mean(true**2, axis=0)))
 
 
-def _summary(ilo: list[np.ndarray], static: list[np.ndarray]) -> tuple[float, float, float]:
+def summary(ilo: list[np.ndarray], static: list[np.ndarray]) -> tuple[float, float, float]:
     """Geometric mean and worst ILO/static, largest ILO error, over cases and points."""
     ratio = np.concatenate(ilo) / np.concatenate(static)
     return float(np.exp(np.mean(np.log(ratio)))), float(ratio.max()), float(

@@ -16,9 +16,10 @@ key), :class:`~tflm_codegen.errors.DesignError` (a refused design), both
 :class:`~tflm_codegen.errors.TflmError`.
 
 Conventions (as everywhere in tflm-codegen): SI units (m, kg, N, s, Pa); the observer
-state is x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt] (and the force disturbance d with
-``model.force_disturbance``); sample k is taken at t_k = k T; an estimate at t_k is x̂[k],
-the predictor state before it consumes sample k.
+state is x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt] (then the force disturbance d with
+``model.force_disturbance`` and the tip-sensor bias b with ``model.tip_bias``); sample k
+is taken at t_k = k T; an estimate at t_k is x̂[k], the predictor state before it consumes
+sample k.
 
 Importing this module is light (no NumPy, SciPy or CasADi); each function imports the
 stages it needs when it is called. ``import tflm_codegen`` does not import this module.

@@ -188,8 +188,10 @@ def _what(result: TuningResult) -> str:
 def _gains(result: TuningResult) -> str:
     if result.kalman is not None:
         k = result.kalman
-        drift = "" if k.force_drift is None else f", force_drift {k.force_drift:.6g}"
-        return f"force {k.force:.6g}, modes {_vector(k.modes)}{drift}"
+        extra = "".join(f", {name} {value:.6g}" for name, value in (
+            ("force_drift", k.force_drift), ("tip_bias_drift", k.tip_bias_drift))
+            if value is not None)
+        return f"force {k.force:.6g}, modes {_vector(k.modes)}{extra}"
     return _vector(result.K_p)
 
 

@@ -95,8 +95,18 @@ class Config:
         a plain trapezoid move keeps the config hash it had before the newer keys.
         """
         values = asdict(self)
-        if self.observer.schedule is None:      # a config without one keeps its hash
+        # a config without a gain schedule, a tip-sensor bias state or a tip-sensor offset
+        # keeps the hash it had before those keys
+        if self.observer.schedule is None:
             del values["observer"]["schedule"]
+        if not self.model.tip_bias:
+            del values["model"]["tip_bias"]
+            for kalman in (values["observer"]["kalman"],
+                           (values["observer"].get("schedule") or {}).get("slow")):
+                if kalman is not None:
+                    del kalman["tip_bias_drift"]
+        if self.scenario.noise.tip_offset == 0.0:
+            del values["scenario"]["noise"]["tip_offset"]
         if self.scenario.move is not None:
             values["scenario"]["move"] = motion_values(self.scenario.move)
         scenarios = self.tuning.scenarios

@@ -73,6 +73,9 @@ class KalmanConfig:
     force_drift : float or None
         σ_d of the random walk of the force disturbance d, N s^-1/√Hz (N s^-1/2);
         set exactly when ``model.force_disturbance`` is.
+    tip_bias_drift : float or None
+        σ_b of the random walk of the tip-sensor bias b, m s^-1/√Hz (m s^-1/2); set
+        exactly when ``model.tip_bias`` is.
     """
 
     force: float = _sigma("sigma of a white force on the slider", "N/√Hz")
@@ -81,18 +84,25 @@ class KalmanConfig:
                                        minimum=0.0, strict=True, maximum=WEIGHT_MAX)
     force_drift: float | None = _sigma("sigma of the random walk of the force disturbance",
                                        "N/s/√Hz")
+    tip_bias_drift: float | None = setting("number", "sigma of the random walk of the "
+                                           "tip-sensor bias", "m/s/√Hz", default=None,
+                                           minimum=0.0, strict=True, maximum=WEIGHT_MAX)
 
     @property
     def weights(self) -> tuple[float, ...]:
-        """The weights in search order: force, modes..., force_drift (when set)."""
-        drift = () if self.force_drift is None else (self.force_drift,)
-        return (self.force, *self.modes, *drift)
+        """The weights in search order: force, modes..., force_drift, tip_bias_drift (those
+        set)."""
+        extra = tuple(w for w in (self.force_drift, self.tip_bias_drift) if w is not None)
+        return (self.force, *self.modes, *extra)
 
     def with_weights(self, weights: tuple[float, ...]) -> KalmanConfig:
         """The same structure with new weights (order of :attr:`weights`)."""
         n = len(self.modes)
+        rest = iter(weights[1 + n:])
+        drift = None if self.force_drift is None else next(rest)
+        bias = None if self.tip_bias_drift is None else next(rest)
         return KalmanConfig(force=weights[0], modes=tuple(weights[1:1 + n]),
-                            force_drift=None if self.force_drift is None else weights[1 + n])
+                            force_drift=drift, tip_bias_drift=bias)
 
 
 MAX_SCHEDULE_SPEED = 100.0
@@ -189,6 +199,10 @@ def parse_observer(sec: Section, plant: PlantConfig, model: ModelConfig) -> Obse
                           else "none of K_e, riccati and kalman given",
                           f"exactly one of K_e ({nx} values), riccati {{Q, R}} and kalman "
                           "{force, modes, force_drift} is allowed")
+    if model.tip_bias and routes != ["kalman"]:
+        raise ConfigError("model.tip_bias", f"is true with observer.{routes[0]}",
+                          "a tip-sensor bias state with observer.kalman only (the paper's "
+                          "gains do not estimate it) is allowed")
     noise = _parse_noise(sec.part("noise")) if sec.has("noise") else None
     kalman = None
     if routes == ["kalman"]:
@@ -233,7 +247,14 @@ def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
                           else "is missing although model.force_disturbance is true",
                           "force_drift exactly when model.force_disturbance is true is allowed")
     drift = sec.value("force_drift") if model.force_disturbance else None
-    return KalmanConfig(force=sec.value("force"), modes=modes, force_drift=drift)
+    if sec.has("tip_bias_drift") != model.tip_bias:
+        raise ConfigError(sec.path("tip_bias_drift"),
+                          "is given without model.tip_bias" if sec.has("tip_bias_drift")
+                          else "is missing although model.tip_bias is true",
+                          "tip_bias_drift exactly when model.tip_bias is true is allowed")
+    bias = sec.value("tip_bias_drift") if model.tip_bias else None
+    return KalmanConfig(force=sec.value("force"), modes=modes, force_drift=drift,
+                        tip_bias_drift=bias)
 
 
 def _parse_schedule(sec: Section, model: ModelConfig) -> GainSchedule:

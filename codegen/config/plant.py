@@ -122,6 +122,10 @@ class ModelConfig:
         paper's eq. 2 (no tip mass).
     force_disturbance : bool
         Append the slider force disturbance d (N) to the state.
+    tip_bias : bool
+        Append the tip-sensor bias b (m) to the state: the tip sensor reads ω(L) + b (an
+        offset or slow drift its data sheet states); ``observer.kalman`` gives it a random
+        walk (``tip_bias_drift``).
     """
 
     modes: int = setting("integer", "assumed modes n", default=1, minimum=1,
@@ -133,11 +137,13 @@ class ModelConfig:
                            what="a mode basis")
     force_disturbance: bool = setting("boolean", "append the slider force disturbance d "
                                       "(N) to the state", default=False)
+    tip_bias: bool = setting("boolean", "append the tip-sensor bias b (m) to the state",
+                             default=False)
 
     @property
     def state_dim(self) -> int:
-        """nx = 2n+2, plus 1 with the force disturbance."""
-        return 2 * self.modes + 2 + int(self.force_disturbance)
+        """nx = 2n+2, plus 1 with the force disturbance, plus 1 with the tip-sensor bias."""
+        return 2 * self.modes + 2 + int(self.force_disturbance) + int(self.tip_bias)
 
 
 def parse_plant(sec: Section) -> PlantConfig:
@@ -188,4 +194,5 @@ def parse_model(sec: Section) -> ModelConfig:
                           "formulation: paper with basis: cantilever, or formulation: "
                           "consistent is allowed")
     return ModelConfig(modes=modes, formulation=formulation, basis=basis,
-                       force_disturbance=sec.value("force_disturbance"))
+                       force_disturbance=sec.value("force_disturbance"),
+                       tip_bias=sec.value("tip_bias"))

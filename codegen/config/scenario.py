@@ -27,7 +27,9 @@ OBSERVER_STARTS: tuple[ObserverStart, ...] = get_args(ObserverStart)
 
 @dataclass(frozen=True)
 class NoiseConfig:
-    """Zero-mean Gaussian sensor noise of the scenario (standard deviations in m) and its seed."""
+    """Zero-mean Gaussian sensor noise of the scenario (standard deviations in m), its seed,
+    and a constant offset of the tip-deflection sensor (its bias, m: the sensor reads
+    ω(L) + tip_offset + noise)."""
 
     slider_position: float = setting("number", "sigma of the Z sensor noise", "m", default=0.0,
                                      minimum=0.0)
@@ -35,6 +37,8 @@ class NoiseConfig:
                                     default=0.0, minimum=0.0)
     seed: int = setting("integer", "seed of the noise generator", default=0, minimum=0,
                         maximum=2**32 - 1)
+    tip_offset: float = setting("number", "constant offset (bias) of the tip-deflection "
+                                "sensor", "m", default=0.0, minimum=-1.0, maximum=1.0)
 
 
 @dataclass(frozen=True)
@@ -115,5 +119,6 @@ def parse_scenario(sec: Section, plant: PlantConfig, sample_time: float) -> Scen
         controller_damping=ctrl.value("controller_damping"),
         noise=NoiseConfig(slider_position=noise.value("slider_position"),
                           tip_deflection=noise.value("tip_deflection"),
-                          seed=noise.value("seed")),
+                          seed=noise.value("seed"),
+                          tip_offset=noise.value("tip_offset")),
     )

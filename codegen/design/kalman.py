@@ -8,8 +8,9 @@ states, instead of a Riccati K_e plus a searched K_p:
   slider encoder and of the tip-deflection sensor (``observer.noise``), in m²;
 * process noise, white with spectral density W (``observer.kalman``): a force on the
   slider σ_F² B Bᵀ (N²s), an acceleration of the tip deflection in each mode
-  (σ_i/φ_i(L))² on q̈_i, and with ``model.force_disturbance`` a random walk σ_d² of the
-  disturbance state d.
+  (σ_i/φ_i(L))² on q̈_i, with ``model.force_disturbance`` a random walk σ_d² of the
+  disturbance state d, and with ``model.tip_bias`` a random walk σ_b² of the tip-sensor
+  bias b.
 
 The model is discretized exactly (ZOH of the force, sample time T): A_d = e^{AT}, B_d, and
 the process noise over one sample by Van Loan's method, Q_d = ∫₀ᵀ e^{As} W e^{Aᵀs} ds.
@@ -69,7 +70,10 @@ def process_noise_density(model: ModalModel, kalman: KalmanConfig) -> np.ndarray
                                               / model.tip_values) ** 2
     if model.disturbance:
         assert kalman.force_drift is not None, "set exactly with the force disturbance (config)"
-        W[-1, -1] += kalman.force_drift**2
+        W[model.disturbance_index, model.disturbance_index] += kalman.force_drift**2
+    if model.tip_bias:
+        assert kalman.tip_bias_drift is not None, "set exactly with the tip bias (config)"
+        W[-1, -1] += kalman.tip_bias_drift**2
     return W
 
 

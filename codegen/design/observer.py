@@ -112,18 +112,23 @@ class Observability:
     margin: float
 
 
-def observability(A: np.ndarray, C: np.ndarray) -> Observability:
+def observability(A: np.ndarray, C: np.ndarray, positions: int | None = None) -> Observability:
     """Modal (PBH) observability test and scaled observability-matrix condition of (A, C).
 
-    A is the first-order form of a mechanical system (positions first, then velocities),
-    so each eigenvector is v = [p; λp]. The margin of a mode is ‖C v‖ / ‖p‖: how strongly
-    the measurement sees a mode of unit position amplitude (independent of its
-    frequency). A zero margin is exactly a PBH rank loss of [λI - A; C].
+    A is the first-order form of a mechanical system (``positions`` positions first,
+    default nx // 2, then as many velocities, then states outside the mechanics such as
+    the tip-sensor bias), so each eigenvector of the mechanics is v = [p; λp]. The margin
+    of a mode is ‖C v‖ / ‖p‖: how strongly the measurement sees a mode of unit position
+    amplitude (independent of its frequency); ‖C v‖ / ‖v‖ for a mode without positions.
+    A zero margin is exactly a PBH rank loss of [λI - A; C].
     """
     nx = A.shape[0]
     eigenvalues, vectors = np.linalg.eig(A)
+    position_norms = np.linalg.norm(vectors[: nx // 2 if positions is None else positions],
+                                    axis=0)
     margins = (np.linalg.norm(C @ vectors, axis=0)
-               / np.linalg.norm(vectors[: nx // 2], axis=0))
+               / np.where(position_norms > 0.0, position_norms,
+                          np.linalg.norm(vectors, axis=0)))
     weakest = int(np.argmin(margins))
     failing = int(np.count_nonzero(margins < _PBH_TOLERANCE))
     omega_max = max(np.abs(eigenvalues).max(), 1.0)
@@ -139,8 +144,9 @@ def observability(A: np.ndarray, C: np.ndarray) -> Observability:
 
 
 def measurement_matrix(model: ModalModel) -> np.ndarray:
-    """C (2, nx): rows C_1 (slider position) and C_tip (tip deflection ω(L))."""
-    return np.vstack((model.slider_row, model.tip_row))
+    """C (2, nx): rows C_1 (slider position) and C_tip (the tip sensor: ω(L), + b with the
+    tip-sensor bias state)."""
+    return np.vstack((model.slider_row, model.tip_measurement_row))
 
 
 def riccati_gain(model: ModalModel, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
@@ -340,7 +346,7 @@ def design_observer(config: Config, model: ModalModel | None = None,
     error_eig = np.linalg.eigvals(model.A - gain @ C)
     return ObserverDesign(
         model=model, K_e=K_e, K_p=K_p, P=P, P_source=P_source,
-        observability=observability(model.A, C),
+        observability=observability(model.A, C, model.modes + 1),
         error_eigenvalues=error_eig[np.lexsort((error_eig.imag, error_eig.real))],
         lyapunov_min_eig=None if P is None else _eq22_min_eig(K_p, model.tip_row, P),
         discrete=discrete,
@@ -354,10 +360,42 @@ def conventional_design(config: Config, design: ObserverDesign) -> ObserverDesig
     of the same noise model that measures the slider position only (the best observer
     that does not use the tip sensor).
     """
-    if design.kalman is not None:               # the kalman route
-        return _kalman_design(config, design.model, measurement_matrix(design.model),
-                              design.kalman, slice(0, 1))
-    return design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+    if design.kalman is None:
+        return design_observer(config, design.model, K_p=np.zeros_like(design.K_p))
+    model = design.model
+    if not model.tip_bias:
+        return _kalman_design(config, model, measurement_matrix(model), design.kalman,
+                              slice(0, 1))
+    # the tip sensor's bias is no state of an observer that does not read the tip sensor
+    # (nor one it could detect): designed without it, the CO holds b̂ at 0
+    without = replace(model, tip_bias=False, A=model.A[:-1, :-1], B=model.B[:-1])
+    return _with_held_bias(_kalman_design(config, without, measurement_matrix(without),
+                                          design.kalman, slice(0, 1)), model)
+
+
+def _with_held_bias(design: ObserverDesign, model: ModalModel) -> ObserverDesign:
+    """``design`` of the model without the tip-sensor bias, in the state of ``model`` (the
+    bias last): b̂ stays 0 (its rows of Φ, Γ and the gains are zero)."""
+    nx = model.state_dim
+
+    def square(matrix: np.ndarray, corner: float = 0.0) -> np.ndarray:
+        grown = np.zeros((nx, nx))
+        grown[:-1, :-1] = matrix
+        grown[-1, -1] = corner
+        return grown
+
+    def rows(matrix: np.ndarray) -> np.ndarray:
+        grown = np.zeros((nx, *matrix.shape[1:]))
+        grown[:-1] = matrix
+        return grown
+
+    discrete = design.discrete
+    assert design.P is not None and discrete.blend is None
+    return replace(
+        design, model=model, K_e=rows(design.K_e), K_p=rows(design.K_p), P=square(design.P),
+        discrete=replace(discrete, Phi=square(discrete.Phi), Gamma_u=rows(discrete.Gamma_u),
+                         Gamma_y=rows(discrete.Gamma_y), C=measurement_matrix(model),
+                         A_d=square(discrete.A_d, corner=1.0), B_d=rows(discrete.B_d)))
 
 
 def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: KalmanConfig,
@@ -371,7 +409,7 @@ def _kalman_design(config: Config, model: ModalModel, C: np.ndarray, kalman: Kal
     s = np.log(z) / T
     return ObserverDesign(
         model=model, K_e=gain.L[:, 0], K_p=gain.L[:, 1], P=gain.P, P_source="kalman",
-        observability=observability(model.A, C),
+        observability=observability(model.A, C, model.modes + 1),
         error_eigenvalues=s[np.lexsort((s.imag, s.real))],
         lyapunov_min_eig=lyapunov_decrease(Phi, gain.P),
         discrete=DiscreteObserver(sample_time=T, Phi=Phi, Gamma_u=gain.B_d, Gamma_y=gain.L,

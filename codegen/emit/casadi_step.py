@@ -216,11 +216,12 @@ def _validated(
     B_d: ArrayLike
 ) -> tuple[np.ndarray, ...]:
     """All seven matrices as float64 arrays; nx is read from the columns of F."""
-    allowed = tuple(2 * n + 2 + d for n in range(1, MAX_MODES + 1) for d in (0, 1))
+    allowed = tuple(sorted({2 * n + 2 + d for n in range(1, MAX_MODES + 1) for d in (0, 1, 2)}))
     f_shape = _as_real_array("F", F).shape
     if len(f_shape) != 2 or f_shape[1] not in allowed:
         raise ValueError(
-            f"F: expected (nx, nx) with nx = 2n+2 (+1 with the force disturbance) in "
+            f"F: expected (nx, nx) with nx = 2n+2 (+1 with the force disturbance, +1 with "
+            f"the tip-sensor bias) in "
             f"{allowed} but found {tuple(f_shape)}"
         )
     nx = int(f_shape[1])

@@ -4,7 +4,8 @@ Conventions
 -----------
 * Units SI; x in m measured from the clamp on the slider, 0 <= x <= L.
 * State x = [Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt] (paper eq. 12), followed by the force
-  disturbance d (N) when ``model.force_disturbance`` is set (see below).
+  disturbance d (N) when ``model.force_disturbance`` is set and by the tip-sensor bias b
+  (m) when ``model.tip_bias`` is (see below).
 * Deflection relative to the slider: w(x, t) = sum_i phi_i(x) q_i(t) (eq. 1).
 
 Mode shapes and normalization
@@ -52,6 +53,14 @@ With ``model.force_disturbance`` the state ends with d (N): an unknown force on 
 that acts like F (guide friction beyond the viscous model, cable drag, force offsets),
 dd/dt = 0 in the model; the Kalman design (:mod:`tflm_codegen.design.kalman`) gives it a
 random walk so that the observer tracks it from the slider position.
+
+Tip-sensor bias
+---------------
+With ``model.tip_bias`` the state ends with b (m): the tip sensor reads ω(L) + b
+(:attr:`ModalModel.tip_measurement_row`), db/dt = 0 in the model (a random walk in the
+Kalman design). Every estimate of a deflection leaves b out (:meth:`ModalModel.
+deflection_rows`). b is told apart from a deflection by the dynamics: a static deflection
+needs a static acceleration of the slider, which the encoder sees.
 """
 
 from __future__ import annotations
@@ -69,9 +78,10 @@ from tflm_codegen.model.numerics import checked_numerics
 __all__ = ["ModalModel", "build_model", "state_order"]
 
 
-def state_order(disturbance: bool) -> str:
+def state_order(disturbance: bool, tip_bias: bool = False) -> str:
     """The state order as text, e.g. ``[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt, d]``."""
-    return "[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt" + (", d]" if disturbance else "]")
+    return ("[Z, q_1..q_n, dZ/dt, dq_1/dt..dq_n/dt" + (", d" if disturbance else "")
+            + (", b" if tip_bias else "") + "]")
 
 
 @dataclass(frozen=True)
@@ -86,7 +96,9 @@ class ModalModel:
     shapes : ModeShapes
         The mode basis (``loaded`` or ``cantilever``) and its wave numbers.
     disturbance : bool
-        The state ends with the force disturbance d (N).
+        The state has the force disturbance d (N) after the velocities.
+    tip_bias : bool
+        The state ends with the tip-sensor bias b (m).
     natural_frequencies : ndarray (n,)
         λ_i = β_i^2 sqrt(EI/(ρA)) in rad/s: the basis's own frequencies (slider locked;
         with the payload for ``loaded``, without it for ``cantilever``).
@@ -97,14 +109,15 @@ class ModalModel:
     M, K, N : ndarray (n+1, n+1)
         Mass, (negated) stiffness and (negated) damping matrices of eq. 12.
     A : ndarray (nx, nx), B : ndarray (nx,)
-        Continuous state-space matrices, nx = 2n+2 (+1 with the disturbance); B maps the
-        force F in N.
+        Continuous state-space matrices, nx = 2n+2 (+1 with the disturbance, +1 with the
+        tip-sensor bias); B maps the force F in N.
     """
 
     plant: PlantConfig
     formulation: Formulation
     shapes: ModeShapes
     disturbance: bool
+    tip_bias: bool
     natural_frequencies: np.ndarray
     tip_values: np.ndarray
     modal_masses: np.ndarray
@@ -125,12 +138,17 @@ class ModalModel:
 
     @property
     def state_dim(self) -> int:
-        """nx = 2n+2, plus 1 with the force disturbance."""
-        return 2 * self.modes + 2 + int(self.disturbance)
+        """nx = 2n+2, plus 1 with the force disturbance, plus 1 with the tip-sensor bias."""
+        return 2 * self.modes + 2 + int(self.disturbance) + int(self.tip_bias)
+
+    @property
+    def disturbance_index(self) -> int:
+        """Index of d in the state (with ``disturbance``)."""
+        return 2 * self.modes + 2
 
     @property
     def state_order(self) -> str:
-        return state_order(self.disturbance)
+        return state_order(self.disturbance, self.tip_bias)
 
     def mode_shapes(self, x: float | Sequence[float]) -> np.ndarray:
         """φ_i(x) for each x (m), shape (len(x), n), in m^-1/2."""
@@ -154,6 +172,14 @@ class ModalModel:
     def tip_row(self) -> np.ndarray:
         """Row mapping the state to the tip deflection ω(L) = Σ φ_i(L) q_i."""
         return self.deflection_rows(self.plant.length)[0]
+
+    @property
+    def tip_measurement_row(self) -> np.ndarray:
+        """C_tip: the row of the tip sensor's reading, ω(L) (+ b with ``tip_bias``)."""
+        row = self.tip_row
+        if self.tip_bias:
+            row[-1] = 1.0
+        return row
 
     @property
     def velocity_row(self) -> np.ndarray:
@@ -233,7 +259,7 @@ def _assemble(plant: PlantConfig, model: ModelConfig) -> ModalModel:
     force_column = np.linalg.solve(M, force_input)
 
     positions, velocities = slice(0, n + 1), slice(n + 1, 2 * n + 2)
-    nx = 2 * n + 2 + int(model.force_disturbance)
+    nx = model.state_dim
     A = np.zeros((nx, nx))
     A[positions, velocities] = np.eye(n + 1)
     A[velocities, positions] = np.linalg.solve(M, K)
@@ -241,7 +267,8 @@ def _assemble(plant: PlantConfig, model: ModelConfig) -> ModalModel:
     B = np.zeros(nx)
     B[velocities] = force_column
     if model.force_disturbance:
-        A[velocities, -1] = force_column
+        A[velocities, 2 * n + 2] = force_column
     return ModalModel(plant=plant, formulation=model.formulation, shapes=shapes,
-                      disturbance=model.force_disturbance, natural_frequencies=lam,
+                      disturbance=model.force_disturbance, tip_bias=model.tip_bias,
+                      natural_frequencies=lam,
                       tip_values=tip, modal_masses=m_modal, M=M, K=K, N=N, A=A, B=B)

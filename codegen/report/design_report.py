@@ -5,7 +5,7 @@ Keys (units SI; frequencies in Hz, eigenvalues in 1/s as [real, imag]):
 ``name``, ``config_hash``, ``generator``
     identification.
 ``model``
-    ``{modes, formulation, basis, force_disturbance, state_order}``.
+    ``{modes, formulation, basis, force_disturbance, tip_bias, state_order}``.
 ``model_frequencies_hz``
     flexible natural frequencies of the assumed-modes model, slider free, ascending.
 ``plant_frequencies_hz``
@@ -187,6 +187,7 @@ def build_report(config: Config, design: ObserverDesign | None = None) -> dict[s
         "model": {"modes": config.model.modes, "formulation": config.model.formulation,
                   "basis": config.model.basis,
                   "force_disturbance": config.model.force_disturbance,
+                  "tip_bias": config.model.tip_bias,
                   "state_order": design.model.state_order},
         "model_frequencies_hz": design.model.frequencies_hz().tolist(),
         "plant_frequencies_hz": plant.natural_frequencies_hz(3).tolist(),

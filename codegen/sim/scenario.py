@@ -180,6 +180,7 @@ class ClosedLoop:
         rng = np.random.default_rng(sc.noise.seed)
         self._noise = rng.standard_normal((self.steps, 2)) * [sc.noise.slider_position,
                                                               sc.noise.tip_deflection]
+        self._tip_offset = sc.noise.tip_offset
         self._state = self.plant.initial_state(sc.initial_offset)
         self._z_meas_prev = sc.initial_offset + self._noise[0, 0]
         self.k = 0
@@ -190,7 +191,7 @@ class ClosedLoop:
         if self._current is None:
             k, state, T = self.k, self._state, self.sample_time
             w = self._rows @ state[: self.plant.n_dof]
-            measured = np.array([state[0], w[-1]]) + self._noise[k]
+            measured = np.array([state[0], w[-1] + self._tip_offset]) + self._noise[k]
             v_meas = (measured[0] - self._z_meas_prev) / T if k else 0.0
             kp, kd = self._gains
             force = (self._feed_forward[k] + kp * (self._z_ref[k] - measured[0])

@@ -54,7 +54,8 @@ def _configs() -> list[dict]:
     """Documents that reach every section of the reader: the kalman example with each
     kind of motion (as the scenario and in the scenario set) and a different truth arm,
     the paper's example (riccati, K_p) with CAN FD, every CAN frame and signal set and the
-    MPGA's ranges, and the paper's example with an explicit K_e."""
+    MPGA's ranges, the paper's example with an explicit K_e, and the kalman example with
+    the tip-sensor bias state and offset."""
     table1 = load_yaml(ROOT / "examples" / "paper_table1.yaml")
     moves = [{"kind": "point_to_point", "distance": 0.2, "velocity": 0.5, "acceleration": 5.0,
               "jerk": 500.0, "legs": 2, "dwell": 0.01},
@@ -80,7 +81,12 @@ def _configs() -> list[dict]:
     explicit = load_yaml(ROOT / "examples" / "paper_section4.yaml")
     del explicit["observer"]["riccati"]
     explicit["observer"]["K_e"] = [100.0, 0.0, 5000.0, 0.0]
-    return [table1, *documents, paper, explicit]
+    biased = load_yaml(ROOT / "examples" / "paper_table1.yaml")
+    biased["model"]["tip_bias"] = True
+    for weights in (biased["observer"]["kalman"], biased["observer"]["schedule"]["slow"]):
+        weights["tip_bias_drift"] = 1e-3
+    biased["scenario"]["noise"]["tip_offset"] = 2e-4
+    return [table1, *documents, paper, explicit, biased]
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers.paper_variants import three_modes
+from helpers.paper_variants import three_modes, with_tip_bias
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.bound import design_bound
 from tflm_codegen.design.observer import design_observer
@@ -63,11 +63,20 @@ class Built:
         return np.column_stack((truth.force, truth.measurements)).astype(np.float32)
 
 
-@pytest.fixture(scope="module", params=["paper_table1", "three_modes_four_points"])
+def _tip_bias(tmp: Path) -> Path:
+    """The shipped example with the tip-sensor bias state (nx = 8), without its schedule."""
+    path = tmp / "tip_bias.yaml"
+    path.write_text(with_tip_bias(EXAMPLE.read_text(), tip_offset=2e-4))
+    return path
+
+
+@pytest.fixture(scope="module", params=["paper_table1", "three_modes_four_points", "tip_bias"])
 def built(request, tmp_path_factory) -> Built:
     work = tmp_path_factory.mktemp(request.param)
-    path = EXAMPLE if request.param == "paper_table1" else _three_modes_four_points(work)
-    return Built(path, work)
+    variants = {"paper_table1": lambda: EXAMPLE,
+                "three_modes_four_points": lambda: _three_modes_four_points(work),
+                "tip_bias": lambda: _tip_bias(work)}
+    return Built(variants[request.param](), work)
 
 
 def _compared(built: Built, states: np.ndarray,
@@ -106,13 +115,15 @@ def test_l1_host_c_tracks_the_float64_reference_within_the_derived_bound(built: 
     # Not vacuous: the bound pins each estimated signal to a small fraction of its range
     # (the 3-mode paper design: <= 5.1e-2; the shipped example, whose gain schedule's slow
     # gain contracts more slowly (0.978 against 0.894 a sample): <= 0.121, where its
-    # moving gain alone gave <= 4.8e-2).
+    # moving gain alone gave <= 4.8e-2; the tip-bias variant, whose bias error mode
+    # contracts by 0.9983 a sample: <= 0.34, its error <= 3.4e-4).
     disc = built.design.discrete
     signal_range = np.ptp(reference @ H.T, axis=0)
     relative_bound = out_bound.max(axis=0) / signal_range
     relative_error = out_error.max(axis=0) / signal_range
     print("L0->L1 max error / range:", relative_error, "bound / range:", relative_bound)
-    assert np.all(relative_bound < (0.1 if disc.blend is None else 0.2))
+    limit = 0.2 if disc.blend is not None else 0.4 if built.design.model.tip_bias else 0.1
+    assert np.all(relative_bound < limit)
     if disc.blend is not None:
         own = disc.simulate(records[:, 0].astype(float), records[:, 1:].astype(float),
                             np.zeros(built.nx))[1:] @ H.T
