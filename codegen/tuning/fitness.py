@@ -3,7 +3,7 @@ r"""The fitness J of observer candidates over a scenario set (paper eq. 23, gene
 Candidates are K_p vectors (``search: K_p``, K_e fixed; the paper's route) or log10 of
 the Kalman process-noise weights (``search: kalman``; every candidate is stable by
 construction). Each candidate's discrete observer runs on every scenario of the set
-(:func:`tflm_codegen.sim.batch.simulate_batch`, all candidates and scenarios at once), from
+(:func:`tflm_codegen.sim.batch.batch_error_sums`, all candidates and scenarios at once), from
 x̂[0] of ``scenario.observer_start``, and is scored on the samples t_k in
 [``scenario.metrics_start``, t_f) against the FE truth:
 
@@ -48,7 +48,7 @@ from tflm_codegen.design.observer import (
 from tflm_codegen.errors import DesignError
 from tflm_codegen.model.modal import ModalModel
 from tflm_codegen.sim.baselines import static_ratio
-from tflm_codegen.sim.batch import simulate_batch
+from tflm_codegen.sim.batch import batch_error_sums
 from tflm_codegen.sim.executor import Executor, InProcess
 from tflm_codegen.sim.scenario import initial_estimate, scored_rows
 from tflm_codegen.sim.scenario_set import ScenarioData
@@ -97,21 +97,23 @@ class Problem:
         stable[stable] = spectral_radius(Phi[stable]) < 1.0 - STABILITY_MARGIN
         if not stable.any():
             return values
-        outputs = simulate_batch(Phi[stable], Gamma_u[stable], Gamma_y[stable], self.force,
-                                 self.measurements, self.x0, rows=self.rows)
-        steps = self.target.shape[1]
-        errors = self.target[None, :, self.start:] - outputs[:, :, self.start:steps]
-        values[stable] = self._aggregate(errors)
+        relative = self.aggregate == "relative"
+        sums = batch_error_sums(Phi[stable], Gamma_u[stable], Gamma_y[stable], self.force,
+                                self.measurements, self.x0, self.rows, self.target,
+                                self.start, power=2 if relative else 1)
+        values[stable] = self._aggregate(sums)
         return values
 
-    def _aggregate(self, errors: np.ndarray) -> np.ndarray:
-        """errors (P, S, n, r) -> J (P,)."""
+    def _aggregate(self, sums: np.ndarray) -> np.ndarray:
+        """The error sums (P, S, r) of the scored samples (Σ e² for the relative aggregate,
+        else Σ |e|) -> J (P,)."""
         if self.aggregate != "relative":
-            per_scenario = np.abs(errors).sum(axis=(2, 3)) * self.sample_time
+            per_scenario = sums.sum(axis=2) * self.sample_time
             return per_scenario.max(axis=1) if self.aggregate == "worst" \
                 else per_scenario.mean(axis=1)
         truth_rms = np.sqrt(np.mean(self.target[:, self.start:] ** 2, axis=1))
-        nrms = np.sqrt(np.mean(errors**2, axis=2)) / truth_rms[None]
+        scored = self.target.shape[1] - self.start
+        nrms = np.sqrt(sums / scored) / truth_rms[None]
         assert self.static_nrms is not None, "set for the relative aggregate"
         ratio = nrms / self.static_nrms[None]
         geometric = np.exp(np.log(ratio).mean(axis=(1, 2)))

@@ -10,7 +10,8 @@ import pytest
 from tflm_codegen.config.document import load_config
 from tflm_codegen.design.discretize import spectral_radius
 from tflm_codegen.design.observer import design_observer
-from tflm_codegen.sim.batch import simulate_batch
+from tflm_codegen.sim import batch as batch_module
+from tflm_codegen.sim.batch import batch_error_sums, simulate_batch
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_section4.yaml"
 """The paper's observer: spectral radius 0.997, the slowest test of the blocked algorithm."""
@@ -84,3 +85,25 @@ def test_stacked_scenarios_equal_one_scenario_at_a_time() -> None:
         for p in range(4):
             ref = _stepwise(Phi[p], Gu[p], Gy[p], u[s], y[s], x0[s]) @ rows.T
             assert np.abs(stacked[p, s] - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize(("chunk_values", "start"), [(10**9, 40), (3000, 40), (3000, 0)])
+def test_error_sums_are_the_sums_over_the_simulated_outputs(
+        monkeypatch: pytest.MonkeyPatch, chunk_values: int, start: int) -> None:
+    """Σ e² and Σ |e| over samples start..M-1 of the outputs against a target, per observer,
+    scenario and row (the scored window starts inside a block, ends one sample before the
+    last output); one chunk of scenarios, and one scenario per chunk."""
+    monkeypatch.setattr(batch_module, "_CHUNK_VALUES", chunk_values)
+    Phi, Gu, Gy = _stable_observers(4, 5, seed=21)
+    rng = np.random.default_rng(22)
+    u, y, x0 = (rng.standard_normal((3, 250)), rng.standard_normal((3, 250, 2)),
+                rng.standard_normal((3, 5)))
+    rows = rng.standard_normal((2, 5))
+    target = rng.standard_normal((3, 250, 2))
+    outputs = simulate_batch(Phi, Gu, Gy, u, y, x0, rows=rows)
+    errors = target[None, :, start:] - outputs[:, :, start:250]
+    squares = batch_error_sums(Phi, Gu, Gy, u, y, x0, rows, target, start, power=2)
+    magnitudes = batch_error_sums(Phi, Gu, Gy, u, y, x0, rows, target, start, power=1)
+    assert squares.shape == magnitudes.shape == (4, 3, 2)
+    assert squares == pytest.approx((errors**2).sum(axis=2), rel=1e-12)
+    assert magnitudes == pytest.approx(np.abs(errors).sum(axis=2), rel=1e-12)

@@ -81,13 +81,13 @@ def test_infeasible_candidates_get_inf_and_are_never_simulated(
         monkeypatch: pytest.MonkeyPatch) -> None:
     config = _example(duration=0.3)
     simulated: list[int] = []
-    real = fitness_module.simulate_batch
+    real = fitness_module.batch_error_sums
 
     def recording(Phi, *args, **kwargs):
         simulated.append(Phi.shape[0])
         return real(Phi, *args, **kwargs)
 
-    monkeypatch.setattr(fitness_module, "simulate_batch", recording)
+    monkeypatch.setattr(fitness_module, "batch_error_sums", recording)
     K_p = _candidates()
     fitness = prepare_fitness(config)
     values = fitness(K_p)
