@@ -2,7 +2,7 @@
 
 The tuner (:class:`tflm_codegen.tuning.tune.Fitness`) scores a whole population at once: one
 stacked ZOH for all candidates, a stability screen, then one blocked simulation of the
-feasible ones (:func:`tflm_codegen.sim.batch.simulate_batch`). The baselines score the same
+feasible ones (:func:`tflm_codegen.sim.batch.batch_error_sums`). The baselines score the same
 population one individual at a time, as a straightforward implementation would:
 
 * ``dlsim``: ``design_observer`` + ``scipy.signal.dlsim`` of the discrete observer;
@@ -119,7 +119,7 @@ def main() -> int:
 
     with single_threaded_blas():  # as tune() runs it; every evaluator alike
         rates = {
-            "batched (blocked simulate_batch)": POPULATION / _median_time(lambda: fitness(K_p)),
+            "batched (blocked error sums)": POPULATION / _median_time(lambda: fitness(K_p)),
             "batched, stepwise simulation": POPULATION / _median_time(
                 lambda: _stepwise_fitness(config, truth, K_p)),
             "per individual: scipy.signal.dlsim": NAIVE / _median_time(
@@ -127,7 +127,7 @@ def main() -> int:
             "per individual: scenario.estimate": NAIVE / _median_time(
                 lambda: _estimate_fitness(config, truth, few)),
         }
-    batched = rates["batched (blocked simulate_batch)"]
+    batched = rates["batched (blocked error sums)"]
     print(f"fitness evaluations per second, {POPULATION} feasible K_p, 2500 samples "
           f"(median of {REPEATS})\n")
     print("| evaluator | evaluations/s | batched / this |")
