@@ -63,7 +63,7 @@ from tflm_codegen.model.modal import ModalModel, build_model
 from tflm_codegen.sim.baselines import static_deflection
 from tflm_codegen.sim.executor import open_executor
 from tflm_codegen.sim.scenario import Trajectory, estimate, initial_estimate
-from tflm_codegen.sim.scenario_set import simulate_cases
+from tflm_codegen.sim.scenario_set import ScenarioCase, simulate_cases
 
 KINEMATIC = KalmanConfig(force=1e-9, modes=(10**-0.0837, 10**-1.1591), force_drift=10**4.3936)
 THIRD_MODE = 1e-3
@@ -136,13 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                                                    kalman=KINEMATIC)),
         "switched": switched(config, moving, slow),
     }
-    cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
-             + accuracy.motion_cases(config))
-    executor = open_executor(None, args.workers)
-    try:
-        truths = simulate_cases(config, [case for _, case in cases], executor)
-    finally:
-        executor.close()
+    cases, truths = accuracy_truths(config, args.workers)
     classes = [accuracy.motion_class(case) for _, case in cases]
     rows = [t.time >= 0.5 for t in truths]
     static = [nrms(static_deflection(config, t), t, r) for t, r in zip(truths, rows,
@@ -164,6 +158,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | " + " | ".join(cells) + " |")
     _print_certificate(config, shipped)
     return 0
+
+
+def accuracy_truths(config: Config, workers: int | None
+                    ) -> tuple[list[tuple[str, ScenarioCase]], list[Trajectory]]:
+    """The 68 cases of ``benchmarks/accuracy.py`` (issue 9's, 34 drawn, the motions) and
+    their FE truth runs (on ``workers`` Dask workers, default one per CPU)."""
+    cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
+             + accuracy.motion_cases(config))
+    executor = open_executor(None, workers)
+    try:
+        truths = simulate_cases(config, [case for _, case in cases], executor)
+    finally:
+        executor.close()
+    return cases, truths
 
 
 def _print_certificate(config: Config, shipped: ObserverDesign) -> None:

@@ -26,14 +26,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy
-from stick_slip_designs import Estimator, fixed, nrms, summary
+from stick_slip_designs import Estimator, accuracy_truths, fixed, nrms, summary
 
 from tflm_codegen.config.document import Config, load_config
 from tflm_codegen.design.observer import conventional_design, design_observer
 from tflm_codegen.sim.baselines import static_deflection
-from tflm_codegen.sim.executor import open_executor
 from tflm_codegen.sim.scenario import Trajectory
-from tflm_codegen.sim.scenario_set import simulate_cases
 
 BIAS_DRIFTS = (3e-4, 1e-3)
 """σ_b of the bias state's random walk, m/s/√Hz."""
@@ -68,13 +66,7 @@ def main(argv: list[str] | None = None) -> int:
            for drift in BIAS_DRIFTS for c in [with_bias_state(config, drift)]},
     }
     conventional = fixed(config, conventional_design(config, shipped))
-    cases = (accuracy.issue_cases(config) + accuracy.drawn_cases(config, 34)
-             + accuracy.motion_cases(config))
-    executor = open_executor(None, args.workers)
-    try:
-        truths = simulate_cases(config, [case for _, case in cases], executor)
-    finally:
-        executor.close()
+    cases, truths = accuracy_truths(config, args.workers)
     rows = [t.time >= config.scenario.metrics_start for t in truths]
     co = [nrms(conventional(t), t, r) for t, r in zip(truths, rows, strict=True)]
     print(f"{len(cases)} cases x {len(config.observer.points)} points; per tip offset: "

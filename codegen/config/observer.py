@@ -241,20 +241,22 @@ def _parse_kalman(sec: Section, model: ModelConfig) -> KalmanConfig:
         if not low < value <= high:
             raise ConfigError(sec.path(f"modes[{i}]"), f"{value:g} is out of range",
                               f"a number {low:g} < x <= {high:g} (m s^-3/2) is allowed")
-    if sec.has("force_drift") != model.force_disturbance:
-        raise ConfigError(sec.path("force_drift"),
-                          "is given without model.force_disturbance" if sec.has("force_drift")
-                          else "is missing although model.force_disturbance is true",
-                          "force_drift exactly when model.force_disturbance is true is allowed")
-    drift = sec.value("force_drift") if model.force_disturbance else None
-    if sec.has("tip_bias_drift") != model.tip_bias:
-        raise ConfigError(sec.path("tip_bias_drift"),
-                          "is given without model.tip_bias" if sec.has("tip_bias_drift")
-                          else "is missing although model.tip_bias is true",
-                          "tip_bias_drift exactly when model.tip_bias is true is allowed")
-    bias = sec.value("tip_bias_drift") if model.tip_bias else None
-    return KalmanConfig(force=sec.value("force"), modes=modes, force_drift=drift,
-                        tip_bias_drift=bias)
+    return KalmanConfig(force=sec.value("force"), modes=modes,
+                        force_drift=_state_weight(sec, "force_drift", "force_disturbance",
+                                                  model.force_disturbance),
+                        tip_bias_drift=_state_weight(sec, "tip_bias_drift", "tip_bias",
+                                                     model.tip_bias))
+
+
+def _state_weight(sec: Section, key: str, state: str, present: bool) -> float | None:
+    """The weight ``key`` of the optional state ``model.<state>``: given exactly when the
+    state is ``present``."""
+    if sec.has(key) != present:
+        raise ConfigError(sec.path(key),
+                          f"is given without model.{state}" if sec.has(key)
+                          else f"is missing although model.{state} is true",
+                          f"{key} exactly when model.{state} is true is allowed")
+    return sec.value(key) if present else None
 
 
 def _parse_schedule(sec: Section, model: ModelConfig) -> GainSchedule:
