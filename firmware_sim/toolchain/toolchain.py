@@ -20,10 +20,12 @@ it; every failed command raises :class:`ToolchainError` carrying the command and
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -302,8 +304,12 @@ def _compile_objects(
     out.mkdir(parents=True, exist_ok=True)
     objects = _object_names(srcs, out)
     incs = _include_flags(include_dirs)
-    for src, obj in zip(srcs, objects, strict=True):
-        _run([cc, *flags, *incs, "-c", str(src), "-o", str(obj)], f"compiling {src}")
+    # one compiler process per CPU at a time (a replay's build is most of its run time);
+    # list() raises the first failure in source order, as one after the other did
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(lambda job: _run([cc, *flags, *incs, "-c", str(job[0]), "-o",
+                                        str(job[1])], f"compiling {job[0]}"),
+                      zip(srcs, objects, strict=True)))
     return objects
 
 
