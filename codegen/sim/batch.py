@@ -3,8 +3,10 @@ on one scenario or on a whole scenario set.
 
 :func:`simulate_batch` computes the same predictor recursion as the float64 reference
 :meth:`tflm_codegen.design.discretize.DiscreteObserver.simulate` with a blocked algorithm
-whose Python loop has about N/16 instead of N iterations and whose arithmetic is one large
-matrix product; it equals the reference to ~1e-13 relative (``tests/sim/test_batch.py``).
+whose Python loop has about N/16 instead of N iterations and whose arithmetic is mostly two
+large matrix products; it equals the reference to ~1e-13 relative (``tests/sim/test_batch.py``).
+:func:`batch_error_sums` runs the same algorithm and returns only the sums of the errors
+against a target, as the tuner's fitness needs them.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ def simulate_batch(Phi: np.ndarray, Gamma_u: np.ndarray, Gamma_y: np.ndarray,
 
     .. math:: c\,\hat x[jb+i] = c\,\Phi^i \hat x[jb] + \sum_{m<i} c\,\Phi^{i-1-m}\Gamma\, v[jb+m].
 
-    The sums of every block, observer and scenario are one matrix product of the blocked
+    The sums of every block, observer and scenario are matrix products of the blocked
     inputs (shared by all observers) with a block-Toeplitz matrix of the Markov
     parameters c Φ^k Γ; only the ~N/b block starts are a Python loop. The powers of Φ
     are formed in extended precision (``numpy.longdouble``) and rounded once, because
