@@ -4,7 +4,8 @@ The frames of a log (any format :class:`can.LogReader` reads: candump ``.log``, 
 ``.blf``, ...) that the ``Observer`` node does not send itself (sensor, force, command, and
 any foreign identifier) go, with their recorded times, into the generated folder's own
 CAN replay port (``ports/host/<name>_can_replay.c``, built with the strict flags by
-:func:`tflm_codegen.firmware_sim.toolchain.programs.build_host`): the same application C and
+:func:`tflm_codegen.firmware_sim.toolchain.programs.build_host_once`, once per content in a
+process): the same application C and
 the same ``<name>_app_rx`` path as the live firmware, only with the time taken from the log. This
 port was chosen over the in-process library because it is the shipped program, prints its
 frames exactly, and is the one the emulated Cortex-M4 replay is compared with.
@@ -46,7 +47,7 @@ from tflm_codegen.firmware_sim.toolchain.can_app import (
 )
 from tflm_codegen.firmware_sim.toolchain.programs import (
     CAN_REPLAY,
-    build_host,
+    build_host_once,
     folder_config_hash,
     run_host,
 )
@@ -175,7 +176,7 @@ def replay_log(out: Path, path: Path, mode: Scheduling = "event", channel: str |
     with tempfile.TemporaryDirectory(prefix="tflm-replay-") as tmp:
         events = write_events(Path(tmp) / "events.bin", _events(frames, period_us))
         try:
-            program = build_host(CAN_REPLAY, out, Path(tmp))
+            program = build_host_once(CAN_REPLAY, out)
             replay = parse_replay(run_host(program, [events, mode]))
         except (subprocess.CalledProcessError, subprocess.TimeoutExpired,
                 ToolchainError) as exc:

@@ -4,17 +4,23 @@ A generated folder ``OUT`` ships replay mains for the PC (``ports/host/<name>_<s
 and for the emulated Cortex-M4 (``ports/baremetal/<name>_<stem>_bm.c``, semihosting): the
 observer replay (:data:`OBSERVER_REPLAY`) and the CAN application replay
 (:data:`CAN_REPLAY`). :func:`build_host` and :func:`build_arm` compile one with its
-sources under the strict flags; :func:`run_host` and :func:`run_arm` run it and return what
-it printed, which :func:`tflm_codegen.firmware_sim.toolchain.replay.parse_output` and
+sources under the strict flags (:func:`build_host_once`: once per content in a process);
+:func:`run_host` and :func:`run_arm` run it and return what it printed, which
+:func:`tflm_codegen.firmware_sim.toolchain.replay.parse_output` and
 :func:`tflm_codegen.firmware_sim.toolchain.can_app.parse_replay` read.
 """
 
 from __future__ import annotations
 
+import atexit
+import hashlib
 import json
+import shutil
 import subprocess
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cache
 from os import PathLike
 from pathlib import Path
 
@@ -28,6 +34,7 @@ __all__ = [
     "app_sources",
     "build_arm",
     "build_host",
+    "build_host_once",
     "core_sources",
     "folder_config_hash",
     "folder_name",
@@ -114,6 +121,50 @@ def build_host(program: PortProgram, out: Path, build_dir: Path,
         [*program.sources(out), Path(out) / "ports" / "host" / f"{name}_{program.stem}.c"],
         Path(build_dir) / f"{name}_{program.stem}", include_dirs=[out],
         extra_flags=extra_flags, libs=extra_flags)
+
+
+_BUILT: dict[str, Path] = {}
+"""The executables :func:`build_host_once` built in this process, by the digest of what
+each was built from."""
+
+
+def build_host_once(program: PortProgram, out: Path) -> Path:
+    """:func:`build_host` of ``program`` into a private folder of this process, once per
+    content: a later call on a folder whose sources, headers and port main are the same
+    bytes returns the same executable (a script or test that replays many logs of one
+    folder compiles it once; a folder generated again is built again). The folder goes
+    when the process exits.
+
+    Raises
+    ------
+    ToolchainError
+        A file of the build cannot be read, or the build failed.
+    """
+    out = Path(out)
+    host = out / "ports" / "host"
+    files = [*program.sources(out), host / f"{folder_name(out)}_{program.stem}.c",
+             *sorted(out.glob("*.h")), *sorted(host.glob("*.h"))]
+    digest = hashlib.sha256(program.stem.encode())
+    for path in files:
+        try:
+            content = path.read_bytes()
+        except OSError as exc:
+            raise toolchain.ToolchainError(f"reading {path}: {exc.strerror}") from None
+        digest.update(str(path.relative_to(out)).encode() + b"\0" + content + b"\0")
+    key = digest.hexdigest()
+    built = _BUILT.get(key)
+    if built is None or not built.is_file():
+        built = build_host(program, out, _process_build_folder() / key[:16])
+        _BUILT[key] = built
+    return built
+
+
+@cache
+def _process_build_folder() -> Path:
+    """This process's private build folder (made on first use, removed at exit)."""
+    folder = Path(tempfile.mkdtemp(prefix="tflm-builds-"))
+    atexit.register(shutil.rmtree, folder, True)
+    return folder
 
 
 def build_arm(program: PortProgram, out: Path, build_dir: Path) -> toolchain.ArmImage:
