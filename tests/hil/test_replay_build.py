@@ -25,6 +25,7 @@ def test_a_folder_is_built_once_per_content(tmp_path: Path,
         return real(sources, output, *args, **kwargs)
 
     monkeypatch.setattr(toolchain, "host_build_executable", counted)
+    monkeypatch.setattr(programs, "_BUILT", {})   # this process may have built the example
     first = programs.build_host_once(programs.CAN_REPLAY, out)
     assert programs.build_host_once(programs.CAN_REPLAY, out) == first and len(builds) == 1
     header = out / "tflm_app.h"
